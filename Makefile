@@ -1,0 +1,29 @@
+# One command per check; each sets up its own environment from nothing.
+PYTHON ?= python3
+VENV := .venv
+PY := $(VENV)/bin/python
+STAMP := $(VENV)/.installed
+
+.PHONY: test lint bench reproduce-paper clean
+
+$(STAMP): pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet --upgrade pip
+	$(PY) -m pip install --quiet -e '.[test]'
+	touch $(STAMP)
+
+test: $(STAMP)
+	$(PY) -m ruff check motionuq tests benchmarks
+	$(PY) -m pytest -q
+
+lint: $(STAMP)
+	$(PY) -m ruff check motionuq tests benchmarks
+
+bench: $(STAMP)
+	$(PY) -m benchmarks.run
+
+reproduce-paper: $(STAMP)
+	$(PY) -m motionuq.reproduce --out results/paper
+
+clean:
+	rm -rf $(VENV) build *.egg-info

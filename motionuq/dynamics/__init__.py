@@ -1,0 +1,1 @@
+"""Batched planar serial-arm dynamics (paper eq. 1) and fixed-step integration."""

@@ -1,0 +1,34 @@
+"""Planar serial-arm kinematics in relative joint angles.
+
+q_i is the angle of link i relative to link i-1 (link 0 relative to the +x axis); the
+absolute angle of link i is phi_i = q_0 + ... + q_i. Joint 0 sits at the origin.
+Works on real and complex arrays (complex-step differentiation), any leading batch shape.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+
+def absolute_angles(q: ArrayLike) -> NDArray:
+    """Absolute link angles phi [rad], shape (..., n_links), of relative angles q (..., n_links)."""
+    return np.cumsum(np.asarray(q), axis=-1)
+
+
+def joint_positions(q: ArrayLike, lengths: ArrayLike) -> NDArray:
+    """Positions [m] of joint 0 (the base), joints 1..n-1 and the tip, shape (..., n_links+1, 2).
+
+    q: relative joint angles [rad], shape (..., n_links); lengths: link lengths [m],
+    shape (n_links,) or broadcastable to (..., n_links).
+    """
+    phi = absolute_angles(q)
+    lengths = np.asarray(lengths)
+    steps = np.stack([lengths * np.cos(phi), lengths * np.sin(phi)], axis=-1)
+    base = np.zeros((*steps.shape[:-2], 1, 2), dtype=steps.dtype)
+    return np.concatenate([base, np.cumsum(steps, axis=-2)], axis=-2)
+
+
+def tip_position(q: ArrayLike, lengths: ArrayLike) -> NDArray:
+    """Tip (end-effector) position [m], shape (..., 2), of relative joint angles q [rad]."""
+    return joint_positions(q, lengths)[..., -1, :]
