@@ -178,6 +178,53 @@ class PlanarArm:
         phidd = np.linalg.solve(self.D * np.cos(delta), rhs[..., None])[..., 0]
         return np.concatenate([phid, phidd], axis=-1)
 
+    def absolute_state_derivative_with_tangents(
+        self, x: NDArray, generalised_force: NDArray
+    ) -> NDArray:
+        """Forward sensitivity equations: d/dt of the state and of its tangents together.
+
+        x: (n_s, 2n, 1 + n_dir), column 0 the absolute state [phi, phidot], columns 1..
+        its derivatives along n_dir parameter directions; generalised_force: (n, 1 + n_dir)
+        or (n_s, n, 1 + n_dir), the force Q and its derivatives along the same directions.
+        Returns the same layout: column 0 is `absolute_state_derivative`, the others its
+        directional derivatives (the chain rule applied by hand to each step below, so
+        one explicit Runge-Kutta integration of this system yields the exact derivative
+        of the discrete trajectory).
+        """
+        n = self.n_joints
+        phi, phid = x[:, :n, 0], x[:, n:, 0]
+        dphi, dphid = x[:, :n, 1:], x[:, n:, 1:]
+        force, dforce = generalised_force[..., 0], generalised_force[..., 1:]
+        delta = phi[:, :, None] - phi[:, None, :]
+        d_cos = self.D * np.cos(delta)  # the inertia matrix H
+        d_sin = self.D * np.sin(delta)
+        phid_sq = phid * phid
+        cos_phi = np.cos(phi)
+        # Values (as in absolute_state_derivative).
+        rhs = force - (d_sin @ phid_sq[..., None])[..., 0] - self.gravity_moment * cos_phi
+        # Tangents. With dDelta_kl = dphi_k - dphi_l:
+        #   d(V)_k = sum_l Dc_kl dDelta_kl phid_l^2 + 2 Ds_kl phid_l dphid_l
+        #   d(H)_kl = -Ds_kl dDelta_kl,   d(g G cos phi) = -g G sin(phi) dphi
+        d_rhs = (
+            dforce
+            - (d_cos @ phid_sq[..., None]) * dphi
+            + d_cos @ (phid_sq[..., None] * dphi)
+            - 2.0 * (d_sin @ (phid[..., None] * dphid))
+            + (self.gravity_moment * np.sin(phi))[..., None] * dphi
+        )
+        if self.damping_abs is not None:
+            rhs = rhs - (self.damping_abs @ phid[..., None])[..., 0]
+            d_rhs = d_rhs - self.damping_abs @ dphid
+        inverse = np.linalg.inv(d_cos)
+        phidd = (inverse @ rhs[..., None])[..., 0]
+        # d(phidd) = H^-1 (d_rhs - dH phidd), with
+        # (dH phidd)_k = -(Ds phidd)_k dphi_k + (Ds (phidd o dphi))_k
+        dh_phidd = -(d_sin @ phidd[..., None]) * dphi + d_sin @ (phidd[..., None] * dphi)
+        d_phidd = inverse @ (d_rhs - dh_phidd)
+        value = np.concatenate([phid, phidd], axis=-1)[..., None]
+        tangent = np.concatenate([dphid, d_phidd], axis=-2)
+        return np.concatenate([value, tangent], axis=-1)
+
     @staticmethod
     def generalised_torque(tau: NDArray) -> NDArray:
         """Q_k = tau_k - tau_(k+1) (tau_n = 0): joint torques as forces conjugate to phi."""

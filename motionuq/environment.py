@@ -1,0 +1,63 @@
+"""Signed distances of the arm's links to the wall and to circular obstacles [m].
+
+Positive is clear, negative is a collision. The wall is a line through `point` with unit
+`normal` pointing into the allowed half-plane; a link segment is inside the half-plane iff
+both its end points are, so the wall distances are those of the moving joints and the
+tip. A link's distance to a circle is the distance from the circle's centre to the
+segment minus the radius (the distance to a convex set is continuously differentiable
+outside it, which SLSQP needs).
+
+All arithmetic is complex-step safe: the projection onto a segment is clamped with
+comparisons on the real part only, and lengths are sqrt of sums of squares (no abs).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+
+@dataclass(frozen=True)
+class Environment:
+    """A wall (point, unit normal; or None) and circles (centers (n_obs, 2), radii (n_obs,))."""
+
+    wall_point: NDArray | None
+    wall_normal: NDArray | None
+    centers: NDArray
+    radii: NDArray
+
+    @property
+    def n_obstacles(self) -> int:
+        return len(self.radii)
+
+    @property
+    def has_wall(self) -> bool:
+        return self.wall_normal is not None
+
+    def wall_distances(self, joints: NDArray) -> NDArray:
+        """Distances (..., n) of joints 1..n (the last is the tip) to the wall line.
+
+        joints: (..., n+1, 2) positions of the base, the joints and the tip [m].
+        """
+        if self.wall_normal is None:
+            return np.zeros((*joints.shape[:-2], 0), dtype=joints.dtype)
+        moving = joints[..., 1:, :] - self.wall_point
+        return moving[..., 0] * self.wall_normal[0] + moving[..., 1] * self.wall_normal[1]
+
+    def obstacle_distances(self, joints: NDArray) -> NDArray:
+        """Signed distances (..., n_links, n_obs) of every link segment to every circle."""
+        start = joints[..., :-1, None, :]  # (..., n, 1, 2)
+        along = joints[..., 1:, None, :] - start
+        to_center = self.centers - start  # (..., n, n_obs, 2)
+        length_sq = along[..., 0] ** 2 + along[..., 1] ** 2
+        s = (to_center[..., 0] * along[..., 0] + to_center[..., 1] * along[..., 1]) / length_sq
+        s = np.where(s.real < 0.0, 0.0, np.where(s.real > 1.0, 1.0, s))
+        gap = to_center - s[..., None] * along
+        return np.sqrt(gap[..., 0] ** 2 + gap[..., 1] ** 2) - self.radii
+
+    def point_obstacle_distances(self, points: NDArray) -> NDArray:
+        """Signed distances (..., n_obs) of points (..., 2) to every circle."""
+        gap = points[..., None, :] - self.centers
+        return np.sqrt(gap[..., 0] ** 2 + gap[..., 1] ** 2) - self.radii

@@ -1,0 +1,189 @@
+"""Uncertain forward dynamics by collocation (paper eqs. 11-12): one batched integration.
+
+The n_cp collocation samples of the uncertain parameters are n_cp arms; their forward
+dynamics (eq. 12) are integrated together as one stacked system by the fixed-step
+integrator (`motionuq.dynamics.integrate`), in absolute angles (cheaper right-hand side),
+and converted back to relative joint angles on the task grid.
+
+Derivatives with respect to the torque control points: the forward sensitivity equations
+are integrated with the states, by the same Runge-Kutta steps, along all
+n_dir = n_ctrl * n_joints control-point directions at once (real arithmetic, vectorised
+over samples and directions). That is the exact derivative of the discrete trajectory.
+The algebraic outputs (kinematics, distances, and downstream the gPC statistics) are
+then differentiated by the complex step: states are handed on as value + i h tangent
+(h = 1e-30), so Im(output) / h is each output's derivative to rounding error and Re its
+value. No finite differences of an integrator anywhere.
+
+Array layout, ensemble axis first: per-sample outputs are (n_s, n_t, k) for values and
+(n_s, n_dir, n_t, k) with directions.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cached_property
+
+import numpy as np
+from numpy.typing import NDArray
+
+from motionuq.controls import TorqueSpline
+from motionuq.dynamics.arm import PlanarArm
+from motionuq.dynamics.integrate import FixedStepIntegrator
+from motionuq.environment import Environment
+from motionuq.model import ArmFamily
+
+COMPLEX_STEP = 1e-30
+
+
+@dataclass(frozen=True)
+class SampleOutputs:
+    """Outputs of every sample on the grid (complex with directions, see module docstring).
+
+    states: [q, qd] relative (n_s, [n_dir,] n_t, 2n) [rad, rad/s]; joints: positions of the
+    base, joints and tip (..., n_t, n+1, 2) [m]; tip (..., n_t, 2) [m]; wall: distances of
+    joints 1..n to the wall (..., n_t, n) [m]; obstacles: link-circle signed distances
+    (..., n_t, n, n_obs) [m].
+    """
+
+    states: NDArray
+    joints: NDArray
+    wall: NDArray
+    obstacles: NDArray
+
+    @property
+    def tip(self) -> NDArray:
+        return self.joints[..., -1, :]
+
+    @property
+    def n_joints(self) -> int:
+        return self.states.shape[-1] // 2
+
+    @property
+    def q(self) -> NDArray:
+        return self.states[..., : self.n_joints]
+
+    @property
+    def qd(self) -> NDArray:
+        return self.states[..., self.n_joints :]
+
+
+class Propagator:
+    """Propagates torque plans through a batch of arms (the collocation samples).
+
+    family: the arms; theta (n_s, n_p): the samples of the uncertain parameters in
+    physical units (n_p = 0 with n_s = 1 for the nominal arm); grid (n_t,) [s].
+    """
+
+    def __init__(
+        self,
+        family: ArmFamily,
+        torque: TorqueSpline,
+        grid: NDArray,
+        theta: NDArray,
+        environment: Environment,
+        method: str = "rk45",
+        max_step: float | None = None,
+    ) -> None:
+        self.family = family
+        self.torque = torque
+        self.grid = np.asarray(grid, dtype=float)
+        self.theta = np.atleast_2d(np.asarray(theta, dtype=float))
+        params, x0 = (
+            family.batch(self.theta) if self.theta.shape[1] else family.nominal()
+        )
+        if not self.theta.shape[1] and self.theta.shape[0] != 1:
+            raise ValueError("a deterministic propagation has exactly one sample")
+        self.params = params
+        self.arm = PlanarArm(params)
+        self.x0 = x0
+        self.x0_absolute = PlanarArm.to_absolute(x0)
+        self.environment = environment
+        self.integrator = FixedStepIntegrator(self.grid, torque.breakpoints, method, max_step)
+        # Torque design matrices, computed once: on the stage times (n_steps, n_stages,
+        # n_ctrl) for the integrator and on the grid (n_t, n_ctrl) for objectives.
+        self.stage_design = torque.design_matrix(self.integrator.stage_times)
+        self.grid_design = torque.design_matrix(self.grid)
+
+    @property
+    def n_samples(self) -> int:
+        return self.x0.shape[0]
+
+    @property
+    def n_joints(self) -> int:
+        return self.family.n_joints
+
+    def outputs(self, control_points: NDArray, with_directions: bool = False) -> SampleOutputs:
+        """Every sample's outputs for the plan P (n_ctrl, n_joints).
+
+        with_directions: complex-step copies, one per control-point component (row-major
+        over P), so that d(output)/dP_d = Im(output[:, d]) / COMPLEX_STEP.
+        """
+        control_points = np.asarray(control_points, dtype=float)
+        if not with_directions:
+            forces = PlanarArm.generalised_torque(self.stage_design @ control_points)
+            absolute = self.integrator.integrate(
+                self.arm.absolute_state_derivative, self.x0_absolute, forces
+            )
+            # (n_t, n_s, 2n) -> (n_s, n_t, 2n)
+            states = np.moveaxis(PlanarArm.to_relative(absolute), 1, 0)
+            return self._derived(states, with_directions=False)
+        # Forward sensitivities: the state carries 1 + n_dir columns (value, tangents).
+        n = self.n_joints
+        forces = np.concatenate(
+            [(self.stage_design @ control_points)[..., None], self._torque_tangents], axis=-1
+        )
+        forces = np.einsum("kj,tsjd->tskd", self._to_generalised, forces)
+        x0 = np.zeros((self.n_samples, 2 * n, forces.shape[-1]))
+        x0[..., 0] = self.x0_absolute
+        absolute = self.integrator.integrate(
+            self.arm.absolute_state_derivative_with_tangents, x0, forces
+        )
+        relative = np.einsum("ab,tsbd->stda", self._to_relative, absolute)
+        # Complex representation (value + i h tangent) for the algebraic outputs below:
+        # their derivatives then follow by the complex step, exactly.
+        states = relative[:, :, 1:, :].transpose(0, 2, 1, 3) * (1j * COMPLEX_STEP)
+        states += relative[:, None, :, 0, :]
+        return self._derived(states, with_directions=True)
+
+    @property
+    def n_directions(self) -> int:
+        return self.torque.n_ctrl * self.n_joints
+
+    @cached_property
+    def _torque_tangents(self) -> NDArray:
+        """d tau / d P_d at the stage times, (n_steps, n_stages, n, n_dir), d = c*n + j."""
+        n = self.n_joints
+        tangents = np.einsum("tsc,jk->tsjck", self.stage_design, np.eye(n))
+        return tangents.reshape(*self.stage_design.shape[:2], n, self.n_directions)
+
+    @cached_property
+    def _to_generalised(self) -> NDArray:
+        """R (n, n): Q = R tau, Q_k = tau_k - tau_(k+1)."""
+        n = self.n_joints
+        return np.eye(n) - np.eye(n, k=1)
+
+    @cached_property
+    def _to_relative(self) -> NDArray:
+        """(2n, 2n) block-diagonal map [phi, phidot] -> [q, qd] (first differences)."""
+        n = self.n_joints
+        difference = np.eye(n) - np.eye(n, k=-1)
+        return np.kron(np.eye(2), difference)
+
+    def _derived(self, states: NDArray, with_directions: bool) -> SampleOutputs:
+        n = self.n_joints
+        lengths = self.params.lengths
+        lengths = lengths[:, None, None, :] if with_directions else lengths[:, None, :]
+        phi = np.cumsum(states[..., :n], axis=-1)
+        steps = np.stack([lengths * np.cos(phi), lengths * np.sin(phi)], axis=-1)
+        base = np.zeros((*steps.shape[:-2], 1, 2), dtype=steps.dtype)
+        joints = np.concatenate([base, np.cumsum(steps, axis=-2)], axis=-2)
+        return SampleOutputs(
+            states=states,
+            joints=joints,
+            wall=self.environment.wall_distances(joints),
+            obstacles=self.environment.obstacle_distances(joints),
+        )
+
+    def torque_on_grid(self, control_points: NDArray) -> NDArray:
+        """Torques (n_t, n_joints) [N m] on the grid."""
+        return self.grid_design @ np.asarray(control_points)
