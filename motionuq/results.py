@@ -1,0 +1,117 @@
+"""Plain records of what a command computed; `motionuq.storage` writes and reads them.
+
+Shapes use n_t grid times, n joints, n_b basis terms, n_cp collocation points, n_p
+uncertain parameters, n_obs obstacles, n_states = 2n ([q, qd]). Deterministic records
+have n_b = n_cp = 1, n_p = 0 and zero standard deviations.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+STATUSES = ("converged", "not-converged", "infeasible", "failed", "simulated")
+
+
+@dataclass
+class GpcRecord:
+    """The gPC expansion behind the statistics (paper eqs. 8, 15-16).
+
+    multi_indices (n_b, n_p); nodes (n_cp, n_p) standard collocation points; weights
+    (n_cp,) fit weights (ones for an unweighted fit); coefficients (n_b, n_t, n_states)
+    of the relative states; loo_error (n_t, n_states) leave-one-out error of each fit
+    (normalised, 0 where the output is constant); paths (n_p,) the parameter paths;
+    distributions (n_p,) their names; condition_number of the weighted collocation matrix.
+    """
+
+    multi_indices: NDArray
+    nodes: NDArray
+    weights: NDArray
+    coefficients: NDArray
+    loo_error: NDArray
+    paths: tuple[str, ...] = ()
+    distributions: tuple[str, ...] = ()
+    condition_number: float = 1.0
+
+
+@dataclass
+class PlanRecord:
+    """One plan and its statistics: the content of a result file (SPEC "Result file").
+
+    control_points (n_ctrl, n) [N m]; knots (n_ctrl + degree + 1,); time (n_t,) [s];
+    torque (n_t, n) [N m]; q_mean, q_std, qd_mean, qd_std (n_t, n); tip_mean, tip_std
+    (n_t, 2) [m]; terminal_error_mean, terminal_error_std (2,) [m] of
+    e = tip_ref - tip(t_f) (eqs. 19-20); wall_mean, wall_std (n_t, n) [m] distances of
+    joints 1..n to the wall; obstacle_mean, obstacle_std (n_t, n, n_obs) [m].
+    objective: each term's value and `total`; constraints: `max_violation` [m or rad]
+    (<= 0 feasible) and others; timing: `wall_seconds`, `function_evaluations`,
+    `gradient_evaluations`, `iterations`, ...; attrs: anything else to store as root
+    attributes (versions, problem hash, seed). sections: named groups of attrs
+    (`monte_carlo`, `certify`, `sobol`, ...) and arrays (name -> {attr or array}).
+    """
+
+    problem_yaml: str
+    status: str
+    message: str
+    control_points: NDArray
+    knots: NDArray
+    degree: int
+    time: NDArray
+    torque: NDArray
+    q_mean: NDArray
+    q_std: NDArray
+    qd_mean: NDArray
+    qd_std: NDArray
+    tip_mean: NDArray
+    tip_std: NDArray
+    terminal_error_mean: NDArray
+    terminal_error_std: NDArray
+    wall_mean: NDArray
+    wall_std: NDArray
+    obstacle_mean: NDArray
+    obstacle_std: NDArray
+    gpc: GpcRecord
+    objective: dict[str, float] = field(default_factory=dict)
+    constraints: dict[str, float] = field(default_factory=dict)
+    timing: dict[str, float] = field(default_factory=dict)
+    attrs: dict[str, Any] = field(default_factory=dict)
+    sections: dict[str, dict[str, Any]] = field(default_factory=dict)
+    created: str = ""
+
+    def __post_init__(self) -> None:
+        if self.status not in STATUSES:
+            raise ValueError(f"unknown status {self.status!r}; valid: {STATUSES}")
+
+    @property
+    def n_joints(self) -> int:
+        return int(np.shape(self.control_points)[1])
+
+
+@dataclass
+class ParetoPoint:
+    """One solved point of a sweep: its weight w on effort (1 - w on terminal variance)."""
+
+    index: int
+    weight: float
+    plan: PlanRecord
+
+    @property
+    def effort(self) -> float:
+        return float(self.plan.objective.get("effort", np.nan))
+
+    @property
+    def terminal_variance(self) -> float:
+        return float(self.plan.objective.get("terminal_variance", np.nan))
+
+
+@dataclass
+class ParetoRecord:
+    """A Pareto sweep: the resolved problem, the planned weights and the points solved so far."""
+
+    problem_yaml: str
+    weights: NDArray
+    points: dict[int, ParetoPoint] = field(default_factory=dict)
+    attrs: dict[str, Any] = field(default_factory=dict)
