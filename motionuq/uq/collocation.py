@@ -1,0 +1,192 @@
+"""Collocation point rules for LSCM (paper eqs. 11-16).
+
+``collocation_nodes(basis, n_cp, rule)`` returns standard points mu (n_cp, n_p) and the
+fit weights to pass to ``LSCMFit`` (None: unweighted):
+
+``gauss``
+    1-D only: the n_cp-point Gauss rule of the family; weights = the Gauss weights.
+``qr-gauss``
+    Candidates: the tensor Gauss grid with m points per variable,
+    m = max(order + 1, ceil(n_cp^(1/n_p))): the smallest grid that holds n_cp points and
+    whose full rule integrates every Psi_i Psi_j exactly (weighted normal matrix = I),
+    with m^n_p capped at 20000 (m reduced); if the cap leaves m < order + 1, the
+    candidates are 2^14 scrambled Sobol points (fixed seed) through the inverse CDF with
+    equal weights. Selection on the weighted basis matrix B = W^1/2 Psi(candidates):
+    (1) the first n_b points are the pivots of a column-pivoted QR of B^T
+    (``scipy.linalg.qr(pivoting=True)``), a well-conditioned square subset;
+    (2) the remaining n_cp - n_b points are added one at a time, each the candidate that
+    maximises det(M + b b^T) of the normal matrix M = sum_selected b_k b_k^T, i.e. the one
+    of largest weighted leverage b^T M^-1 b (greedy D-optimal design; M^-1 and the
+    leverages are updated by Sherman-Morrison). Ties go to the lowest candidate index,
+    so the rule is deterministic. Weights = the candidates' tensor Gauss weights.
+``sobol``
+    The first n_cp points of a scrambled Sobol sequence (``scipy.stats.qmc.Sobol``,
+    seeded from ``rng``) through each marginal's inverse CDF, the CDF clipped to
+    [1e-6, 1 - 1e-6] for unbounded marginals; unweighted (equal weights, returned None).
+``auto``
+    ``gauss`` in 1-D, ``qr-gauss`` otherwise.
+
+Weighted fit. With the Gauss weights the fit is a discrete projection: in 1-D with
+n_cp >= n_b Gauss points the weighted normal matrix is exactly the identity (the rule
+integrates Psi_i Psi_j of degree <= 2 order exactly) and the coefficients are Gauss
+quadratures of <f, Psi_j>. The unweighted fit (the paper's plain eq. 16) on the same
+nodes gives equal weight to tail nodes where |Psi_j| is large. Measured on the test
+functions of ``tests/test_uq_lscm.py`` (exp and cos of normal, uniform and beta
+variables, order 2-10, factor 3) the weighted fit is the more accurate one (see
+``docs/gpc.md`` for the numbers), so ``gauss`` and ``qr-gauss`` return their weights
+and ``LSCMFit`` uses them.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Mapping
+
+import numpy as np
+import scipy.linalg
+from numpy.typing import ArrayLike, NDArray
+from scipy.stats import qmc
+
+from motionuq.uq.basis import OrthonormalBasis
+from motionuq.uq.quadrature import tensor_gauss
+
+FloatArray = NDArray[np.float64]
+
+__all__ = ["COLLOCATION_RULES", "collocation_nodes", "condition_number"]
+
+MAX_CANDIDATES = 20000
+"""Largest tensor Gauss candidate grid of the ``qr-gauss`` rule."""
+SOBOL_CANDIDATES_LOG2 = 14
+"""log2 of the Sobol candidate count when the ``qr-gauss`` grid would be too coarse."""
+UNBOUNDED_CDF_CLIP = 1e-6
+"""Sobol points on unbounded marginals use CDF values in [clip, 1 - clip]."""
+
+_Nodes = tuple[FloatArray, FloatArray | None]
+
+
+def _sobol_uniform(d: int, n: int, rng: np.random.Generator) -> FloatArray:
+    """First n points of a scrambled Sobol sequence in [0, 1)^d, shape (n, d)."""
+    # random_base2 draws a power of two (no balance warning); a prefix of a scrambled
+    # Sobol sequence is still a low-discrepancy set.
+    m = max(0, math.ceil(math.log2(max(n, 1))))
+    return qmc.Sobol(d, scramble=True, rng=rng).random_base2(m)[:n]
+
+
+def _to_standard(basis: OrthonormalBasis, u: FloatArray) -> FloatArray:
+    """Standard points (n, n_p) of uniform points u (n, n_p) through the inverse CDFs."""
+    xi = np.empty_like(u)
+    for i, d in enumerate(basis.distribution.marginals):
+        ui = u[:, i]
+        if not d.is_bounded:
+            ui = np.clip(ui, UNBOUNDED_CDF_CLIP, 1.0 - UNBOUNDED_CDF_CLIP)
+        xi[:, i] = d.ppf(ui)
+    return xi
+
+
+def _gauss(basis: OrthonormalBasis, n_cp: int, rng: np.random.Generator | None) -> _Nodes:
+    if basis.n_p != 1:
+        raise ValueError(f"rule 'gauss' is 1-D only (n_p={basis.n_p}); use 'qr-gauss'")
+    nodes, weights = basis.families[0].gauss(n_cp)
+    return nodes[:, None], weights
+
+
+def _candidates(basis: OrthonormalBasis, n_cp: int) -> tuple[FloatArray, FloatArray]:
+    """Candidate points (N, n_p) and weights (N,) of the ``qr-gauss`` rule."""
+    n_p, order = basis.n_p, basis.order
+    # Measured (docs/gpc.md): the smallest admissible grid beats larger candidate sets
+    # (2x, 4x, 8x n_cp) and an order + 2 floor; sub-selection drops low-leverage points.
+    per_dim = max(order + 1, math.ceil(n_cp ** (1.0 / n_p) - 1e-9))
+    while per_dim**n_p > MAX_CANDIDATES:
+        per_dim -= 1
+    if per_dim >= order + 1 and per_dim**n_p >= n_cp:
+        return tensor_gauss(basis.distribution, per_dim)
+    rng = np.random.default_rng(0)
+    u = qmc.Sobol(n_p, scramble=True, rng=rng).random_base2(SOBOL_CANDIDATES_LOG2)
+    n_cand = u.shape[0]
+    return _to_standard(basis, u), np.full(n_cand, 1.0 / n_cand)
+
+
+def _select(weighted_design: FloatArray, n_b: int, n_cp: int) -> NDArray[np.intp]:
+    """Indices (n_cp,) of rows of B (N, n_b): pivoted QR for n_b, then greedy D-optimal."""
+    b = weighted_design
+    n_cand = b.shape[0]
+    if n_cp > n_cand:
+        raise ValueError(f"n_cp={n_cp} exceeds the {n_cand} candidate points")
+    _, pivots = scipy.linalg.qr(b.T, mode="r", pivoting=True)
+    selected = list(pivots[:n_b])
+    chosen = np.zeros(n_cand, dtype=bool)
+    chosen[selected] = True
+    m_inv = scipy.linalg.inv(b[selected].T @ b[selected])
+    # Weighted leverages l_k = b_k^T M^-1 b_k; adding row k multiplies det(M) by 1 + l_k.
+    leverage = np.sum((b @ m_inv) * b, axis=1)
+    for _ in range(n_cp - n_b):
+        score = np.where(chosen, -np.inf, leverage)
+        # Near-ties (symmetric grids) go to the lowest index, whatever the rounding of
+        # the BLAS in use.
+        top = score.max()
+        k = int(np.argmax(score >= top * (1.0 - 1e-9)))
+        chosen[k] = True
+        selected.append(k)
+        v = m_inv @ b[k]
+        denom = 1.0 + b[k] @ v
+        leverage -= (b @ v) ** 2 / denom
+        m_inv -= v[:, None] * (v / denom)[None, :]
+    return np.asarray(selected, dtype=np.intp)
+
+
+def _qr_gauss(basis: OrthonormalBasis, n_cp: int, rng: np.random.Generator | None) -> _Nodes:
+    candidates, weights = _candidates(basis, n_cp)
+    design = np.sqrt(weights)[:, None] * basis.evaluate(candidates)
+    index = np.sort(_select(design, basis.n_b, n_cp))
+    w = weights[index]
+    return candidates[index], w / w.sum()
+
+
+def _sobol(basis: OrthonormalBasis, n_cp: int, rng: np.random.Generator | None) -> _Nodes:
+    if rng is None:
+        raise ValueError("rule 'sobol' needs rng (a numpy.random.Generator) for scrambling")
+    return _to_standard(basis, _sobol_uniform(basis.n_p, n_cp, rng)), None
+
+
+def _auto(basis: OrthonormalBasis, n_cp: int, rng: np.random.Generator | None) -> _Nodes:
+    return (_gauss if basis.n_p == 1 else _qr_gauss)(basis, n_cp, rng)
+
+
+COLLOCATION_RULES: Mapping[
+    str, Callable[[OrthonormalBasis, int, np.random.Generator | None], _Nodes]
+] = {"auto": _auto, "gauss": _gauss, "qr-gauss": _qr_gauss, "sobol": _sobol}
+"""Rule name -> implementation (see the module docstring)."""
+
+
+def collocation_nodes(
+    basis: OrthonormalBasis,
+    n_cp: int,
+    rule: str = "auto",
+    rng: np.random.Generator | None = None,
+) -> tuple[FloatArray, FloatArray | None]:
+    """Collocation points mu (n_cp, n_p) in the standard variables and fit weights.
+
+    Returns (nodes (n_cp, n_p), weights (n_cp,) summing to 1, or None for an unweighted
+    fit); pass both to ``LSCMFit``. ``rng`` is needed by ``sobol`` only.
+    """
+    try:
+        implementation = COLLOCATION_RULES[rule]
+    except KeyError:
+        valid = ", ".join(sorted(COLLOCATION_RULES))
+        raise ValueError(f"unknown collocation rule {rule!r}; valid rules: {valid}") from None
+    if n_cp < basis.n_b:
+        raise ValueError(f"n_cp={n_cp} must be >= n_b={basis.n_b}")
+    if basis.n_p == 0:
+        return np.zeros((n_cp, 0)), None
+    return implementation(basis, n_cp, rng)
+
+
+def condition_number(
+    basis: OrthonormalBasis, nodes: ArrayLike, weights: ArrayLike | None = None
+) -> float:
+    """2-norm condition number of W^1/2 A, A = Psi(nodes) (n_cp, n_b) (eq. 15)."""
+    design = basis.evaluate(np.asarray(nodes, dtype=np.float64))
+    if weights is not None:
+        design = np.sqrt(np.asarray(weights, dtype=np.float64))[:, None] * design
+    s = scipy.linalg.svdvals(design)
+    return float(s[0] / s[-1]) if s[-1] > 0.0 else math.inf
