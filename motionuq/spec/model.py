@@ -1,0 +1,378 @@
+"""The resolved problem: frozen dataclasses with every default filled in.
+
+Units: lengths [m], masses [kg], inertias [kg m^2] (about the link's centre of mass), angles
+[rad], angular velocities [rad/s], time [s], torques [N m], viscous damping [N m s/rad],
+gravity [m/s^2] (acting along -y). Joint angles are relative (see motionuq.kinematics).
+
+Names of choices are tables here (INTEGRATION_METHODS, DISTRIBUTIONS, ...); other modules
+implement them and may extend the tables. ``docs/problem-file.md`` documents every field
+(a test keeps the two in step).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+
+DEFAULT_METHOD = "rk4"
+"""Default integration method name."""
+INTEGRATION_METHODS = ("rk4", "rk45", "dop853")
+"""Integration method names (numerics.method)."""
+DEFAULT_MAX_STEP: float | None = None
+"""Default largest integration step [s]; None = one step per task-grid interval (and knot)."""
+
+DISTRIBUTIONS: dict[str, tuple[str, ...]] = {
+    "uniform": ("low", "high"),
+    "normal": ("mean", "std"),
+    "beta": ("alpha", "beta", "low", "high"),
+    "gamma": ("shape", "scale", "loc"),
+}
+"""Distribution name -> its parameters, in order (each with an Askey-scheme basis)."""
+DISTRIBUTION_DEFAULTS: dict[str, dict[str, float]] = {"gamma": {"loc": 0.0}}
+"""Optional distribution parameters and their defaults."""
+
+COLLOCATION_RULES = ("gauss", "qr-gauss", "sobol")
+"""Collocation rule names; the uq module implements them."""
+DEFAULT_COLLOCATION_RULE = "auto"
+"""Rule name that lets the uq module choose."""
+
+SYSTEM_KINDS = ("planar-serial",)
+OBSTACLE_SHAPES = ("circle",)
+CONSTRAINT_MODES = ("sigma", "worst-case")
+TERMINAL_MODES = ("mean", "none")
+WARM_STARTS = ("deterministic", "none")
+
+SCALAR_PARAMETERS = ("payload_mass", "gravity")
+"""Uncertain-parameter paths without an index."""
+LINK_PARAMETERS = ("length", "mass", "com", "inertia")
+"""Fields of ``links.I.FIELD`` that may be uncertain."""
+JOINT_PARAMETERS = ("joint_damping", "q0", "qd0")
+"""Per-joint vectors whose entries ``NAME.I`` may be uncertain."""
+
+MAX_PROPAGATION_ELEMENTS = 200_000_000
+"""Largest accepted n_b * n_cp * time_points * (2 * n_joints): the number of floats of one
+propagation's state samples and coefficients, about 1.6 GB in float64."""
+NONPHYSICAL_PROBABILITY = 1e-9
+"""Largest accepted probability that an uncertain parameter takes a non-physical value."""
+
+
+def _zeros(n: int) -> tuple[float, ...]:
+    return (0.0,) * n
+
+
+@dataclass(frozen=True)
+class Link:
+    """One rigid link: length [m], mass [kg], centre of mass [m] from its proximal joint along
+    the link (default length/2), inertia [kg m^2] about the centre of mass (default
+    mass*length**2/12, a uniform rod)."""
+
+    length: float
+    mass: float
+    com: float = None  # type: ignore[assignment]  # filled in __post_init__
+    inertia: float = None  # type: ignore[assignment]  # filled in __post_init__
+
+    def __post_init__(self) -> None:
+        if self.com is None:
+            object.__setattr__(self, "com", self.length / 2.0)
+        if self.inertia is None:
+            object.__setattr__(self, "inertia", self.mass * self.length**2 / 12.0)
+
+
+@dataclass(frozen=True, kw_only=True)
+class System:
+    """A planar serial arm of revolute joints in a vertical plane, gravity [m/s^2] along -y,
+    a point payload [kg] at the tip and viscous joint damping [N m s/rad] (default zeros)."""
+
+    kind: str = "planar-serial"
+    gravity: float = 9.81
+    links: tuple[Link, ...]
+    payload_mass: float = 0.0
+    joint_damping: tuple[float, ...] = None  # type: ignore[assignment]  # zeros per joint
+
+    def __post_init__(self) -> None:
+        if self.joint_damping is None:
+            object.__setattr__(self, "joint_damping", _zeros(len(self.links)))
+
+    @property
+    def n_joints(self) -> int:
+        """Number of joints (= links)."""
+        return len(self.links)
+
+    @property
+    def lengths(self) -> tuple[float, ...]:
+        """Link lengths [m], shape (n_joints,)."""
+        return tuple(link.length for link in self.links)
+
+
+@dataclass(frozen=True)
+class UncertainParameter:
+    """One uncertain parameter: its path (``payload_mass``, ``links.1.length``, ``q0.0``), a
+    distribution name from DISTRIBUTIONS and all its parameters (defaults filled in).
+    ``line`` is where the file gave it (not part of equality)."""
+
+    path: str
+    distribution: str
+    params: dict[str, float] = field(hash=False)
+    line: int | None = field(default=None, compare=False)
+
+
+@dataclass(frozen=True)
+class Collocation:
+    """Least-squares collocation: n_cp = ceil(factor * n_b) points chosen by ``rule``."""
+
+    factor: float = 3.0
+    rule: str = DEFAULT_COLLOCATION_RULE
+
+
+@dataclass(frozen=True)
+class Truncation:
+    """Basis truncation: multi-indices with q-norm <= order (q_norm = 1 is total degree) and
+    at most ``max_interaction`` non-zero entries (None = no limit)."""
+
+    q_norm: float = 1.0
+    max_interaction: int | None = None
+
+
+@dataclass(frozen=True, kw_only=True)
+class Uncertainty:
+    """gPC settings: total polynomial order p_o, collocation, the uncertain parameters (in file
+    order) and the basis truncation."""
+
+    order: int = 5
+    collocation: Collocation = field(default_factory=Collocation)
+    parameters: tuple[UncertainParameter, ...]
+    truncation: Truncation = field(default_factory=Truncation)
+
+    @property
+    def n_parameters(self) -> int:
+        """Number of uncertain parameters n_p."""
+        return len(self.parameters)
+
+    @property
+    def paths(self) -> tuple[str, ...]:
+        """Paths of the uncertain parameters, in order."""
+        return tuple(parameter.path for parameter in self.parameters)
+
+
+@dataclass(frozen=True, kw_only=True)
+class Task:
+    """Move from (q0 [rad], qd0 [rad/s]) to (qf, qdf) in ``duration`` [s]; objective sums,
+    constraints and output live on a grid of ``time_points`` equally spaced instants."""
+
+    duration: float
+    q0: tuple[float, ...]
+    qd0: tuple[float, ...] = None  # type: ignore[assignment]  # zeros per joint
+    qf: tuple[float, ...]
+    qdf: tuple[float, ...] = None  # type: ignore[assignment]  # zeros per joint
+    time_points: int = 101
+
+    def __post_init__(self) -> None:
+        if self.qd0 is None:
+            object.__setattr__(self, "qd0", _zeros(len(self.q0)))
+        if self.qdf is None:
+            object.__setattr__(self, "qdf", _zeros(len(self.qf)))
+
+
+@dataclass(frozen=True, kw_only=True)
+class Controls:
+    """Torques [N m] as B-splines of ``degree`` with ``control_points`` per joint;
+    ``torque_limits[j] = (low, high)`` for joint j (+-inf = unbounded); ``initial`` optional
+    initial control points, shape (control_points, n_joints)."""
+
+    degree: int = 3
+    control_points: int = 12
+    torque_limits: tuple[tuple[float, float], ...]
+    initial: tuple[tuple[float, ...], ...] | None = None
+
+
+@dataclass(frozen=True)
+class Wall:
+    """Half-plane {x : (x - point) . normal >= 0} every link must stay in; point [m], normal
+    of unit length (normalised on load)."""
+
+    point: tuple[float, float]
+    normal: tuple[float, float]
+
+
+@dataclass(frozen=True)
+class Circle:
+    """Circular obstacle: center [m], radius [m]."""
+
+    center: tuple[float, float]
+    radius: float
+
+
+@dataclass(frozen=True)
+class Environment:
+    """Optional wall and obstacles the arm must avoid."""
+
+    wall: Wall | None = None
+    obstacles: tuple[Circle, ...] = ()
+
+
+@dataclass(frozen=True)
+class Objective:
+    """Weights (>= 0, not all zero) of the scalarised objective terms: effort (5) [N^2 m^2],
+    terminal variance (20) [m^2], terminal mean error [m^2], power [W^2]."""
+
+    effort: float = 1.0
+    terminal_variance: float = 0.0
+    terminal_mean_error: float = 0.0
+    power: float = 0.0
+
+
+@dataclass(frozen=True)
+class Constraints:
+    """How statistical constraints are imposed: mean - sigma_factor*std (mode "sigma") or the
+    minimum over the support ("worst-case"; unbounded inputs are cut to the central box
+    holding ``coverage`` probability); terminal conditions on the mean or none."""
+
+    sigma_factor: float = 1.0
+    mode: str = "sigma"
+    coverage: float = 0.999
+    terminal: str = "mean"
+
+
+@dataclass(frozen=True)
+class Solver:
+    """SLSQP settings: iterations, tolerance, deterministic warm start, number of starts."""
+
+    max_iterations: int = 300
+    tolerance: float = 1e-8
+    warm_start: str = "deterministic"
+    starts: int = 1
+
+
+@dataclass(frozen=True)
+class Numerics:
+    """Integration method, largest step [s] (None = one step per grid interval and knot) and
+    the seed of random choices (collocation points, extra starts)."""
+
+    method: str = DEFAULT_METHOD
+    max_step: float | None = DEFAULT_MAX_STEP
+    seed: int = 0
+
+
+def split_parameter_path(path: str) -> tuple[str, int | None, str | None]:
+    """``links.1.length`` -> ("links", 1, "length"); ``q0.0`` -> ("q0", 0, None);
+    ``gravity`` -> ("gravity", None, None). ValueError, with the valid forms, otherwise.
+    Index ranges are not checked here."""
+    parts = path.split(".")
+    head = parts[0]
+    valid = (
+        "valid paths: payload_mass, gravity, links.I.{length|mass|com|inertia}, "
+        "joint_damping.I, q0.I, qd0.I"
+    )
+    if head in SCALAR_PARAMETERS and len(parts) == 1:
+        return head, None, None
+    if head in JOINT_PARAMETERS or head == "links":
+        expected = 3 if head == "links" else 2
+        if len(parts) != expected or not parts[1].isdecimal() or not parts[1].isascii():
+            raise ValueError(f"not a parameter path: {path!r}; {valid}")
+        index = int(parts[1])
+        if str(index) != parts[1]:
+            raise ValueError(f"write the index of {path!r} without leading zeros")
+        if head == "links":
+            if parts[2] not in LINK_PARAMETERS:
+                raise ValueError(
+                    f"links have no parameter {parts[2]!r}; valid: {', '.join(LINK_PARAMETERS)}"
+                )
+            return head, index, parts[2]
+        return head, index, None
+    raise ValueError(f"not a parameter path: {path!r}; {valid}")
+
+
+@dataclass(frozen=True, kw_only=True)
+class Problem:
+    """A resolved problem file. ``source`` (file path) and ``overrides`` (``key.path=value``
+    texts applied on load) record where it came from and are not part of equality."""
+
+    name: str
+    system: System
+    task: Task
+    controls: Controls
+    environment: Environment = field(default_factory=Environment)
+    objective: Objective = field(default_factory=Objective)
+    constraints: Constraints = field(default_factory=Constraints)
+    solver: Solver = field(default_factory=Solver)
+    numerics: Numerics = field(default_factory=Numerics)
+    uncertainty: Uncertainty | None = None
+    source: str | None = field(default=None, compare=False)
+    overrides: tuple[str, ...] = field(default=(), compare=False)
+
+    @property
+    def n_joints(self) -> int:
+        """Number of joints (= links)."""
+        return self.system.n_joints
+
+    @property
+    def is_uncertain(self) -> bool:
+        """True when at least one parameter is uncertain."""
+        return self.uncertainty is not None and len(self.uncertainty.parameters) > 0
+
+    def nominal_value(self, path: str) -> float:
+        """The value the file gives the parameter at ``path`` (``links.1.length``) [its unit].
+
+        KeyError for a path that is not a parameter of this problem.
+        """
+        try:
+            head, index, link_field = split_parameter_path(path)
+        except ValueError as error:
+            raise KeyError(str(error)) from None
+        if index is None:
+            return float(getattr(self.system, head))
+        if index >= self.n_joints:
+            raise KeyError(f"{path!r}: index {index} outside 0..{self.n_joints - 1}")
+        if head == "links":
+            return float(getattr(self.system.links[index], link_field))
+        if head == "joint_damping":
+            return float(self.system.joint_damping[index])
+        return float(getattr(self.task, head)[index])
+
+    def with_values(self, values: Mapping[str, float]) -> Problem:
+        """A copy with the parameters at the given paths set to the given values (e.g. one
+        sample of the uncertain inputs); the resolved com and inertia do not follow a new
+        length or mass. KeyError for an unknown path."""
+        system, task = self.system, self.task
+        for path, value in values.items():
+            self.nominal_value(path)  # checks the path
+            head, index, link_field = split_parameter_path(path)
+            value = float(value)
+            if index is None:
+                system = dataclasses.replace(system, **{head: value})
+            elif head == "links":
+                links = list(system.links)
+                links[index] = dataclasses.replace(links[index], **{link_field: value})
+                system = dataclasses.replace(system, links=tuple(links))
+            elif head == "joint_damping":
+                damping = list(system.joint_damping)
+                damping[index] = value
+                system = dataclasses.replace(system, joint_damping=tuple(damping))
+            else:
+                vector = list(getattr(task, head))
+                vector[index] = value
+                task = dataclasses.replace(task, **{head: tuple(vector)})
+        return dataclasses.replace(self, system=system, task=task)
+
+
+def total_degree_basis_size(n_parameters: int, order: int) -> int:
+    """n_b = (n_p + p_o)! / (n_p! p_o!), the size of the total-degree basis; an upper bound of
+    the basis size under a q-norm or interaction truncation."""
+    return math.comb(n_parameters + order, order)
+
+
+def collocation_size(n_b: int, factor: float) -> int:
+    """n_cp = ceil(factor * n_b), the number of collocation points; the product is rounded to
+    9 decimals first so that e.g. 1.1 * 10 gives 11, not 12."""
+    return math.ceil(round(factor * n_b, 9))
+
+
+def propagation_size(problem: Problem) -> tuple[int, int]:
+    """(n_b, n_cp) of a problem from the total-degree count: (1, 1) when deterministic."""
+    uncertainty = problem.uncertainty
+    if uncertainty is None or not uncertainty.parameters:
+        return 1, 1
+    n_b = total_degree_basis_size(uncertainty.n_parameters, uncertainty.order)
+    return n_b, collocation_size(n_b, uncertainty.collocation.factor)
