@@ -52,7 +52,7 @@ class LSCMFit:
         if n_cp < basis.n_b:
             raise ValueError(f"n_cp={n_cp} collocation points < n_b={basis.n_b} basis terms")
         if weights is None:
-            w = np.ones(n_cp)
+            w = np.full(n_cp, 1.0 / n_cp)
         else:
             w = np.asarray(weights, dtype=np.float64)
             if w.shape != (n_cp,):

@@ -1,0 +1,104 @@
+"""Collocation rules and tensor Gauss quadrature."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from motionuq.uq import (
+    COLLOCATION_RULES,
+    JointDistribution,
+    LSCMFit,
+    OrthonormalBasis,
+    collocation_nodes,
+    make_distribution,
+    tensor_gauss,
+)
+from motionuq.uq.collocation import UNBOUNDED_CDF_CLIP
+
+UNIFORM = make_distribution("uniform", {"low": 0.5, "high": 1.5})
+NORMAL = make_distribution("normal", {"mean": 0.0, "std": 1.0})
+GAMMA = make_distribution("gamma", {"shape": 3.0, "scale": 1.0})
+
+
+def _basis(marginals: list, order: int) -> OrthonormalBasis:
+    return OrthonormalBasis.total_degree(JointDistribution(marginals), order)
+
+
+def test_tensor_gauss_is_exact_for_polynomials_of_degree_2n_minus_1() -> None:
+    joint = JointDistribution([UNIFORM, NORMAL])
+    nodes, weights = tensor_gauss(joint, [2, 3])
+    assert nodes.shape == (6, 2)
+    # E[xi1^2] = 1/3, E[xi2^4] = 3; a 2-point rule is exact to degree 3 in xi1, a 3-point
+    # one to degree 5 in xi2: rounding only.
+    np.testing.assert_allclose(weights @ (nodes[:, 0] ** 2 * nodes[:, 1] ** 4), 1.0, rtol=1e-13)
+    np.testing.assert_allclose(weights @ (nodes[:, 0] ** 3 * nodes[:, 1] ** 5), 0.0, atol=1e-14)
+    np.testing.assert_allclose(weights.sum(), 1.0, rtol=1e-15)
+
+
+@pytest.mark.parametrize("rule", ["auto", "gauss", "qr-gauss", "sobol"])
+def test_rules_return_points_in_the_support(rule: str) -> None:
+    basis = _basis([GAMMA], 4)
+    nodes, weights = collocation_nodes(basis, 15, rule, rng=np.random.default_rng(0))
+    assert nodes.shape == (15, 1)
+    assert np.all(nodes > 0.0) and np.unique(nodes).size == 15
+    if weights is not None:
+        assert weights.shape == (15,) and np.all(weights > 0)
+        np.testing.assert_allclose(weights.sum(), 1.0, rtol=1e-14)
+
+
+def test_gauss_rule_is_the_gauss_rule_and_1d_only() -> None:
+    basis = _basis([NORMAL], 3)
+    nodes, weights = collocation_nodes(basis, 12, "gauss")
+    expected_nodes, expected_weights = NORMAL.family.gauss(12)
+    np.testing.assert_array_equal(nodes[:, 0], expected_nodes)
+    np.testing.assert_array_equal(weights, expected_weights)
+    with pytest.raises(ValueError, match="1-D only"):
+        collocation_nodes(_basis([NORMAL, UNIFORM], 2), 18, "gauss")
+
+
+def test_qr_gauss_is_deterministic_and_from_the_tensor_grid() -> None:
+    basis = _basis([UNIFORM, NORMAL, GAMMA], 3)
+    first = collocation_nodes(basis, 3 * basis.n_b, "qr-gauss")
+    second = collocation_nodes(basis, 3 * basis.n_b, "qr-gauss")
+    np.testing.assert_array_equal(first[0], second[0])
+    np.testing.assert_array_equal(first[1], second[1])
+    assert np.unique(first[0], axis=0).shape[0] == 3 * basis.n_b
+    # Every coordinate is a node of that variable's Gauss rule (a grid point).
+    # m = max(order + 1, ceil(n_cp^(1/3))) = max(4, ceil(60^(1/3))) = 4 points per variable.
+    grid, _ = tensor_gauss(basis.distribution, 4)
+    for i in range(3):
+        assert np.all(np.isin(first[0][:, i], grid[:, i]))
+
+
+def test_qr_gauss_falls_back_to_sobol_candidates_in_many_dimensions() -> None:
+    # 10 parameters at order 2 need 3^10 = 59049 grid points > 20000: Sobol candidates.
+    basis = _basis([UNIFORM, NORMAL] * 5, 2)
+    nodes, weights = collocation_nodes(basis, 2 * basis.n_b, "qr-gauss")
+    assert nodes.shape == (2 * basis.n_b, 10)
+    assert weights is not None
+    np.testing.assert_allclose(weights, 1.0 / nodes.shape[0], rtol=1e-14)
+    fit = LSCMFit(basis, nodes, weights)
+    # A D-optimal subset of 16384 quasi-random candidates: measured cond 20.
+    assert fit.condition_number < 50
+
+
+def test_sobol_rule_needs_rng_is_reproducible_and_clips_unbounded_tails() -> None:
+    basis = _basis([NORMAL, UNIFORM], 3)
+    with pytest.raises(ValueError, match="rng"):
+        collocation_nodes(basis, 30, "sobol")
+    a, w = collocation_nodes(basis, 30, "sobol", rng=np.random.default_rng(5))
+    b, _ = collocation_nodes(basis, 30, "sobol", rng=np.random.default_rng(5))
+    assert w is None
+    np.testing.assert_array_equal(a, b)
+    limit = NORMAL.ppf(1.0 - UNBOUNDED_CDF_CLIP)
+    assert np.all(np.abs(a[:, 0]) <= limit) and np.all(np.abs(a[:, 1]) <= 1.0)
+
+
+def test_bad_rule_and_too_few_points() -> None:
+    basis = _basis([UNIFORM], 3)
+    with pytest.raises(ValueError, match="valid rules: auto, gauss, qr-gauss, sobol"):
+        collocation_nodes(basis, 12, "lhs")
+    with pytest.raises(ValueError, match="n_cp=3 must be >= n_b=4"):
+        collocation_nodes(basis, 3)
+    assert set(COLLOCATION_RULES) == {"auto", "gauss", "qr-gauss", "sobol"}
