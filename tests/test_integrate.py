@@ -1,0 +1,264 @@
+"""Fixed-step Runge-Kutta integration (motionuq.dynamics.integrate) against the reference.
+
+The "paper arm": two unit links of unit mass, a tip payload U[0.5, 1.5] (18 samples),
+gravity 1, t_f = 1.5 s, a 101-point grid, the paper task's start q0 = (pi/6, pi/6) at rest,
+and a cubic clamped torque spline of 12 control points drawn in [-5, 5] N m.
+"""
+
+from __future__ import annotations
+
+import functools
+
+import numpy as np
+import pytest
+
+from motionuq.controls import TorqueSpline
+from motionuq.dynamics.arm import ArmParameters, PlanarArm
+from motionuq.dynamics.integrate import TABLEAUS, FixedStepIntegrator, step_nodes
+from motionuq.dynamics.reference import reference_trajectory
+from motionuq.errors import SimulationError
+
+DURATION = 1.5
+GRID = np.linspace(0.0, DURATION, 101)
+SPLINE = TorqueSpline(DURATION, degree=3, n_ctrl=12)
+INTERIOR_KNOTS = SPLINE.breakpoints[1:-1]
+N_SAMPLES = 18
+
+
+@functools.cache
+def paper_case(seed: int):
+    """Arm, initial states, control points and two references (default and tight)."""
+    params = ArmParameters.broadcast(
+        N_SAMPLES, [1.0, 1.0], [1.0, 1.0], payload=np.linspace(0.5, 1.5, N_SAMPLES), gravity=1.0
+    )
+    arm = PlanarArm(params)
+    x0 = np.tile([np.pi / 6, np.pi / 6, 0.0, 0.0], (N_SAMPLES, 1))
+    control_points = np.random.default_rng(seed).uniform(-5.0, 5.0, (SPLINE.n_ctrl, 2))
+    torque = SPLINE.spline(control_points)
+    reference = reference_trajectory(arm, torque, x0, GRID)  # rtol 1e-10: the product's
+    tight = reference_trajectory(arm, torque, x0, GRID, rtol=1e-13, atol=1e-13)
+    return arm, x0, control_points, reference, tight
+
+
+def fixed_step(seed: int, method: str, max_step: float | None) -> np.ndarray:
+    arm, x0, control_points, _, _ = paper_case(seed)
+    integrator = FixedStepIntegrator(GRID, INTERIOR_KNOTS, method, max_step)
+    torques = SPLINE.design_matrix(integrator.stage_times) @ control_points
+    return integrator.integrate(arm.state_derivative, x0, torques)
+
+
+# ---------------------------------------------------------------------------- tableaus
+
+
+@pytest.mark.parametrize("method", sorted(TABLEAUS))
+def test_tableau_consistency(method):
+    tab = TABLEAUS[method]
+    assert tab.a.shape == (tab.n_stages, tab.n_stages)
+    assert np.all(np.triu(tab.a) == 0)  # explicit
+    # Order >= 1 needs sum(b) = 1; row sums of a equal c for the stage times passed to
+    # the caller to be the times the stages are really evaluated at. Rational
+    # coefficients in floating point: a few ulps.
+    np.testing.assert_allclose(tab.b.sum(), 1.0, rtol=1e-14, atol=1e-14)
+    np.testing.assert_allclose(tab.a.sum(axis=1), tab.c, rtol=1e-13, atol=1e-13)
+    # Order >= 2 and >= 3 conditions, same rounding argument.
+    np.testing.assert_allclose(tab.b @ tab.c, 0.5, rtol=1e-13, atol=1e-13)
+    np.testing.assert_allclose(tab.b @ tab.c**2, 1 / 3, rtol=1e-13, atol=1e-13)
+    np.testing.assert_allclose(tab.b @ tab.a @ tab.c, 1 / 6, rtol=1e-13, atol=1e-13)
+
+
+def test_unknown_method_lists_valid_names():
+    with pytest.raises(ValueError, match=r"unknown integration method 'euler'.*dop853"):
+        FixedStepIntegrator(GRID, None, "euler")
+
+
+# ---------------------------------------------------------------------------- step nodes
+
+
+@pytest.mark.parametrize("max_step", [None, 0.015, 0.004, 0.001])
+def test_step_nodes_merge_grid_and_knots(max_step):
+    nodes, grid_index = step_nodes(GRID, SPLINE.breakpoints, max_step)
+    steps = np.diff(nodes)
+    assert np.all(steps > 0)
+    # Grid times are step boundaries exactly (bitwise), so outputs need no interpolation.
+    np.testing.assert_array_equal(nodes[grid_index], GRID)
+    # Every knot is a step boundary (to rounding of linspace), so no step straddles one.
+    for knot in SPLINE.breakpoints:
+        assert np.min(np.abs(nodes - knot)) <= 4 * np.finfo(float).eps * DURATION
+    if max_step is not None:
+        # A step can exceed max_step only by the rounding of an even split (1e-12 rel).
+        assert steps.max() <= max_step * (1 + 1e-12)
+        # ...and the split is minimal: one fewer sub-step per interval would be too long.
+        merged = np.unique(np.concatenate([GRID, INTERIOR_KNOTS]))
+        expected = sum(int(np.ceil(w / max_step - 1e-9)) for w in np.diff(merged))
+        assert len(steps) == expected
+    else:
+        assert len(steps) == len(GRID) - 1 + len(INTERIOR_KNOTS) - np.sum(
+            np.isin(INTERIOR_KNOTS, GRID)
+        )
+
+
+def test_step_nodes_drop_near_duplicates_and_outside_points():
+    grid = np.linspace(0.0, 1.0, 11)
+    nodes, grid_index = step_nodes(grid, np.array([-0.5, 0.3 + 1e-12, 0.35, 2.0]), None)
+    # 0.3 + 1e-12 is within 1e-9 of a grid time (dropped: no 1e-12 s step), -0.5 and 2.0
+    # lie outside the grid; only 0.35 is added.
+    np.testing.assert_array_equal(nodes, np.sort(np.append(grid, 0.35)))
+    np.testing.assert_array_equal(nodes[grid_index], grid)
+
+
+def test_an_evenly_divisible_interval_is_not_over_split():
+    nodes, _ = step_nodes(np.array([0.0, 1.0]), np.empty(0), 0.25)
+    np.testing.assert_array_equal(nodes, [0.0, 0.25, 0.5, 0.75, 1.0])
+
+
+@pytest.mark.parametrize("method", sorted(TABLEAUS))
+def test_outputs_land_on_grid_times(method):
+    """x' = t^3 is integrated exactly by every method (order >= 4): x = t^4 / 4."""
+    grid = np.array([0.0, 0.1, 0.35, 0.4, 1.0])
+    integrator = FixedStepIntegrator(grid, np.array([0.2, 0.7]), method, max_step=0.13)
+    times = integrator.stage_times[..., None]  # input u = t at every stage, shape (.., 1)
+    out = integrator.integrate(lambda x, t: np.broadcast_to(t**3, x.shape), np.zeros(1), times)
+    assert out.shape == (len(grid), 1)
+    # Exact quadrature of a cubic: only rounding of ~30 steps remains (1e-15 absolute);
+    # an output recorded one step early or late would be off by ~1e-3.
+    np.testing.assert_allclose(out[:, 0], grid**4 / 4, rtol=1e-13, atol=1e-15)
+
+
+# ---------------------------------------------------------------------------- accuracy
+
+
+RK45_REQUIREMENT_REASON = (
+    "known gap: rk45 with max_step None (one step per grid interval and knot, h <= 15 ms) "
+    "misses the product's 1e-6 agreement for this torque: max |error| 5.5e-5 on qd2 of "
+    "sample 4 at t = 1.455 s (63 entries > 1e-6, samples 0-6, states up to 14 rad/s); "
+    "max_step = 0.01 meets it (5.5e-7). The default step is too long; the tableau is "
+    "right (order 5 observed in test_convergence_order)"
+)
+
+
+@pytest.mark.parametrize(
+    "seed",
+    [
+        0,
+        1,
+        2,
+        pytest.param(34, marks=pytest.mark.xfail(strict=True, reason=RK45_REQUIREMENT_REASON)),
+    ],
+)
+def test_rk45_default_step_meets_reference_requirement(seed):
+    """Product requirement: rk45 at max_step None agrees with a solve_ivp DOP853 reference
+    at rtol 1e-10 to within 1e-6 on the grid, every state of every sample."""
+    _, _, _, reference, _ = paper_case(seed)
+    states = fixed_step(seed, "rk45", None)
+    # The requirement is an absolute 1e-6 on every state (angles in rad, rates in rad/s);
+    # rtol 0 so that large rates get no extra allowance. The reference's own error
+    # (~5e-9, see test_reference_accuracy) is negligible against it.
+    np.testing.assert_allclose(states, reference, rtol=0, atol=1e-6)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_dop853_matches_tight_reference(seed):
+    _, _, _, _, tight = paper_case(seed)
+    states = fixed_step(seed, "dop853", None)
+    # Compared with a rtol-1e-13 reference, because the rtol-1e-10 one is itself only
+    # ~5e-9 accurate on these states (test_reference_accuracy). Observed error of the
+    # 8th-order method here: ~1e-11; 1e-9 is the asked bound.
+    np.testing.assert_allclose(states, tight, rtol=0, atol=1e-9)
+
+
+def test_reference_accuracy():
+    """The default reference (rtol 1e-10) against a tighter one: the error budget it leaves."""
+    _, _, _, reference, tight = paper_case(0)
+    # Local tolerance 1e-10 relative on states up to ~10 accumulates over ~100 steps to a
+    # few 1e-9; 1e-8 bounds it and keeps it 100x below the 1e-6 requirement it checks.
+    np.testing.assert_allclose(reference, tight, rtol=0, atol=1e-8)
+
+
+@pytest.mark.parametrize(("method", "min_ratio"), [("rk4", 12.0), ("rk45", 24.0)])
+def test_convergence_order(method, min_ratio):
+    """Halving max_step cuts the error by ~2^order (16 for rk4, 32 for rk45).
+
+    Seed 34 is the most demanding torque of the set (rates up to 14 rad/s), so even rk45's
+    finest error (~7e-9) stays far above the tight reference's (~1e-12).
+    """
+    _, _, _, _, tight = paper_case(34)
+    errors = np.array(
+        [np.max(np.abs(fixed_step(34, method, h) - tight)) for h in (0.015, 0.0075, 0.00375)]
+    )
+    ratios = errors[:-1] / errors[1:]
+    # Asymptotic ratios are 16 / 32; the thresholds 12 / 24 leave room for the
+    # pre-asymptotic first halving, yet an order lower by one (8 / 16) fails them.
+    assert np.all(ratios > min_ratio), (errors, ratios)
+    assert errors[-1] > 1e-10  # still above the reference's own error: ratios mean something
+
+
+def test_absolute_form_integrates_to_the_same_trajectory():
+    """The planner integrates [phi, phidot] with Q = S^T tau; mapped back it is the same."""
+    arm, x0, control_points, _, _ = paper_case(0)
+    integrator = FixedStepIntegrator(GRID, INTERIOR_KNOTS, "rk45", None)
+    torques = SPLINE.design_matrix(integrator.stage_times) @ control_points
+    relative = integrator.integrate(arm.state_derivative, x0, torques)
+    absolute = integrator.integrate(
+        arm.absolute_state_derivative, arm.to_absolute(x0), arm.generalised_torque(torques)
+    )
+    # Same method, same steps, algebraically equal right-hand sides: only rounding of
+    # ~1e-15 per step amplified by the dynamics over 108 steps (observed ~4e-14).
+    np.testing.assert_allclose(arm.to_relative(absolute), relative, rtol=1e-11, atol=1e-11)
+
+
+def test_complex_step_through_integration_matches_finite_differences():
+    """d x(t) / d P_cj by complex step (the planner's gradients) equals central differences."""
+    arm, x0, control_points, _, _ = paper_case(0)
+    integrator = FixedStepIntegrator(GRID, INTERIOR_KNOTS, "rk45", None)
+    design = SPLINE.design_matrix(integrator.stage_times)
+    perturbation = np.zeros_like(control_points)
+    perturbation[5, 1] = 1.0  # an interior control point of the elbow torque
+    step_complex, step_fd = 1e-20, 1e-4
+
+    def run(points):
+        return integrator.integrate(arm.state_derivative, x0.astype(points.dtype),
+                                    design @ points)
+
+    derivative = run(control_points + 1j * step_complex * perturbation).imag / step_complex
+    central = (
+        run(control_points + step_fd * perturbation) - run(control_points - step_fd * perturbation)
+    ) / (2 * step_fd)
+    assert np.max(np.abs(derivative)) > 1e-2  # the perturbation matters
+    # Central differences: truncation ~step^2 |x'''| ~ 1e-8 and cancellation
+    # ~eps |x| / step ~ 1e-11; rtol 1e-6 with atol 1e-7 for entries that vanish
+    # (the state before the perturbed basis function's support).
+    np.testing.assert_allclose(derivative, central, rtol=1e-6, atol=1e-7)
+
+
+# ---------------------------------------------------------------------------- failures
+
+
+def test_non_finite_state_raises_with_time_and_sample():
+    grid = np.linspace(0.0, 1.0, 11)
+    integrator = FixedStepIntegrator(grid, None, "rk4")
+    times = integrator.stage_times[..., None, None]  # (n_steps, n_stages, 1, 1)
+
+    def rhs(x, t):
+        # Sample 2 blows up once t > 0.5; the others decay smoothly.
+        blown = np.zeros(x.shape, dtype=bool)
+        blown[2] = True
+        return np.where(blown & (t > 0.5), np.inf, -x)
+
+    with pytest.raises(SimulationError, match=r"non-finite.*sample 2.*t = 0\.6 s") as info:
+        integrator.integrate(rhs, np.ones((4, 2)), times)
+    # The first grid time whose state is non-finite: the step (0.5, 0.6] evaluates
+    # t > 0.5 at its later stages. Grid times are exact linspace values, so a tight
+    # tolerance for float rounding only.
+    np.testing.assert_allclose(info.value.time, 0.6, rtol=1e-15, atol=1e-15)
+    assert info.value.sample == 2
+
+
+def test_singular_mass_matrix_raises_simulation_error():
+    """A massless arm (M = 0) cannot be accelerated: SimulationError at the first stage."""
+    params = ArmParameters.broadcast(2, [1.0, 1.0], [0.0, 0.0], payload=0.0)
+    arm = PlanarArm(params)
+    integrator = FixedStepIntegrator(GRID, None, "rk4")
+    torques = np.zeros((integrator.n_steps, integrator.tableau.n_stages, 2))
+    with pytest.raises(SimulationError, match=r"could not be evaluated.*t = 0 s") as info:
+        integrator.integrate(arm.state_derivative, np.zeros((2, 4)), torques)
+    assert info.value.time == 0.0

@@ -1,0 +1,135 @@
+"""ArmFamily.batch (motionuq.model): uncertain parameter paths land where they should."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from motionuq.model import ArmFamily
+
+N_SAMPLES = 6
+
+
+def family(uncertain_paths: tuple[str, ...] = ()) -> ArmFamily:
+    """Three links: links 1 and 2 uniform rods, link 0 with an explicit com and inertia."""
+    lengths = np.array([0.8, 1.0, 1.2])
+    masses = np.array([2.0, 1.0, 0.5])
+    com = np.array([0.3, 0.5, 0.6])  # link 0: 0.3 != 0.8 / 2
+    inertia = np.array([0.2, 1.0 / 12, 0.5 * 1.44 / 12])  # link 0: explicit
+    return ArmFamily(
+        lengths=lengths,
+        masses=masses,
+        com=com,
+        inertia=inertia,
+        payload=1.0,
+        gravity=9.81,
+        damping=np.array([0.1, 0.2, 0.3]),
+        q0=np.array([np.pi / 6, np.pi / 6, 0.0]),
+        qd0=np.array([0.0, 0.1, 0.0]),
+        uncertain_paths=uncertain_paths,
+    )
+
+
+def test_nominal_is_a_batch_of_one():
+    fam = family()
+    params, x0 = fam.nominal()
+    assert params.n_samples == 1 and params.n_joints == 3
+    np.testing.assert_array_equal(params.lengths[0], fam.lengths)
+    np.testing.assert_array_equal(params.com[0], fam.com)
+    np.testing.assert_array_equal(params.inertia[0], fam.inertia)
+    np.testing.assert_array_equal(params.payload, [1.0])
+    np.testing.assert_array_equal(params.gravity, [9.81])
+    np.testing.assert_array_equal(params.damping[0], fam.damping)
+    np.testing.assert_array_equal(x0, np.concatenate([fam.q0, fam.qd0])[None])
+
+
+def test_uncertain_columns_land_in_place():
+    paths = ("payload_mass", "gravity", "links.1.length", "q0.0", "qd0.2", "joint_damping.1")
+    fam = family(paths)
+    rng = np.random.default_rng(0)
+    theta = np.column_stack(
+        [
+            rng.uniform(0.5, 1.5, N_SAMPLES),
+            rng.uniform(9.0, 10.0, N_SAMPLES),
+            rng.uniform(0.9, 1.1, N_SAMPLES),
+            rng.uniform(0.5, 0.55, N_SAMPLES),
+            rng.uniform(-1.0, 1.0, N_SAMPLES),
+            rng.uniform(0.0, 0.5, N_SAMPLES),
+        ]
+    )
+    params, x0 = fam.batch(theta)
+    assert x0.shape == (N_SAMPLES, 6)
+    # Values are copied, not computed: exact equality.
+    np.testing.assert_array_equal(params.payload, theta[:, 0])
+    np.testing.assert_array_equal(params.gravity, theta[:, 1])
+    np.testing.assert_array_equal(params.lengths[:, 1], theta[:, 2])
+    np.testing.assert_array_equal(params.lengths[:, [0, 2]], np.tile(fam.lengths[[0, 2]],
+                                                                     (N_SAMPLES, 1)))
+    np.testing.assert_array_equal(x0[:, 0], theta[:, 3])
+    np.testing.assert_array_equal(x0[:, 1:3], np.tile(fam.q0[1:], (N_SAMPLES, 1)))
+    np.testing.assert_array_equal(x0[:, 5], theta[:, 4])
+    np.testing.assert_array_equal(x0[:, 3:5], np.tile(fam.qd0[:2], (N_SAMPLES, 1)))
+    np.testing.assert_array_equal(params.damping[:, 1], theta[:, 5])
+    np.testing.assert_array_equal(params.damping[:, [0, 2]], np.tile(fam.damping[[0, 2]],
+                                                                     (N_SAMPLES, 1)))
+    np.testing.assert_array_equal(params.masses, np.tile(fam.masses, (N_SAMPLES, 1)))
+    # The family's own nominal arrays are not modified by a batch.
+    np.testing.assert_array_equal(fam.lengths, [0.8, 1.0, 1.2])
+    np.testing.assert_array_equal(fam.q0, [np.pi / 6, np.pi / 6, 0.0])
+
+
+def test_uniform_rod_stays_uniform_when_its_length_varies():
+    fam = family(("links.1.length", "links.2.mass"))
+    theta = np.column_stack([np.linspace(0.9, 1.1, N_SAMPLES), np.linspace(0.4, 0.6, N_SAMPLES)])
+    params, _ = fam.batch(theta)
+    # One multiplication/division of exact inputs: a few ulps (rtol 1e-15); atol 0 since
+    # all values are far from zero.
+    np.testing.assert_allclose(params.com[:, 1], theta[:, 0] / 2, rtol=1e-15, atol=0)
+    np.testing.assert_allclose(params.inertia[:, 1], fam.masses[1] * theta[:, 0] ** 2 / 12,
+                               rtol=1e-15, atol=0)
+    # A uniform rod whose mass varies keeps com = l/2 and I = m l^2 / 12 with the new m.
+    np.testing.assert_allclose(params.com[:, 2], fam.lengths[2] / 2, rtol=1e-15, atol=0)
+    np.testing.assert_allclose(params.inertia[:, 2], theta[:, 1] * fam.lengths[2] ** 2 / 12,
+                               rtol=1e-15, atol=0)
+
+
+def test_explicit_com_and_inertia_stay_when_length_varies():
+    fam = family(("links.0.length", "links.0.mass"))
+    theta = np.column_stack([np.linspace(0.7, 0.9, N_SAMPLES), np.linspace(1.5, 2.5, N_SAMPLES)])
+    params, _ = fam.batch(theta)
+    np.testing.assert_array_equal(params.lengths[:, 0], theta[:, 0])
+    np.testing.assert_array_equal(params.masses[:, 0], theta[:, 1])
+    np.testing.assert_array_equal(params.com[:, 0], fam.com[0])
+    np.testing.assert_array_equal(params.inertia[:, 0], fam.inertia[0])
+
+
+def test_uncertain_com_becomes_explicit_and_inertia_stays_a_rod():
+    fam = family(("links.1.com", "links.1.length"))
+    theta = np.column_stack([np.linspace(0.3, 0.7, N_SAMPLES), np.linspace(0.9, 1.1, N_SAMPLES)])
+    params, _ = fam.batch(theta)
+    # The sampled com is used as is (not overwritten by l/2)...
+    np.testing.assert_array_equal(params.com[:, 1], theta[:, 0])
+    # ...while the inertia, nominally a rod's, follows the sampled length (few ulps).
+    np.testing.assert_allclose(params.inertia[:, 1], fam.masses[1] * theta[:, 1] ** 2 / 12,
+                               rtol=1e-15, atol=0)
+
+
+def test_uncertain_inertia_becomes_explicit():
+    fam = family(("links.2.inertia", "links.2.length"))
+    theta = np.column_stack([np.linspace(0.05, 0.1, N_SAMPLES), np.linspace(1.1, 1.3, N_SAMPLES)])
+    params, _ = fam.batch(theta)
+    np.testing.assert_array_equal(params.inertia[:, 2], theta[:, 0])
+    np.testing.assert_allclose(params.com[:, 2], theta[:, 1] / 2, rtol=1e-15, atol=0)
+
+
+def test_explicit_paths_override_family_paths():
+    fam = family(("payload_mass",))
+    params, _ = fam.batch(np.array([[9.0]]), paths=("gravity",))
+    np.testing.assert_array_equal(params.gravity, [9.0])
+    np.testing.assert_array_equal(params.payload, [1.0])
+
+
+@pytest.mark.parametrize("path", ["links.1.colour", "links.1", "q1.0", "payload", "gravity.0"])
+def test_unknown_path_rejected(path):
+    with pytest.raises(ValueError, match="not an uncertain parameter path"):
+        family((path,)).batch(np.ones((2, 1)))
