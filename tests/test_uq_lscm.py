@@ -143,6 +143,21 @@ def test_moments_of_a_two_variable_function_converge() -> None:
     assert errors[2] < 1e-9
 
 
+@pytest.mark.parametrize("key", ["exp-uniform", "exp-normal (lognormal)", "exp-gamma (Laplace)"])
+def test_weighted_fit_beats_the_unweighted_fit(key: str) -> None:
+    # The design choice of collocation.py: Gauss weights in the fit. Measured at order 6,
+    # weighted vs unweighted errors: 3e-12 vs 1e-7 (uniform), 1e-8 vs 3e-2 (normal),
+    # 8e-7 vs 4e-2 (gamma); require a factor 100.
+    dist, f, m_exact, s_exact = KNOWN[key]
+    weighted = _fit([dist], 6)
+    unweighted = LSCMFit(weighted.basis, weighted.nodes)
+    errors = []
+    for fit in (weighted, unweighted):
+        c = fit.coefficients(f(fit.nodes[:, 0]))
+        errors.append(max(abs(mean(c) - m_exact), abs(std(c) - s_exact)))
+    assert errors[0] < errors[1] / 100
+
+
 @pytest.mark.parametrize("dist", [UNIFORM, NORMAL], ids=["uniform", "normal"])
 def test_complex_step_derivative_of_std(dist) -> None:
     fit = _fit([dist], 10)
@@ -238,7 +253,7 @@ def test_condition_numbers_stay_modest() -> None:
     # 1 + 1e-13); the brief's bound was 10.
     for dist in (UNIFORM, NORMAL, BETA, GAMMA):
         assert _fit([dist], 9).condition_number < 1.0 + 1e-10
-    # qr-gauss, 3 parameters, order 5, factor 3: measured 1.4 (uniform x normal x beta);
+    # qr-gauss, 3 parameters, order 5, factor 3: measured 1.6 (uniform x normal x beta);
     # bound 5 leaves a margin; the brief's bound was 50.
     assert _fit(MIXED, 5, "qr-gauss").condition_number < 5.0
     # Sobol, same basis, unweighted: the scramble matters (over 100 seeds: median 33,

@@ -16,9 +16,9 @@ fit weights to pass to ``LSCMFit`` (None: unweighted):
     (``scipy.linalg.qr(pivoting=True)``), a well-conditioned square subset;
     (2) the remaining n_cp - n_b points are added one at a time, each the candidate that
     maximises det(M + b b^T) of the normal matrix M = sum_selected b_k b_k^T, i.e. the one
-    of largest weighted leverage b^T M^-1 b (greedy D-optimal design; M^-1 and the
-    leverages are updated by Sherman-Morrison). Ties go to the lowest candidate index,
-    so the rule is deterministic. Weights = the candidates' tensor Gauss weights.
+    of largest weighted leverage b^T M^-1 b (greedy D-optimal design, evaluated lazily;
+    M^-1 updated by Sherman-Morrison). Ties go to the lowest candidate index, so the
+    rule is deterministic. Weights = the candidates' tensor Gauss weights.
 ``sobol``
     The first n_cp points of a scrambled Sobol sequence (``scipy.stats.qmc.Sobol``,
     seeded from ``rng``) through each marginal's inverse CDF, the CDF clipped to
@@ -30,15 +30,17 @@ Weighted fit. With the Gauss weights the fit is a discrete projection: in 1-D wi
 n_cp >= n_b Gauss points the weighted normal matrix is exactly the identity (the rule
 integrates Psi_i Psi_j of degree <= 2 order exactly) and the coefficients are Gauss
 quadratures of <f, Psi_j>. The unweighted fit (the paper's plain eq. 16) on the same
-nodes gives equal weight to tail nodes where |Psi_j| is large. Measured on the test
-functions of ``tests/test_uq_lscm.py`` (exp and cos of normal, uniform and beta
-variables, order 2-10, factor 3) the weighted fit is the more accurate one (see
-``docs/gpc.md`` for the numbers), so ``gauss`` and ``qr-gauss`` return their weights
-and ``LSCMFit`` uses them.
+nodes gives full weight to tail nodes where |Psi_j| is large. Measured on the closed-form
+test functions of ``tests/test_uq_lscm.py`` at n_cp = 3 n_b (table in ``docs/gpc.md``),
+the weighted fit's mean/std errors are smaller by 10^3 (uniform, beta) to 10^11 (normal,
+order 10) in 1-D and by 5-1000x with ``qr-gauss`` in 2-3-D, and its condition number is
+1 in 1-D (unweighted: 2.8 uniform, 5e5 normal, 2e11 gamma at order 9). So ``gauss`` and
+``qr-gauss`` return their weights and ``LSCMFit`` uses them.
 """
 
 from __future__ import annotations
 
+import heapq
 import math
 from collections.abc import Callable, Mapping
 
@@ -113,24 +115,30 @@ def _select(weighted_design: FloatArray, n_b: int, n_cp: int) -> NDArray[np.intp
     if n_cp > n_cand:
         raise ValueError(f"n_cp={n_cp} exceeds the {n_cand} candidate points")
     _, pivots = scipy.linalg.qr(b.T, mode="r", pivoting=True)
-    selected = list(pivots[:n_b])
+    selected = [int(k) for k in pivots[:n_b]]
     chosen = np.zeros(n_cand, dtype=bool)
     chosen[selected] = True
     m_inv = scipy.linalg.inv(b[selected].T @ b[selected])
-    # Weighted leverages l_k = b_k^T M^-1 b_k; adding row k multiplies det(M) by 1 + l_k.
+    # Adding row k multiplies det(M) by 1 + l_k, l_k = b_k^T M^-1 b_k (its weighted
+    # leverage), so greedy D-optimality adds the candidate of largest l_k. As M grows,
+    # every l_k can only shrink, so stale values are upper bounds: a heap of them gives
+    # the exact greedy choice while recomputing only the few leverages at its top
+    # ("lazy greedy"), O(n_b^2) each instead of O(N n_b) for all. The heap orders equal
+    # bounds by index; a recomputed value within 1e-9 of the next bound is taken, so
+    # near-ties do not depend on the rounding of the BLAS in use.
     leverage = np.sum((b @ m_inv) * b, axis=1)
+    heap = [(-float(leverage[k]), k) for k in range(n_cand) if not chosen[k]]
+    heapq.heapify(heap)
     for _ in range(n_cp - n_b):
-        score = np.where(chosen, -np.inf, leverage)
-        # Near-ties (symmetric grids) go to the lowest index, whatever the rounding of
-        # the BLAS in use.
-        top = score.max()
-        k = int(np.argmax(score >= top * (1.0 - 1e-9)))
-        chosen[k] = True
+        while True:
+            _, k = heapq.heappop(heap)
+            v = m_inv @ b[k]
+            fresh = float(b[k] @ v)
+            if not heap or fresh >= -heap[0][0] * (1.0 - 1e-9):
+                break
+            heapq.heappush(heap, (-fresh, k))
         selected.append(k)
-        v = m_inv @ b[k]
-        denom = 1.0 + b[k] @ v
-        leverage -= (b @ v) ** 2 / denom
-        m_inv -= v[:, None] * (v / denom)[None, :]
+        m_inv -= v[:, None] * (v / (1.0 + fresh))[None, :]  # Sherman-Morrison
     return np.asarray(selected, dtype=np.intp)
 
 
