@@ -100,7 +100,8 @@ def _evaluate(node: ast.AST, text: str) -> float:
         if node.id in NAMES:
             return NAMES[node.id]
         raise SpecError(
-            f"unknown name {node.id!r} in {_describe(text)}; only numbers and 'pi' are allowed"
+            f"expected a number, found {_describe(text)} "
+            f"(unknown name {node.id!r}; only numbers and 'pi' are allowed)"
         )
     if isinstance(node, ast.UnaryOp) and isinstance(node.op, (ast.UAdd, ast.USub)):
         operand = _evaluate(node.operand, text)

@@ -22,7 +22,6 @@ from typing import Any
 
 import numpy as np
 import yaml
-from scipy import stats
 
 from motionuq.errors import SpecError
 from motionuq.kinematics import joint_positions
@@ -54,6 +53,8 @@ DEFAULT_NAME = "problem"
 """Name of a problem without ``name:`` read from a string."""
 MIN_NORMAL_NORM = 1e-12
 """Smallest accepted length of a wall normal before normalising."""
+UNIT_NORMAL_TOLERANCE = 1e-15
+"""A wall normal whose length is within this of 1 is taken as given (not re-normalised)."""
 POSE_TOLERANCE = 1e-9
 """Slack [m] of the start/target pose checks (a joint exactly on the wall is inside)."""
 
@@ -92,7 +93,7 @@ def _describe(value: Any) -> str:
     if isinstance(value, list):
         return f"a list of {len(value)}"
     if isinstance(value, dict):
-        return "a mapping"
+        return "a mapping" if value else "an empty mapping"
     if is_number(value):
         return repr(value)
     return f"a {type(value).__name__}"
@@ -289,7 +290,8 @@ class _Validator:
                              environment)
         if not self.failed(system, task, uncertainty):
             self.attempt(self.check_size, system, task, uncertainty)
-        self.raise_errors()
+        if self.errors:
+            raise _Failed
         return Problem(
             name=name, system=system, task=task, controls=controls, environment=environment,
             objective=objective, constraints=constraints, solver=solver, numerics=numerics,
@@ -517,6 +519,10 @@ class _Validator:
         norm = math.hypot(*normal)
         if not norm > MIN_NORMAL_NORM:
             raise self.error((*path, "normal"), "the normal must not be zero")
+        # A normal already of unit length is kept bit for bit, so that normalising is
+        # idempotent and a dumped problem loads back equal.
+        if abs(norm - 1.0) <= UNIT_NORMAL_TOLERANCE:
+            return Wall(point=point, normal=normal)
         unit = (normal[0] / norm, normal[1] / norm)
         return Wall(point=point, normal=unit)
 
@@ -783,9 +789,15 @@ class _Validator:
         if elements(uncertainty.order) <= model.MAX_PROPAGATION_ELEMENTS:
             return
         n_b = model.total_degree_basis_size(n_p, uncertainty.order)
-        fitting = [p for p in range(min(uncertainty.order, 200))
-                   if elements(p) <= model.MAX_PROPAGATION_ELEMENTS]
-        hint = (f"lower uncertainty.order to {fitting[-1]} or less" if fitting
+        # elements() grows with the order: bisect for the highest order that fits.
+        low, high = -1, uncertainty.order  # elements(high) is too large
+        while high - low > 1:
+            middle = (low + high) // 2
+            if elements(middle) <= model.MAX_PROPAGATION_ELEMENTS:
+                low = middle
+            else:
+                high = middle
+        hint = (f"lower uncertainty.order to {low} or less" if low >= 0
                 else "use fewer uncertain parameters, time points or a smaller factor")
         raise self.error(
             ("uncertainty", "order"),
@@ -812,6 +824,8 @@ def _segment_distance(point: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:
 
 def _scipy_distribution(distribution: str, params: dict[str, float]) -> Any:
     """The scipy.stats frozen distribution of a spec distribution."""
+    from scipy import stats  # imported here: it costs more than the rest of validation
+
     if distribution == "uniform":
         return stats.uniform(loc=params["low"], scale=params["high"] - params["low"])
     if distribution == "normal":
@@ -915,12 +929,11 @@ def load_problem_text(
     try:
         return validator.problem(overrides)
     except _Failed:
-        validator.raise_errors()
-        raise
-    except SpecError as error:
+        pass
+    except SpecError as error:  # a reader's error that stops the whole document
         validator.errors.append(error)
-        validator.raise_errors()
-        raise  # pragma: no cover - raise_errors raised
+    validator.raise_errors()
+    raise AssertionError("unreachable: raise_errors raised")  # pragma: no cover
 
 
 def load_problem(path: str | Path, overrides: Sequence[str] = ()) -> Problem:

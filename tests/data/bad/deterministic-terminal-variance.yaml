@@ -1,0 +1,27 @@
+# terminal variance of a deterministic problem
+# expect: objective\.terminal_variance: a deterministic problem has zero terminal variance
+# line: 27
+name: bad-example
+system:
+  gravity: 1.0
+  links:
+    - {length: 1.0, mass: 1.0}
+    - {length: 1.0, mass: 1.0}
+  payload_mass: 1.0
+  joint_damping: [0.0, 0.0]
+task:
+  duration: 1.5
+  q0: [pi/6, pi/6]
+  qf: [-pi/6, -pi/6]
+  time_points: 101
+controls:
+  degree: 3
+  control_points: 12
+  torque_limits: [-10, 10]
+environment:
+  wall: {point: [0, 0], normal: [1, 0]}
+  obstacles:
+    - {shape: circle, center: [0.75, 0.95], radius: 0.23}
+objective:
+  effort: 0
+  terminal_variance: 1  # <-

@@ -1,0 +1,4 @@
+# only comments
+# expect: empty problem file
+# line: 1
+# nothing here
