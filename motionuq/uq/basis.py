@@ -36,6 +36,7 @@ xi_1, ..., xi_{n_p} (each times its normalising constant).
 
 from __future__ import annotations
 
+import itertools
 import math
 from abc import ABC, abstractmethod
 from collections.abc import Iterator, Sequence
@@ -306,14 +307,15 @@ def hyperbolic_indices(
     if max_interaction is not None and max_interaction < 0:
         raise ValueError(f"max_interaction must be >= 0 or None, got {max_interaction}")
     # Every alpha with ||alpha||_q <= order has max(alpha) <= order; for q <= 1 it also has
-    # sum(alpha) <= order, so the total-degree set is a big enough candidate set.
-    max_total = order if q_norm <= 1.0 else order * n_p
-    candidates = (
-        alpha
-        for d in range(max_total + 1)
-        for alpha in _compositions(d, n_p)
-        if max(alpha, default=0) <= order
-    )
+    # sum(alpha) <= order, so the total-degree set is a big enough candidate set; for
+    # q > 1 the candidates are the tensor set {max(alpha) <= order}, sorted graded.
+    if q_norm <= 1.0:
+        candidates = [tuple(int(v) for v in a) for a in total_degree_indices(n_p, order)]
+    else:
+        candidates = sorted(
+            itertools.product(range(order + 1), repeat=n_p),
+            key=lambda a: (sum(a), tuple(-v for v in a)),
+        )
     rows = []
     for alpha in candidates:
         a = np.asarray(alpha, dtype=np.float64)

@@ -182,7 +182,10 @@ def variance(c: ArrayLike) -> NDArray[Any]:
 
 
 def std(c: ArrayLike) -> NDArray[Any]:
-    """Standard deviation sqrt(sum_{j>=1} c_j^2), shape (...), of coefficients (n_b, ...)."""
+    """Standard deviation sqrt(sum_{j>=1} c_j^2), shape (...), of coefficients (n_b, ...).
+
+    Complex-step safe where the variance is > 0 (d sqrt(v) is singular at v = 0).
+    """
     return np.sqrt(variance(c))
 
 
