@@ -23,7 +23,7 @@ def test_ishigami_indices_match_the_closed_form() -> None:
     a, b = 7.0, 0.1
     u = make_distribution("uniform", {"low": -np.pi, "high": np.pi})
     joint = JointDistribution([u, u, u])
-    fit = _fit(joint, 12)
+    fit = _fit(joint, 10)
     x = joint.to_physical(fit.nodes)
     f = np.sin(x[:, 0]) + a * np.sin(x[:, 1]) ** 2 + b * x[:, 2] ** 4 * np.sin(x[:, 0])
     first, total = sobol_indices(fit.basis.multi_indices, fit.coefficients(f))
@@ -32,7 +32,8 @@ def test_ishigami_indices_match_the_closed_form() -> None:
     v2 = a**2 / 8
     v13 = b**2 * np.pi**8 * (1 / 18 - 1 / 50)
     v = v1 + v2 + v13
-    # Order 12 with qr-gauss measures errors of 3e-7 (order 10: 3e-5); 1e-3 is the brief's.
+    # qr-gauss at order 10 (286 terms, 858 points) measures errors of 3e-5 (order 12: 3e-7
+    # at 4x the run time, order 8: 2e-3); 1e-3 is the brief's tolerance.
     np.testing.assert_allclose(first, [v1 / v, v2 / v, 0.0], rtol=0, atol=1e-3)
     np.testing.assert_allclose(total, [(v1 + v13) / v, v2 / v, v13 / v], rtol=0, atol=1e-3)
 
@@ -45,7 +46,7 @@ def test_additive_function_has_total_equal_to_first_order() -> None:
             make_distribution("beta", {"alpha": 2.0, "beta": 5.0, "low": -1.0, "high": 1.0}),
         ]
     )
-    fit = _fit(joint, 8)
+    fit = _fit(joint, 6)
     xi = fit.nodes
     f = np.exp(xi[:, 0]) + np.sin(xi[:, 1]) + xi[:, 2] ** 3
     first, total = sobol_indices(fit.basis.multi_indices, fit.coefficients(f))
