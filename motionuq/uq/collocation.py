@@ -17,8 +17,9 @@ fit weights to pass to ``LSCMFit`` (None: unweighted):
     (2) the remaining n_cp - n_b points are added one at a time, each the candidate that
     maximises det(M + b b^T) of the normal matrix M = sum_selected b_k b_k^T, i.e. the one
     of largest weighted leverage b^T M^-1 b (greedy D-optimal design, evaluated lazily;
-    M^-1 updated by Sherman-Morrison). Ties go to the lowest candidate index, so the
-    rule is deterministic. Weights = the candidates' tensor Gauss weights.
+    M^-1 updated by Sherman-Morrison). Near-ties (within 1e-9 relative) resolve by
+    candidate index, so the rule is deterministic. Weights = the candidates' tensor
+    Gauss weights.
 ``sobol``
     The first n_cp points of a scrambled Sobol sequence (``scipy.stats.qmc.Sobol``,
     seeded from ``rng``) through each marginal's inverse CDF, the CDF clipped to
