@@ -24,9 +24,7 @@ class TorqueSpline:
         self.degree = int(degree)
         self.n_ctrl = int(n_ctrl)
         interior = np.linspace(0.0, self.duration, n_ctrl - degree + 1)
-        self.knots = np.concatenate(
-            [np.zeros(degree), interior, np.full(degree, self.duration)]
-        )
+        self.knots = np.concatenate([np.zeros(degree), interior, np.full(degree, self.duration)])
 
     @property
     def breakpoints(self) -> NDArray:

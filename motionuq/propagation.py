@@ -88,9 +88,7 @@ class Propagator:
         self.torque = torque
         self.grid = np.asarray(grid, dtype=float)
         self.theta = np.atleast_2d(np.asarray(theta, dtype=float))
-        params, x0 = (
-            family.batch(self.theta) if self.theta.shape[1] else family.nominal()
-        )
+        params, x0 = family.batch(self.theta) if self.theta.shape[1] else family.nominal()
         if not self.theta.shape[1] and self.theta.shape[0] != 1:
             raise ValueError("a deterministic propagation has exactly one sample")
         self.params = params

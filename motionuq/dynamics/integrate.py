@@ -47,8 +47,9 @@ def _from_scipy(method: type) -> ButcherTableau:
     s = method.n_stages
     a = np.zeros((s, s))
     a[:, : method.A.shape[1]] = method.A[:s, :]
-    return ButcherTableau(a=a[:s, :s], b=np.array(method.B[:s]), c=np.array(method.C[:s]),
-                          order=method.order)
+    return ButcherTableau(
+        a=a[:s, :s], b=np.array(method.B[:s]), c=np.array(method.C[:s]), order=method.order
+    )
 
 
 TABLEAUS: dict[str, ButcherTableau] = {

@@ -1,0 +1,251 @@
+"""The one place that reads problem-spec fields and builds the numerical objects.
+
+problem file -> `motionuq.spec.Problem` -> ArmFamily, Environment, TorqueSpline, gPC
+collocation, Propagator, PlanningProblem. Everything downstream takes these objects, not
+the spec.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from motionuq.controls import TorqueSpline, rest_to_rest_path
+from motionuq.dynamics.arm import PlanarArm
+from motionuq.environment import Environment
+from motionuq.kinematics import tip_position
+from motionuq.model import ArmFamily
+from motionuq.problem import ConstraintSettings, GpcSetup, PlanningProblem
+from motionuq.propagation import Propagator
+from motionuq.spec import Problem, UncertainParameter
+from motionuq.uq.basis import OrthonormalBasis, hyperbolic_indices
+from motionuq.uq.collocation import collocation_nodes
+from motionuq.uq.distributions import Distribution, JointDistribution, make_distribution
+from motionuq.uq.lscm import LSCMFit
+
+# Worst-case constraints: the surrogate is minimised over this many points per uncertain
+# parameter (1-D), or this many points in all (several parameters; corners included).
+WORST_CASE_POINTS_1D = 201
+WORST_CASE_POINTS_ND = 400
+# The default integration step when the problem gives none: at most duration / this.
+DEFAULT_STEPS_PER_TASK = 100
+
+
+@dataclass(frozen=True)
+class Built:
+    """The numerical objects of one problem."""
+
+    problem: Problem
+    family: ArmFamily
+    environment: Environment
+    torque: TorqueSpline
+    grid: NDArray
+    gpc: GpcSetup | None
+
+
+def arm_family(problem: Problem) -> ArmFamily:
+    """Nominal parameters (each uncertain one at its distribution's mean), uncertain paths."""
+    system, task = problem.system, problem.task
+    family = ArmFamily(
+        lengths=np.array([link.length for link in system.links]),
+        masses=np.array([link.mass for link in system.links]),
+        com=np.array([link.com for link in system.links]),
+        inertia=np.array([link.inertia for link in system.links]),
+        payload=float(system.payload_mass),
+        gravity=float(system.gravity),
+        damping=np.array(system.joint_damping, dtype=float),
+        q0=np.array(task.q0, dtype=float),
+        qd0=np.array(task.qd0, dtype=float),
+        uncertain_paths=problem.uncertainty.paths if problem.is_uncertain else (),
+    )
+    if not problem.is_uncertain:
+        return family
+    # The nominal arm: every uncertain parameter at its mean.
+    means = np.array([[distribution(p).mean for p in problem.uncertainty.parameters]])
+    params, x0 = family.batch(means)
+    n = family.n_joints
+    return ArmFamily(
+        lengths=params.lengths[0],
+        masses=params.masses[0],
+        com=params.com[0],
+        inertia=params.inertia[0],
+        payload=float(params.payload[0]),
+        gravity=float(params.gravity[0]),
+        damping=params.damping[0],
+        q0=x0[0, :n],
+        qd0=x0[0, n:],
+        uncertain_paths=family.uncertain_paths,
+    )
+
+
+def distribution(parameter: UncertainParameter) -> Distribution:
+    """The uq distribution of one uncertain parameter of the spec."""
+    return make_distribution(parameter.distribution, parameter.params)
+
+
+def joint_distribution(problem: Problem) -> JointDistribution:
+    return JointDistribution([distribution(p) for p in problem.uncertainty.parameters])
+
+
+def environment(problem: Problem) -> Environment:
+    env = problem.environment
+    centers = np.array([c.center for c in env.obstacles], dtype=float).reshape(-1, 2)
+    radii = np.array([c.radius for c in env.obstacles], dtype=float)
+    if env.wall is None:
+        return Environment(None, None, centers, radii)
+    return Environment(
+        np.array(env.wall.point, float), np.array(env.wall.normal, float), centers, radii
+    )
+
+
+def torque_spline(problem: Problem) -> TorqueSpline:
+    return TorqueSpline(
+        problem.task.duration, problem.controls.degree, problem.controls.control_points
+    )
+
+
+def time_grid(problem: Problem) -> NDArray:
+    return np.linspace(0.0, problem.task.duration, problem.task.time_points)
+
+
+def gpc_setup(problem: Problem) -> GpcSetup | None:
+    """Basis, collocation points (n_cp = ceil(factor * n_b)) and the factored LSCM fit."""
+    if not problem.is_uncertain:
+        return None
+    uncertainty = problem.uncertainty
+    joint = joint_distribution(problem)
+    truncation = uncertainty.truncation
+    indices = hyperbolic_indices(
+        joint.n_p, uncertainty.order, truncation.q_norm, truncation.max_interaction
+    )
+    basis = OrthonormalBasis(joint, indices)
+    n_cp = max(basis.n_b, math.ceil(uncertainty.collocation.factor * basis.n_b))
+    rng = np.random.default_rng(problem.numerics.seed)
+    nodes, weights = collocation_nodes(basis, n_cp, uncertainty.collocation.rule, rng)
+    fit = LSCMFit(basis, nodes, weights)
+    return GpcSetup(
+        basis=basis, fit=fit, nodes=nodes, theta=joint.to_physical(nodes), paths=uncertainty.paths
+    )
+
+
+def build(problem: Problem) -> Built:
+    return Built(
+        problem=problem,
+        family=arm_family(problem),
+        environment=environment(problem),
+        torque=torque_spline(problem),
+        grid=time_grid(problem),
+        gpc=gpc_setup(problem),
+    )
+
+
+def max_step(problem: Problem) -> float:
+    """Largest integration step [s]: the file's, else duration / DEFAULT_STEPS_PER_TASK."""
+    if problem.numerics.max_step is not None:
+        return float(problem.numerics.max_step)
+    return problem.task.duration / DEFAULT_STEPS_PER_TASK
+
+
+def propagator(built: Built, deterministic: bool = False) -> Propagator:
+    """Propagator over the collocation samples, or over the nominal arm alone."""
+    theta = np.empty((1, 0)) if deterministic or built.gpc is None else built.gpc.theta
+    return Propagator(
+        built.family,
+        built.torque,
+        built.grid,
+        theta,
+        built.environment,
+        method=built.problem.numerics.method,
+        max_step=max_step(built.problem),
+    )
+
+
+def worst_case_points(built: Built) -> NDArray:
+    """Standard points (n_set, n_p) over which worst-case constraints minimise the surrogate:
+    an even grid (1-D) or the box corners plus a Sobol set (several parameters), over the
+    support of bounded inputs and the central `coverage` box of unbounded ones."""
+    joint = built.gpc.basis.distribution
+    low, high = joint.standard_box(built.problem.constraints.coverage)
+    n_p = joint.n_p
+    if n_p == 1:
+        return np.linspace(low[0], high[0], WORST_CASE_POINTS_1D)[:, None]
+    from scipy.stats import qmc
+
+    corners = np.array(np.meshgrid(*[[lo, hi] for lo, hi in zip(low, high, strict=True)]))
+    corners = corners.reshape(n_p, -1).T
+    sobol = qmc.Sobol(n_p, scramble=True, rng=np.random.default_rng(built.problem.numerics.seed))
+    inner = low + (high - low) * sobol.random(WORST_CASE_POINTS_ND)
+    return np.concatenate([corners, inner])
+
+
+def planning_problem(
+    built: Built, deterministic: bool = False, weights: dict[str, float] | None = None
+) -> PlanningProblem:
+    """The NLP (4) (deterministic) or (17) of the problem."""
+    problem = built.problem
+    gpc = None if deterministic else built.gpc
+    c = problem.constraints
+    settings = ConstraintSettings(
+        mode=c.mode if gpc is not None else "sigma",
+        sigma_factor=c.sigma_factor,
+        terminal=c.terminal,
+        worst_case_points=worst_case_points(built)
+        if gpc is not None and c.mode == "worst-case"
+        else None,
+    )
+    objective = problem.objective
+    if weights is None:
+        weights = {
+            "effort": objective.effort,
+            "terminal_variance": objective.terminal_variance,
+            "terminal_mean_error": objective.terminal_mean_error,
+            "power": objective.power,
+        }
+    qf = np.array(problem.task.qf, dtype=float)
+    return PlanningProblem(
+        propagator(built, deterministic=gpc is None),
+        gpc,
+        weights,
+        settings,
+        q_target=qf,
+        qd_target=np.array(problem.task.qdf, dtype=float),
+        tip_target=tip_position(qf, built.family.lengths),
+    )
+
+
+def torque_bounds(problem: Problem) -> tuple[NDArray, NDArray]:
+    """Lower and upper torque limits (n_joints,) [N m]."""
+    limits = np.array(problem.controls.torque_limits, dtype=float)
+    return limits[:, 0], limits[:, 1]
+
+
+def default_initial_guess(built: Built) -> NDArray:
+    """Control points (n_ctrl, n): the nominal inverse-dynamics torque of a smooth
+    rest-to-rest joint path from q0 to qf (quintic, zero end accelerations), least-squares
+    fitted onto the spline and clipped to the torque limits."""
+    problem = built.problem
+    task = problem.task
+    family = built.family
+    path = rest_to_rest_path(task.duration, family.q0, family.qd0, task.qf, task.qdf)
+    times = np.linspace(0.0, task.duration, 4 * task.time_points)
+    params, _ = family.nominal()
+    arm = PlanarArm(params)
+    tau = arm.inverse_dynamics(
+        path(times)[:, None, :],
+        path.derivative()(times)[:, None, :],
+        path.derivative(2)(times)[:, None, :],
+    )[:, 0, :]
+    control_points = built.torque.fit(times, tau)
+    low, high = torque_bounds(problem)
+    return np.clip(control_points, low, high)
+
+
+def initial_plan(built: Built) -> NDArray:
+    """The file's `controls.initial`, else `default_initial_guess`."""
+    initial = built.problem.controls.initial
+    if initial is not None:
+        return np.array(initial, dtype=float)
+    return default_initial_guess(built)

@@ -1,0 +1,274 @@
+"""SLSQP on the NLPs (4) and (17), with exact gradients, scaling, starts and warm start.
+
+SLSQP sees x = P / torque_scale (control points of order one), the objective divided by
+its magnitude at the start, distances divided by a tenth of the arm's reach, terminal
+residuals in rad and rad/s as they are. The scaling never reaches what is reported:
+every reported number is recomputed from the plan in physical units.
+
+A failed solve is a value, not an exception: `SolveResult.status` is one of `converged`,
+`not-converged` (iteration limit, line search stopped), `infeasible` (SLSQP finished, or
+stopped, with a constraint violated) or `failed` (the dynamics could not be integrated,
+or SLSQP broke down), with a message.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.optimize import minimize
+
+from motionuq.errors import SimulationError
+from motionuq.problem import Evaluation, PlanningProblem
+
+FEASIBILITY_TOLERANCE = 1e-6  # [m] distances, [rad] / [rad/s] terminal residuals
+_SLSQP_MESSAGES_NOT_CONVERGED = {8, 9}
+_SLSQP_INFEASIBLE = {4}
+
+ProgressCallback = Callable[[dict], None]
+
+
+@dataclass
+class SolveResult:
+    """Outcome of one SLSQP run (or the best of several starts).
+
+    control_points (n_ctrl, n) [N m]; evaluation: the problem at that plan (physical
+    units); counters: SLSQP iterations, function and gradient evaluations; seconds: wall
+    time; starts: one summary dict per start tried.
+    """
+
+    control_points: NDArray
+    status: str
+    message: str
+    evaluation: Evaluation | None
+    iterations: int = 0
+    function_evaluations: int = 0
+    gradient_evaluations: int = 0
+    seconds: float = 0.0
+    starts: list[dict] = field(default_factory=list)
+
+    @property
+    def max_violation(self) -> float:
+        return max_violation(self.evaluation)
+
+
+def max_violation(evaluation: Evaluation | None) -> float:
+    """Largest violation over the constraints [m or rad]; <= 0 feasible (SPEC)."""
+    if evaluation is None:
+        return float("inf")
+    worst = -np.min(evaluation.inequality) if evaluation.inequality.size else -np.inf
+    residual = np.max(np.abs(evaluation.equality)) if evaluation.equality.size else -np.inf
+    # An equality counts as violated beyond the feasibility tolerance.
+    return float(max(worst, residual - FEASIBILITY_TOLERANCE))
+
+
+class _Scaled:
+    """Caches one propagation per x and exposes SLSQP's scaled fun / jac / constraints."""
+
+    def __init__(
+        self,
+        problem: PlanningProblem,
+        torque_scale: float,
+        length_scale: float,
+        shape: tuple[int, int],
+    ) -> None:
+        self.problem = problem
+        self.torque_scale = torque_scale
+        self.length_scale = length_scale
+        self.shape = shape
+        self.objective_scale = 1.0
+        self.eager_gradients = True
+        self._x: NDArray | None = None
+        self._evaluation: Evaluation | None = None
+        self._has_gradient = False
+        self.function_evaluations = 0
+        self.gradient_evaluations = 0
+
+    def plan(self, x: NDArray) -> NDArray:
+        return np.asarray(x).reshape(self.shape) * self.torque_scale
+
+    def evaluation(self, x: NDArray, gradient: bool) -> Evaluation:
+        same = self._x is not None and np.array_equal(x, self._x)
+        if same and (self._has_gradient or not gradient):
+            return self._evaluation
+        # SLSQP asks for the gradient at nearly every point where it evaluates the
+        # functions, and one propagation with sensitivities also yields the values:
+        # computing both at once saves a separate value-only propagation per iteration.
+        gradient = gradient or self.eager_gradients
+        evaluation = self.problem.evaluate(self.plan(x), with_gradient=gradient)
+        if gradient:
+            self.gradient_evaluations += 1
+        else:
+            self.function_evaluations += 1
+        self._x, self._evaluation, self._has_gradient = np.array(x), evaluation, gradient
+        return evaluation
+
+    def fun(self, x: NDArray) -> float:
+        return self.evaluation(x, False).total / self.objective_scale
+
+    def jac(self, x: NDArray) -> NDArray:
+        return self.evaluation(x, True).total_gradient * (self.torque_scale / self.objective_scale)
+
+    def ineq(self, x: NDArray) -> NDArray:
+        return self.evaluation(x, False).inequality / self.length_scale
+
+    def ineq_jac(self, x: NDArray) -> NDArray:
+        return self.evaluation(x, True).inequality_jacobian * (
+            self.torque_scale / self.length_scale
+        )
+
+    def eq(self, x: NDArray) -> NDArray:
+        return self.evaluation(x, False).equality
+
+    def eq_jac(self, x: NDArray) -> NDArray:
+        return self.evaluation(x, True).equality_jacobian * self.torque_scale
+
+
+def solve(
+    problem: PlanningProblem,
+    x0: NDArray,
+    lower: NDArray,
+    upper: NDArray,
+    max_iterations: int = 300,
+    tolerance: float = 1e-8,
+    progress: ProgressCallback | None = None,
+    label: str = "",
+    objective_scale: float | None = None,
+    length_scale: float | None = None,
+) -> SolveResult:
+    """One SLSQP run from control points x0 (n_ctrl, n) with per-joint torque bounds (n,)."""
+    start = time.perf_counter()
+    x0 = np.asarray(x0, dtype=float)
+    finite = np.concatenate([np.abs(lower), np.abs(upper)])
+    finite = finite[np.isfinite(finite)]
+    torque_scale = float(np.max(finite)) if finite.size else max(1.0, float(np.max(np.abs(x0))))
+    reach = float(np.sum(problem.propagator.family.lengths))
+    scaled = _Scaled(problem, torque_scale, length_scale or 0.1 * reach, x0.shape)
+    bounds = [
+        (
+            lo / torque_scale if np.isfinite(lo) else None,
+            hi / torque_scale if np.isfinite(hi) else None,
+        )
+        for _ in range(x0.shape[0])
+        for lo, hi in zip(lower, upper, strict=True)
+    ]
+    x_start = np.clip(x0, lower, upper).ravel() / torque_scale
+    try:
+        first = scaled.evaluation(x_start, False)
+    except SimulationError as err:
+        return SolveResult(
+            x0,
+            "failed",
+            f"the initial guess cannot be simulated: {err}",
+            None,
+            seconds=time.perf_counter() - start,
+        )
+    scaled.objective_scale = objective_scale or max(abs(first.total), 1e-12)
+    constraints = []
+    if first.inequality.size:
+        constraints.append({"type": "ineq", "fun": scaled.ineq, "jac": scaled.ineq_jac})
+    if first.equality.size:
+        constraints.append({"type": "eq", "fun": scaled.eq, "jac": scaled.eq_jac})
+    iteration = [0]
+
+    def callback(xk: NDArray) -> None:
+        iteration[0] += 1
+        if progress is not None:
+            ev = scaled.evaluation(xk, False)
+            progress(
+                {
+                    "label": label,
+                    "iteration": iteration[0],
+                    "objective": ev.total,
+                    "violation": max_violation(ev),
+                }
+            )
+
+    try:
+        result = minimize(
+            scaled.fun,
+            x_start,
+            jac=scaled.jac,
+            method="SLSQP",
+            bounds=bounds,
+            constraints=constraints,
+            callback=callback,
+            options={"maxiter": max_iterations, "ftol": tolerance},
+        )
+    except SimulationError as err:
+        return SolveResult(
+            x0,
+            "failed",
+            f"the dynamics failed during the solve: {err}",
+            None,
+            iteration[0],
+            scaled.function_evaluations,
+            scaled.gradient_evaluations,
+            time.perf_counter() - start,
+        )
+    plan = np.clip(scaled.plan(result.x), lower, upper)
+    try:
+        final = problem.evaluate(plan)
+    except SimulationError as err:
+        return SolveResult(
+            plan,
+            "failed",
+            f"the solution cannot be simulated: {err}",
+            None,
+            int(result.nit),
+            scaled.function_evaluations,
+            scaled.gradient_evaluations,
+            time.perf_counter() - start,
+        )
+    violation = max_violation(final)
+    feasible = violation <= FEASIBILITY_TOLERANCE
+    code = int(result.status)
+    if code == 0:
+        status = "converged" if feasible else "infeasible"
+    elif code in _SLSQP_MESSAGES_NOT_CONVERGED:
+        status = "not-converged" if feasible else "infeasible"
+    elif code in _SLSQP_INFEASIBLE:
+        status = "infeasible"
+    else:
+        status = "failed"
+    message = f"SLSQP: {result.message} (status {code}); max violation {violation:.3g}"
+    return SolveResult(
+        plan,
+        status,
+        message,
+        final,
+        int(result.nit),
+        scaled.function_evaluations,
+        scaled.gradient_evaluations,
+        time.perf_counter() - start,
+    )
+
+
+_RANK = {"converged": 0, "not-converged": 1, "infeasible": 2, "failed": 3}
+
+
+def best_of(results: list[SolveResult]) -> SolveResult:
+    """The best result: converged before not-converged before infeasible, then the lowest
+    objective (among infeasible ones, the smallest violation)."""
+
+    def key(r: SolveResult) -> tuple:
+        total = r.evaluation.total if r.evaluation is not None else np.inf
+        secondary = r.max_violation if r.status in ("infeasible", "failed") else total
+        return (_RANK[r.status], secondary, total)
+
+    return min(results, key=key)
+
+
+def summary_of(result: SolveResult, label: str) -> dict:
+    """One start's summary for reports."""
+    return {
+        "label": label,
+        "status": result.status,
+        "objective": result.evaluation.total if result.evaluation is not None else float("nan"),
+        "max_violation": result.max_violation,
+        "iterations": result.iterations,
+        "seconds": result.seconds,
+    }
