@@ -1,0 +1,103 @@
+"""Certification: the solved plan replayed through the true (not surrogate) dynamics.
+
+Systems: `n_samples` draws from the input distribution (seeded) plus, for bounded inputs,
+an even grid over the support that includes its corners (unbounded inputs: the grid spans
+the central `coverage` box). Each is integrated by the adaptive reference integrator and
+checked on a time grid `FINE_FACTOR` times finer than the task grid, so a violation
+between task-grid points is reported, not hidden. Constraints checked: every link's
+signed distance to every obstacle and every moving joint's distance to the wall must be
+>= 0, and the torque must respect its limits. Reported: the share of systems that break
+any constraint (and by more than `TOLERANCE`), the worst violation and where, and the
+spread of the terminal tip error.
+"""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+from numpy.typing import NDArray
+
+from motionuq.kinematics import tip_position
+from motionuq.montecarlo import sample_parameters, true_trajectories
+from motionuq.pipeline import Built, joint_distribution, torque_bounds
+
+FINE_FACTOR = 10
+TOLERANCE = 1e-4  # [m] a violation beyond this counts as "broken by more than 0.1 mm"
+SUPPORT_GRID_TOTAL = 400  # about this many support-grid systems in all
+CHUNK = 1000
+
+
+def support_grid(built: Built) -> NDArray:
+    """Physical parameter samples (m, n_p): an even grid over the support (corners included)."""
+    joint = joint_distribution(built.problem)
+    low, high = joint.standard_box(built.problem.constraints.coverage)
+    n_p = joint.n_p
+    per_dim = max(2, round(SUPPORT_GRID_TOTAL ** (1.0 / n_p)))
+    axes = [np.linspace(lo, hi, per_dim) for lo, hi in zip(low, high, strict=True)]
+    grid = np.array(list(itertools.product(*axes)))
+    return joint.to_physical(grid)
+
+
+def certify(built: Built, control_points: NDArray, n_samples: int = 2000, seed: int = 0) -> dict:
+    """Certification summary (see the module docstring) as a flat dict of numbers."""
+    control_points = np.asarray(control_points, dtype=float)
+    problem = built.problem
+    fine = np.linspace(0.0, problem.task.duration, FINE_FACTOR * (problem.task.time_points - 1) + 1)
+    if problem.is_uncertain:
+        rng = np.random.default_rng(seed)
+        random_theta = sample_parameters(built, n_samples, rng)
+        grid_theta = support_grid(built)
+        theta = np.concatenate([random_theta, grid_theta])
+    else:
+        theta = np.empty((1, 0))
+        random_theta = theta
+        grid_theta = np.empty((0, 0))
+    env = built.environment
+    worst = np.full(len(theta), -np.inf)  # largest violation per system [m]
+    tip_final = np.empty((len(theta), 2))
+    for start in range(0, len(theta), CHUNK):
+        chunk = theta[start : start + CHUNK]
+        _, joints = true_trajectories(built, control_points, chunk, fine)
+        tip_final[start : start + len(chunk)] = joints[:, -1, -1, :]
+        violations = []
+        if env.has_wall:
+            violations.append(-env.wall_distances(joints).reshape(len(chunk), -1))
+        if env.n_obstacles:
+            violations.append(-env.obstacle_distances(joints).reshape(len(chunk), -1))
+        if violations:
+            stacked = np.concatenate(violations, axis=1)
+            worst[start : start + len(chunk)] = np.max(stacked, axis=1)
+    spline = built.torque.spline(control_points)
+    torque = spline(fine)
+    low, high = torque_bounds(problem)
+    torque_violation = float(np.max(np.maximum(torque - high, low - torque)))
+    if torque_violation > 0:
+        worst = np.maximum(worst, torque_violation)
+    tip_target = tip_position(np.array(problem.task.qf, dtype=float), built.family.lengths)
+    error = tip_target - tip_final
+    error_norm = np.sqrt(np.sum(error**2, axis=1))
+    n_random = len(random_theta)
+    broken = worst > 0.0
+    broken_tol = worst > TOLERANCE
+    index = int(np.argmax(worst))
+    worst_theta = theta[index] if theta.shape[1] else np.empty(0)
+    paths = problem.uncertainty.paths if problem.is_uncertain else ()
+    return {
+        "systems": len(theta),
+        "random_systems": int(n_random),
+        "support_grid_systems": len(grid_theta),
+        "seed": int(seed),
+        "fine_grid_points": len(fine),
+        "share_violating": float(np.mean(broken)),
+        "share_violating_random": float(np.mean(broken[:n_random])) if n_random else 0.0,
+        "share_violating_beyond_tolerance": float(np.mean(broken_tol)),
+        "tolerance": TOLERANCE,
+        "worst_violation": float(np.max(worst)) if np.isfinite(np.max(worst)) else 0.0,
+        "worst_parameters": {p: float(v) for p, v in zip(paths, worst_theta, strict=True)},
+        "torque_violation": torque_violation,
+        "terminal_error_mean": error[:n_random].mean(axis=0) if n_random else error.mean(0),
+        "terminal_error_std": error[:n_random].std(axis=0, ddof=1) if n_random > 1 else np.zeros(2),
+        "terminal_error_max_norm": float(np.max(error_norm)),
+        "terminal_error_p95_norm": float(np.quantile(error_norm[:n_random], 0.95)),
+    }

@@ -1,0 +1,146 @@
+"""Monte Carlo over the true dynamics: the independent check of the gPC statistics.
+
+Parameter samples are drawn from the joint input distribution (seeded generator) and
+integrated with the adaptive reference integrator (scipy DOP853, rtol 1e-10, restarted at
+every knot), not with the fixed-step integrator the planner uses, in chunks stacked into
+one system each. Statistics are accumulated chunk by chunk (Welford-free: sums of powers
+in float64 are ample for 1e5 samples of O(1) quantities).
+
+Standard errors: of the mean, s / sqrt(N); of the std, sqrt(Var(s)) with the large-N
+formula Var(s) ~ (m4 - s^4 (N-3)/(N-1)) / (4 s^2 N), m4 the fourth central moment (no
+normality assumed).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from motionuq.dynamics.arm import PlanarArm
+from motionuq.dynamics.reference import reference_trajectory
+from motionuq.kinematics import joint_positions
+from motionuq.pipeline import Built, joint_distribution
+from motionuq.results import PlanRecord
+
+DEFAULT_CHUNK = 2000
+
+
+@dataclass
+class MonteCarloStatistics:
+    """Sample mean, std and their standard errors of q (n_t, n) and tip (n_t, 2)."""
+
+    n_samples: int
+    seed: int
+    q_mean: NDArray
+    q_std: NDArray
+    tip_mean: NDArray
+    tip_std: NDArray
+    q_mean_se: NDArray
+    q_std_se: NDArray
+    tip_mean_se: NDArray
+    tip_std_se: NDArray
+
+
+def sample_parameters(built: Built, n_samples: int, rng: np.random.Generator) -> NDArray:
+    """Physical parameter samples theta (n_samples, n_p) from the input distribution."""
+    joint = joint_distribution(built.problem)
+    return joint.to_physical(joint.sample_standard(rng, n_samples))
+
+
+def true_trajectories(
+    built: Built, control_points: NDArray, theta: NDArray, grid: NDArray
+) -> tuple[NDArray, NDArray]:
+    """Relative states (n_s, n_t, 2n) and joint positions (n_s, n_t, n+1, 2) of the true
+    dynamics for parameter samples theta (n_s, n_p) on `grid`."""
+    params, x0 = built.family.batch(theta) if theta.shape[1] else built.family.nominal()
+    arm = PlanarArm(params)
+    spline = built.torque.spline(control_points)
+    states = np.moveaxis(reference_trajectory(arm, spline, x0, grid), 1, 0)
+    n = built.family.n_joints
+    joints = joint_positions(states[..., :n], params.lengths[:, None, :])
+    return states, joints
+
+
+def _moments(values: NDArray) -> NDArray:
+    """Sums of the first four powers over the sample axis: (4, ...)."""
+    return np.stack([np.sum(values**k, axis=0) for k in range(1, 5)])
+
+
+def _finish(sums: NDArray, n: int) -> tuple[NDArray, NDArray, NDArray, NDArray]:
+    mean = sums[0] / n
+    raw2, raw3, raw4 = sums[1] / n, sums[2] / n, sums[3] / n
+    variance_biased = np.maximum(raw2 - mean**2, 0.0)
+    m4 = raw4 - 4 * mean * raw3 + 6 * mean**2 * raw2 - 3 * mean**4
+    variance = variance_biased * n / (n - 1)
+    std = np.sqrt(variance)
+    mean_se = std / np.sqrt(n)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        var_s = (m4 - variance**2 * (n - 3) / (n - 1)) / (4 * variance * n)
+    std_se = np.sqrt(np.where(variance > 0, np.maximum(var_s, 0.0), 0.0))
+    return mean, std, mean_se, std_se
+
+
+def monte_carlo(
+    built: Built,
+    control_points: NDArray,
+    n_samples: int,
+    seed: int = 0,
+    chunk: int = DEFAULT_CHUNK,
+    progress: Callable[[int, int], None] | None = None,
+) -> MonteCarloStatistics:
+    """Mean/std (with standard errors) of q and tip over n_samples true-dynamics samples."""
+    if n_samples < 2:
+        raise ValueError("Monte Carlo needs at least 2 samples")
+    rng = np.random.default_rng(seed)
+    theta = sample_parameters(built, n_samples, rng)
+    grid = built.grid
+    n = built.family.n_joints
+    q_sums = np.zeros((4, len(grid), n))
+    tip_sums = np.zeros((4, len(grid), 2))
+    for start in range(0, n_samples, chunk):
+        states, joints = true_trajectories(
+            built, control_points, theta[start : start + chunk], grid
+        )
+        q_sums += _moments(states[..., :n])
+        tip_sums += _moments(joints[..., -1, :])
+        if progress is not None:
+            progress(min(start + chunk, n_samples), n_samples)
+    q_mean, q_std, q_mean_se, q_std_se = _finish(q_sums, n_samples)
+    tip_mean, tip_std, tip_mean_se, tip_std_se = _finish(tip_sums, n_samples)
+    return MonteCarloStatistics(
+        n_samples,
+        seed,
+        q_mean,
+        q_std,
+        tip_mean,
+        tip_std,
+        q_mean_se,
+        q_std_se,
+        tip_mean_se,
+        tip_std_se,
+    )
+
+
+def compare(record: PlanRecord, mc: MonteCarloStatistics) -> dict:
+    """Largest gPC-vs-MC errors of the tip's mean and std, and in units of the MC standard
+    error (|gPC - MC| / SE, taken where SE > 0)."""
+
+    def ratio(error: NDArray, se: NDArray) -> float:
+        mask = se > 0
+        return float(np.max(error[mask] / se[mask])) if np.any(mask) else 0.0
+
+    mean_error = np.abs(record.tip_mean - mc.tip_mean)
+    std_error = np.abs(record.tip_std - mc.tip_std)
+    return {
+        "n_samples": mc.n_samples,
+        "seed": mc.seed,
+        "tip_mean_max_error": float(np.max(mean_error)),
+        "tip_std_max_error": float(np.max(std_error)),
+        "tip_mean_max_se": float(np.max(mc.tip_mean_se)),
+        "tip_std_max_se": float(np.max(mc.tip_std_se)),
+        "tip_mean_max_error_in_se": ratio(mean_error, mc.tip_mean_se),
+        "tip_std_max_error_in_se": ratio(std_error, mc.tip_std_se),
+    }

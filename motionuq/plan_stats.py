@@ -1,0 +1,187 @@
+"""A plan's statistics on the task grid, gathered into a `PlanRecord` (what a result file holds).
+
+One value-only propagation over the collocation samples (or the nominal arm) gives every
+output per sample; each is fitted by LSCM (eq. 16) and summarised by its mean c_0 and std
+sqrt(sum_{j>=1} c_j^2). The terminal tip error is e = tip_ref - tip(t_f) (eqs. 19-20),
+tip_ref the tip at q_f with nominal parameters, so mean(e) = tip_ref - mean(tip(t_f)) and
+std(e) = std(tip(t_f)).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import platform
+from datetime import UTC, datetime
+
+import numpy as np
+import scipy
+
+from motionuq.pipeline import Built, planning_problem, torque_bounds
+from motionuq.problem import Evaluation, PlanningProblem
+from motionuq.propagation import SampleOutputs
+from motionuq.results import GpcRecord, PlanRecord
+from motionuq.solve import max_violation
+from motionuq.spec import dump_problem
+from motionuq.uq.sobol import sobol_indices
+
+LOO_WARNING = 1e-3  # normalised leave-one-out error above which a fit is flagged
+
+
+def problem_hash(problem_yaml: str) -> str:
+    """SHA-256 of the resolved problem text (identifies what was solved)."""
+    return hashlib.sha256(problem_yaml.encode()).hexdigest()
+
+
+def provenance(problem_yaml: str, seed: int) -> dict:
+    """Root attributes recording what produced a file."""
+    return {
+        "numpy_version": np.__version__,
+        "scipy_version": scipy.__version__,
+        "python_version": platform.python_version(),
+        "problem_sha256": problem_hash(problem_yaml),
+        "seed": int(seed),
+    }
+
+
+def plan_record(
+    built: Built,
+    control_points: np.ndarray,
+    status: str,
+    message: str,
+    timing: dict | None = None,
+    problem: PlanningProblem | None = None,
+    deterministic: bool = False,
+) -> PlanRecord:
+    """Statistics of the plan P (n_ctrl, n) for the problem; see the module docstring."""
+    control_points = np.asarray(control_points, dtype=float)
+    problem = problem or planning_problem(built, deterministic=deterministic)
+    evaluation: Evaluation = problem.evaluate(control_points)
+    outputs = evaluation.outputs
+    n = built.family.n_joints
+
+    def stats(values: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        coefficients = problem.coefficients(values)
+        mean, std = problem.mean_std(coefficients)
+        return coefficients, np.asarray(mean.real), np.asarray(std.real)
+
+    state_coefficients, state_mean, state_std = stats(outputs.states)
+    _, tip_mean, tip_std = stats(outputs.tip)
+    _, wall_mean, wall_std = stats(outputs.wall)
+    _, obstacle_mean, obstacle_std = stats(outputs.obstacles)
+    gpc = problem.gpc
+    if gpc is not None:
+        loo = gpc.fit.loo_error(outputs.states)
+        gpc_record = GpcRecord(
+            multi_indices=np.asarray(gpc.basis.multi_indices),
+            nodes=np.asarray(gpc.nodes),
+            weights=np.asarray(
+                gpc.fit.weights if gpc.fit.weights is not None else np.ones(gpc.fit.n_cp)
+            ),
+            coefficients=state_coefficients,
+            loo_error=loo,
+            paths=tuple(gpc.paths),
+            distributions=tuple(str(d) for d in gpc.basis.distribution.marginals),
+            condition_number=float(gpc.fit.condition_number),
+        )
+    else:
+        gpc_record = GpcRecord(
+            multi_indices=np.zeros((1, 0), dtype=np.int64),
+            nodes=np.zeros((1, 0)),
+            weights=np.ones(1),
+            coefficients=state_coefficients,
+            loo_error=np.zeros(state_mean.shape),
+        )
+    torque = problem.propagator.torque_on_grid(control_points)
+    low, high = torque_bounds(built.problem)
+    torque_violation = float(np.max(np.maximum(torque - high, low - torque)))
+    terminal_residual = (
+        float(np.max(np.abs(evaluation.equality))) if evaluation.equality.size else 0.0
+    )
+    clearance = (
+        [np.min(obstacle_mean - problem.settings.sigma_factor * obstacle_std)]
+        if (obstacle_mean.size)
+        else []
+    )
+    wall_clear = (
+        [np.min(wall_mean - problem.settings.sigma_factor * wall_std)] if (wall_mean.size) else []
+    )
+    constraints = {
+        "max_violation": max(max_violation(evaluation), torque_violation),
+        "geometric_violation": float(-np.min(evaluation.inequality))
+        if evaluation.inequality.size
+        else float("-inf"),
+        "torque_violation": torque_violation,
+        "terminal_residual": terminal_residual,
+        "min_obstacle_statistic": float(clearance[0]) if clearance else float("inf"),
+        "min_wall_statistic": float(wall_clear[0]) if wall_clear else float("inf"),
+        "mode": problem.settings.mode,
+        "sigma_factor": float(problem.settings.sigma_factor),
+    }
+    objective = dict(evaluation.terms)
+    objective["total"] = evaluation.total
+    problem_yaml = dump_problem(built.problem)
+    attrs = provenance(problem_yaml, built.problem.numerics.seed)
+    attrs.update(
+        {
+            "n_b": int(gpc_record.multi_indices.shape[0]),
+            "n_cp": int(gpc_record.nodes.shape[0]),
+            "deterministic": bool(gpc is None),
+            "integration_method": problem.propagator.integrator.method,
+            "integration_steps": int(problem.propagator.integrator.n_steps),
+            "max_loo_error": float(np.max(gpc_record.loo_error)) if gpc is not None else 0.0,
+            "loo_reliable": bool(gpc.fit.loo_reliable) if gpc is not None else True,
+        }
+    )
+    sections = {}
+    if gpc is not None and gpc.basis.n_p >= 2:
+        sections["sobol"] = sobol_section(problem, outputs)
+    tip_target = problem.tip_target
+    return PlanRecord(
+        problem_yaml=problem_yaml,
+        status=status,
+        message=message,
+        control_points=control_points,
+        knots=built.torque.knots,
+        degree=built.torque.degree,
+        time=built.grid,
+        torque=torque,
+        q_mean=state_mean[:, :n],
+        q_std=state_std[:, :n],
+        qd_mean=state_mean[:, n:],
+        qd_std=state_std[:, n:],
+        tip_mean=tip_mean,
+        tip_std=tip_std,
+        terminal_error_mean=tip_target - tip_mean[-1],
+        terminal_error_std=tip_std[-1],
+        wall_mean=wall_mean,
+        wall_std=wall_std,
+        obstacle_mean=obstacle_mean,
+        obstacle_std=obstacle_std,
+        gpc=gpc_record,
+        objective=objective,
+        constraints=constraints,
+        timing=dict(timing or {}),
+        attrs=attrs,
+        sections=sections,
+        created=datetime.now(UTC).strftime("%Y-%m-%dT%H:%M:%SZ"),
+    )
+
+
+def sobol_section(problem: PlanningProblem, outputs: SampleOutputs) -> dict:
+    """First-order and total Sobol indices (from the gPC coefficients) of the terminal tip
+    error (x, y) and of the smallest obstacle clearance over the task (per sample)."""
+    gpc = problem.gpc
+    names = ["terminal_error_x", "terminal_error_y"]
+    per_sample = [outputs.tip[:, -1, 0], outputs.tip[:, -1, 1]]
+    if outputs.obstacles.size:
+        names.append("min_obstacle_clearance")
+        per_sample.append(np.min(outputs.obstacles.reshape(outputs.obstacles.shape[0], -1), 1))
+    values = np.stack(per_sample, axis=1)  # (n_cp, n_outputs)
+    coefficients = problem.coefficients(values)
+    first, total = sobol_indices(gpc.basis.multi_indices, coefficients)
+    return {
+        "paths": list(gpc.paths),
+        "outputs": names,
+        "first": np.asarray(first.T),  # (n_outputs, n_p)
+        "total": np.asarray(total.T),
+    }
