@@ -182,7 +182,10 @@ def worst_case_points(built: Built) -> NDArray:
 
 
 def planning_problem(
-    built: Built, deterministic: bool = False, weights: dict[str, float] | None = None
+    built: Built,
+    deterministic: bool = False,
+    weights: dict[str, float] | None = None,
+    margin: float = 0.0,
 ) -> PlanningProblem:
     """The NLP (4) (deterministic) or (17) of the problem."""
     problem = built.problem
@@ -192,6 +195,7 @@ def planning_problem(
         mode=c.mode if gpc is not None else "sigma",
         sigma_factor=c.sigma_factor,
         terminal=c.terminal,
+        margin=margin,
         worst_case_points=worst_case_points(built)
         if gpc is not None and c.mode == "worst-case"
         else None,

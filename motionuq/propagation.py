@@ -136,12 +136,62 @@ class Propagator:
         absolute = self.integrator.integrate(
             self.arm.absolute_state_derivative_with_tangents, x0, forces
         )
-        relative = np.einsum("ab,tsbd->stda", self._to_relative, absolute)
-        # Complex representation (value + i h tangent) for the algebraic outputs below:
-        # their derivatives then follow by the complex step, exactly.
-        states = relative[:, :, 1:, :].transpose(0, 2, 1, 3) * (1j * COMPLEX_STEP)
-        states += relative[:, None, :, 0, :]
-        return self._derived(states, with_directions=True)
+        # (n_t, n_s, 2n, 1 + n_dir) -> (n_s, n_t, 2n, 1 + n_dir)
+        absolute = np.moveaxis(absolute, 1, 0)
+        relative = np.einsum("ab,stbd->stad", self._to_relative, absolute)
+        return self._derived_with_tangents(absolute, relative)
+
+    def _derived_with_tangents(self, absolute: NDArray, relative: NDArray) -> SampleOutputs:
+        """Outputs and their tangents by the chain rule in real arithmetic, handed on in the
+        complex representation value + i h tangent with the direction axis second.
+
+        absolute, relative: (n_s, n_t, 2n, 1 + n_dir) states [phi, phidot] and [q, qd],
+        column 0 the value, the others the tangents.
+        """
+        n = self.n_joints
+        env = self.environment
+        lengths = self.params.lengths[:, None, :, None]  # (n_s, 1, n, 1)
+        phi, dphi = absolute[:, :, :n, 0], absolute[:, :, :n, 1:]
+        cos, sin = np.cos(phi)[..., None], np.sin(phi)[..., None]
+        # Joint positions p_i = sum_{k<i} l_k e(phi_k): values (n_s, n_t, n+1, 2) and
+        # tangents dp_i = sum_{k<i} l_k e_perp(phi_k) dphi_k, (n_s, n_t, n+1, 2, n_dir).
+        steps = np.concatenate([lengths * cos, lengths * sin], axis=-1)
+        dsteps = np.stack([-lengths * sin * dphi, lengths * cos * dphi], axis=-2)
+        joints = np.zeros((*steps.shape[:2], n + 1, 2))
+        joints[:, :, 1:] = np.cumsum(steps, axis=2)
+        djoints = np.zeros((*dsteps.shape[:2], n + 1, *dsteps.shape[3:]))
+        djoints[:, :, 1:] = np.cumsum(dsteps, axis=2)
+        outputs = {"joints": (joints, djoints)}
+        if env.has_wall:
+            normal = env.wall_normal
+            wall = env.wall_distances(joints)
+            dwall = np.einsum("stjxd,x->stjd", djoints[:, :, 1:], normal)
+        else:
+            wall = np.zeros((*joints.shape[:2], 0))
+            dwall = np.zeros((*joints.shape[:2], 0, djoints.shape[-1]))
+        outputs["wall"] = (wall, dwall)
+        # Link-circle distance d = |gap| - r with gap = c - a - s (b - a) and the clamped
+        # projection s: the derivative is dd = -nhat . ((1 - s) da + s db) (the s-term
+        # drops out: gap is orthogonal to b - a wherever s is not clamped).
+        start, end = joints[:, :, :-1], joints[:, :, 1:]
+        along = (end - start)[:, :, :, None, :]
+        to_center = env.centers - start[:, :, :, None, :]  # (n_s, n_t, n, n_obs, 2)
+        s = np.sum(to_center * along, axis=-1) / np.sum(along**2, axis=-1)
+        s = np.clip(s, 0.0, 1.0)
+        gap = to_center - s[..., None] * along
+        distance = np.sqrt(np.sum(gap**2, axis=-1))
+        unit = gap / distance[..., None]
+        d_start = np.einsum("stjox,stjxd->stjod", unit * (1.0 - s[..., None]), djoints[:, :, :-1])
+        d_end = np.einsum("stjox,stjxd->stjod", unit * s[..., None], djoints[:, :, 1:])
+        outputs["obstacles"] = (distance - env.radii, -(d_start + d_end))
+        outputs["states"] = (relative[..., 0], relative[..., 1:])
+
+        def complex_form(value: NDArray, tangent: NDArray) -> NDArray:
+            combined = np.moveaxis(tangent, -1, 1) * (1j * COMPLEX_STEP)
+            combined += value[:, None]
+            return combined
+
+        return SampleOutputs(**{k: complex_form(*v) for k, v in outputs.items()})
 
     @property
     def n_directions(self) -> int:

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
@@ -48,7 +48,7 @@ class SolveResult:
     function_evaluations: int = 0
     gradient_evaluations: int = 0
     seconds: float = 0.0
-    starts: list[dict] = field(default_factory=list)
+    propagations: int = 0
 
     @property
     def max_violation(self) -> float:
@@ -86,6 +86,7 @@ class _Scaled:
         self._has_gradient = False
         self.function_evaluations = 0
         self.gradient_evaluations = 0
+        self.propagations = 0
 
     def plan(self, x: NDArray) -> NDArray:
         return np.asarray(x).reshape(self.shape) * self.torque_scale
@@ -99,10 +100,7 @@ class _Scaled:
         # computing both at once saves a separate value-only propagation per iteration.
         gradient = gradient or self.eager_gradients
         evaluation = self.problem.evaluate(self.plan(x), with_gradient=gradient)
-        if gradient:
-            self.gradient_evaluations += 1
-        else:
-            self.function_evaluations += 1
+        self.propagations += 1
         self._x, self._evaluation, self._has_gradient = np.array(x), evaluation, gradient
         return evaluation
 
@@ -125,6 +123,25 @@ class _Scaled:
 
     def eq_jac(self, x: NDArray) -> NDArray:
         return self.evaluation(x, True).equality_jacobian * self.torque_scale
+
+
+def natural_objective_scale(problem: PlanningProblem, torque_scale: float, reach: float) -> float:
+    """A magnitude the objective has for typical plans, so SLSQP sees values of order one.
+
+    Per term: effort n_t n (0.3 tau_max)^2; terminal variance (0.05 reach)^2; terminal mean
+    error 0.05 reach; power n_t n 0.3 tau_max [1 rad/s]; weighted and summed. Fixed per
+    problem (not the value at the start: a zero-torque start has zero effort), it changes
+    nothing that is reported.
+    """
+    n_t = len(problem.propagator.grid)
+    n = problem.n_joints
+    typical = {
+        "effort": n_t * n * (0.3 * torque_scale) ** 2,
+        "terminal_variance": (0.05 * reach) ** 2,
+        "terminal_mean_error": 0.05 * reach,
+        "power": n_t * n * 0.3 * torque_scale,
+    }
+    return float(sum(w * typical[k] for k, w in problem.weights.items())) or 1.0
 
 
 def solve(
@@ -166,7 +183,9 @@ def solve(
             None,
             seconds=time.perf_counter() - start,
         )
-    scaled.objective_scale = objective_scale or max(abs(first.total), 1e-12)
+    scaled.objective_scale = objective_scale or natural_objective_scale(
+        problem, torque_scale, reach
+    )
     constraints = []
     if first.inequality.size:
         constraints.append({"type": "ineq", "fun": scaled.ineq, "jac": scaled.ineq_jac})
@@ -209,6 +228,7 @@ def solve(
             scaled.gradient_evaluations,
             time.perf_counter() - start,
         )
+    scaled.function_evaluations, scaled.gradient_evaluations = int(result.nfev), int(result.njev)
     plan = np.clip(scaled.plan(result.x), lower, upper)
     try:
         final = problem.evaluate(plan)
@@ -244,6 +264,7 @@ def solve(
         scaled.function_evaluations,
         scaled.gradient_evaluations,
         time.perf_counter() - start,
+        scaled.propagations + 1,
     )
 
 

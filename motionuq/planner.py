@@ -1,0 +1,261 @@
+"""Solving a problem file's NLP: starts, deterministic warm start, worst-case tightening.
+
+Starts (`solver.starts: K` takes the first K; the problem is non-convex):
+1. `controls.initial` if given, else the default guess of `pipeline.default_initial_guess`
+   (nominal inverse-dynamics torque of a smooth rest-to-rest path, fitted and clipped);
+2. zero torque;
+3. the hold-pose torque (the nominal gravity torque at q0, constant in time);
+4. two via-point paths (elbows flexed one way, then the other, at mid-time) whose
+   inverse-dynamics torques are fitted and clipped, meant to pass obstacles on either side;
+5. random control points drawn uniformly within half the torque limits (seeded).
+Rescue: when none of the K starts converges, further candidates from the list are tried,
+up to RESCUE_STARTS more; every start is reported.
+
+Warm start (`solver.warm_start: deterministic`, the paper's Table 6.2): the starts are
+run on the deterministic problem (4), and the uncertain problem (17) starts from the best
+deterministic plan (falling back to the start list if that run does not converge).
+
+Worst case (`constraints.mode: worst-case`): the surrogate's own error is accounted for by
+certify-and-tighten: after each solve the plan is checked on the true dynamics (support
+grid plus random systems, fine time grid); while some system breaks a constraint by more
+than half the certification tolerance, a margin of that size is added to every
+geometric constraint and the solve is repeated from the current plan (MAX_TIGHTENING
+rounds).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.interpolate import BPoly
+
+from motionuq.certify import TOLERANCE, certify
+from motionuq.dynamics.arm import PlanarArm
+from motionuq.pipeline import (
+    Built,
+    default_initial_guess,
+    initial_plan,
+    planning_problem,
+    torque_bounds,
+)
+from motionuq.solve import ProgressCallback, SolveResult, best_of, solve, summary_of
+
+RESCUE_STARTS = 4
+MAX_TIGHTENING = 4
+TIGHTEN_CHECK_SAMPLES = 200
+VIA_FLEX = 0.6  # [rad] flexion of the elbow joints at the via point
+
+
+@dataclass
+class PlanOutcome:
+    """The final solve, the deterministic warm start (if any), every start and timings [s]."""
+
+    result: SolveResult
+    deterministic: SolveResult | None
+    starts: list[dict] = field(default_factory=list)
+    tightening: list[dict] = field(default_factory=list)
+    timing: dict = field(default_factory=dict)
+    margin: float = 0.0
+
+
+def start_candidates(built: Built) -> list[tuple[str, NDArray]]:
+    """Labelled initial control points (n_ctrl, n) in the order of the module docstring."""
+    problem = built.problem
+    low, high = torque_bounds(problem)
+    n_ctrl, n = built.torque.n_ctrl, built.family.n_joints
+    candidates = [
+        (
+            "initial" if problem.controls.initial is not None else "inverse-dynamics",
+            initial_plan(built),
+        ),
+        ("zero-torque", np.zeros((n_ctrl, n))),
+    ]
+    params, x0 = built.family.nominal()
+    arm = PlanarArm(params)
+    hold = arm.inverse_dynamics(x0[:, :n], np.zeros((1, n)), np.zeros((1, n)))[0]
+    candidates.append(("hold-pose", np.clip(np.tile(hold, (n_ctrl, 1)), low, high)))
+    if problem.controls.initial is not None:
+        candidates.insert(1, ("inverse-dynamics", default_initial_guess(built)))
+    for sign, label in ((1.0, "via-flexed+"), (-1.0, "via-flexed-")):
+        candidates.append((label, _via_point_guess(built, sign)))
+    rng = np.random.default_rng(problem.numerics.seed)
+    finite_low = np.where(np.isfinite(low), low, -10.0)
+    finite_high = np.where(np.isfinite(high), high, 10.0)
+    for k in range(RESCUE_STARTS):
+        candidates.append(
+            (f"random-{k}", rng.uniform(finite_low / 2, finite_high / 2, (n_ctrl, n)))
+        )
+    return candidates
+
+
+def _via_point_guess(built: Built, sign: float) -> NDArray:
+    """Inverse-dynamics torque of a path through a flexed via configuration at t_f / 2."""
+    task = built.problem.task
+    family = built.family
+    q0, qf = family.q0, np.array(task.qf, dtype=float)
+    via = (q0 + qf) / 2
+    via[1:] += sign * VIA_FLEX
+    duration = task.duration
+    mid_rate = (qf - q0) / duration
+    zero = np.zeros_like(q0)
+    values = np.stack(
+        [
+            np.stack([q0, family.qd0, zero]),
+            np.stack([via, mid_rate, zero]),
+            np.stack([qf, np.array(task.qdf, dtype=float), zero]),
+        ]
+    )
+    path = BPoly.from_derivatives([0.0, duration / 2, duration], values)
+    times = np.linspace(0.0, duration, 4 * task.time_points)
+    params, _ = family.nominal()
+    tau = PlanarArm(params).inverse_dynamics(
+        path(times)[:, None, :],
+        path.derivative()(times)[:, None, :],
+        path.derivative(2)(times)[:, None, :],
+    )[:, 0, :]
+    low, high = torque_bounds(built.problem)
+    return np.clip(built.torque.fit(times, tau), low, high)
+
+
+def _run_starts(
+    built: Built,
+    deterministic: bool,
+    candidates: list[tuple[str, NDArray]],
+    n_starts: int,
+    progress: ProgressCallback | None,
+    phase: str,
+    margin: float = 0.0,
+) -> tuple[SolveResult, list[dict]]:
+    problem = planning_problem(built, deterministic=deterministic, margin=margin)
+    low, high = torque_bounds(built.problem)
+    solver = built.problem.solver
+    results: list[SolveResult] = []
+    summaries: list[dict] = []
+    limit = min(len(candidates), n_starts + RESCUE_STARTS)
+    for k, (label, x0) in enumerate(candidates[:limit]):
+        if k >= n_starts and any(r.status == "converged" for r in results):
+            break
+        result = solve(
+            problem,
+            x0,
+            low,
+            high,
+            solver.max_iterations,
+            solver.tolerance,
+            progress=progress,
+            label=f"{phase}:{label}",
+        )
+        results.append(result)
+        summary = summary_of(result, label)
+        summary["phase"] = phase
+        summary["rescue"] = k >= n_starts
+        summaries.append(summary)
+    return best_of(results), summaries, results
+
+
+def plan(built: Built, progress: ProgressCallback | None = None) -> PlanOutcome:
+    """Solve the problem's NLP as configured (see the module docstring)."""
+    problem = built.problem
+    solver = problem.solver
+    candidates = start_candidates(built)
+    started = time.perf_counter()
+    timing: dict = {}
+    deterministic_result = None
+    starts: list[dict] = []
+    all_runs: list[SolveResult] = []
+    uncertain = problem.is_uncertain
+    if not uncertain or solver.warm_start == "deterministic":
+        t0 = time.perf_counter()
+        deterministic_result, summaries, runs = _run_starts(
+            built, True, candidates, solver.starts, progress, "deterministic"
+        )
+        timing["deterministic_seconds"] = time.perf_counter() - t0
+        starts += summaries
+        all_runs += runs
+        if not uncertain:
+            timing["wall_seconds"] = time.perf_counter() - started
+            _add_counters(timing, all_runs)
+            return PlanOutcome(deterministic_result, None, starts, [], timing)
+    t0 = time.perf_counter()
+    if deterministic_result is not None and deterministic_result.status != "failed":
+        uncertain_candidates = [("deterministic-optimum", deterministic_result.control_points)]
+        uncertain_candidates += candidates
+        n_first = 1
+    else:
+        uncertain_candidates, n_first = candidates, solver.starts
+    final, summaries, runs = _run_starts(
+        built, False, uncertain_candidates, n_first, progress, "uncertain"
+    )
+    starts += summaries
+    all_runs += runs
+    tightening: list[dict] = []
+    margin = 0.0
+    if problem.constraints.mode == "worst-case" and final.status == "converged":
+        final, tightening, margin, runs = _tighten(built, final, progress)
+        all_runs += runs
+    timing["uncertain_seconds"] = time.perf_counter() - t0
+    timing["wall_seconds"] = time.perf_counter() - started
+    _add_counters(timing, all_runs)
+    return PlanOutcome(final, deterministic_result, starts, tightening, timing, margin)
+
+
+def _tighten(
+    built: Built, result: SolveResult, progress: ProgressCallback | None
+) -> tuple[SolveResult, list[dict], float, list[SolveResult]]:
+    """Certify-and-tighten rounds for worst-case constraints (module docstring)."""
+    problem = built.problem
+    low, high = torque_bounds(problem)
+    margin = 0.0
+    rounds: list[dict] = []
+    runs: list[SolveResult] = []
+    for round_index in range(MAX_TIGHTENING + 1):
+        check = certify(
+            built, result.control_points, TIGHTEN_CHECK_SAMPLES, seed=problem.numerics.seed + 1
+        )
+        rounds.append(
+            {
+                "round": round_index,
+                "margin": margin,
+                "worst_violation": check["worst_violation"],
+                "status": result.status,
+            }
+        )
+        if check["worst_violation"] <= TOLERANCE / 2 or round_index == MAX_TIGHTENING:
+            break
+        margin += check["worst_violation"] + TOLERANCE / 2
+        tightened = planning_problem(built, margin=margin)
+        candidate = solve(
+            tightened,
+            result.control_points,
+            low,
+            high,
+            problem.solver.max_iterations,
+            problem.solver.tolerance,
+            progress=progress,
+            label=f"tighten-{round_index + 1}",
+        )
+        runs.append(candidate)
+        if candidate.status != "converged":
+            rounds.append(
+                {
+                    "round": round_index + 1,
+                    "margin": margin,
+                    "worst_violation": float("nan"),
+                    "status": candidate.status,
+                }
+            )
+            break
+        result = candidate
+    return result, rounds, margin, runs
+
+
+def _add_counters(timing: dict, results: list[SolveResult]) -> None:
+    """Totals over every SLSQP run of the solve (all starts, phases and rounds)."""
+    timing["iterations"] = int(sum(r.iterations for r in results))
+    timing["function_evaluations"] = int(sum(r.function_evaluations for r in results))
+    timing["gradient_evaluations"] = int(sum(r.gradient_evaluations for r in results))
+    timing["propagations"] = int(sum(r.propagations for r in results))
+    timing["starts_tried"] = len(results)
