@@ -209,7 +209,8 @@ def test_collocation_size_rounding() -> None:
 
 def test_expressions_in_every_numeric_field() -> None:
     text = MINIMAL.replace("length: 0.5", "length: 1/2").replace("duration: 2", "duration: 4/2")
-    problem = load_problem_text(text + "controls: {control_points: 2*6, torque_limits: [-2*5, 10]}\n")
+    controls = "controls: {control_points: 2*6, torque_limits: [-2*5, 10]}\n"
+    problem = load_problem_text(text + controls)
     assert problem.system.links[1].length == 0.5
     assert problem.task.duration == 2.0
     assert problem.controls.control_points == 12
@@ -338,7 +339,7 @@ def test_torque_limits_forms() -> None:
     assert per_joint.controls.torque_limits == ((-1.0, 2.0), (-math.inf, 5.0))
     with pytest.raises(SpecError, match="mixing numbers and lists"):
         load_problem_text(MINIMAL + "controls: {torque_limits: [[-1, 2], 5]}\n")
-    with pytest.raises(SpecError, match="expected a finite number|boolean|expected a number"):
+    with pytest.raises(SpecError, match="expected a finite number"):
         load_problem_text(MINIMAL + "controls: {torque_limits: [.nan, 5]}\n")
 
 

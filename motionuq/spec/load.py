@@ -1014,6 +1014,11 @@ def problem_to_data(problem: Problem) -> dict[str, Any]:
     return data
 
 
+# libyaml's emitter when PyYAML has it (several times faster); the representer, and so the
+# exact float text, is the same Python code in both.
+_DUMPER = getattr(yaml, "CSafeDumper", yaml.SafeDumper)
+
+
 def dump_problem(problem: Problem) -> str:
     """The resolved problem as YAML text, every default filled in and floats exact (repr), so
     that ``load_problem_text(dump_problem(p)) == p``."""
@@ -1022,6 +1027,6 @@ def dump_problem(problem: Problem) -> str:
         header.append(f"# source: {problem.source}")
     for override in problem.overrides:
         header.append(f"# override: {override}")
-    body = yaml.safe_dump(problem_to_data(problem), sort_keys=False, default_flow_style=None,
-                          allow_unicode=True, width=100)
+    body = yaml.dump(problem_to_data(problem), Dumper=_DUMPER, sort_keys=False,
+                     default_flow_style=None, allow_unicode=True, width=100)
     return "\n".join(header) + "\n" + body

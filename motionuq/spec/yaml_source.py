@@ -1,6 +1,6 @@
 """YAML with line numbers: plain Python data plus a map from key paths to source lines.
 
-The text is composed into nodes by PyYAML's SafeLoader (``yaml.compose``), so every key and
+The text is composed into nodes by PyYAML's safe loader (``yaml.compose``), so every key and
 value keeps its line; the nodes are then turned into plain dicts, lists and scalars. Keys
 are strings, duplicate keys are errors (naming both lines), aliases are expanded with a
 budget (no "billion laughs"), and every failure is a SpecError with file and line.
@@ -28,6 +28,10 @@ MAX_NODES = 100_000
 """Largest number of YAML nodes after expanding aliases."""
 MAX_DEPTH = 64
 """Deepest accepted nesting of mappings and lists."""
+
+# libyaml's parser is about 20 times faster and caps nesting at 1000 levels itself; the pure
+# Python one is the fallback where PyYAML was built without it. Both give the same nodes.
+_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
 
 _STR_TAG = "tag:yaml.org,2002:str"
 _SEQ_TAG = "tag:yaml.org,2002:seq"
@@ -107,11 +111,14 @@ def compose(text: str, source: str) -> yaml.Node | None:
             file=source,
         )
     try:
-        return yaml.compose(text, Loader=yaml.SafeLoader)
+        return yaml.compose(text, Loader=_LOADER)
     except yaml.YAMLError as error:
-        raise SpecError(
-            f"malformed YAML: {_yaml_message(error)}", file=source, line=_mark_line(error, text)
-        ) from None
+        line = _mark_line(error, text)
+        message = f"malformed YAML: {_yaml_message(error)}"
+        lines = text.splitlines()
+        if line is not None and 0 < line <= len(lines) and "\t" in lines[line - 1]:
+            message += " (a tab on this line: YAML indents with spaces)"
+        raise SpecError(message, file=source, line=line) from None
     except RecursionError:
         raise SpecError("malformed YAML: nesting too deep", file=source) from None
 

@@ -1,5 +1,5 @@
 # a tab used for indentation
-# expect: malformed YAML: .*'\\t'
+# expect: malformed YAML: .*a tab on this line
 # line: 18
 name: bad-example
 system:
