@@ -152,9 +152,8 @@ class _Validator:
                 self.errors.append(self.error((*path, key), self.unknown_key(key, allowed)))
         missing = [key for key in required if key not in raw]
         if missing:
-            names = ", ".join(repr(key) for key in missing)
-            raise self.error(path, f"missing required key{'s' if len(missing) > 1 else ''} "
-                                   f"{names}")
+            also = f" (also missing: {', '.join(missing[1:])})" if len(missing) > 1 else ""
+            raise self.error((*path, missing[0]), f"required key is missing{also}")
         return raw
 
     @staticmethod
@@ -290,6 +289,10 @@ class _Validator:
                              environment)
         if not self.failed(system, task, uncertainty):
             self.attempt(self.check_size, system, task, uncertainty)
+        sections = (name, system, task, controls, environment, uncertainty, objective,
+                    constraints, solver, numerics)
+        if self.failed(*sections) and not self.errors:  # pragma: no cover - a safety net
+            self.errors.append(self.error((), "invalid problem"))
         if self.errors:
             raise _Failed
         return Problem(
@@ -316,8 +319,9 @@ class _Validator:
 
     def name(self, path: KeyPath, raw: Any) -> str:
         if not isinstance(raw, str):
+            hint = "; quote it" if is_number(raw) or isinstance(raw, bool) else ""
             raise self.error(path, f"expected a string (the result file stem), "
-                                   f"found {_describe(raw)}; quote it")
+                                   f"found {_describe(raw)}{hint}")
         if not NAME_PATTERN.match(raw):
             raise self.error(path, f"{raw[:40]!r} is not a valid file stem (letters, digits, "
                                    "'.', '_', '-'; starting with a letter or digit; at most 100)")
@@ -541,7 +545,8 @@ class _Validator:
         self.choice((*path, "shape"), raw["shape"], model.OBSTACLE_SHAPES)
         missing = [key for key in ("center", "radius") if key not in raw]
         if missing:
-            raise self.error(path, f"missing required key {missing[0]!r} of a circle")
+            also = f" (also missing: {', '.join(missing[1:])})" if len(missing) > 1 else ""
+            raise self.error((*path, missing[0]), f"required key of a circle is missing{also}")
         center = self.attempt(self.vector, (*path, "center"), raw["center"], 2, "x, y in m")
         radius = self.attempt(self.number, (*path, "radius"), raw["radius"], gt=0.0,
                               what="radius [m]")
@@ -691,7 +696,7 @@ class _Validator:
             raise _Failed
         self.check_distribution(path, distribution, params)
         if not self.failed(system):
-            self.check_support(path, key, head, index, link_field, distribution, params, system)
+            self.check_support(path, head, index, link_field, distribution, params, system)
         return UncertainParameter(path=key, distribution=distribution, params=params,
                                   line=self.doc.line(path))
 
@@ -709,15 +714,14 @@ class _Validator:
                 raise self.error((*path, "low"), "the interval [low, high] is too wide")
 
     def check_support(
-        self, path: KeyPath, key: str, head: str, index: int | None, link_field: str | None,
+        self, path: KeyPath, head: str, index: int | None, link_field: str | None,
         distribution: str, params: dict[str, float], system: System,
     ) -> None:
         """Refuse a distribution with more than NONPHYSICAL_PROBABILITY outside the physical
         range of its parameter."""
         if head == "links":
-            assert index is not None and link_field is not None  # from split_parameter_path
-            name = link_field
-            if link_field == "com":
+            name = str(link_field)
+            if link_field == "com" and index is not None:
                 low, high, text = 0.0, system.links[index].length, "outside [0, length]"
             else:
                 low, high, text = 0.0, math.inf, "<= 0"

@@ -16,7 +16,7 @@ import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 
-DEFAULT_METHOD = "rk4"
+DEFAULT_METHOD = "dop853"
 """Default integration method name."""
 INTEGRATION_METHODS = ("rk4", "rk45", "dop853")
 """Integration method names (numerics.method)."""

@@ -182,7 +182,8 @@ class _Converter:
                 raise self.error(path, key_node, "merge keys ('<<') are not supported")
             if not isinstance(key_node, yaml.ScalarNode) or key_node.tag != _STR_TAG:
                 shown = key_node.value if isinstance(key_node, yaml.ScalarNode) else "a collection"
-                raise self.error(path, key_node, f"keys must be strings, found {shown!r}")
+                raise self.error((*path, str(shown)), key_node,
+                                 f"keys must be strings, found {shown!r}")
             key = key_node.value
             if key in first_line:
                 raise self.error(

@@ -1,5 +1,5 @@
 # a uniform without its upper end
-# expect: uncertainty\.parameters\.payload_mass: missing required key 'high'
+# expect: uncertainty\.parameters\.payload_mass\.high: required key is missing
 # line: 16
 name: bad-example
 system:

@@ -1,5 +1,5 @@
 # a link without mass
-# expect: system\.links\.0: missing required key 'mass'
+# expect: system\.links\.0\.mass: required key is missing
 # line: 8
 name: bad-example
 system:

@@ -1,5 +1,5 @@
 # no task section
-# expect: missing required key 'task'
+# expect: task: required key is missing
 # line: 4
 name: bad-example  # <-
 system:
