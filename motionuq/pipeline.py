@@ -31,7 +31,7 @@ from motionuq.uq.lscm import LSCMFit
 WORST_CASE_POINTS_1D = 201
 WORST_CASE_POINTS_ND = 400
 # The default integration step when the problem gives none: at most duration / this.
-DEFAULT_STEPS_PER_TASK = 100
+DEFAULT_STEPS_PER_TASK = 200
 
 
 @dataclass(frozen=True)

@@ -117,25 +117,19 @@ class Propagator:
         over P), so that d(output)/dP_d = Im(output[:, d]) / COMPLEX_STEP.
         """
         control_points = np.asarray(control_points, dtype=float)
-        if not with_directions:
-            forces = PlanarArm.generalised_torque(self.stage_design @ control_points)
-            absolute = self.integrator.integrate(
-                self.arm.absolute_state_derivative, self.x0_absolute, forces
-            )
-            # (n_t, n_s, 2n) -> (n_s, n_t, 2n)
-            states = np.moveaxis(PlanarArm.to_relative(absolute), 1, 0)
-            return self._derived(states, with_directions=False)
-        # Forward sensitivities: the state carries 1 + n_dir columns (value, tangents).
         n = self.n_joints
-        forces = np.concatenate(
-            [(self.stage_design @ control_points)[..., None], self._torque_tangents], axis=-1
-        )
-        forces = np.einsum("kj,tsjd->tskd", self._to_generalised, forces)
+        torque = (self.stage_design @ control_points)[..., None]
+        if with_directions:
+            # Forward sensitivities: the state carries 1 + n_dir columns (value, tangents).
+            torque = np.concatenate([torque, self._torque_tangents], axis=-1)
+        forces = np.einsum("kj,tsjd->tskd", self._to_generalised, torque)
         x0 = np.zeros((self.n_samples, 2 * n, forces.shape[-1]))
         x0[..., 0] = self.x0_absolute
-        absolute = self.integrator.integrate(
-            self.arm.absolute_state_derivative_with_tangents, x0, forces
-        )
+        absolute = self.integrator.integrate_arm(self.arm, x0, forces)
+        if not with_directions:
+            # (n_t, n_s, 2n, 1) -> (n_s, n_t, 2n)
+            states = np.moveaxis(PlanarArm.to_relative(absolute[..., 0]), 1, 0)
+            return self._derived(states, with_directions=False)
         # (n_t, n_s, 2n, 1 + n_dir) -> (n_s, n_t, 2n, 1 + n_dir)
         absolute = np.moveaxis(absolute, 1, 0)
         relative = np.einsum("ab,stbd->stad", self._to_relative, absolute)

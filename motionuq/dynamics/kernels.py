@@ -1,0 +1,146 @@
+"""Compiled (numba) fixed-step Runge-Kutta integration of the arm and its sensitivities.
+
+The same equations as `PlanarArm.absolute_state_derivative` and
+`PlanarArm.absolute_state_derivative_with_tangents` (see `motionuq.dynamics.arm` for the
+derivation), written as loops over samples, stages and joints so that no numpy call
+overhead is paid per right-hand side: the numpy versions stay the readable reference and
+the tests hold the two to rounding error of each other. The mass matrix H = D o cos(dphi)
+is symmetric positive definite; it is factored by Cholesky once per stage and reused for
+the accelerations and all their tangents.
+
+Layout: y[s, i, c] is the absolute state i (phi then phidot) of sample s, column c = 0
+its value and c >= 1 its derivative along direction c - 1.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+
+@njit(cache=True, fastmath=False)
+def _derivative(n, n_col, d_mat, gravity, damping, has_damping, y, force, out, chol, trig, work):
+    """out[i, c] = d/dt y[i, c] for one sample (value column 0 and tangent columns).
+
+    trig (2, n, n) and chol (n, n), work (n, n_col) are scratch arrays.
+    """
+    cos_d = trig[0]
+    sin_d = trig[1]
+    # Value: H = D cos(delta), rhs = Q - (D sin(delta)) phid^2 - g G cos(phi) - C phid.
+    for k in range(n):
+        acc = force[k, 0] - gravity[k] * math.cos(y[k, 0])
+        for m in range(n):
+            delta = y[k, 0] - y[m, 0]
+            cos_d[k, m] = d_mat[k, m] * math.cos(delta)
+            sin_d[k, m] = d_mat[k, m] * math.sin(delta)
+            acc -= sin_d[k, m] * y[n + m, 0] * y[n + m, 0]
+            if has_damping:
+                acc -= damping[k, m] * y[n + m, 0]
+            chol[k, m] = cos_d[k, m]
+        work[k, 0] = acc
+    # Cholesky H = L L^T in place (lower triangle of chol).
+    for j in range(n):
+        total = chol[j, j]
+        for p in range(j):
+            total -= chol[j, p] * chol[j, p]
+        chol[j, j] = math.sqrt(total)
+        for i in range(j + 1, n):
+            total = chol[i, j]
+            for p in range(j):
+                total -= chol[i, p] * chol[j, p]
+            chol[i, j] = total / chol[j, j]
+    _cholesky_solve(n, chol, work, 0)
+    # Tangents: d_rhs - dH phidd (dH_km = -D_km sin(delta_km) d_delta_km), same factor.
+    for k in range(n):
+        gravity_sin = gravity[k] * math.sin(y[k, 0])
+        for c in range(1, n_col):
+            acc = force[k, c] + gravity_sin * y[k, c]
+            for m in range(n):
+                d_delta = y[k, c] - y[m, c]
+                phid_m = y[n + m, 0]
+                acc -= cos_d[k, m] * d_delta * phid_m * phid_m
+                acc -= 2.0 * sin_d[k, m] * phid_m * y[n + m, c]
+                acc += sin_d[k, m] * d_delta * work[m, 0]
+                if has_damping:
+                    acc -= damping[k, m] * y[n + m, c]
+            work[k, c] = acc
+    for c in range(1, n_col):
+        _cholesky_solve(n, chol, work, c)
+    for k in range(n):
+        for c in range(n_col):
+            out[k, c] = y[n + k, c]
+            out[n + k, c] = work[k, c]
+
+
+@njit(cache=True, fastmath=False)
+def _cholesky_solve(n, chol, work, c):
+    """work[:, c] <- H^-1 work[:, c] with H = L L^T (L in the lower triangle of chol)."""
+    for i in range(n):
+        total = work[i, c]
+        for p in range(i):
+            total -= chol[i, p] * work[p, c]
+        work[i, c] = total / chol[i, i]
+    for i in range(n - 1, -1, -1):
+        total = work[i, c]
+        for p in range(i + 1, n):
+            total -= chol[p, i] * work[p, c]
+        work[i, c] = total / chol[i, i]
+
+
+@njit(cache=True, fastmath=False)
+def integrate_arm(d_mat, gravity, damping, has_damping, y0, forces, a, b, steps, record):
+    """Fixed-step explicit RK of every sample; returns states at the recorded steps.
+
+    d_mat (n_s, n, n); gravity (n_s, n) the moments g G; damping (n_s, n, n) absolute-rate
+    damping matrices; y0 (n_s, 2n, n_col); forces (n_steps, n_stages, n, n_col) the
+    generalised force and its tangents at every stage; a (n_stages, n_stages), b
+    (n_stages,) the tableau; steps (n_steps,) [s]; record (n_steps + 1,) output slot of
+    the state after each step (-1: not an output; slot 0 is the initial state).
+    Returns (n_out, n_s, 2n, n_col); non-finite values propagate (checked by the caller).
+    """
+    n_s, n_x, n_col = y0.shape
+    n = n_x // 2
+    n_steps, n_stages = forces.shape[0], forces.shape[1]
+    n_out = 0
+    for r in record:
+        if r + 1 > n_out:
+            n_out = r + 1
+    out = np.empty((n_out, n_s, n_x, n_col))
+    k = np.empty((n_stages, n_x, n_col))
+    y = np.empty((n_x, n_col))
+    stage = np.empty((n_x, n_col))
+    chol = np.empty((n, n))
+    trig = np.empty((2, n, n))
+    work = np.empty((n, n_col))
+    for s in range(n_s):
+        for i in range(n_x):
+            for c in range(n_col):
+                y[i, c] = y0[s, i, c]
+        if record[0] >= 0:
+            out[record[0], s] = y
+        for step in range(n_steps):
+            h = steps[step]
+            for st in range(n_stages):
+                stage[:, :] = y
+                for p in range(st):
+                    coefficient = h * a[st, p]
+                    if coefficient != 0.0:
+                        for i in range(n_x):
+                            for c in range(n_col):
+                                stage[i, c] += coefficient * k[p, i, c]
+                _derivative(
+                    n, n_col, d_mat[s], gravity[s], damping[s], has_damping,
+                    stage, forces[step, st], k[st], chol, trig, work,
+                )  # fmt: skip
+            for st in range(n_stages):
+                coefficient = h * b[st]
+                if coefficient != 0.0:
+                    for i in range(n_x):
+                        for c in range(n_col):
+                            y[i, c] += coefficient * k[st, i, c]
+            slot = record[step + 1]
+            if slot >= 0:
+                out[slot, s] = y
+    return out

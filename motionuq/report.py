@@ -1,0 +1,186 @@
+"""Plain-text tables and JSON-ready summaries of records (no I/O besides returning strings)."""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Sequence
+
+import numpy as np
+
+from motionuq.results import PlanRecord
+from motionuq.storage import summary_rows
+
+LOO_WARNING = 1e-3
+
+
+def _fmt(value: object) -> str:
+    if isinstance(value, float | np.floating):
+        return format(float(value), ".6g")
+    if isinstance(value, np.ndarray):
+        return "[" + ", ".join(_fmt(v) for v in value.ravel()) + "]"
+    return str(value)
+
+
+def table(rows: Sequence[Sequence[object]], headers: Sequence[str] | None = None) -> str:
+    """Left-aligned text table of rows (cells formatted with 6 significant digits)."""
+    cells = [[_fmt(c) for c in row] for row in rows]
+    if headers:
+        cells.insert(0, list(headers))
+    if not cells:
+        return ""
+    widths = [max(len(row[i]) for row in cells if i < len(row)) for i in range(len(cells[0]))]
+    lines = [
+        "  ".join(c.ljust(w) for c, w in zip(row, widths, strict=False)).rstrip() for row in cells
+    ]
+    if headers:
+        lines.insert(1, "  ".join("-" * w for w in widths))
+    return "\n".join(lines)
+
+
+def plan_summary(record: PlanRecord) -> str:
+    """The summary table of a plan (every objective term, violation, terminal error,
+    counters, times), with certification and Monte Carlo sections when present."""
+    rows = list(summary_rows(record))
+    timing = record.timing
+    for key in ("deterministic_seconds", "uncertain_seconds", "propagations", "starts_tried"):
+        if key in timing:
+            rows.append((key.replace("_", " "), _fmt(timing[key])))
+    attrs = record.attrs
+    if not attrs.get("deterministic", True):
+        rows.append(
+            (
+                "gPC basis",
+                f"n_b = {attrs.get('n_b')}, n_cp = {attrs.get('n_cp')}, "
+                f"cond = {_fmt(record.gpc.condition_number)}",
+            )
+        )
+        rows.append(("max LOO error (states)", _fmt(attrs.get("max_loo_error", float("nan")))))
+    out = [table(rows)]
+    warnings = loo_warnings(record)
+    if warnings:
+        out.append("\n".join(f"warning: {w}" for w in warnings))
+    if "certify" in record.sections:
+        out.append("certification (true dynamics):\n" + certify_table(record.sections["certify"]))
+    if "monte_carlo" in record.sections:
+        out.append("gPC vs Monte Carlo:\n" + monte_carlo_table(record.sections["monte_carlo"]))
+    return "\n\n".join(out)
+
+
+def loo_warnings(record: PlanRecord) -> list[str]:
+    """Warnings about the leave-one-out error of the fit."""
+    attrs = record.attrs
+    if attrs.get("deterministic", True):
+        return []
+    messages = []
+    if not attrs.get("loo_reliable", True):
+        messages.append(
+            "n_cp is too close to n_b for the leave-one-out error to mean anything "
+            "(raise uncertainty.collocation.factor)"
+        )
+    loo = float(attrs.get("max_loo_error", 0.0))
+    if loo > LOO_WARNING:
+        messages.append(
+            f"the largest leave-one-out error of the state fits is {loo:.3g} "
+            f"(> {LOO_WARNING:g}): raise uncertainty.order for trustworthy statistics"
+        )
+    return messages
+
+
+def tip_table(record: PlanRecord, n_rows: int = 6) -> str:
+    """Tip mean and std [m] at a few evenly spread grid times."""
+    index = np.unique(np.linspace(0, len(record.time) - 1, n_rows).round().astype(int))
+    rows = [
+        (
+            record.time[i],
+            record.tip_mean[i, 0],
+            record.tip_std[i, 0],
+            record.tip_mean[i, 1],
+            record.tip_std[i, 1],
+        )
+        for i in index
+    ]
+    return table(rows, ["t [s]", "tip x mean [m]", "x std [m]", "tip y mean [m]", "y std [m]"])
+
+
+def monte_carlo_table(comparison: dict) -> str:
+    rows = [
+        ("samples (seed)", f"{comparison['n_samples']} ({comparison['seed']})"),
+        ("tip mean: max |gPC - MC| [m]", comparison["tip_mean_max_error"]),
+        ("tip mean: max MC standard error [m]", comparison["tip_mean_max_se"]),
+        ("tip mean: max error / SE", comparison["tip_mean_max_error_in_se"]),
+        ("tip std: max |gPC - MC| [m]", comparison["tip_std_max_error"]),
+        ("tip std: max MC standard error [m]", comparison["tip_std_max_se"]),
+        ("tip std: max error / SE", comparison["tip_std_max_error_in_se"]),
+    ]
+    return table(rows)
+
+
+def certify_table(result: dict) -> str:
+    rows = [
+        (
+            "systems (random + support grid)",
+            f"{result['systems']} ({result['random_systems']} + {result['support_grid_systems']})",
+        ),
+        ("share breaking a constraint", result["share_violating"]),
+        (
+            f"share breaking by > {result['tolerance']:g} m",
+            result["share_violating_beyond_tolerance"],
+        ),
+        ("worst violation [m]", result["worst_violation"]),
+        (
+            "worst system",
+            ", ".join(f"{k} = {v:.6g}" for k, v in _as_dict(result.get("worst_parameters")).items())
+            or "-",
+        ),
+        ("torque limit excess [N m]", result["torque_violation"]),
+        ("terminal tip error mean [m]", np.asarray(result["terminal_error_mean"])),
+        ("terminal tip error std [m]", np.asarray(result["terminal_error_std"])),
+        ("terminal tip error max |e| [m]", result["terminal_error_max_norm"]),
+    ]
+    return table(rows)
+
+
+def _as_dict(value: object) -> dict:
+    if isinstance(value, dict):
+        return value
+    if isinstance(value, str):
+        try:
+            return json.loads(value)
+        except ValueError:
+            return {}
+    return {}
+
+
+def to_jsonable(value: object) -> object:
+    """Numbers, arrays and nested dicts as JSON-ready Python objects (NaN/inf -> None)."""
+    if isinstance(value, dict):
+        return {str(k): to_jsonable(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [to_jsonable(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return to_jsonable(value.tolist())
+    if isinstance(value, np.generic):
+        return to_jsonable(value.item())
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
+def plan_summary_dict(record: PlanRecord, path: str | None = None) -> dict:
+    """The summary of a plan as a JSON-ready dict."""
+    return to_jsonable(
+        {
+            "file": path,
+            "status": record.status,
+            "message": record.message,
+            "objective": record.objective,
+            "constraints": record.constraints,
+            "terminal_error_mean": record.terminal_error_mean,
+            "terminal_error_std": record.terminal_error_std,
+            "timing": record.timing,
+            "attrs": {k: v for k, v in record.attrs.items()},
+            "sections": {k: v for k, v in record.sections.items()},
+            "warnings": loo_warnings(record),
+        }
+    )

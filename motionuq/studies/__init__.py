@@ -1,0 +1,1 @@
+"""Numerical studies behind the documentation (convergence of the gPC statistics)."""

@@ -1,0 +1,145 @@
+"""What each command does, as library functions returning records (the CLI only wires).
+
+problem file -> spec -> built objects -> propagation / optimisation -> records -> storage,
+plots, report. Nothing here prints; progress goes through an optional callback.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from motionuq import storage
+from motionuq.certify import certify
+from motionuq.errors import ResultFileError, SpecError
+from motionuq.montecarlo import compare, monte_carlo
+from motionuq.pipeline import Built, build, initial_plan
+from motionuq.plan_stats import plan_record
+from motionuq.planner import plan
+from motionuq.results import PlanRecord
+from motionuq.spec import Problem, load_problem, load_problem_text
+
+Progress = Callable[[dict], None]
+
+
+@dataclass
+class CommandOutput:
+    """A command's record, the files it wrote and whether it succeeded (exit 0)."""
+
+    record: PlanRecord
+    result_path: Path | None
+    figures: list[Path] = field(default_factory=list)
+    ok: bool = True
+
+
+def _write_figures(record: PlanRecord, out_dir: Path, stem: str) -> list[Path]:
+    from motionuq.plots import plot_plan
+
+    return plot_plan(record, out_dir, stem)
+
+
+def plan_from_file(path: Path, built: Built) -> np.ndarray:
+    """Control points of a result file, checked against the problem's spline."""
+    record = storage.read_plan(path)
+    expected = (built.torque.n_ctrl, built.family.n_joints)
+    if (
+        record.control_points.shape != expected
+        or record.degree != built.torque.degree
+        or (not np.allclose(record.knots, built.torque.knots, rtol=0, atol=1e-12))
+    ):
+        raise SpecError(
+            f"the plan has {record.control_points.shape[0]} control points of degree "
+            f"{record.degree} for {record.control_points.shape[1]} joints; the problem needs "
+            f"{expected[0]} of degree {built.torque.degree} for {expected[1]} joints "
+            "on the same knots",
+            file=str(path),
+            key_path="solution/control_points",
+        )
+    return record.control_points
+
+
+def simulate(
+    problem_path: Path,
+    out_dir: Path,
+    plan_path: Path | None = None,
+    monte_carlo_samples: int = 0,
+    overrides: tuple[str, ...] = (),
+    figures: bool = True,
+    progress: Callable[[int, int], None] | None = None,
+) -> CommandOutput:
+    """Propagate one plan (`plan_path`, else `controls.initial`, else the default guess)."""
+    problem = load_problem(problem_path, overrides)
+    built = build(problem)
+    control_points = (
+        plan_from_file(plan_path, built) if plan_path is not None else initial_plan(built)
+    )
+    source = (
+        str(plan_path)
+        if plan_path
+        else (
+            "controls.initial" if problem.controls.initial is not None else "default initial guess"
+        )
+    )
+    record = plan_record(built, control_points, "simulated", f"propagated plan: {source}")
+    if monte_carlo_samples:
+        mc = monte_carlo(
+            built,
+            control_points,
+            monte_carlo_samples,
+            seed=problem.numerics.seed,
+            progress=progress,
+        )
+        record.sections["monte_carlo"] = compare(record, mc)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    path = storage.write_plan(out_dir / f"{problem.name}-simulation.h5", record)
+    written = _write_figures(record, out_dir, f"{problem.name}-simulation") if figures else []
+    return CommandOutput(record, path, written, ok=True)
+
+
+def solve(
+    problem_path: Path | None,
+    out_dir: Path,
+    overrides: tuple[str, ...] = (),
+    figures: bool = True,
+    progress: Progress | None = None,
+    problem: Problem | None = None,
+) -> CommandOutput:
+    """One optimisation; writes DIR/NAME.h5 (whatever the status) and figures."""
+    problem = problem or load_problem(problem_path, overrides)
+    built = build(problem)
+    outcome = plan(built, progress=progress)
+    result = outcome.result
+    timing = dict(outcome.timing)
+    timing["iterations_final"] = result.iterations
+    record = plan_record(built, result.control_points, result.status, result.message, timing)
+    record.sections["starts"] = {
+        f"{k:02d}": {key: value for key, value in start.items()}
+        for k, start in enumerate(outcome.starts)
+    }
+    if outcome.tightening:
+        record.sections["tightening"] = {
+            f"{k:02d}": dict(round_) for k, round_ in enumerate(outcome.tightening)
+        }
+        record.constraints["margin"] = outcome.margin
+    out_dir.mkdir(parents=True, exist_ok=True)
+    path = storage.write_plan(out_dir / f"{problem.name}.h5", record)
+    written = _write_figures(record, out_dir, problem.name) if figures else []
+    return CommandOutput(record, path, written, ok=result.status == "converged")
+
+
+def certify_result(result_path: Path, samples: int = 2000, seed: int | None = None) -> dict:
+    """Certify a solved plan on the true dynamics and store the result in the file."""
+    record = storage.read_plan(result_path)
+    try:
+        problem = load_problem_text(record.problem_yaml, source=f"{result_path}:problem_yaml")
+    except SpecError as error:
+        raise ResultFileError(f"{result_path}: its stored problem is not valid: {error}") from None
+    built = build(problem)
+    result = certify(
+        built, record.control_points, samples, seed=problem.numerics.seed if seed is None else seed
+    )
+    storage.update_sections(result_path, {"certify": result})
+    return result
