@@ -7,13 +7,19 @@ motionuq errors -> their ``exit_code`` (2 for bad input), anything else -> 3, Ct
 from __future__ import annotations
 
 import contextlib
+import json
+import signal
+import sys
+import time
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Annotated
 
 import typer
 
+from motionuq import batch, report, storage, workflows
 from motionuq.errors import EXIT_INTERNAL, EXIT_INTERRUPTED, MotionUQError, SpecError
+from motionuq.results import ParetoRecord
 from motionuq.spec import dump_problem, load_problem
 from motionuq.spec.model import Problem, propagation_size
 
@@ -92,6 +98,198 @@ def validate(
         typer.echo(summary_line(problem))
 
 
+# ---------------------------------------------------------------------------- output
+
+
+class _Progress:
+    """One self-overwriting stderr line while work runs; silent when stderr is no terminal
+    or --quiet is given."""
+
+    def __init__(self, quiet: bool) -> None:
+        self.enabled = not quiet and sys.stderr.isatty()
+        self._last = 0.0
+
+    def solver(self, info: dict) -> None:
+        if not self.enabled or time.monotonic() - self._last < 0.1:
+            return
+        self._last = time.monotonic()
+        line = (
+            f"{info.get('label', '')} iteration {info['iteration']}: "
+            f"objective {info['objective']:.6g}, violation {info['violation']:.3g}"
+        )
+        sys.stderr.write("\r\033[K" + line[:150])
+        sys.stderr.flush()
+
+    def count(self, done: int, total: int, what: str = "samples") -> None:
+        if self.enabled:
+            sys.stderr.write(f"\r\033[K{what} {done}/{total}")
+            sys.stderr.flush()
+
+    def done(self) -> None:
+        if self.enabled:
+            sys.stderr.write("\r\033[K")
+            sys.stderr.flush()
+
+
+def _echo_json(value: object) -> None:
+    typer.echo(json.dumps(report.to_jsonable(value), indent=2))
+
+
+OutDir = Annotated[Path, typer.Option("--out", "-o", help="Output folder.")]
+Quiet = Annotated[bool, typer.Option("--quiet", "-q", help="No progress display.")]
+AsJson = Annotated[bool, typer.Option("--json", help="Print the summary as JSON.")]
+Overrides = Annotated[
+    list[str] | None,
+    typer.Option(
+        "--set",
+        "-s",
+        help="Override KEY.PATH=VALUE in every problem; repeatable.",
+        show_default=False,
+    ),
+]
+Workers = Annotated[int, typer.Option("--workers", "-w", min=1, help="Parallel workers.")]
+Backend = Annotated[
+    str, typer.Option("--backend", help="Parallel backend: loky, threading, dask, serial.")
+]
+Scheduler = Annotated[
+    str | None, typer.Option("--scheduler", help="dask scheduler address (backend dask).")
+]
+NoFigures = Annotated[bool, typer.Option("--no-figures", help="Do not draw figures.")]
+
+
+# ---------------------------------------------------------------------------- commands
+
+
+@app.command()
+def simulate(
+    file: Annotated[Path, typer.Argument(help="Problem file (YAML).", show_default=False)],
+    plan: Annotated[
+        Path | None, typer.Option("--plan", help="Result file whose plan to propagate.")
+    ] = None,
+    monte_carlo: Annotated[
+        int, typer.Option("--monte-carlo", min=0, help="Also sample the true model N times.")
+    ] = 0,
+    out: OutDir = Path("results"),
+    override: Overrides = None,
+    no_figures: NoFigures = False,
+    quiet: Quiet = False,
+    as_json: AsJson = False,
+) -> None:
+    """Propagate one torque plan through the uncertain dynamics (gPC), optionally against MC."""
+    with _exit_codes():
+        progress = _Progress(quiet)
+        output = workflows.simulate(
+            file,
+            out,
+            plan,
+            monte_carlo,
+            tuple(override or ()),
+            figures=not no_figures,
+            progress=lambda d, t: progress.count(d, t, "Monte Carlo samples"),
+        )
+        progress.done()
+        record = output.record
+        if as_json:
+            _echo_json(report.plan_summary_dict(record, str(output.result_path)))
+        else:
+            typer.echo(f"{record.message}; wrote {output.result_path}")
+            typer.echo(report.tip_table(record))
+            for warning in report.loo_warnings(record):
+                typer.echo(f"warning: {warning}")
+            if "monte_carlo" in record.sections:
+                typer.echo("\ngPC vs Monte Carlo (true dynamics):")
+                typer.echo(report.monte_carlo_table(record.sections["monte_carlo"]))
+
+
+@app.command()
+def solve(
+    files: Annotated[list[Path], typer.Argument(help="Problem files (YAML).", show_default=False)],
+    out: OutDir = Path("results"),
+    override: Overrides = None,
+    workers: Workers = 1,
+    backend: Backend = "loky",
+    scheduler: Scheduler = None,
+    no_figures: NoFigures = False,
+    quiet: Quiet = False,
+    as_json: AsJson = False,
+) -> None:
+    """Solve one or more problems; write NAME.h5, figures and print a summary each."""
+    with _exit_codes():
+        progress = _Progress(quiet or len(files) > 1)
+        overrides = tuple(override or ())
+        if len(files) == 1:
+            output = workflows.solve(
+                files[0], out, overrides, figures=not no_figures, progress=progress.solver
+            )
+            progress.done()
+            record = output.record
+            if as_json:
+                _echo_json(report.plan_summary_dict(record, str(output.result_path)))
+            else:
+                typer.echo(f"{files[0]}: {record.status}; wrote {output.result_path}")
+                typer.echo(report.plan_summary(record))
+            raise typer.Exit(0 if output.ok else 1)
+        summary = batch.solve_batch(
+            files, out, overrides, workers, backend, scheduler, figures=not no_figures
+        )
+        if as_json:
+            _echo_json(summary)
+        else:
+            typer.echo(report.batch_table(summary))
+        raise typer.Exit(
+            0 if all(item["status"] == "converged" for item in summary["problems"]) else 1
+        )
+
+
+@app.command()
+def certify(
+    result: Annotated[Path, typer.Argument(help="Result file (HDF5).", show_default=False)],
+    samples: Annotated[int, typer.Option("--samples", "-n", min=1, help="Random systems.")] = 2000,
+    seed: Annotated[
+        int | None, typer.Option("--seed", help="Seed (default: the problem's).")
+    ] = None,
+    as_json: AsJson = False,
+) -> None:
+    """Replay a solved plan through the true dynamics over the whole input support."""
+    with _exit_codes():
+        summary = workflows.certify_result(result, samples, seed)
+        if as_json:
+            _echo_json(summary)
+        else:
+            typer.echo(f"{result}: certification on the true dynamics (written into the file)")
+            typer.echo(report.certify_table(summary))
+
+
+@app.command()
+def show(
+    result: Annotated[Path, typer.Argument(help="Result or sweep file.", show_default=False)],
+    as_json: AsJson = False,
+) -> None:
+    """Print the summary of a result or sweep file."""
+    with _exit_codes():
+        record = storage.read_any(result)
+        if isinstance(record, ParetoRecord):
+            rows = storage.pareto_summary_rows(record)
+            if as_json:
+                _echo_json({"file": str(result), "points": [list(r) for r in rows]})
+            else:
+                typer.echo(
+                    f"{result}: Pareto sweep, {len(record.points)} of "
+                    f"{len(record.weights)} points solved"
+                )
+                typer.echo(report.table(rows, storage.PARETO_SUMMARY_COLUMNS))
+        elif as_json:
+            _echo_json(report.plan_summary_dict(record, str(result)))
+        else:
+            typer.echo(f"{result}:")
+            typer.echo(report.plan_summary(record))
+
+
+def _terminate(signum: int, frame: object) -> None:
+    raise KeyboardInterrupt
+
+
 def main() -> None:
-    """Entry point of the ``motionuq`` script."""
+    """Entry point of the ``motionuq`` script (SIGTERM is handled like Ctrl-C: exit 130)."""
+    signal.signal(signal.SIGTERM, _terminate)
     app()

@@ -22,9 +22,8 @@ from motionuq.propagation import SampleOutputs
 from motionuq.results import GpcRecord, PlanRecord
 from motionuq.solve import max_violation
 from motionuq.spec import dump_problem
+from motionuq.uq.lscm import LSCMFit
 from motionuq.uq.sobol import sobol_indices
-
-LOO_WARNING = 1e-3  # normalised leave-one-out error above which a fit is flagged
 
 
 def problem_hash(problem_yaml: str) -> str:
@@ -55,7 +54,7 @@ def plan_record(
     """Statistics of the plan P (n_ctrl, n) for the problem; see the module docstring."""
     control_points = np.asarray(control_points, dtype=float)
     problem = problem or planning_problem(built, deterministic=deterministic)
-    evaluation: Evaluation = problem.evaluate(control_points)
+    evaluation: Evaluation = problem.evaluate(control_points, all_terms=True)
     outputs = evaluation.outputs
     n = built.family.n_joints
 
@@ -70,7 +69,7 @@ def plan_record(
     _, obstacle_mean, obstacle_std = stats(outputs.obstacles)
     gpc = problem.gpc
     if gpc is not None:
-        loo = gpc.fit.loo_error(outputs.states)
+        loo = pooled_loo_error(gpc.fit, outputs.states)
         gpc_record = GpcRecord(
             multi_indices=np.asarray(gpc.basis.multi_indices),
             nodes=np.asarray(gpc.nodes),
@@ -165,6 +164,27 @@ def plan_record(
         sections=sections,
         created=datetime.now(UTC).strftime("%Y-%m-%dT%H:%M:%SZ"),
     )
+
+
+def pooled_loo_error(fit: LSCMFit, values: np.ndarray) -> np.ndarray:
+    """Leave-one-out error of each state's fit pooled over the task grid, shape (n_t, k).
+
+    e_k = r_k / (1 - h_kk) (hat-matrix closed form) at every grid time; per state the
+    ratio sum_t sum_k w_k e_k^2 / sum_t sum_k w_k (v - mean_w v)^2, so that instants where
+    a state hardly varies (t = 0) do not dominate. The value is broadcast along time to
+    keep the file layout (n_t, n_states).
+    """
+    values = np.asarray(values, dtype=float)  # (n_cp, n_t, k)
+    residual = values - fit.predict(values)
+    leverage = np.maximum(1.0 - fit.leverage, np.finfo(float).eps)[:, None, None]
+    weights = (fit.weights if fit.weights is not None else np.ones(fit.n_cp))[:, None, None]
+    weights = weights / np.sum(weights)
+    loo = residual / leverage
+    centred = values - np.sum(weights * values, axis=0)
+    numerator = np.sum(weights * loo**2, axis=(0, 1))
+    denominator = np.sum(weights * centred**2, axis=(0, 1))
+    ratio = np.where(denominator > 0, numerator / np.where(denominator > 0, denominator, 1), 0)
+    return np.broadcast_to(ratio, values.shape[1:]).copy()
 
 
 def sobol_section(problem: PlanningProblem, outputs: SampleOutputs) -> dict:

@@ -135,7 +135,7 @@ class PlanningProblem:
         self.n_x = propagator.torque.n_ctrl * self.n_joints
         self.grid_design = propagator.grid_design
         # Standard points and probability weights for E|tau qd| of the power term.
-        if gpc is not None and "power" in self.weights:
+        if gpc is not None:
             from motionuq.uq.quadrature import tensor_gauss
 
             points, probabilities = (
@@ -212,7 +212,9 @@ class PlanningProblem:
         return float(value), derivative
 
     # ------------------------------------------------------------------ evaluation
-    def evaluate(self, control_points: NDArray, with_gradient: bool = False) -> Evaluation:
+    def evaluate(
+        self, control_points: NDArray, with_gradient: bool = False, all_terms: bool = False
+    ) -> Evaluation:
         """Objective terms and constraints of the plan P (n_ctrl, n) (see the module docstring)."""
         control_points = np.asarray(control_points, dtype=float)
         outputs = self.propagator.outputs(control_points, with_directions=with_gradient)
@@ -237,10 +239,10 @@ class PlanningProblem:
             terms[name] = float(value)
             if derivative is not None:
                 grads[name] = derivative
-        if "power" in self.weights:
+        if "power" in self.weights or all_terms:
             terms["power"], grads["power"] = self._power(control_points, states, with_gradient)
         else:
-            terms["power"] = float("nan")
+            terms["power"] = float("nan")  # not needed by the objective: not computed
 
         total = sum(w * terms[k] for k, w in self.weights.items())
 

@@ -11,7 +11,7 @@ import numpy as np
 from motionuq.results import PlanRecord
 from motionuq.storage import summary_rows
 
-LOO_WARNING = 1e-3
+LOO_WARNING = 0.1  # pooled LOO above this: the surrogate errs by ~30 % of the spread
 
 
 def _fmt(value: object) -> str:
@@ -184,3 +184,26 @@ def plan_summary_dict(record: PlanRecord, path: str | None = None) -> dict:
             "warnings": loo_warnings(record),
         }
     )
+
+
+def batch_table(summary: dict) -> str:
+    """One row a problem of a batch summary."""
+    rows = []
+    for item in summary["problems"]:
+        objective = item.get("objective") or {}
+        rows.append(
+            (
+                item["name"],
+                item["status"] + (" (already solved)" if item.get("skipped") else ""),
+                objective.get("effort", float("nan")),
+                objective.get("terminal_variance", float("nan")),
+                item.get("max_violation", float("nan")),
+                item.get("wall_seconds", float("nan")),
+            )
+        )
+    text = table(
+        rows, ["problem", "status", "effort", "terminal variance", "max violation", "wall [s]"]
+    )
+    failures = [i for i in summary["problems"] if i["status"] == "failed"]
+    notes = "".join(f"\n{i['name']}: {i['message']}" for i in failures)
+    return text + notes + f"\nbatch wall time {summary['wall_seconds']:.3g} s"

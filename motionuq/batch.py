@@ -1,0 +1,152 @@
+"""Batches of problems: each its own solve and result file, run over a parallel runner.
+
+Workers receive the resolved problem, solve it and return the record; the client writes
+every file (no shared file system is needed for the workers). A problem whose result
+file already holds the same resolved problem (same SHA-256 of its YAML) is skipped, so
+rerunning an interrupted batch solves only what is missing. An exception in one problem
+is recorded as that problem's failure; the others go on. `batch-summary.json` lists every
+problem's status, objective terms, violation and time.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+from pathlib import Path
+
+from motionuq import storage
+from motionuq.errors import MotionUQError, ResultFileError
+from motionuq.parallel import Runner
+from motionuq.pipeline import build
+from motionuq.plan_stats import plan_record, problem_hash
+from motionuq.planner import plan
+from motionuq.results import PlanRecord
+from motionuq.spec import Problem, dump_problem, load_problem
+
+
+def solve_problem(problem: Problem) -> PlanRecord:
+    """Solve one resolved problem and return its record (no file written)."""
+    built = build(problem)
+    outcome = plan(built)
+    result = outcome.result
+    record = plan_record(
+        built, result.control_points, result.status, result.message, dict(outcome.timing)
+    )
+    record.sections["starts"] = {f"{k:02d}": dict(s) for k, s in enumerate(outcome.starts)}
+    if outcome.tightening:
+        record.sections["tightening"] = {
+            f"{k:02d}": dict(r) for k, r in enumerate(outcome.tightening)
+        }
+        record.constraints["margin"] = outcome.margin
+    if problem.overrides:
+        record.attrs["overrides"] = list(problem.overrides)
+    return record
+
+
+def _solve_safely(problem: Problem) -> tuple[str, PlanRecord | str]:
+    try:
+        return "ok", solve_problem(problem)
+    except MotionUQError as error:
+        return "error", f"{type(error).__name__}: {error}"
+    except Exception as error:
+        return "error", f"internal error: {type(error).__name__}: {error}"
+
+
+def _already_solved(path: Path, problem: Problem) -> PlanRecord | None:
+    if not path.exists():
+        return None
+    try:
+        record = storage.read_plan(path)
+    except ResultFileError:
+        return None
+    if record.attrs.get("problem_sha256") != problem_hash(dump_problem(problem)):
+        return None
+    return record
+
+
+def _row(
+    name: str, path: Path, record: PlanRecord | None, error: str | None, skipped: bool
+) -> dict:
+    if record is None:
+        return {
+            "name": name,
+            "file": str(path),
+            "status": "failed",
+            "message": error,
+            "skipped": False,
+        }
+    return {
+        "name": name,
+        "file": str(path),
+        "status": record.status,
+        "message": record.message,
+        "objective": dict(record.objective),
+        "max_violation": record.constraints.get("max_violation"),
+        "wall_seconds": record.timing.get("wall_seconds"),
+        "skipped": skipped,
+    }
+
+
+def solve_batch(
+    files: list[Path],
+    out_dir: Path,
+    overrides: tuple[str, ...] = (),
+    workers: int = 1,
+    backend: str = "loky",
+    scheduler: str | None = None,
+    figures: bool = True,
+) -> dict:
+    """Solve every file (see the module docstring); returns the batch summary."""
+    started = time.perf_counter()
+    problems = [load_problem(f, overrides) for f in files]  # all input errors first
+    names = [p.name for p in problems]
+    duplicates = {n for n in names if names.count(n) > 1}
+    if duplicates:
+        from motionuq.errors import SpecError
+
+        raise SpecError(
+            f"several problems are named {sorted(duplicates)}: each needs its own result file",
+            key_path="name",
+        )
+    out_dir.mkdir(parents=True, exist_ok=True)
+    rows: dict[int, dict] = {}
+    todo = []
+    for index, problem in enumerate(problems):
+        path = out_dir / f"{problem.name}.h5"
+        done = _already_solved(path, problem)
+        if done is not None:
+            rows[index] = _row(problem.name, path, done, None, skipped=True)
+        else:
+            todo.append(index)
+    with Runner(workers, backend, scheduler) as runner:
+        results = runner.imap(_solve_safely, [problems[i] for i in todo])
+        for index, (kind, value) in zip(todo, results, strict=True):
+            problem = problems[index]
+            path = out_dir / f"{problem.name}.h5"
+            if kind == "ok":
+                storage.write_plan(path, value)
+                if figures:
+                    from motionuq.plots import plot_plan
+
+                    plot_plan(value, out_dir, problem.name)
+                rows[index] = _row(problem.name, path, value, None, skipped=False)
+            else:
+                rows[index] = _row(problem.name, path, None, value, skipped=False)
+    summary = {
+        "problems": [rows[i] for i in range(len(problems))],
+        "workers": workers,
+        "backend": backend,
+        "overrides": list(overrides),
+        "wall_seconds": time.perf_counter() - started,
+    }
+    _write_json(out_dir / "batch-summary.json", summary)
+    return summary
+
+
+def _write_json(path: Path, value: dict) -> None:
+    from motionuq.report import to_jsonable
+
+    temporary = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    temporary.write_text(json.dumps(to_jsonable(value), indent=2))
+    os.replace(temporary, path)
