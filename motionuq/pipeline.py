@@ -29,7 +29,7 @@ from motionuq.uq.lscm import LSCMFit
 # Worst-case constraints: the surrogate is minimised over this many points per uncertain
 # parameter (1-D), or this many points in all (several parameters; corners included).
 WORST_CASE_POINTS_1D = 201
-WORST_CASE_POINTS_ND = 400
+WORST_CASE_POINTS_ND_LOG2 = 9  # 512 Sobol points
 # The default integration step when the problem gives none: at most duration / this.
 DEFAULT_STEPS_PER_TASK = 200
 
@@ -177,7 +177,7 @@ def worst_case_points(built: Built) -> NDArray:
     corners = np.array(np.meshgrid(*[[lo, hi] for lo, hi in zip(low, high, strict=True)]))
     corners = corners.reshape(n_p, -1).T
     sobol = qmc.Sobol(n_p, scramble=True, rng=np.random.default_rng(built.problem.numerics.seed))
-    inner = low + (high - low) * sobol.random(WORST_CASE_POINTS_ND)
+    inner = low + (high - low) * sobol.random_base2(WORST_CASE_POINTS_ND_LOG2)
     return np.concatenate([corners, inner])
 
 

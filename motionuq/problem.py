@@ -174,15 +174,16 @@ class PlanningProblem:
         """The constraint statistic of per-sample values (n_cp, [n_dir,] n_t, ...)."""
         coefficients = self.coefficients(values)
         if self.gpc is not None and self.settings.mode == "worst-case":
-            surrogate = np.tensordot(self._worst_psi, coefficients, axes=(1, 0))
-            # min over the set: gather at the arg-min of the value (Danskin: the derivative
-            # of a min is the derivative at the minimiser, wherever that is unique).
-            index = np.argmin(
-                surrogate.real if not np.iscomplexobj(surrogate) else surrogate.real[:, :1], axis=0
-            )
-            return np.take_along_axis(
-                surrogate, np.broadcast_to(index[None], (1, *surrogate.shape[1:])), axis=0
-            )[0]
+            # min over the point set: find the minimiser on the values (real, cheap), then
+            # evaluate the surrogate there with its derivatives (Danskin: the derivative of
+            # a min is the derivative at the minimiser, wherever that is unique).
+            value = coefficients.real[:, 0] if np.iscomplexobj(coefficients) else coefficients
+            surrogate = np.tensordot(self._worst_psi, value, axes=(1, 0))  # (n_set, n_t, ...)
+            index = np.argmin(surrogate, axis=0)  # (n_t, ...)
+            psi = self._worst_psi[index]  # (n_t, ..., n_b)
+            if np.iscomplexobj(coefficients):
+                return np.einsum("t...b,bdt...->dt...", psi, coefficients)
+            return np.einsum("t...b,bt...->t...", psi, coefficients)
         mean, std = self.mean_std(coefficients)
         return mean - self.settings.sigma_factor * std
 

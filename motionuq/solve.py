@@ -1,6 +1,6 @@
 """SLSQP on the NLPs (4) and (17), with exact gradients, scaling, starts and warm start.
 
-SLSQP sees x = P / torque_scale (control points of order one), the objective divided by
+SLSQP sees x = P / tau_max_j (control points of order one, per joint), the objective divided by
 its magnitude at the start, distances divided by a tenth of the arm's reach, terminal
 residuals in rad and rad/s as they are. The scaling never reaches what is reported:
 every reported number is recomputed from the plan in physical units.
@@ -71,7 +71,7 @@ class _Scaled:
     def __init__(
         self,
         problem: PlanningProblem,
-        torque_scale: float,
+        torque_scale: NDArray,
         length_scale: float,
         shape: tuple[int, int],
     ) -> None:
@@ -87,9 +87,11 @@ class _Scaled:
         self.function_evaluations = 0
         self.gradient_evaluations = 0
         self.propagations = 0
+        self.last_failure: str | None = None
+        self._good: Evaluation | None = None
 
     def plan(self, x: NDArray) -> NDArray:
-        return np.asarray(x).reshape(self.shape) * self.torque_scale
+        return (np.asarray(x) * self.torque_scale).reshape(self.shape)
 
     def evaluation(self, x: NDArray, gradient: bool) -> Evaluation:
         same = self._x is not None and np.array_equal(x, self._x)
@@ -99,10 +101,34 @@ class _Scaled:
         # functions, and one propagation with sensitivities also yields the values:
         # computing both at once saves a separate value-only propagation per iteration.
         gradient = gradient or self.eager_gradients
-        evaluation = self.problem.evaluate(self.plan(x), with_gradient=gradient)
         self.propagations += 1
+        try:
+            evaluation = self.problem.evaluate(self.plan(x), with_gradient=gradient)
+        except SimulationError as error:
+            if self._good is None:
+                raise
+            # A trial point whose dynamics cannot be integrated: tell SLSQP it is far
+            # worse and far more infeasible than the last point, so its line search backs
+            # off; the last error is kept for the message if the solve ends there.
+            self.last_failure = str(error)
+            evaluation = self._penalty(self._good)
+            gradient = True
+        else:
+            self._good = evaluation
         self._x, self._evaluation, self._has_gradient = np.array(x), evaluation, gradient
         return evaluation
+
+    def _penalty(self, reference: Evaluation) -> Evaluation:
+        big = 1e6
+        return Evaluation(
+            terms=dict(reference.terms),
+            total=reference.total + big * self.objective_scale,
+            inequality=np.full_like(reference.inequality, -big * self.length_scale),
+            equality=np.full_like(reference.equality, big),
+            total_gradient=np.zeros(self.problem.n_x),
+            inequality_jacobian=np.zeros((reference.inequality.size, self.problem.n_x)),
+            equality_jacobian=np.zeros((reference.equality.size, self.problem.n_x)),
+        )
 
     def fun(self, x: NDArray) -> float:
         return self.evaluation(x, False).total / self.objective_scale
@@ -125,21 +151,22 @@ class _Scaled:
         return self.evaluation(x, True).equality_jacobian * self.torque_scale
 
 
-def natural_objective_scale(problem: PlanningProblem, torque_scale: float, reach: float) -> float:
+def natural_objective_scale(problem: PlanningProblem, joint_scale: NDArray, reach: float) -> float:
     """A magnitude the objective has for typical plans, so SLSQP sees values of order one.
 
-    Per term: effort n_t n (0.3 tau_max)^2; terminal variance (0.05 reach)^2; terminal mean
-    error 0.05 reach; power n_t n 0.3 tau_max [1 rad/s]; weighted and summed. Fixed per
+    Per term: effort n_t sum_j (0.3 tau_max_j)^2; terminal variance (0.05 reach)^2;
+    terminal mean error 0.05 reach; power n_t sum_j 0.3 tau_max_j [1 rad/s]; weighted
+    and summed. Fixed per
     problem (not the value at the start: a zero-torque start has zero effort), it changes
     nothing that is reported.
     """
     n_t = len(problem.propagator.grid)
-    n = problem.n_joints
+    joint_scale = np.asarray(joint_scale, dtype=float)
     typical = {
-        "effort": n_t * n * (0.3 * torque_scale) ** 2,
+        "effort": n_t * float(np.sum((0.3 * joint_scale) ** 2)),
         "terminal_variance": (0.05 * reach) ** 2,
         "terminal_mean_error": 0.05 * reach,
-        "power": n_t * n * 0.3 * torque_scale,
+        "power": n_t * 0.3 * float(np.sum(joint_scale)),
     }
     return float(sum(w * typical[k] for k, w in problem.weights.items())) or 1.0
 
@@ -159,18 +186,20 @@ def solve(
     """One SLSQP run from control points x0 (n_ctrl, n) with per-joint torque bounds (n,)."""
     start = time.perf_counter()
     x0 = np.asarray(x0, dtype=float)
-    finite = np.concatenate([np.abs(lower), np.abs(upper)])
-    finite = finite[np.isfinite(finite)]
-    torque_scale = float(np.max(finite)) if finite.size else max(1.0, float(np.max(np.abs(x0))))
+    # Per-joint torque scale: the larger limit magnitude (or the start's size if unbounded).
+    joint_scale = np.maximum(np.abs(lower), np.abs(upper))
+    fallback = max(1.0, float(np.max(np.abs(x0))))
+    joint_scale = np.where(np.isfinite(joint_scale) & (joint_scale > 0), joint_scale, fallback)
+    torque_scale = np.tile(joint_scale, x0.shape[0])  # per variable, row-major over P
     reach = float(np.sum(problem.propagator.family.lengths))
     scaled = _Scaled(problem, torque_scale, length_scale or 0.1 * reach, x0.shape)
     bounds = [
         (
-            lo / torque_scale if np.isfinite(lo) else None,
-            hi / torque_scale if np.isfinite(hi) else None,
+            lo / scale if np.isfinite(lo) else None,
+            hi / scale if np.isfinite(hi) else None,
         )
         for _ in range(x0.shape[0])
-        for lo, hi in zip(lower, upper, strict=True)
+        for lo, hi, scale in zip(lower, upper, joint_scale, strict=True)
     ]
     x_start = np.clip(x0, lower, upper).ravel() / torque_scale
     try:
@@ -183,9 +212,7 @@ def solve(
             None,
             seconds=time.perf_counter() - start,
         )
-    scaled.objective_scale = objective_scale or natural_objective_scale(
-        problem, torque_scale, reach
-    )
+    scaled.objective_scale = objective_scale or natural_objective_scale(problem, joint_scale, reach)
     constraints = []
     if first.inequality.size:
         constraints.append({"type": "ineq", "fun": scaled.ineq, "jac": scaled.ineq_jac})

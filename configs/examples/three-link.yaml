@@ -25,19 +25,19 @@ uncertainty:
     links.1.length: {distribution: normal, mean: 0.5, std: 0.005}
 task:
   duration: 2.0
-  q0: [pi/4, pi/6, pi/6]
+  q0: [pi/4, -pi/6, -pi/6]
   qd0: [0, 0, 0]
-  qf: [-pi/6, -pi/4, -pi/6]
+  qf: [-pi/4, pi/6, pi/6]
   qdf: [0, 0, 0]
   time_points: 101
 controls:
   degree: 3
   control_points: 12
-  torque_limits: [-60, 60]
+  torque_limits: [[-40, 40], [-20, 20], [-10, 10]]
 environment:
   wall: {point: [0, 0], normal: [1, 0]}
   obstacles:
-    - {shape: circle, center: [0.95, 0.25], radius: 0.15}
+    - {shape: circle, center: [1.35, 0.05], radius: 0.1}
 objective:
   effort: 1.0
 constraints:

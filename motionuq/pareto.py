@@ -1,0 +1,211 @@
+"""Pareto sweep between effort (5) and terminal variance (20), resumable point by point.
+
+Points k = 0..K-1 carry weights w_k = 1 - k/(K-1) on the scalarised objective
+    w * effort / E0 + (1 - w) * terminal_variance / V0,
+normalised by the two anchor designs (E0: the effort of the pure-effort design w = 1,
+V0: the terminal variance of the pure-variance design w = 0), so that the weights mean
+something; the two ends are the pure designs.
+
+How the chain is split. The anchors come first: point 0 warm-started as `motionuq solve`
+would (the deterministic optimum), point K-1 reached from point 0 by a short continuation
+in the weight (`ANCHOR_CONTINUATION`). The interior is
+then walked by two chains that meet in the middle, one from each anchor, each point
+warm-started from its neighbour in the chain. The two chains advance in lock step, one
+point each per step, in parallel when `workers >= 2`. This split is fixed (it does not
+depend on the number of workers), so a sweep gives the same numbers for any `--workers`.
+
+Resumable. Every finished point is added to `NAME-pareto.h5` at once (an atomic
+rewrite), by this process, never by a worker. A rerun of the same command reads the file,
+keeps every finished point and solves only the missing ones, warm-starting each from its
+chain neighbour as before.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+
+from motionuq import storage
+from motionuq.errors import SpecError
+from motionuq.parallel import Runner
+from motionuq.pipeline import build, planning_problem, torque_bounds
+from motionuq.plan_stats import plan_record
+from motionuq.planner import plan
+from motionuq.results import ParetoPoint, ParetoRecord, PlanRecord
+from motionuq.solve import solve
+from motionuq.spec import Problem, dump_problem
+
+Progress = Callable[[int, int], None]
+
+
+def sweep_weights(n_points: int) -> NDArray:
+    """Weights on effort, from 1 (pure effort) to 0 (pure terminal variance)."""
+    if n_points < 2:
+        raise SpecError(f"a sweep needs at least 2 points, got {n_points}", key_path="--points")
+    return 1.0 - np.arange(n_points) / (n_points - 1)
+
+
+def chains(n_points: int) -> tuple[list[int], list[int]]:
+    """The two interior chains: from point 1 upwards and from point K-2 downwards."""
+    interior = list(range(1, n_points - 1))
+    half = (len(interior) + 1) // 2
+    return interior[:half], interior[half:][::-1]
+
+
+def _point_problem(problem: Problem) -> Problem:
+    """The sweep's problem: effort and terminal variance only (weights set per point)."""
+    objective = dataclasses.replace(
+        problem.objective, effort=1.0, terminal_variance=1.0, terminal_mean_error=0.0, power=0.0
+    )
+    return dataclasses.replace(problem, objective=objective)
+
+
+def solve_point(task: tuple) -> PlanRecord:
+    """One scalarised solve from a warm start: task = (problem, weight, E0, V0, x0)."""
+    problem, weight, effort_scale, variance_scale, x0 = task
+    built = build(problem)
+    weights = {
+        "effort": weight / effort_scale,
+        "terminal_variance": (1.0 - weight) / variance_scale,
+    }
+    nlp = planning_problem(built, weights=weights)
+    low, high = torque_bounds(problem)
+    started = time.perf_counter()
+    result = solve(nlp, x0, low, high, problem.solver.max_iterations, problem.solver.tolerance)
+    timing = {
+        "wall_seconds": time.perf_counter() - started,
+        "iterations": result.iterations,
+        "function_evaluations": result.function_evaluations,
+        "gradient_evaluations": result.gradient_evaluations,
+    }
+    record = plan_record(
+        built, result.control_points, result.status, result.message, timing, problem=nlp
+    )
+    record.objective["weight"] = float(weight)
+    return record
+
+
+def _anchor_effort(problem: Problem) -> PlanRecord:
+    """The pure-effort design, solved as `motionuq solve` does (warm start, starts)."""
+    built = build(problem)
+    objective = dataclasses.replace(problem.objective, effort=1.0, terminal_variance=0.0)
+    built = build(dataclasses.replace(problem, objective=objective))
+    outcome = plan(built)
+    result = outcome.result
+    record = plan_record(
+        built, result.control_points, result.status, result.message, dict(outcome.timing)
+    )
+    record.objective["weight"] = 1.0
+    return record
+
+
+ANCHOR_CONTINUATION = (0.5, 0.2, 0.0)
+
+
+def _anchor_variance(problem: Problem, effort_anchor: ParetoPoint) -> PlanRecord:
+    """The pure terminal-variance design, reached by continuation from the effort design
+    (w = 0.5, 0.2, then 0, each warm-started from the previous, with both terms
+    normalised by the effort design's values): a cold jump to w = 0 tends to stall in a
+    poorer local optimum."""
+    effort0 = max(effort_anchor.effort, 1e-12)
+    variance_scale = max(effort_anchor.terminal_variance, 1e-12)
+    x = effort_anchor.plan.control_points
+    record = None
+    for weight in ANCHOR_CONTINUATION:
+        record = solve_point((problem, weight, effort0, variance_scale, x))
+        if record.status == "converged":
+            x = record.control_points
+    return record
+
+
+def sweep(
+    problem: Problem,
+    out_dir: Path,
+    n_points: int = 11,
+    workers: int = 1,
+    backend: str = "loky",
+    scheduler: str | None = None,
+    progress: Progress | None = None,
+) -> tuple[Path, ParetoRecord]:
+    """Run (or finish) the sweep of the problem; returns the sweep file and its record."""
+    if not problem.is_uncertain:
+        raise SpecError(
+            "a Pareto sweep needs an uncertain problem (terminal variance is 0 "
+            "without uncertainty)",
+            key_path="uncertainty",
+            file=problem.source,
+        )
+    problem = _point_problem(problem)
+    weights = sweep_weights(n_points)
+    problem_yaml = dump_problem(problem)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    path = out_dir / f"{problem.name}-pareto.h5"
+    done: dict[int, ParetoPoint] = {}
+    if path.exists():
+        existing = storage.read_pareto(path)
+        if existing.problem_yaml != problem_yaml or not np.array_equal(existing.weights, weights):
+            raise SpecError(
+                f"{path} holds a sweep of another problem or other weights; remove it or "
+                "choose another output folder",
+                key_path="--out",
+            )
+        done = dict(existing.points)
+
+    def record_point(index: int, plan_record_: PlanRecord) -> None:
+        point = ParetoPoint(index=index, weight=float(weights[index]), plan=plan_record_)
+        storage.write_pareto_point(path, point, problem_yaml, weights)
+        done[index] = point
+        if progress is not None:
+            progress(len(done), n_points)
+
+    if progress is not None:
+        progress(len(done), n_points)
+    last = n_points - 1
+    if 0 not in done:
+        record_point(0, _anchor_effort(problem))
+    effort0 = max(done[0].effort, 1e-12)
+    if last not in done:
+        record_point(last, _anchor_variance(problem, done[0]))
+    variance0 = max(done[last].terminal_variance, 1e-12)
+    up, down = chains(n_points)
+    lanes = [(up, 0), (down, last)]
+    with Runner(min(workers, 2), backend, scheduler) as runner:
+        while True:
+            tasks, targets = [], []
+            for chain, anchor in lanes:
+                previous = anchor
+                for index in chain:
+                    if index not in done:
+                        tasks.append(
+                            (
+                                problem,
+                                float(weights[index]),
+                                effort0,
+                                variance0,
+                                done[previous].plan.control_points,
+                            )
+                        )
+                        targets.append(index)
+                        break
+                    previous = index
+            if not tasks:
+                break
+            for index, point_record in zip(targets, runner.map(solve_point, tasks), strict=True):
+                record_point(index, point_record)
+    return path, storage.read_pareto(path)
+
+
+def nondominated(efforts: NDArray, variances: NDArray) -> NDArray:
+    """Mask of the points no other point beats in both effort and terminal variance."""
+    efforts, variances = np.asarray(efforts), np.asarray(variances)
+    mask = np.ones(len(efforts), dtype=bool)
+    for i in range(len(efforts)):
+        better = (efforts <= efforts[i]) & (variances <= variances[i])
+        strictly = (efforts < efforts[i]) | (variances < variances[i])
+        mask[i] = not np.any(better & strictly)
+    return mask
