@@ -14,16 +14,17 @@ $(STAMP): pyproject.toml
 
 test: $(STAMP)
 	$(PY) -m ruff check motionuq tests benchmarks
-	$(PY) -m pytest -q
+	OPENBLAS_NUM_THREADS=1 $(PY) -m pytest -q
 
 lint: $(STAMP)
 	$(PY) -m ruff check motionuq tests benchmarks
 
 bench: $(STAMP)
-	$(PY) -m benchmarks.run
+	OPENBLAS_NUM_THREADS=1 $(PY) -m benchmarks.run
 
-reproduce-paper: $(STAMP)
-	$(PY) -m motionuq.reproduce --out results/paper
+reproduce-paper:
+	@start=$$(date +%s); $(MAKE) --no-print-directory $(STAMP); end=$$(date +%s); \
+	OPENBLAS_NUM_THREADS=1 $(PY) -m motionuq.reproduce --out results/paper --setup-seconds $$((end - start))
 
 clean:
 	rm -rf $(VENV) build *.egg-info

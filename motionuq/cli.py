@@ -285,6 +285,60 @@ def show(
             typer.echo(report.plan_summary(record))
 
 
+pareto_app = typer.Typer(
+    help="Pareto studies between effort and terminal variance.", no_args_is_help=True
+)
+app.add_typer(pareto_app, name="pareto")
+
+
+@pareto_app.command("sweep")
+def pareto_sweep(
+    file: Annotated[Path, typer.Argument(help="Problem file (YAML).", show_default=False)],
+    points: Annotated[int, typer.Option("--points", "-k", min=2, help="Number of points.")] = 11,
+    workers: Workers = 1,
+    backend: Backend = "loky",
+    scheduler: Scheduler = None,
+    out: OutDir = Path("results"),
+    override: Overrides = None,
+    no_figures: NoFigures = False,
+    quiet: Quiet = False,
+    as_json: AsJson = False,
+) -> None:
+    """Scalarised sweep between effort and terminal variance; resumable (rerun to finish)."""
+    with _exit_codes():
+        from motionuq import pareto
+
+        problem = load_problem(file, overrides=override or ())
+        progress = _Progress(quiet)
+        path, record = pareto.sweep(
+            problem,
+            out,
+            points,
+            workers,
+            backend,
+            scheduler,
+            progress=lambda d, t: progress.count(d, t, "Pareto points"),
+        )
+        progress.done()
+        figure = None
+        if not no_figures:
+            figure = workflows.pareto_figure(record, path.with_suffix(".png"))
+        rows = storage.pareto_summary_rows(record)
+        if as_json:
+            _echo_json(
+                {
+                    "file": str(path),
+                    "figure": str(figure) if figure else None,
+                    "points": [list(r) for r in rows],
+                }
+            )
+        else:
+            typer.echo(f"wrote {path}" + (f" and {figure}" if figure else ""))
+            typer.echo(report.table(rows, storage.PARETO_SUMMARY_COLUMNS))
+        converged = all(p.plan.status == "converged" for p in record.points.values())
+        raise typer.Exit(0 if converged else 1)
+
+
 def _terminate(signum: int, frame: object) -> None:
     raise KeyboardInterrupt
 

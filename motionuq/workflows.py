@@ -19,7 +19,7 @@ from motionuq.montecarlo import compare, monte_carlo
 from motionuq.pipeline import Built, build, initial_plan
 from motionuq.plan_stats import plan_record
 from motionuq.planner import plan
-from motionuq.results import PlanRecord
+from motionuq.results import ParetoRecord, PlanRecord
 from motionuq.spec import Problem, load_problem, load_problem_text
 
 Progress = Callable[[dict], None]
@@ -143,3 +143,24 @@ def certify_result(result_path: Path, samples: int = 2000, seed: int | None = No
     )
     storage.update_sections(result_path, {"certify": result})
     return result
+
+
+def pareto_figure(record: ParetoRecord, path: Path) -> Path:
+    """The Pareto-front figure of a sweep record (effort vs terminal tip-error std)."""
+    from motionuq.pareto import nondominated
+    from motionuq.plots import plot_pareto
+
+    indices = sorted(record.points)
+    efforts = np.array([record.points[i].effort for i in indices])
+    variances = np.array([record.points[i].terminal_variance for i in indices])
+    stds = np.array([record.points[i].plan.terminal_error_std for i in indices])
+    weights = np.array([record.points[i].weight for i in indices])
+    plot_pareto(
+        efforts,
+        stds,
+        weights,
+        nondominated(efforts, variances),
+        path,
+        title="Effort vs terminal tip-error std",
+    )
+    return path

@@ -1,0 +1,333 @@
+# ruff: noqa: E501 - the summary is Markdown tables built line by line; wrapping them hurts
+"""`make reproduce-paper`: the paper's three designs, a Pareto sweep and a summary.md.
+
+    python -m motionuq.reproduce --out results/paper [--workers 2] [--setup-seconds S]
+
+Writes into the output folder: the three result files and their figures (the paper's
+Figures 2-4 are `paper-deterministic-joints.png`, `paper-uncertain-effort-tip.png` and
+`paper-terminal-variance-tip.png`), the sweep file and its Pareto figure, and
+`summary.md`, every number of which is computed by this run (only the paper's own numbers
+are typed in, as constants below).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from motionuq import __version__, storage
+from motionuq.certify import certify
+from motionuq.montecarlo import compare, monte_carlo
+from motionuq.pareto import nondominated, sweep
+from motionuq.pipeline import build, planning_problem
+from motionuq.spec import load_problem
+from motionuq.workflows import solve
+
+CONFIGS = Path(__file__).resolve().parent.parent / "configs" / "paper"
+DESIGNS = ("deterministic", "uncertain-effort", "terminal-variance")
+
+# The paper's numbers (section 6, Tables 6.1-6.2).
+PAPER_EFFORT = {"deterministic": 2770.0, "uncertain-effort": 3530.0, "terminal-variance": 5910.0}
+PAPER_TERMINAL_STD = {"uncertain-effort": (0.191, 0.133), "terminal-variance": (0.144, 0.114)}
+PAPER_MACHINE = "workstation with 8 Intel Xeon 2.33 GHz cores, Matlab (PARFOR enabled)"
+PAPER_EVALUATION_SECONDS = {"deterministic": 0.18, "uncertain": 0.64}
+PAPER_SOLVE_SECONDS = {"deterministic": 1709.0, "uncertain": 5071.0, "uncertain_total": 6780.0}
+MONTE_CARLO_SAMPLES = 20_000
+CERTIFY_SAMPLES = 2000
+SWEEP_POINTS = 11
+
+
+def _say(message: str) -> None:
+    print(message, flush=True)
+
+
+def _median_time(function, repeats: int = 20) -> float:
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        function()
+        times.append(time.perf_counter() - start)
+    return float(np.median(times))
+
+
+def _evaluation_times() -> dict:
+    """Median seconds of one function evaluation (Table 6.1) and of value + gradient."""
+    problem = load_problem(CONFIGS / "uncertain-effort.yaml")
+    built = build(problem)
+    from motionuq.pipeline import initial_plan
+
+    x = initial_plan(built)
+    out = {}
+    for label, deterministic in (("deterministic", True), ("uncertain", False)):
+        nlp = planning_problem(built, deterministic=deterministic)
+        nlp.evaluate(x, True)  # warm (compiled kernel)
+        out[label] = _median_time(lambda nlp=nlp: nlp.evaluate(x))
+        out[label + "_with_gradient"] = _median_time(lambda nlp=nlp: nlp.evaluate(x, True))
+    return out
+
+
+def run(out_dir: Path, workers: int = 2, setup_seconds: float | None = None) -> Path:
+    started = time.perf_counter()
+    out_dir.mkdir(parents=True, exist_ok=True)
+    records = {}
+    for design in DESIGNS:
+        _say(f"solving {design} ...")
+        output = solve(CONFIGS / f"{design}.yaml", out_dir)
+        records[design] = output.record
+        _say(
+            f"  {output.record.status}, effort {output.record.objective['effort']:.6g}, "
+            f"{output.record.timing['wall_seconds']:.3g} s"
+        )
+    checks = {}
+    for design in DESIGNS:
+        problem = load_problem(CONFIGS / f"{design}.yaml")
+        built = build(problem)
+        record = records[design]
+        path = out_dir / f"{problem.name}.h5"
+        sections = {}
+        if problem.is_uncertain:
+            _say(f"Monte Carlo check of {design} ({MONTE_CARLO_SAMPLES} samples) ...")
+            mc = monte_carlo(built, record.control_points, MONTE_CARLO_SAMPLES, seed=1)
+            sections["monte_carlo"] = compare(record, mc)
+        _say(f"certifying {design} ...")
+        sections["certify"] = certify(built, record.control_points, CERTIFY_SAMPLES, seed=2)
+        storage.update_sections(path, sections)
+        checks[design] = sections
+    _say(f"Pareto sweep ({SWEEP_POINTS} points, {workers} workers) ...")
+    sweep_started = time.perf_counter()
+    problem = load_problem(CONFIGS / "uncertain-effort.yaml")
+    sweep_path, pareto = sweep(problem, out_dir, SWEEP_POINTS, workers=workers)
+    sweep_seconds = time.perf_counter() - sweep_started
+    pareto_figure = _pareto_figure(pareto, out_dir / f"{problem.name}-pareto.png")
+    _say("timing one function evaluation ...")
+    evaluation = _evaluation_times()
+    compute_seconds = time.perf_counter() - started
+    text = summary_markdown(
+        records, checks, pareto, evaluation, sweep_seconds, compute_seconds, setup_seconds, workers
+    )
+    summary = out_dir / "summary.md"
+    temporary = summary.with_name(f".summary.md.tmp-{os.getpid()}")
+    temporary.write_text(text)
+    os.replace(temporary, summary)
+    _say(
+        f"wrote {summary} and {sweep_path.name}, {pareto_figure.name} "
+        f"(compute {compute_seconds:.0f} s)"
+    )
+    return summary
+
+
+def _pareto_arrays(pareto) -> tuple:
+    indices = sorted(pareto.points)
+    efforts = np.array([pareto.points[i].effort for i in indices])
+    variances = np.array([pareto.points[i].terminal_variance for i in indices])
+    stds = np.array([pareto.points[i].plan.terminal_error_std for i in indices])
+    weights = np.array([pareto.points[i].weight for i in indices])
+    statuses = [pareto.points[i].plan.status for i in indices]
+    return indices, efforts, variances, stds, weights, statuses
+
+
+def _pareto_figure(pareto, path: Path) -> Path:
+    from motionuq.plots import plot_pareto
+
+    _, efforts, variances, stds, weights, _ = _pareto_arrays(pareto)
+    references = [
+        (
+            "paper: uncertain effort",
+            PAPER_EFFORT["uncertain-effort"],
+            float(np.hypot(*PAPER_TERMINAL_STD["uncertain-effort"])),
+        ),
+        (
+            "paper: terminal variance",
+            PAPER_EFFORT["terminal-variance"],
+            float(np.hypot(*PAPER_TERMINAL_STD["terminal-variance"])),
+        ),
+    ]
+    plot_pareto(
+        efforts,
+        stds,
+        weights,
+        nondominated(efforts, variances),
+        path,
+        reference_points=references,
+        title="Effort vs terminal tip-error std (paper problem, payload U[0.5, 1.5])",
+    )
+    return path
+
+
+def _f(x: float, digits: int = 4) -> str:
+    return format(float(x), f".{digits}g")
+
+
+def summary_markdown(
+    records,
+    checks,
+    pareto,
+    evaluation,
+    sweep_seconds,
+    compute_seconds,
+    setup_seconds,
+    workers,
+) -> str:
+    det, unc, var = (records[d] for d in DESIGNS)
+    effort = {d: records[d].objective["effort"] for d in DESIGNS}
+    lines = [
+        "# Paper reproduction",
+        "",
+        "Generated by `make reproduce-paper` (`python -m motionuq.reproduce`); every number",
+        "below except the paper's own is computed by that run. Do not edit by hand.",
+        "",
+        f"- motionuq {__version__}, Python {platform.python_version()}, numpy {np.__version__}",
+        f"- machine: {platform.platform()}, {os.cpu_count()} cores ({platform.processor() or 'cpu'})",
+        f"- paper: {PAPER_MACHINE}",
+        f"- environment set-up: {_f(setup_seconds, 3) + ' s' if setup_seconds is not None else 'not measured (already set up)'}; "
+        f"computing part of this run: {_f(compute_seconds, 3)} s",
+        "",
+        "## What the paper leaves open, and what we chose",
+        "",
+        "The paper fixes the arm (every parameter one: link lengths 1 m, masses 1 kg, payload 1 kg,",
+        "gravity 1 m/s^2), t_f = 1.5 s, q(0) = (pi/6, pi/6), q(t_f) = (-pi/6, -pi/6), rest at both",
+        "ends, torques in [-10, 10] N m, a wall and one obstacle, a 5th-order gPC with",
+        "n_cp = 3 n_b = 18. It does not give the obstacle, the spline, the time grid, nor how its",
+        '"uniform, unity mean, 0.5 variance" payload is meant. We chose (configs/paper/*.yaml):',
+        "links as uniform rods; the wall x = 0 (arm on x >= 0); a circle of radius 0.23 m at",
+        "(0.75, 0.95) m; cubic B-spline torques with 12 control points per joint; a 101-point task",
+        "grid for the effort sum and the constraints; the payload U[0.5, 1.5] kg (a literal",
+        "variance of 0.5 would admit negative masses); constraints mean - 1 std >= 0 on the",
+        "per-sample signed distances. Absolute efforts therefore differ from the paper's; the",
+        "ratios and the qualitative findings are what can be compared.",
+        "",
+        "## The three designs",
+        "",
+        "| design | status | effort J [(N m)^2] | paper J | terminal tip-error std [m] | paper std [m] |",
+        "|---|---|---:|---:|---|---|",
+    ]
+    for design in DESIGNS:
+        record = records[design]
+        std = record.terminal_error_std
+        paper_std = PAPER_TERMINAL_STD.get(design)
+        lines.append(
+            f"| {design} | {record.status} | {_f(effort[design], 6)} | {_f(PAPER_EFFORT[design])} | "
+            f"[{_f(std[0], 3)}, {_f(std[1], 3)}] | "
+            f"{f'[{paper_std[0]}, {paper_std[1]}]' if paper_std else '0 (deterministic)'} |"
+        )
+    det_obstacle = float(np.min(det.obstacle_mean)) if det.obstacle_mean.size else float("nan")
+    lines += [
+        "",
+        "| finding | ours | paper |",
+        "|---|---:|---:|",
+        f"| uncertain effort / deterministic effort | {_f(effort['uncertain-effort'] / effort['deterministic'])} | {_f(3530 / 2770, 3)} |",
+        f"| terminal-variance effort / uncertain effort | {_f(effort['terminal-variance'] / effort['uncertain-effort'])} | {_f(5910 / 3530, 3)} |",
+        f"| terminal std norm, variance design / effort design | {_f(np.hypot(*var.terminal_error_std) / np.hypot(*unc.terminal_error_std))} | {_f(np.hypot(0.144, 0.114) / np.hypot(0.191, 0.133), 3)} |",
+        f"| deterministic optimum: closest obstacle distance [m] (0 = touching) | {_f(det_obstacle, 3)} | touches |",
+        "",
+        "The paper's three qualitative findings: the deterministic optimum touches the obstacle;",
+        "the uncertain effort optimum costs more effort; the terminal-variance design has a smaller",
+        "terminal std and a larger effort.",
+        f"Holding here: {'yes' if abs(det_obstacle) < 1e-4 else 'no'}, "
+        f"{'yes' if effort['uncertain-effort'] > effort['deterministic'] else 'no'}, "
+        f"{'yes' if np.hypot(*var.terminal_error_std) < np.hypot(*unc.terminal_error_std) and effort['terminal-variance'] > effort['uncertain-effort'] else 'no'}.",
+        "",
+        "## gPC statistics against Monte Carlo of the true dynamics",
+        "",
+        f"{MONTE_CARLO_SAMPLES} samples of the payload, each integrated by scipy's adaptive DOP853",
+        "(rtol 1e-10); largest difference over the 101 grid times and both tip coordinates, and",
+        "the same in units of the Monte Carlo standard error (SE).",
+        "",
+        "| design | tip mean: max error [m] | in SE | tip std: max error [m] | in SE |",
+        "|---|---:|---:|---:|---:|",
+    ]
+    for design in DESIGNS[1:]:
+        mc = checks[design]["monte_carlo"]
+        lines.append(
+            f"| {design} | {_f(mc['tip_mean_max_error'], 3)} | {_f(mc['tip_mean_max_error_in_se'], 3)} | "
+            f"{_f(mc['tip_std_max_error'], 3)} | {_f(mc['tip_std_max_error_in_se'], 3)} |"
+        )
+    lines += [
+        "",
+        "## Certification on the true dynamics",
+        "",
+        f"{CERTIFY_SAMPLES} random payloads plus an even grid over [0.5, 1.5] kg (ends included),",
+        "each integrated by the adaptive reference integrator and checked on a time grid 10x",
+        "finer than the task grid. The mean - 1 std constraints of the paper leave a share of",
+        "the realisable systems in collision: that share is the price of the shortcut",
+        "(`constraints.mode: worst-case` removes it).",
+        "",
+        "| design | systems | share breaking a constraint | share by > 0.1 mm | worst violation [m] | worst payload [kg] |",
+        "|---|---:|---:|---:|---:|---:|",
+    ]
+    for design in DESIGNS:
+        c = checks[design]["certify"]
+        worst = c.get("worst_parameters") or {}
+        payload = (
+            worst.get("payload_mass", float("nan")) if isinstance(worst, dict) else float("nan")
+        )
+        lines.append(
+            f"| {design} | {c['systems']} | {_f(c['share_violating'], 3)} | "
+            f"{_f(c['share_violating_beyond_tolerance'], 3)} | {_f(c['worst_violation'], 3)} | "
+            f"{_f(payload, 3)} |"
+        )
+    indices, efforts, variances, stds, weights, statuses = _pareto_arrays(pareto)
+    mask = nondominated(efforts, variances)
+    order = np.argsort(variances)
+    monotone = bool(np.all(np.diff(efforts[order][mask[order]]) >= -1e-9 * efforts.max()))
+    lines += [
+        "",
+        f"## Pareto sweep ({len(indices)} points, {workers} workers, {_f(sweep_seconds, 3)} s)",
+        "",
+        "w * effort / E0 + (1 - w) * terminal variance / V0, E0 and V0 from the two anchor",
+        "designs; figure `paper-uncertain-effort-pareto.png`.",
+        "",
+        "| w | status | effort | terminal variance [m^2] | terminal std [m] | non-dominated |",
+        "|---:|---|---:|---:|---|---|",
+    ]
+    for k in range(len(indices)):
+        lines.append(
+            f"| {_f(weights[k], 2)} | {statuses[k]} | {_f(efforts[k], 6)} | {_f(variances[k], 4)} | "
+            f"[{_f(stds[k][0], 3)}, {_f(stds[k][1], 3)}] | {'yes' if mask[k] else 'no'} |"
+        )
+    lines += [
+        "",
+        f"Distinct non-dominated points: {int(np.sum(mask))}; effort rises monotonically as the "
+        f"terminal std falls along them: {'yes' if monotone else 'no'}.",
+        "",
+        "## Times beside the paper's Tables 6.1 and 6.2",
+        "",
+        "| | ours (this machine) | paper (parallel) |",
+        "|---|---:|---:|",
+        f"| one deterministic function evaluation [s] | {_f(evaluation['deterministic'], 3)} | {PAPER_EVALUATION_SECONDS['deterministic']} |",
+        f"| one uncertain function evaluation [s] | {_f(evaluation['uncertain'], 3)} | {PAPER_EVALUATION_SECONDS['uncertain']} |",
+        f"| one uncertain evaluation with exact gradient [s] | {_f(evaluation['uncertain_with_gradient'], 3)} | - |",
+        f"| deterministic solve [s] | {_f(det.timing['wall_seconds'], 3)} | {PAPER_SOLVE_SECONDS['deterministic']:.0f} |",
+        f"| uncertain solve, deterministic warm start included [s] | {_f(unc.timing['wall_seconds'], 3)} | {PAPER_SOLVE_SECONDS['uncertain_total']:.0f} |",
+        f"| uncertain / deterministic solve time | {_f(unc.timing['wall_seconds'] / det.timing['wall_seconds'], 3)} | 2.97 (uOpt/dOpt) |",
+        f"| terminal-variance solve [s] | {_f(var.timing['wall_seconds'], 3)} | - |",
+        "",
+        "Our solves use exact gradients (forward sensitivities) and SLSQP; the solve times",
+        "include every start tried (the default inverse-dynamics start does not converge on this",
+        "problem and a zero-torque rescue start does; both are in the result files' `starts`).",
+        "",
+    ]
+    return "\n".join(lines)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--out", default="results/paper")
+    parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--setup-seconds", type=float, default=None)
+    args = parser.parse_args()
+    try:
+        run(Path(args.out), args.workers, args.setup_seconds)
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        raise SystemExit(130) from None
+
+
+if __name__ == "__main__":
+    main()
