@@ -160,6 +160,15 @@ def _pareto_figure(pareto, path: Path) -> Path:
     return path
 
 
+def _count_distinct(efforts: np.ndarray, variances: np.ndarray, rtol: float = 1e-3) -> int:
+    """Points that differ from every other kept point by more than rtol in effort or variance."""
+    kept: list[tuple[float, float]] = []
+    for e, v in sorted(zip(efforts, variances, strict=True)):
+        if all(abs(e - ke) > rtol * abs(ke) or abs(v - kv) > rtol * abs(kv) for ke, kv in kept):
+            kept.append((e, v))
+    return len(kept)
+
+
 def _f(x: float, digits: int = 4) -> str:
     return format(float(x), f".{digits}g")
 
@@ -270,12 +279,15 @@ def summary_markdown(
         lines.append(
             f"| {design} | {c['systems']} | {_f(c['share_violating'], 3)} | "
             f"{_f(c['share_violating_beyond_tolerance'], 3)} | {_f(c['worst_violation'], 3)} | "
-            f"{_f(payload, 3)} |"
+            f"{_f(payload, 3) if np.isfinite(payload) else '-'} |"
         )
     indices, efforts, variances, stds, weights, statuses = _pareto_arrays(pareto)
     mask = nondominated(efforts, variances)
-    order = np.argsort(variances)
-    monotone = bool(np.all(np.diff(efforts[order][mask[order]]) >= -1e-9 * efforts.max()))
+    # Along the non-dominated points sorted by falling terminal variance, effort must rise.
+    order = np.argsort(-variances)
+    front = efforts[order][mask[order]]
+    monotone = bool(np.all(np.diff(front) >= -1e-9 * efforts.max()))
+    distinct = _count_distinct(efforts[mask], variances[mask])
     lines += [
         "",
         f"## Pareto sweep ({len(indices)} points, {workers} workers, {_f(sweep_seconds, 3)} s)",
@@ -293,7 +305,8 @@ def summary_markdown(
         )
     lines += [
         "",
-        f"Distinct non-dominated points: {int(np.sum(mask))}; effort rises monotonically as the "
+        f"Non-dominated points: {int(np.sum(mask))}, of which distinct (differing by more than "
+        f"0.1 % in effort or terminal variance): {distinct}; effort rises monotonically as the "
         f"terminal std falls along them: {'yes' if monotone else 'no'}.",
         "",
         "## Times beside the paper's Tables 6.1 and 6.2",
