@@ -30,6 +30,7 @@ from motionuq.controls import TorqueSpline
 from motionuq.dynamics.arm import PlanarArm
 from motionuq.dynamics.integrate import FixedStepIntegrator
 from motionuq.environment import Environment
+from motionuq.errors import SimulationError
 from motionuq.model import ArmFamily
 
 COMPLEX_STEP = 1e-30
@@ -125,7 +126,10 @@ class Propagator:
         forces = np.einsum("kj,tsjd->tskd", self._to_generalised, torque)
         x0 = np.zeros((self.n_samples, 2 * n, forces.shape[-1]))
         x0[..., 0] = self.x0_absolute
-        absolute = self.integrator.integrate_arm(self.arm, x0, forces)
+        try:
+            absolute = self.integrator.integrate_arm(self.arm, x0, forces)
+        except SimulationError as error:
+            raise self._with_parameters(error) from None
         if not with_directions:
             # (n_t, n_s, 2n, 1) -> (n_s, n_t, 2n)
             states = np.moveaxis(PlanarArm.to_relative(absolute[..., 0]), 1, 0)
@@ -186,6 +190,14 @@ class Propagator:
             return combined
 
         return SampleOutputs(**{k: complex_form(*v) for k, v in outputs.items()})
+
+    def _with_parameters(self, error: SimulationError) -> SimulationError:
+        """The same error, naming the uncertain parameter values of the failing sample."""
+        if error.sample is None or not self.family.uncertain_paths:
+            return error
+        values = dict(zip(self.family.uncertain_paths, self.theta[error.sample], strict=True))
+        message = str(error).split("; ")[0]
+        return SimulationError(message, sample=error.sample, time=error.time, parameters=values)
 
     @property
     def n_directions(self) -> int:

@@ -232,7 +232,8 @@ class FixedStepIntegrator:
             per_sample = ~np.all(np.isfinite(frame), axis=-1)
             sample = int(np.flatnonzero(per_sample.reshape(-1, per_sample.shape[-1]).any(0))[0])
         raise SimulationError(
-            "the state became non-finite (the arm's motion diverged)",
+            "the state became non-finite: the motion is too fast for the integration step "
+            "(reduce numerics.max_step or the torque limits)",
             sample=sample,
             time=float(self.grid[bad_time]),
         )
