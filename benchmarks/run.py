@@ -1,0 +1,57 @@
+"""Run the benchmarks: `python -m benchmarks.run [--quick] [--out DIR] [NAME...]`.
+
+Runs every benchmark (or those named) in order, writes one JSON file each under
+benchmarks/out/ (or --out) and prints a compact table. `--quick` uses fewer repeats and
+skips the port's uncertain solve (minutes). See benchmarks/README.md.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from pathlib import Path
+
+import benchmarks  # noqa: F401  (sets OPENBLAS_NUM_THREADS before numpy is imported)
+from benchmarks import common, evaluation, port, propagation, solve
+
+BENCHMARKS = {
+    "propagation": propagation,
+    "evaluation": evaluation,
+    "solve": solve,
+    "port": port,
+}
+
+
+def table(rows: list[tuple[str, str, str]]) -> str:
+    widths = [max(len(row[i]) for row in rows) for i in range(2)]
+    return "\n".join(
+        f"{what:<{widths[0]}}  {value:<{widths[1]}}  {note}".rstrip() for what, value, note in rows
+    )
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m benchmarks.run", description=__doc__)
+    parser.add_argument("names", nargs="*", metavar="NAME", help=f"any of {list(BENCHMARKS)}")
+    parser.add_argument("--quick", action="store_true", help="fewer repeats, no uncertain port")
+    parser.add_argument("--out", type=Path, default=common.OUT_DIR, help="JSON folder")
+    args = parser.parse_args(argv)
+    unknown = [name for name in args.names if name not in BENCHMARKS]
+    if unknown:
+        parser.error(f"unknown benchmark(s) {unknown}; valid: {list(BENCHMARKS)}")
+    names = args.names or list(BENCHMARKS)
+    load = os.getloadavg()[0]
+    if load > 0.5 * (os.cpu_count() or 1):
+        common.log(f"warning: load average {load:.2f}; timings will be noisy")
+    rows: list[tuple[str, str, str]] = []
+    for name in names:
+        module = BENCHMARKS[name]
+        record = module.run(quick=args.quick, out_dir=args.out)
+        rows.append((f"[{name}]", "median (min-max)", f"-> {args.out / (name + '.json')}"))
+        rows += module.rows(record)
+    print(table(rows))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
