@@ -583,6 +583,33 @@ def _sobol_figure(
 # --------------------------------------------------------------------------- Pareto
 
 
+LABEL_CLUSTER = 0.1
+
+
+def _label_groups(
+    effort: NDArray, std: NDArray, solved: NDArray, front: NDArray
+) -> list[list[int]]:
+    """Indices of solved points grouped so that each point lies within LABEL_CLUSTER of
+    the group's previous one (coordinates scaled by their ranges), front and dominated
+    points apart, in index order."""
+    index = np.flatnonzero(solved)
+    if index.size == 0:
+        return []
+    span_e = max(float(np.ptp(effort[index])), 1e-300)
+    span_s = max(float(np.ptp(std[index])), 1e-300)
+    groups: list[list[int]] = []
+    for i in index:
+        for group in groups:
+            j = group[-1]
+            close = np.hypot((effort[i] - effort[j]) / span_e, (std[i] - std[j]) / span_s)
+            if front[i] == front[j] and close < LABEL_CLUSTER and group[-1] == i - 1:
+                group.append(int(i))
+                break
+        else:
+            groups.append([int(i)])
+    return groups
+
+
 def plot_pareto(
     efforts: ArrayLike,
     terminal_stds: ArrayLike,
@@ -637,18 +664,25 @@ def plot_pareto(
         )
     # Nothing lies below-left of the non-dominated points (that is what non-dominated
     # means), so their labels go there; dominated points are labelled above-right, away
-    # from the front.
-    for i in np.flatnonzero(solved):
-        dx, dy, ha, va = (-6, -6, "right", "top") if front[i] else (6, 6, "left", "bottom")
+    # from the front. Points closer than LABEL_CLUSTER (in axis-normalised units) share one
+    # label "w=a…b", so that no two labels overlap.
+    for group in _label_groups(effort, std, solved, front):
+        first = group[0]
+        text = (
+            f"w={weight[first]:.3g}"
+            if len(group) == 1
+            else f"w={weight[group[0]]:.3g}…{weight[group[-1]]:.3g}"
+        )
+        dx, dy, ha, va = (-6, -6, "right", "top") if front[first] else (6, 6, "left", "bottom")
         ax.annotate(
-            f"w={weight[i]:.3g}",
-            (effort[i], std[i]),
+            text,
+            (effort[first], std[first]),
             xytext=(dx, dy),
             textcoords="offset points",
             ha=ha,
             va=va,
             fontsize=8,
-            color="tab:blue" if front[i] else "0.45",
+            color="tab:blue" if front[first] else "0.45",
             zorder=6,
         )
     if reference_points:
