@@ -1,0 +1,40 @@
+"""Runners give the same results in the same order on every backend; a sweep on a real
+dask LocalCluster gives the same numbers as one worker."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from motionuq.parallel import BACKENDS, Runner
+from motionuq.pareto import sweep
+from tests_support import small_paper_problem
+
+
+def _square(x: int) -> int:
+    return x * x
+
+
+@pytest.mark.parametrize("backend", [b for b in BACKENDS if b != "dask"])
+def test_runner_keeps_order(backend):
+    with Runner(2, backend) as runner:
+        assert runner.map(_square, range(7)) == [x * x for x in range(7)]
+        assert list(runner.imap(_square, range(5))) == [x * x for x in range(5)]
+
+
+def test_runner_refuses_unknown_backend():
+    with pytest.raises(ValueError, match="unknown backend 'spark'; valid: loky, threading"):
+        Runner(2, "spark")
+
+
+def test_sweep_on_a_local_dask_cluster_matches_one_worker(tmp_path):
+    problem = small_paper_problem()
+    _, serial = sweep(problem, tmp_path / "serial", n_points=4, workers=1)
+    # No scheduler address: the dask backend starts a LocalCluster of 2 worker processes.
+    _, dask = sweep(problem, tmp_path / "dask", n_points=4, workers=2, backend="dask")
+    assert sorted(dask.points) == sorted(serial.points) == [0, 1, 2, 3]
+    for k in serial.points:
+        # Same tasks, same deterministic numerics: identical to the last bit.
+        np.testing.assert_array_equal(
+            dask.points[k].plan.control_points, serial.points[k].plan.control_points
+        )
