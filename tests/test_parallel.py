@@ -5,10 +5,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from tests_support import small_paper_problem
 
 from motionuq.parallel import BACKENDS, Runner
 from motionuq.pareto import sweep
-from tests_support import small_paper_problem
 
 
 def _square(x: int) -> int:
