@@ -119,20 +119,29 @@ def solve_batch(
             rows[index] = _row(problem.name, path, done, None, skipped=True)
         else:
             todo.append(index)
-    with Runner(workers, backend, scheduler) as runner:
-        results = runner.imap(_solve_safely, [problems[i] for i in todo])
-        for index, (kind, value) in zip(todo, results, strict=True):
-            problem = problems[index]
-            path = out_dir / f"{problem.name}.h5"
-            if kind == "ok":
-                storage.write_plan(path, value)
-                if figures:
-                    from motionuq.plots import plot_plan
+    try:
+        with Runner(workers, backend, scheduler) as runner:
+            results = runner.imap(_solve_safely, [problems[i] for i in todo])
+            for index, (kind, value) in zip(todo, results, strict=True):
+                problem = problems[index]
+                path = out_dir / f"{problem.name}.h5"
+                if kind == "ok":
+                    storage.write_plan(path, value)
+                    if figures:
+                        from motionuq.plots import plot_plan
 
-                    plot_plan(value, out_dir, problem.name)
-                rows[index] = _row(problem.name, path, value, None, skipped=False)
-            else:
-                rows[index] = _row(problem.name, path, None, value, skipped=False)
+                        plot_plan(value, out_dir, problem.name)
+                    rows[index] = _row(problem.name, path, value, None, skipped=False)
+                else:
+                    rows[index] = _row(problem.name, path, None, value, skipped=False)
+    except Exception as error:
+        message = f"not solved: the parallel run broke off ({type(error).__name__}: {error})"
+        for index in todo:
+            if index not in rows:
+                problem = problems[index]
+                rows[index] = _row(
+                    problem.name, out_dir / f"{problem.name}.h5", None, message, skipped=False
+                )
     summary = {
         "problems": [rows[i] for i in range(len(problems))],
         "workers": workers,

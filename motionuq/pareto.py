@@ -31,7 +31,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from motionuq import storage
-from motionuq.errors import SpecError
+from motionuq.errors import MotionUQError, SimulationError, SpecError
 from motionuq.parallel import Runner
 from motionuq.pipeline import build, planning_problem, torque_bounds
 from motionuq.plan_stats import plan_record
@@ -174,29 +174,35 @@ def sweep(
     variance0 = max(done[last].terminal_variance, 1e-12)
     up, down = chains(n_points)
     lanes = [(up, 0), (down, last)]
-    with Runner(min(workers, 2), backend, scheduler) as runner:
-        while True:
-            tasks, targets = [], []
-            for chain, anchor in lanes:
-                previous = anchor
-                for index in chain:
-                    if index not in done:
-                        tasks.append(
-                            (
-                                problem,
-                                float(weights[index]),
-                                effort0,
-                                variance0,
-                                done[previous].plan.control_points,
-                            )
-                        )
-                        targets.append(index)
-                        break
-                    previous = index
-            if not tasks:
-                break
-            for index, point_record in zip(targets, runner.map(solve_point, tasks), strict=True):
-                record_point(index, point_record)
+
+    def next_tasks() -> tuple[list[tuple], list[int]]:
+        """The next unsolved point of each chain, warm-started from its solved neighbour."""
+        tasks, targets = [], []
+        for chain, anchor in lanes:
+            previous = anchor
+            for index in chain:
+                if index not in done:
+                    x0 = done[previous].plan.control_points
+                    tasks.append((problem, float(weights[index]), effort0, variance0, x0))
+                    targets.append(index)
+                    break
+                previous = index
+        return tasks, targets
+
+    try:
+        with Runner(min(workers, 2), backend, scheduler) as runner:
+            tasks, targets = next_tasks()
+            while tasks:
+                for index, record in zip(targets, runner.map(solve_point, tasks), strict=True):
+                    record_point(index, record)
+                tasks, targets = next_tasks()
+    except (KeyboardInterrupt, MotionUQError):
+        raise
+    except Exception as error:  # a worker died or the cluster went away
+        raise SimulationError(
+            f"the sweep broke off ({type(error).__name__}: {error}); {len(done)} of "
+            f"{n_points} points are saved in {path}: rerun the same command to finish"
+        ) from None
     return path, storage.read_pareto(path)
 
 
