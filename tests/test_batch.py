@@ -5,11 +5,13 @@ from __future__ import annotations
 
 import json
 
-from tests_support import PAPER, ROOT, SMALL
+from tests_support import PAPER, ROOT
 
 from motionuq import batch, storage
 
 DETERMINISTIC = ROOT / "configs" / "paper" / "deterministic.yaml"
+# Overrides valid for both files (the deterministic one has no uncertainty section).
+SMALL = ("task.time_points=41", "controls.control_points=8")
 
 
 def test_batch_records_a_failure_and_resumes(tmp_path, monkeypatch):
