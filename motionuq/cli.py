@@ -217,6 +217,9 @@ def solve(
     with _exit_codes():
         progress = _Progress(quiet or len(files) > 1)
         overrides = tuple(override or ())
+        if not quiet and not as_json:
+            for file in files:
+                typer.echo(f"{file}: {summary_line(load_problem(file, overrides))[2:]}", err=True)
         if len(files) == 1:
             output = workflows.solve(
                 files[0], out, overrides, figures=not no_figures, progress=progress.solver

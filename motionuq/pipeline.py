@@ -7,7 +7,6 @@ the spec.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -20,7 +19,7 @@ from motionuq.kinematics import tip_position
 from motionuq.model import ArmFamily
 from motionuq.problem import ConstraintSettings, GpcSetup, PlanningProblem
 from motionuq.propagation import Propagator
-from motionuq.spec import Problem, UncertainParameter
+from motionuq.spec import Problem, UncertainParameter, collocation_size
 from motionuq.uq.basis import OrthonormalBasis, hyperbolic_indices
 from motionuq.uq.collocation import collocation_nodes
 from motionuq.uq.distributions import Distribution, JointDistribution, make_distribution
@@ -122,7 +121,7 @@ def gpc_setup(problem: Problem) -> GpcSetup | None:
         joint.n_p, uncertainty.order, truncation.q_norm, truncation.max_interaction
     )
     basis = OrthonormalBasis(joint, indices)
-    n_cp = max(basis.n_b, math.ceil(uncertainty.collocation.factor * basis.n_b))
+    n_cp = max(basis.n_b, collocation_size(basis.n_b, uncertainty.collocation.factor))
     rng = np.random.default_rng(problem.numerics.seed)
     nodes, weights = collocation_nodes(basis, n_cp, uncertainty.collocation.rule, rng)
     fit = LSCMFit(basis, nodes, weights)
