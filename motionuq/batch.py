@@ -19,7 +19,7 @@ from motionuq import storage
 from motionuq.errors import MotionUQError, ResultFileError
 from motionuq.parallel import Runner
 from motionuq.pipeline import build
-from motionuq.plan_stats import plan_record, problem_hash
+from motionuq.plan_stats import problem_hash, solved_record
 from motionuq.planner import plan
 from motionuq.results import PlanRecord
 from motionuq.spec import Problem, dump_problem, load_problem
@@ -30,7 +30,7 @@ def solve_problem(problem: Problem) -> PlanRecord:
     built = build(problem)
     outcome = plan(built)
     result = outcome.result
-    record = plan_record(
+    record = solved_record(
         built, result.control_points, result.status, result.message, dict(outcome.timing)
     )
     record.sections["starts"] = {f"{k:02d}": dict(s) for k, s in enumerate(outcome.starts)}

@@ -3,8 +3,8 @@
 Parameter samples are drawn from the joint input distribution (seeded generator) and
 integrated with the adaptive reference integrator (scipy DOP853, rtol 1e-10, restarted at
 every knot), not with the fixed-step integrator the planner uses, in chunks stacked into
-one system each. Statistics are accumulated chunk by chunk (Welford-free: sums of powers
-in float64 are ample for 1e5 samples of O(1) quantities).
+one system each. Statistics are accumulated chunk by chunk as power sums of the values
+minus the first chunk's mean (so that they stay of the order of the spread).
 
 Standard errors: of the mean, s / sqrt(N); of the std, sqrt(Var(s)) with the large-N
 formula Var(s) ~ (m4 - s^4 (N-3)/(N-1)) / (4 s^2 N), m4 the fourth central moment (no
@@ -64,16 +64,23 @@ def true_trajectories(
     return states, joints
 
 
-def _moments(values: NDArray) -> NDArray:
-    """Sums of the first four powers over the sample axis: (4, ...)."""
-    return np.stack([np.sum(values**k, axis=0) for k in range(1, 5)])
+def _moments(values: NDArray, shift: NDArray) -> NDArray:
+    """Sums of the first four powers of values - shift over the sample axis: (4, ...).
+
+    The shift (the first chunk's mean) keeps the power sums of the order of the spread,
+    so the central moments below do not cancel catastrophically when the spread is tiny
+    next to the mean (early times, where every sample starts from the same pose).
+    """
+    centred = values - shift
+    return np.stack([np.sum(centred**k, axis=0) for k in range(1, 5)])
 
 
-def _finish(sums: NDArray, n: int) -> tuple[NDArray, NDArray, NDArray, NDArray]:
-    mean = sums[0] / n
+def _finish(sums: NDArray, n: int, shift: NDArray) -> tuple[NDArray, NDArray, NDArray, NDArray]:
+    offset = sums[0] / n  # mean of values - shift
     raw2, raw3, raw4 = sums[1] / n, sums[2] / n, sums[3] / n
-    variance_biased = np.maximum(raw2 - mean**2, 0.0)
-    m4 = raw4 - 4 * mean * raw3 + 6 * mean**2 * raw2 - 3 * mean**4
+    mean = shift + offset
+    variance_biased = np.maximum(raw2 - offset**2, 0.0)
+    m4 = raw4 - 4 * offset * raw3 + 6 * offset**2 * raw2 - 3 * offset**4
     variance = variance_biased * n / (n - 1)
     std = np.sqrt(variance)
     mean_se = std / np.sqrt(n)
@@ -100,16 +107,20 @@ def monte_carlo(
     n = built.family.n_joints
     q_sums = np.zeros((4, len(grid), n))
     tip_sums = np.zeros((4, len(grid), 2))
+    q_shift = tip_shift = None
     for start in range(0, n_samples, chunk):
         states, joints = true_trajectories(
             built, control_points, theta[start : start + chunk], grid
         )
-        q_sums += _moments(states[..., :n])
-        tip_sums += _moments(joints[..., -1, :])
+        if q_shift is None:
+            q_shift = states[..., :n].mean(axis=0)
+            tip_shift = joints[..., -1, :].mean(axis=0)
+        q_sums += _moments(states[..., :n], q_shift)
+        tip_sums += _moments(joints[..., -1, :], tip_shift)
         if progress is not None:
             progress(min(start + chunk, n_samples), n_samples)
-    q_mean, q_std, q_mean_se, q_std_se = _finish(q_sums, n_samples)
-    tip_mean, tip_std, tip_mean_se, tip_std_se = _finish(tip_sums, n_samples)
+    q_mean, q_std, q_mean_se, q_std_se = _finish(q_sums, n_samples, q_shift)
+    tip_mean, tip_std, tip_mean_se, tip_std_se = _finish(tip_sums, n_samples, tip_shift)
     return MonteCarloStatistics(
         n_samples,
         seed,

@@ -16,6 +16,7 @@ from datetime import UTC, datetime
 import numpy as np
 import scipy
 
+from motionuq.errors import SimulationError
 from motionuq.pipeline import Built, planning_problem, torque_bounds
 from motionuq.problem import Evaluation, PlanningProblem
 from motionuq.propagation import SampleOutputs
@@ -205,3 +206,66 @@ def sobol_section(problem: PlanningProblem, outputs: SampleOutputs) -> dict:
         "first": np.asarray(first.T),  # (n_outputs, n_p)
         "total": np.asarray(total.T),
     }
+
+
+def failed_record(
+    built: Built, control_points: np.ndarray, message: str, timing: dict | None = None
+) -> PlanRecord:
+    """A record with status `failed` for a plan whose dynamics cannot be integrated:
+    the plan, the grid and the torques are real, every statistic is NaN."""
+    control_points = np.asarray(control_points, dtype=float)
+    n_t, n = len(built.grid), built.family.n_joints
+    n_obs = built.environment.n_obstacles
+    n_wall = n if built.environment.has_wall else 0
+    nan = np.full
+    gpc = built.gpc
+    n_b = gpc.basis.n_b if gpc is not None else 1
+    problem_yaml = dump_problem(built.problem)
+    attrs = provenance(problem_yaml, built.problem.numerics.seed)
+    attrs["deterministic"] = gpc is None
+    return PlanRecord(
+        problem_yaml=problem_yaml,
+        status="failed",
+        message=message,
+        control_points=control_points,
+        knots=built.torque.knots,
+        degree=built.torque.degree,
+        time=built.grid,
+        torque=built.torque.design_matrix(built.grid) @ control_points,
+        q_mean=nan((n_t, n), np.nan),
+        q_std=nan((n_t, n), np.nan),
+        qd_mean=nan((n_t, n), np.nan),
+        qd_std=nan((n_t, n), np.nan),
+        tip_mean=nan((n_t, 2), np.nan),
+        tip_std=nan((n_t, 2), np.nan),
+        terminal_error_mean=nan(2, np.nan),
+        terminal_error_std=nan(2, np.nan),
+        wall_mean=nan((n_t, n_wall), np.nan),
+        wall_std=nan((n_t, n_wall), np.nan),
+        obstacle_mean=nan((n_t, n, n_obs), np.nan),
+        obstacle_std=nan((n_t, n, n_obs), np.nan),
+        gpc=GpcRecord(
+            multi_indices=np.asarray(gpc.basis.multi_indices) if gpc else np.zeros((1, 0), int),
+            nodes=np.asarray(gpc.nodes) if gpc else np.zeros((1, 0)),
+            weights=np.ones(gpc.fit.n_cp if gpc else 1),
+            coefficients=nan((n_b, n_t, 2 * n), np.nan),
+            loo_error=nan((n_t, 2 * n), np.nan),
+            paths=tuple(gpc.paths) if gpc else (),
+        ),
+        objective={"total": float("nan")},
+        constraints={"max_violation": float("nan")},
+        timing=dict(timing or {}),
+        attrs=attrs,
+        created=datetime.now(UTC).strftime("%Y-%m-%dT%H:%M:%SZ"),
+    )
+
+
+def solved_record(
+    built: Built, control_points: np.ndarray, status: str, message: str, timing: dict
+) -> PlanRecord:
+    """`plan_record`, or a `failed_record` when the plan's dynamics cannot be integrated."""
+    try:
+        return plan_record(built, control_points, status, message, timing)
+    except SimulationError as error:
+        reason = message if status == "failed" else f"{message}; {error}"
+        return failed_record(built, control_points, reason, timing)

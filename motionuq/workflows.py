@@ -17,7 +17,7 @@ from motionuq.certify import certify
 from motionuq.errors import ResultFileError, SpecError
 from motionuq.montecarlo import compare, monte_carlo
 from motionuq.pipeline import Built, build, initial_plan
-from motionuq.plan_stats import plan_record
+from motionuq.plan_stats import plan_record, solved_record
 from motionuq.planner import plan
 from motionuq.results import ParetoRecord, PlanRecord
 from motionuq.spec import Problem, load_problem, load_problem_text
@@ -114,7 +114,7 @@ def solve(
     result = outcome.result
     timing = dict(outcome.timing)
     timing["iterations_final"] = result.iterations
-    record = plan_record(built, result.control_points, result.status, result.message, timing)
+    record = solved_record(built, result.control_points, result.status, result.message, timing)
     record.sections["starts"] = {
         f"{k:02d}": {key: value for key, value in start.items()}
         for k, start in enumerate(outcome.starts)

@@ -238,18 +238,6 @@ def _two_pass_std_standard_error(tip: np.ndarray) -> tuple[np.ndarray, np.ndarra
     return np.sqrt(variance), np.sqrt(np.maximum(var_s, 0.0))
 
 
-MC_SE_CANCELLATION = (
-    "known bug in montecarlo._finish: the std's standard error is formed from raw power "
-    "sums (m4 = raw4 - 4 mean raw3 + ...), which cancel catastrophically where the spread "
-    "is small against the mean (early times: tip ~1.4 m, std 1e-6..1e-3 m). For the paper "
-    "arm's default plan, 500 samples, seed 0: tip x std SE at grid points 1..6 is "
-    "[0, 1.5e-4, 1.3e-5, 1.2e-5, 1.6e-5, 2.8e-5] where a two-pass estimate gives "
-    "[5.1e-8, 4.8e-7, 2.6e-6, 7.2e-6, 1.5e-5, 2.8e-5]: either 0 (point silently left out "
-    "of the 4-SE check) or up to 300x too large (check vacuous there)"
-)
-
-
-@pytest.mark.xfail(strict=True, raises=AssertionError, reason=MC_SE_CANCELLATION)
 def test_monte_carlo_standard_errors_are_sound_at_every_grid_point():
     """The 4-SE comparison above is only as good as the standard errors: they must match
     a two-pass computation from the same samples wherever the spread is not rounding."""

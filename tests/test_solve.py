@@ -220,16 +220,6 @@ def test_simulation_error_in_the_uncertain_phase_gives_failed_status(monkeypatch
     assert phases == {"uncertain"}
 
 
-CLI_FAILED_NO_FILE = (
-    "known gap in workflows.solve: when the planner returns status 'failed' because the "
-    "plan cannot be simulated, plan_record(...) re-simulates it and the SimulationError "
-    "escapes: `motionuq solve` exits 1 with only 'injected divergence; sample 3; t = 0.75 "
-    "s' on stderr (no file name) and writes no result file, where SPEC says a solve writes "
-    "its file whatever the status ('failed' included)"
-)
-
-
-@pytest.mark.xfail(strict=True, raises=AssertionError, reason=CLI_FAILED_NO_FILE)
 def test_cli_solve_with_failing_dynamics_exits_1_and_writes_failed_file(tmp_path, monkeypatch):
     _FailingPropagation(min_samples=1).install(monkeypatch)
     path = PAPER / "uncertain-effort.yaml"
