@@ -70,7 +70,7 @@ def _motionuq(*args: str) -> list[str]:
 def _solved(path: Path) -> int:
     try:
         return len(storage.read_pareto(path).points)
-    except Exception:  # noqa: BLE001 - not there yet, or being replaced
+    except Exception:
         return 0
 
 
