@@ -171,6 +171,8 @@ def simulate(
     ] = 0,
     out: OutDir = Path("results"),
     override: Overrides = None,
+    workers: Workers = 1,
+    backend: Backend = "loky",
     no_figures: NoFigures = False,
     quiet: Quiet = False,
     as_json: AsJson = False,
@@ -186,6 +188,8 @@ def simulate(
             tuple(override or ()),
             figures=not no_figures,
             progress=lambda d, t: progress.count(d, t, "Monte Carlo samples"),
+            workers=workers,
+            backend=backend,
         )
         progress.done()
         record = output.record

@@ -22,6 +22,7 @@ from numpy.typing import NDArray
 from motionuq.dynamics.arm import PlanarArm
 from motionuq.dynamics.reference import reference_trajectory
 from motionuq.kinematics import joint_positions
+from motionuq.parallel import Runner
 from motionuq.pipeline import Built, joint_distribution
 from motionuq.results import PlanRecord
 
@@ -90,6 +91,14 @@ def _finish(sums: NDArray, n: int, shift: NDArray) -> tuple[NDArray, NDArray, ND
     return mean, std, mean_se, std_se
 
 
+def _chunk_moments(task: tuple) -> tuple[NDArray, NDArray]:
+    """Shifted power sums of q and tip over one chunk of samples (a picklable task)."""
+    built, control_points, theta, grid, q_shift, tip_shift = task
+    states, joints = true_trajectories(built, control_points, theta, grid)
+    n = built.family.n_joints
+    return _moments(states[..., :n], q_shift), _moments(joints[..., -1, :], tip_shift)
+
+
 def monte_carlo(
     built: Built,
     control_points: NDArray,
@@ -97,6 +106,7 @@ def monte_carlo(
     seed: int = 0,
     chunk: int = DEFAULT_CHUNK,
     progress: Callable[[int, int], None] | None = None,
+    runner: Runner | None = None,
 ) -> MonteCarloStatistics:
     """Mean/std (with standard errors) of q and tip over n_samples true-dynamics samples."""
     if n_samples < 2:
@@ -105,20 +115,26 @@ def monte_carlo(
     theta = sample_parameters(built, n_samples, rng)
     grid = built.grid
     n = built.family.n_joints
-    q_sums = np.zeros((4, len(grid), n))
-    tip_sums = np.zeros((4, len(grid), 2))
-    q_shift = tip_shift = None
-    for start in range(0, n_samples, chunk):
-        states, joints = true_trajectories(
-            built, control_points, theta[start : start + chunk], grid
-        )
-        if q_shift is None:
-            q_shift = states[..., :n].mean(axis=0)
-            tip_shift = joints[..., -1, :].mean(axis=0)
-        q_sums += _moments(states[..., :n], q_shift)
-        tip_sums += _moments(joints[..., -1, :], tip_shift)
+    chunks = [theta[start : start + chunk] for start in range(0, n_samples, chunk)]
+    # The first chunk fixes the shift of the power sums; the others may run on workers.
+    # Chunks are cut before dispatch and summed in order: the result does not depend on
+    # the number of workers.
+    states, joints = true_trajectories(built, control_points, chunks[0], grid)
+    q_shift = states[..., :n].mean(axis=0)
+    tip_shift = joints[..., -1, :].mean(axis=0)
+    q_sums = _moments(states[..., :n], q_shift)
+    tip_sums = _moments(joints[..., -1, :], tip_shift)
+    done = len(chunks[0])
+    if progress is not None:
+        progress(done, n_samples)
+    runner = runner or Runner(1)
+    tasks = [(built, control_points, c, grid, q_shift, tip_shift) for c in chunks[1:]]
+    for (q_part, tip_part), c in zip(runner.imap(_chunk_moments, tasks), chunks[1:], strict=True):
+        q_sums += q_part
+        tip_sums += tip_part
+        done += len(c)
         if progress is not None:
-            progress(min(start + chunk, n_samples), n_samples)
+            progress(done, n_samples)
     q_mean, q_std, q_mean_se, q_std_se = _finish(q_sums, n_samples, q_shift)
     tip_mean, tip_std, tip_mean_se, tip_std_se = _finish(tip_sums, n_samples, tip_shift)
     return MonteCarloStatistics(

@@ -16,6 +16,7 @@ from motionuq import storage
 from motionuq.certify import certify
 from motionuq.errors import ResultFileError, SpecError
 from motionuq.montecarlo import compare, monte_carlo
+from motionuq.parallel import Runner
 from motionuq.pipeline import Built, build, initial_plan
 from motionuq.plan_stats import plan_record, solved_record
 from motionuq.planner import plan
@@ -69,6 +70,8 @@ def simulate(
     overrides: tuple[str, ...] = (),
     figures: bool = True,
     progress: Callable[[int, int], None] | None = None,
+    workers: int = 1,
+    backend: str = "loky",
 ) -> CommandOutput:
     """Propagate one plan (`plan_path`, else `controls.initial`, else the default guess)."""
     problem = load_problem(problem_path, overrides)
@@ -85,13 +88,15 @@ def simulate(
     )
     record = plan_record(built, control_points, "simulated", f"propagated plan: {source}")
     if monte_carlo_samples:
-        mc = monte_carlo(
-            built,
-            control_points,
-            monte_carlo_samples,
-            seed=problem.numerics.seed,
-            progress=progress,
-        )
+        with Runner(workers, backend) as runner:
+            mc = monte_carlo(
+                built,
+                control_points,
+                monte_carlo_samples,
+                seed=problem.numerics.seed,
+                progress=progress,
+                runner=runner,
+            )
         record.sections["monte_carlo"] = compare(record, mc)
     out_dir.mkdir(parents=True, exist_ok=True)
     path = storage.write_plan(out_dir / f"{problem.name}-simulation.h5", record)
