@@ -24,6 +24,7 @@ import numpy as np
 from motionuq import __version__, storage
 from motionuq.certify import certify
 from motionuq.montecarlo import compare, monte_carlo
+from motionuq.parallel import Runner
 from motionuq.pareto import nondominated, sweep
 from motionuq.pipeline import build, planning_problem
 from motionuq.spec import load_problem
@@ -31,6 +32,9 @@ from motionuq.workflows import solve
 
 CONFIGS = Path(__file__).resolve().parent.parent / "configs" / "paper"
 DESIGNS = ("deterministic", "uncertain-effort", "terminal-variance")
+# Our addition: the uncertain effort design with worst-case instead of mean - std constraints.
+WORST_CASE = "worst-case"
+WORST_CASE_OVERRIDES = ("constraints.mode=worst-case", "name=paper-uncertain-worst-case")
 
 # The paper's numbers (section 6, Tables 6.1-6.2).
 PAPER_EFFORT = {"deterministic": 2770.0, "uncertain-effort": 3530.0, "terminal-variance": 5910.0}
@@ -84,16 +88,24 @@ def run(out_dir: Path, workers: int = 2, setup_seconds: float | None = None) -> 
             f"  {output.record.status}, effort {output.record.objective['effort']:.6g}, "
             f"{output.record.timing['wall_seconds']:.3g} s"
         )
+    _say("solving uncertain-effort with worst-case constraints ...")
+    output = solve(CONFIGS / "uncertain-effort.yaml", out_dir, WORST_CASE_OVERRIDES)
+    records[WORST_CASE] = output.record
     checks = {}
-    for design in DESIGNS:
-        problem = load_problem(CONFIGS / f"{design}.yaml")
+    for design in (*DESIGNS, WORST_CASE):
+        overrides = WORST_CASE_OVERRIDES if design == WORST_CASE else ()
+        file = CONFIGS / ("uncertain-effort.yaml" if design == WORST_CASE else f"{design}.yaml")
+        problem = load_problem(file, overrides)
         built = build(problem)
         record = records[design]
         path = out_dir / f"{problem.name}.h5"
         sections = {}
-        if problem.is_uncertain:
+        if problem.is_uncertain and design != WORST_CASE:
             _say(f"Monte Carlo check of {design} ({MONTE_CARLO_SAMPLES} samples) ...")
-            mc = monte_carlo(built, record.control_points, MONTE_CARLO_SAMPLES, seed=1)
+            with Runner(workers) as runner:
+                mc = monte_carlo(
+                    built, record.control_points, MONTE_CARLO_SAMPLES, seed=1, runner=runner
+                )
             sections["monte_carlo"] = compare(record, mc)
         _say(f"certifying {design} ...")
         sections["certify"] = certify(built, record.control_points, CERTIFY_SAMPLES, seed=2)
@@ -267,10 +279,15 @@ def summary_markdown(
         "the realisable systems in collision: that share is the price of the shortcut",
         "(`constraints.mode: worst-case` removes it).",
         "",
+        f"The last row is the uncertain effort design solved with `constraints.mode: worst-case` "
+        f"(effort {_f(records[WORST_CASE].objective['effort'], 6)}, "
+        f"{_f(records[WORST_CASE].objective['effort'] / effort['uncertain-effort'])} times the "
+        "mean - std design's).",
+        "",
         "| design | systems | share breaking a constraint | share by > 0.1 mm | worst violation [m] | worst payload [kg] |",
         "|---|---:|---:|---:|---:|---:|",
     ]
-    for design in DESIGNS:
+    for design in (*DESIGNS, WORST_CASE):
         c = checks[design]["certify"]
         worst = c.get("worst_parameters") or {}
         payload = (
