@@ -27,8 +27,9 @@ from motionuq.montecarlo import compare, monte_carlo
 from motionuq.parallel import Runner
 from motionuq.pareto import nondominated, sweep
 from motionuq.pipeline import build, planning_problem
+from motionuq.results import ParetoRecord
 from motionuq.spec import load_problem
-from motionuq.workflows import solve
+from motionuq.workflows import pareto_arrays, pareto_figure, solve
 
 CONFIGS = Path(__file__).resolve().parent.parent / "configs" / "paper"
 DESIGNS = ("deterministic", "uncertain-effort", "terminal-variance")
@@ -114,6 +115,8 @@ def run(out_dir: Path, workers: int = 2, setup_seconds: float | None = None) -> 
     _say(f"Pareto sweep ({SWEEP_POINTS} points, {workers} workers) ...")
     sweep_started = time.perf_counter()
     problem = load_problem(CONFIGS / "uncertain-effort.yaml")
+    # A reproduction recomputes everything: an earlier sweep file would be resumed.
+    (out_dir / f"{problem.name}-pareto.h5").unlink(missing_ok=True)
     sweep_path, pareto = sweep(problem, out_dir, SWEEP_POINTS, workers=workers)
     sweep_seconds = time.perf_counter() - sweep_started
     pareto_figure = _pareto_figure(pareto, out_dir / f"{problem.name}-pareto.png")
@@ -134,42 +137,17 @@ def run(out_dir: Path, workers: int = 2, setup_seconds: float | None = None) -> 
     return summary
 
 
-def _pareto_arrays(pareto) -> tuple:
-    indices = sorted(pareto.points)
-    efforts = np.array([pareto.points[i].effort for i in indices])
-    variances = np.array([pareto.points[i].terminal_variance for i in indices])
-    stds = np.array([pareto.points[i].plan.terminal_error_std for i in indices])
-    weights = np.array([pareto.points[i].weight for i in indices])
-    statuses = [pareto.points[i].plan.status for i in indices]
-    return indices, efforts, variances, stds, weights, statuses
-
-
-def _pareto_figure(pareto, path: Path) -> Path:
-    from motionuq.plots import plot_pareto
-
-    _, efforts, variances, stds, weights, _ = _pareto_arrays(pareto)
+def _pareto_figure(pareto: ParetoRecord, path: Path) -> Path:
     references = [
         (
-            "paper: uncertain effort",
-            PAPER_EFFORT["uncertain-effort"],
-            float(np.hypot(*PAPER_TERMINAL_STD["uncertain-effort"])),
-        ),
-        (
-            "paper: terminal variance",
-            PAPER_EFFORT["terminal-variance"],
-            float(np.hypot(*PAPER_TERMINAL_STD["terminal-variance"])),
-        ),
+            f"paper: {design.replace('-', ' ')}",
+            PAPER_EFFORT[design],
+            float(np.hypot(*PAPER_TERMINAL_STD[design])),
+        )
+        for design in ("uncertain-effort", "terminal-variance")
     ]
-    plot_pareto(
-        efforts,
-        stds,
-        weights,
-        nondominated(efforts, variances),
-        path,
-        reference_points=references,
-        title="Effort vs terminal tip-error std (paper problem, payload U[0.5, 1.5])",
-    )
-    return path
+    title = "Effort vs terminal tip-error std (paper problem, payload U[0.5, 1.5])"
+    return pareto_figure(pareto, path, references, title)
 
 
 def _count_distinct(efforts: np.ndarray, variances: np.ndarray, rtol: float = 1e-3) -> int:
@@ -298,7 +276,10 @@ def summary_markdown(
             f"{_f(c['share_violating_beyond_tolerance'], 3)} | {_f(c['worst_violation'], 3)} | "
             f"{_f(payload, 3) if np.isfinite(payload) else '-'} |"
         )
-    indices, efforts, variances, stds, weights, statuses = _pareto_arrays(pareto)
+    arrays = pareto_arrays(pareto)
+    indices, weights, statuses = arrays["index"], arrays["weight"], arrays["status"]
+    efforts, variances = arrays["effort"], arrays["terminal_variance"]
+    stds = arrays["terminal_error_std"]
     mask = nondominated(efforts, variances)
     # Along the non-dominated points sorted by falling terminal variance, effort must rise.
     order = np.argsort(-variances)

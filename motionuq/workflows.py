@@ -150,22 +150,39 @@ def certify_result(result_path: Path, samples: int = 2000, seed: int | None = No
     return result
 
 
-def pareto_figure(record: ParetoRecord, path: Path) -> Path:
+def pareto_arrays(record: ParetoRecord) -> dict[str, np.ndarray]:
+    """Per solved point, in index order: index, weight, effort, terminal variance,
+    terminal error std (n, 2) and status."""
+    indices = sorted(record.points)
+    points = [record.points[i] for i in indices]
+    return {
+        "index": np.array(indices),
+        "weight": np.array([p.weight for p in points]),
+        "effort": np.array([p.effort for p in points]),
+        "terminal_variance": np.array([p.terminal_variance for p in points]),
+        "terminal_error_std": np.array([p.plan.terminal_error_std for p in points]),
+        "status": [p.plan.status for p in points],
+    }
+
+
+def pareto_figure(
+    record: ParetoRecord,
+    path: Path,
+    reference_points: list[tuple[str, float, float]] | None = None,
+    title: str = "Effort vs terminal tip-error std",
+) -> Path:
     """The Pareto-front figure of a sweep record (effort vs terminal tip-error std)."""
     from motionuq.pareto import nondominated
     from motionuq.plots import plot_pareto
 
-    indices = sorted(record.points)
-    efforts = np.array([record.points[i].effort for i in indices])
-    variances = np.array([record.points[i].terminal_variance for i in indices])
-    stds = np.array([record.points[i].plan.terminal_error_std for i in indices])
-    weights = np.array([record.points[i].weight for i in indices])
+    a = pareto_arrays(record)
     plot_pareto(
-        efforts,
-        stds,
-        weights,
-        nondominated(efforts, variances),
+        a["effort"],
+        a["terminal_error_std"],
+        a["weight"],
+        nondominated(a["effort"], a["terminal_variance"]),
         path,
-        title="Effort vs terminal tip-error std",
+        reference_points=reference_points,
+        title=title,
     )
     return path
