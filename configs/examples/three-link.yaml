@@ -1,12 +1,30 @@
-# A 3-link arm under gravity carrying an uncertain payload, with an uncertain middle-link
-# length, planned for the worst case over the (gPC surrogate's) support.
+# A ceiling-mounted 3-link arm under gravity swings an uncertain payload (uniform) from one
+# side of its mount to the other, lifting it over a pipe; the middle link's length is
+# uncertain too (normal). Planned for the worst case over the gPC surrogate's support.
 #
-# The obstacle (circle r = 0.15 m at (0.95, 0.25) m) clears the start pose by 0.55 m and
-# the target pose by 0.70 m (checked with motionuq.kinematics), but the straight line in
-# joint space between them passes within 0.005 m of its center, so the plan must go round
-# it. Static gravity torques stay below 30 N m, well inside the +-60 N m limits.
-# links.1.length ~ N(0.5, 0.005) m puts a length <= 0 at 100 standard deviations (allowed);
-# with mode worst-case, the normal input is cut to the central box of probability 0.999.
+# Why this task (measured when it was chosen):
+# - The arm works hanging below its mount, every link below the horizontal, where gravity
+#   is restoring. From a pose above the horizontal an open-loop torque plan is unstable
+#   (deviations grow about e^(3.8 t) over the 2 s): the terminal state is ~1e3 times more
+#   sensitive to the first torque control points than to the last, and SLSQP creeps
+#   without converging from any start.
+# - Viscous joint damping (gearboxes) of 2 / 1 / 0.5 N m s/rad. Undamped, the effort
+#   optimum is a nearly ballistic swing of a triple pendulum whose end state is chaotic in
+#   the torques and the payload (SLSQP stalls; an order-3 surrogate misses by decimetres).
+#   Damped, every default start of the deterministic problem converges.
+# - The pipe (circle r = 0.12 m at (0.25, -1.5) m) cuts the tip path of the unobstructed
+#   optimum by 0.09 m: the deterministic optimum touches it and lifts the payload over it.
+#   It clears the start pose by 0.17 m and the target pose by 0.61 m. The ceiling (y <= 0)
+#   is the mount's half-plane. Holding the start pose takes 10.6 / 1.0 / 0.8 N m; the
+#   plans stay well inside the per-joint limits.
+# - links.1.length ~ N(0.5, 0.005) m puts a length <= 0 at 100 standard deviations
+#   (allowed); with mode worst-case the normal input is cut to the central box holding
+#   0.999 of the probability (+-3.29 std), so certify's random systems fall outside that
+#   box about once in a thousand: those are not covered by the worst case.
+# - numerics.max_step 0.02 s (one DOP853 step per grid interval, 108 in all) keeps the
+#   planner's trajectories within 1e-8 m of the adaptive reference at half the cost of the
+#   default duration/200; solver.tolerance 1e-6 stops SLSQP once the effort has settled
+#   to ~1e-5 (1e-8 triples the uncertain iterations for a 0.01 % lower effort).
 name: three-link
 system:
   kind: planar-serial
@@ -16,7 +34,7 @@ system:
     - {length: 0.5, mass: 0.8}
     - {length: 0.4, mass: 0.5}
   payload_mass: 0.5
-  joint_damping: [0.0, 0.0, 0.0]
+  joint_damping: [2.0, 1.0, 0.5]
 uncertainty:
   order: 3
   collocation: {factor: 3}
@@ -25,9 +43,9 @@ uncertainty:
     links.1.length: {distribution: normal, mean: 0.5, std: 0.005}
 task:
   duration: 2.0
-  q0: [pi/4, -pi/6, -pi/6]
+  q0: [-pi/4, -pi/6, -pi/6]
   qd0: [0, 0, 0]
-  qf: [-pi/4, pi/6, pi/6]
+  qf: [-3*pi/4, pi/6, pi/6]
   qdf: [0, 0, 0]
   time_points: 101
 controls:
@@ -35,12 +53,16 @@ controls:
   control_points: 12
   torque_limits: [[-40, 40], [-20, 20], [-10, 10]]
 environment:
-  wall: {point: [0, 0], normal: [1, 0]}
+  wall: {point: [0, 0], normal: [0, -1]}
   obstacles:
-    - {shape: circle, center: [1.35, 0.05], radius: 0.1}
+    - {shape: circle, center: [0.25, -1.5], radius: 0.12}
 objective:
   effort: 1.0
 constraints:
   sigma_factor: 1.0
   mode: worst-case
   coverage: 0.999
+solver:
+  tolerance: 1.0e-6
+numerics:
+  max_step: 0.02
