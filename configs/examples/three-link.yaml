@@ -1,5 +1,5 @@
 # A ceiling-mounted 3-link arm under gravity swings an uncertain payload (uniform) from one
-# side of its mount to the other, lifting it over a pipe; the middle link's length is
+# side of its mount to the other, round a pipe; the middle link's length is
 # uncertain too (normal). Planned for the worst case over the gPC surrogate's support.
 #
 # Why this task (measured when it was chosen):
@@ -10,21 +10,23 @@
 #   without converging from any start.
 # - Viscous joint damping (gearboxes) of 2 / 1 / 0.5 N m s/rad. Undamped, the effort
 #   optimum is a nearly ballistic swing of a triple pendulum whose end state is chaotic in
-#   the torques and the payload (SLSQP stalls; an order-3 surrogate misses by decimetres).
-#   Damped, every default start of the deterministic problem converges.
+#   the torques and the payload: none of the 5 built-in starts converges; with half this
+#   damping one does, and the order-3 surrogate of its plan misses by 0.4 m. Damped as
+#   here, the first start converges in 48 iterations (3 of the 5 do).
 # - The pipe (circle r = 0.12 m at (0.25, -1.5) m) cuts the tip path of the unobstructed
-#   optimum by 0.09 m: the deterministic optimum touches it and lifts the payload over it.
-#   It clears the start pose by 0.17 m and the target pose by 0.61 m. The ceiling (y <= 0)
-#   is the mount's half-plane. Holding the start pose takes 10.6 / 1.0 / 0.8 N m; the
+#   optimum by 0.09 m: the deterministic optimum touches it, carrying the payload round its
+#   top. It clears the start pose by 0.17 m and the target pose by 0.61 m. The ceiling
+#   (y <= 0) is the mount's half-plane. Holding the start pose takes 10.6 / 1.0 / 0.8 N m; the
 #   plans stay well inside the per-joint limits.
 # - links.1.length ~ N(0.5, 0.005) m puts a length <= 0 at 100 standard deviations
 #   (allowed); with mode worst-case the normal input is cut to the central box holding
 #   0.999 of the probability (+-3.29 std), so certify's random systems fall outside that
 #   box about once in a thousand: those are not covered by the worst case.
 # - numerics.max_step 0.02 s (one DOP853 step per grid interval, 108 in all) keeps the
-#   planner's trajectories within 1e-8 m of the adaptive reference at half the cost of the
-#   default duration/200; solver.tolerance 1e-6 stops SLSQP once the effort has settled
-#   to ~1e-5 (1e-8 triples the uncertain iterations for a 0.01 % lower effort).
+#   planner's trajectories within 1e-8 m of the adaptive reference at 0.57 times the cost
+#   of the default duration/200; solver.tolerance 1e-6 stops SLSQP once the effort has
+#   settled (1e-8 triples the uncertain iterations, 49 instead of 17, for a 0.003 % lower
+#   effort). Both default, the solve still converges, in about twice the time.
 name: three-link
 system:
   kind: planar-serial
