@@ -28,6 +28,7 @@ rounds).
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from dataclasses import dataclass, field
 
@@ -274,7 +275,17 @@ def _tighten(
                 "status": result.status,
             }
         )
-        if check["worst_violation"] <= TOLERANCE / 2 or round_index == MAX_TIGHTENING:
+        if check["worst_violation"] <= TOLERANCE / 2:
+            break
+        if round_index == MAX_TIGHTENING:
+            if check["worst_violation"] > TOLERANCE:
+                # Still breaking a constraint on the true dynamics: not a converged plan.
+                result = dataclasses.replace(
+                    result,
+                    status="infeasible",
+                    message=f"{result.message}; not certified: a system breaks a constraint "
+                    f"by {check['worst_violation']:.4g} m after {MAX_TIGHTENING} tightening rounds",
+                )
             break
         margin += check["worst_violation"] + TOLERANCE / 2
         tightened = planning_problem(built, margin=margin)

@@ -193,7 +193,11 @@ class Propagator:
 
     def _with_parameters(self, error: SimulationError) -> SimulationError:
         """The same error, naming the uncertain parameter values of the failing sample."""
-        if error.sample is None or not self.family.uncertain_paths:
+        if (
+            error.sample is None
+            or not self.family.uncertain_paths
+            or self.theta.shape[-1] != len(self.family.uncertain_paths)  # the nominal arm
+        ):
             return error
         values = dict(zip(self.family.uncertain_paths, self.theta[error.sample], strict=True))
         message = str(error).split("; ")[0]
