@@ -55,9 +55,10 @@ class Integration:
 
 
 DEFAULT = Integration()
-# The port's integration. At the default tolerances the finite-difference gradients are
-# too noisy to reach the optimum (measured: SLSQP stops at plans that break the obstacle
-# constraint by ~0.1 m in accurate dynamics); at rtol 1e-6 it finds our optimum.
+# The port's integration. At the default tolerances the trajectory is off by ~0.06 rad
+# and the finite-difference gradients are noisy (measured: SLSQP runs into its iteration
+# cap at plans whose terminal state, in accurate dynamics, misses the target by up to
+# 0.2 rad/s, though the port sees it met); at rtol 1e-6 it finds our optimum.
 PORT = Integration("RK45", 1e-6, 1e-6)
 REFERENCE = Integration("DOP853", 1e-10, 1e-12)
 

@@ -18,10 +18,10 @@ Runs, each from the same start for both:
   `--quick` (it takes minutes).
 
 The same port at solve_ivp's default tolerances (rtol 1e-3, atol 1e-6, as Matlab's
-ode45) runs beside it as `port_default_tol_*`: it is faster per propagation but its
-finite-difference gradients are noisier, and SLSQP ends (converged or capped) at plans
-that break the obstacle constraint in accurate dynamics; so the headline speed-up is
-against the rtol 1e-6 port, which reaches our optimum.
+ode45) runs beside it as `port_default_tol_*`: it is faster per propagation, but its
+trajectories are off by ~0.06 rad and its finite-difference gradients noisier; SLSQP
+ends at plans that meet the constraints only in the port's own inaccurate dynamics. So
+the headline speed-up is against the rtol 1e-6 port, which reaches our optimum.
 
 Both final plans are re-evaluated by motionuq's own problem (accurate fixed-step
 integration, exact constraints) so their objectives and violations compare on one
