@@ -491,8 +491,6 @@ def measure(label: str, text: str, repeats: int, light: bool = False) -> dict:
             "n_dir": propagator.n_directions,
             "n_steps": propagator.integrator.n_steps,
             "n_t": len(built.grid),
-            "power_quadrature_points": len(getattr(planning, "_power_weights", ())),
-            "power_basis_bytes": int(getattr(planning, "_power_psi", np.zeros(0)).nbytes),
         }
     )
     _timed(record, "propagation", lambda: propagator.outputs(plan), repeats)
@@ -538,6 +536,10 @@ def measure_setup(label: str, text: str, repeats: int) -> dict:
         lambda: plan_record(built, plan, "simulated", "", problem=planning),
         repeats,
     )
+    if built.gpc is not None:  # the power term's point set, built by the first call above
+        psi, weights = planning._power_rule
+        record["power_quadrature_points"] = len(weights)
+        record["power_basis_bytes"] = int(psi.nbytes)
     return record
 
 

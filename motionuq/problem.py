@@ -35,6 +35,7 @@ Objective terms, each reported alone, weighted and summed:
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 from numpy.typing import NDArray
@@ -45,6 +46,7 @@ from motionuq.uq.lscm import LSCMFit
 
 OBJECTIVE_TERMS = ("effort", "terminal_variance", "terminal_mean_error", "power")
 _TINY_VARIANCE = 1e-28  # [units^2]; below it a std is taken as exactly 0 (no derivative)
+MAX_POWER_POINTS = 4096  # largest point set of the power term's expectation (a power of 2)
 
 
 @dataclass(frozen=True)
@@ -134,23 +136,35 @@ class PlanningProblem:
         self.n_joints = propagator.n_joints
         self.n_x = propagator.torque.n_ctrl * self.n_joints
         self.grid_design = propagator.grid_design
-        # Standard points and probability weights for E|tau qd| of the power term.
-        if gpc is not None:
-            from motionuq.uq.quadrature import tensor_gauss
-
-            points, probabilities = (
-                (power_points, None)
-                if power_points is not None
-                else tensor_gauss(gpc.basis.distribution, gpc.basis.order + 4)
-            )
-            self._power_psi = gpc.basis.evaluate(points)
-            if probabilities is None:
-                probabilities = np.full(len(points), 1.0 / len(points))
-            self._power_weights = probabilities
+        # Points of E|tau qd| of the power term: built on first use (`_power_rule`).
+        self._power_points = power_points
         if gpc is not None and constraints.mode == "worst-case":
             if constraints.worst_case_points is None:
                 raise ValueError("worst-case constraints need their standard points")
             self._worst_psi = gpc.basis.evaluate(constraints.worst_case_points)
+
+    @cached_property
+    def _power_rule(self) -> tuple[NDArray, NDArray]:
+        """Basis matrix at the points and probability weights of E|tau qd| (power, eq. 18).
+
+        The tensor Gauss rule with order + 4 points per variable while it has at most
+        MAX_POWER_POINTS points, else MAX_POWER_POINTS scrambled Sobol points (fixed seed)
+        through the inverse CDFs with equal weights: the tensor rule grows as
+        (order + 4)^n_p (1.9 GB at n_p = 7, docs/scaling.md). Built on first use only.
+        """
+        from motionuq.uq.collocation import sobol_standard_points
+        from motionuq.uq.quadrature import tensor_gauss
+
+        basis = self.gpc.basis
+        if self._power_points is not None:
+            points = self._power_points
+            weights = np.full(len(points), 1.0 / len(points))
+        elif (basis.order + 4) ** basis.n_p <= MAX_POWER_POINTS:
+            points, weights = tensor_gauss(basis.distribution, basis.order + 4)
+        else:
+            points = sobol_standard_points(basis, MAX_POWER_POINTS, np.random.default_rng(0))
+            weights = np.full(len(points), 1.0 / len(points))
+        return basis.evaluate(points), weights
 
     # ------------------------------------------------------------------ statistics
     def coefficients(self, values: NDArray) -> NDArray:
@@ -201,8 +215,8 @@ class PlanningProblem:
         if self.gpc is None:
             samples, probabilities = qd, np.ones(1)
         else:
-            samples = np.tensordot(self._power_psi, self.coefficients(qd), axes=(1, 0))
-            probabilities = self._power_weights
+            psi, probabilities = self._power_rule
+            samples = np.tensordot(psi, self.coefficients(qd), axes=(1, 0))
         power = samples * torque
         # |z| for a complex-step z: flip the sign where the value is negative (analytic
         # on either side; the kink at z = 0 has measure zero on the grid).

@@ -53,25 +53,47 @@ def _derivative(n, n_col, d_mat, gravity, damping, has_damping, y, force, out, c
             chol[i, j] = total / chol[j, j]
     _cholesky_solve(n, chol, work, 0)
     # Tangents: d_rhs - dH phidd (dH_km = -D_km sin(delta_km) d_delta_km), same factor.
-    for k in range(n):
-        gravity_sin = gravity[k] * math.sin(y[k, 0])
-        for c in range(1, n_col):
-            acc = force[k, c] + gravity_sin * y[k, c]
+    # The direction index c runs innermost over contiguous memory, so the loop vectorises;
+    # the (k, m) coefficients are scalars hoisted out of it (docs/scaling.md, finding 2).
+    if n_col > 1:
+        for k in range(n):
+            gravity_sin = gravity[k] * math.sin(y[k, 0])
+            for c in range(1, n_col):
+                work[k, c] = force[k, c] + gravity_sin * y[k, c]
             for m in range(n):
-                d_delta = y[k, c] - y[m, c]
                 phid_m = y[n + m, 0]
-                acc -= cos_d[k, m] * d_delta * phid_m * phid_m
-                acc -= 2.0 * sin_d[k, m] * phid_m * y[n + m, c]
-                acc += sin_d[k, m] * d_delta * work[m, 0]
+                along_delta = sin_d[k, m] * work[m, 0] - cos_d[k, m] * phid_m * phid_m
+                along_rate = -2.0 * sin_d[k, m] * phid_m
                 if has_damping:
-                    acc -= damping[k, m] * y[n + m, c]
-            work[k, c] = acc
-    for c in range(1, n_col):
-        _cholesky_solve(n, chol, work, c)
+                    along_rate -= damping[k, m]
+                for c in range(1, n_col):
+                    work[k, c] += along_delta * (y[k, c] - y[m, c]) + along_rate * y[n + m, c]
+        _cholesky_solve_tangents(n, n_col, chol, work)
     for k in range(n):
         for c in range(n_col):
             out[k, c] = y[n + k, c]
             out[n + k, c] = work[k, c]
+
+
+@njit(cache=True, fastmath=False)
+def _cholesky_solve_tangents(n, n_col, chol, work):
+    """work[:, 1:] <- H^-1 work[:, 1:]: every tangent column at once, c innermost."""
+    for i in range(n):
+        for p in range(i):
+            factor = chol[i, p]
+            for c in range(1, n_col):
+                work[i, c] -= factor * work[p, c]
+        diagonal = chol[i, i]
+        for c in range(1, n_col):
+            work[i, c] /= diagonal
+    for i in range(n - 1, -1, -1):
+        for p in range(i + 1, n):
+            factor = chol[p, i]
+            for c in range(1, n_col):
+                work[i, c] -= factor * work[p, c]
+        diagonal = chol[i, i]
+        for c in range(1, n_col):
+            work[i, c] /= diagonal
 
 
 @njit(cache=True, fastmath=False)

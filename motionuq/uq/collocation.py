@@ -86,6 +86,11 @@ def _to_standard(basis: OrthonormalBasis, u: FloatArray) -> FloatArray:
     return xi
 
 
+def sobol_standard_points(basis: OrthonormalBasis, n: int, rng: np.random.Generator) -> FloatArray:
+    """n scrambled Sobol points (n, n_p) of the basis's distribution (inverse CDFs)."""
+    return _to_standard(basis, _sobol_uniform(basis.n_p, n, rng))
+
+
 def _gauss(basis: OrthonormalBasis, n_cp: int, rng: np.random.Generator | None) -> _Nodes:
     if basis.n_p != 1:
         raise ValueError(f"rule 'gauss' is 1-D only (n_p={basis.n_p}); use 'qr-gauss'")
