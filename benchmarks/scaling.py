@@ -99,7 +99,7 @@ PROFILED = {
     ("propagation.py", "_derived_with_tangents"): "post_processing",
     ("propagation.py", "complex_form"): "complex_form",
     ("problem.py", "coefficients"): "lscm_fit",
-    ("problem.py", "_statistic"): "statistic",
+    ("problem.py", "statistic"): "statistic",
     ("problem.py", "evaluate"): "evaluate",
 }
 
@@ -281,7 +281,7 @@ def worst_case_problem(problem: Any) -> Any:
 
 def prototype(problem: Any, plan: np.ndarray, repeats: int) -> dict:
     """The sigma-mode constraint statistics (obstacles, wall) with their Jacobians: the
-    library's (`PlanningProblem._statistic` on the complex outputs, plus the complex
+    library's (`PlanningProblem.statistic` on the complex outputs, plus the complex
     conversion of those outputs) against `adjoint_sigma_statistic` on real arrays, and
     the complex conversion of the outputs the default objective does not need over the
     grid (all joint positions, all states: only the tip and the states at t_f are used)."""
@@ -305,7 +305,7 @@ def prototype(problem: Any, plan: np.ndarray, repeats: int) -> dict:
     record: dict[str, Any] = {}
 
     def library() -> list:
-        return [problem._statistic(z) for z in fields.values() if z.size]
+        return [problem.statistic(z) for z in fields.values() if z.size]
 
     def library_conversion() -> list:
         return [_to_complex(v, t, COMPLEX_STEP) for v, t in real.values()]
@@ -323,7 +323,7 @@ def prototype(problem: Any, plan: np.ndarray, repeats: int) -> dict:
         _timed(
             record,
             "statistics_worst_case_library",
-            lambda: [worst_case._statistic(z) for z in fields.values() if z.size],
+            lambda: [worst_case.statistic(z) for z in fields.values() if z.size],
             repeats,
         )
         record["worst_case_points"] = int(worst_case.settings.worst_case_points.shape[0])

@@ -97,14 +97,10 @@ def plan_record(
     terminal_residual = (
         float(np.max(np.abs(evaluation.equality))) if evaluation.equality.size else 0.0
     )
-    clearance = (
-        [np.min(obstacle_mean - problem.settings.sigma_factor * obstacle_std)]
-        if (obstacle_mean.size)
-        else []
-    )
-    wall_clear = (
-        [np.min(wall_mean - problem.settings.sigma_factor * wall_std)] if (wall_mean.size) else []
-    )
+    # The constraint statistic itself (mean - k std, or the worst case over the point set
+    # in worst-case mode), smallest over the whole grid including t = 0.
+    clearance = [np.min(problem.statistic(outputs.obstacles))] if obstacle_mean.size else []
+    wall_clear = [np.min(problem.statistic(outputs.wall))] if wall_mean.size else []
     constraints = {
         "max_violation": max(max_violation(evaluation), torque_violation),
         "geometric_violation": float(-np.min(evaluation.inequality))

@@ -184,8 +184,12 @@ class PlanningProblem:
         std = np.where(zero, 0.0, np.sqrt(np.where(zero, 1.0, variance)))
         return mean, std
 
-    def _statistic(self, values: NDArray) -> NDArray:
-        """The constraint statistic of per-sample values (n_cp, [n_dir,] n_t, ...)."""
+    def statistic(self, values: NDArray) -> NDArray:
+        """The constraint statistic of per-sample values (n_cp, [n_dir,] n_t, ...).
+
+        Sigma mode: mean - k std (eq. 24); worst-case mode: the gPC surrogate's minimum
+        over the worst-case point set. Before the margin; real unless values is complex.
+        """
         coefficients = self.coefficients(values)
         if self.gpc is not None and self.settings.mode == "worst-case":
             # min over the point set: find the minimiser on the values (real, cheap), then
@@ -266,7 +270,7 @@ class PlanningProblem:
         for values in (outputs.obstacles, outputs.wall):
             if values.size == 0:
                 continue
-            statistic = self._statistic(values)  # ([n_dir,] n_t, ...)
+            statistic = self.statistic(values)  # ([n_dir,] n_t, ...)
             if with_gradient:
                 statistic = np.moveaxis(statistic, 0, -1)[1:]  # (n_t-1, ..., n_dir)
                 pieces.append(statistic.reshape(-1, self.n_x))
