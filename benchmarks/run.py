@@ -1,8 +1,9 @@
 """Run the benchmarks: `python -m benchmarks.run [--quick] [--out DIR] [NAME...]`.
 
 Runs every benchmark (or those named) in order, writes one JSON file each under
-benchmarks/out/ (or --out) and prints a compact table. `--quick` uses fewer repeats and
-skips the port's uncertain solve (minutes). See benchmarks/README.md.
+benchmarks/out/ (or --out) and prints a compact table. `--quick` uses fewer repeats,
+skips the port's uncertain solve (minutes) and most of the scaling solves. The whole set
+takes about 20 minutes (scaling ~6, batch ~2, port ~8); see benchmarks/README.md.
 """
 
 from __future__ import annotations
@@ -13,13 +14,15 @@ import sys
 from pathlib import Path
 
 import benchmarks  # noqa: F401  (sets OPENBLAS_NUM_THREADS before numpy is imported)
-from benchmarks import common, evaluation, port, propagation, solve
+from benchmarks import batch, common, evaluation, port, propagation, scaling, solve
 
 BENCHMARKS = {
     "propagation": propagation,
     "evaluation": evaluation,
     "solve": solve,
     "port": port,
+    "scaling": scaling,
+    "batch": batch,
 }
 
 
