@@ -9,6 +9,16 @@ signed distance to every obstacle and every moving joint's distance to the wall 
 >= 0, and the torque must respect its limits. Reported: the share of systems that break
 any constraint (and by more than `TOLERANCE`), the worst violation and where, and the
 spread of the terminal tip error.
+
+Coverage box: worst-case constraints cover bounded inputs over their support but unbounded
+ones only over the central box holding probability `constraints.coverage` (as a whole: each
+of the k unbounded inputs gets coverage**(1/k)). Random systems outside that box are
+certified but not guaranteed, so the summary also gives the share of random systems
+outside the box (0 when every input is bounded), its expectation 1 - P(box) (= 1 - coverage
+when k >= 1, else 0), and the share of violating random systems inside and outside the box
+(NaN when no random system is there). With p = share_random_outside:
+share_violating_random_inside * (1 - p) + share_violating_random_outside * p =
+share_violating_random (a term of weight 0 dropped).
 """
 
 from __future__ import annotations
@@ -37,6 +47,45 @@ def support_grid(built: Built) -> NDArray:
     axes = [np.linspace(lo, hi, per_dim) for lo, hi in zip(low, high, strict=True)]
     grid = np.array(list(itertools.product(*axes)))
     return joint.to_physical(grid)
+
+
+def outside_coverage(built: Built, theta: NDArray) -> NDArray:
+    """Mask (n_s,) of the physical samples theta (n_s, n_p) outside the central coverage box
+    (only unbounded inputs can be outside; all False for a deterministic problem)."""
+    if not built.problem.is_uncertain or theta.shape[1] == 0:
+        return np.zeros(len(theta), dtype=bool)
+    joint = joint_distribution(built.problem)
+    low, high = joint.standard_box(built.problem.constraints.coverage)
+    xi = joint.to_standard(theta)
+    unbounded = np.array([not d.is_bounded for d in joint.marginals])
+    out = (xi < low) | (xi > high)
+    return np.any(out[:, unbounded], axis=1)
+
+
+def unbounded_inputs(built: Built) -> int:
+    """Number of uncertain inputs with an unbounded (or half-bounded) support."""
+    if not built.problem.is_uncertain:
+        return 0
+    return sum(not d.is_bounded for d in joint_distribution(built.problem).marginals)
+
+
+def expected_share_outside(built: Built) -> float:
+    """Probability [-] that a random system falls outside the central coverage box:
+    1 - prod over unbounded inputs of P(box side) (= 1 - coverage if any is unbounded)."""
+    if not built.problem.is_uncertain:
+        return 0.0
+    joint = joint_distribution(built.problem)
+    low, high = joint.standard_box(built.problem.constraints.coverage)
+    inside = 1.0
+    for d, lo, hi in zip(joint.marginals, low, high, strict=True):
+        if not d.is_bounded:
+            inside *= float(d.cdf(hi) - d.cdf(lo))
+    return float(1.0 - inside)
+
+
+def _share(mask: NDArray) -> float:
+    """Mean of a boolean mask, NaN when it is empty."""
+    return float(np.mean(mask)) if mask.size else float("nan")
 
 
 def certify(built: Built, control_points: NDArray, n_samples: int = 2000, seed: int = 0) -> dict:
@@ -83,6 +132,8 @@ def certify(built: Built, control_points: NDArray, n_samples: int = 2000, seed: 
     index = int(np.argmax(worst))
     worst_theta = theta[index] if theta.shape[1] else np.empty(0)
     paths = problem.uncertainty.paths if problem.is_uncertain else ()
+    outside = outside_coverage(built, random_theta)
+    broken_random = broken[:n_random]
     return {
         "systems": len(theta),
         "random_systems": int(n_random),
@@ -100,4 +151,11 @@ def certify(built: Built, control_points: NDArray, n_samples: int = 2000, seed: 
         "terminal_error_std": error[:n_random].std(axis=0, ddof=1) if n_random > 1 else np.zeros(2),
         "terminal_error_max_norm": float(np.max(error_norm)),
         "terminal_error_p95_norm": float(np.quantile(error_norm[:n_random], 0.95)),
+        "coverage": float(problem.constraints.coverage),
+        "unbounded_inputs": unbounded_inputs(built),
+        "random_systems_outside": int(np.sum(outside)),
+        "share_random_outside": _share(outside) if n_random else 0.0,
+        "expected_share_random_outside": expected_share_outside(built),
+        "share_violating_random_inside": _share(broken_random[~outside]),
+        "share_violating_random_outside": _share(broken_random[outside]),
     }

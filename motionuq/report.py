@@ -138,7 +138,57 @@ def certify_table(result: dict) -> str:
         ("terminal tip error std [m]", np.asarray(result["terminal_error_std"])),
         ("terminal tip error max |e| [m]", result["terminal_error_max_norm"]),
     ]
-    return table(rows)
+    return table(rows + coverage_rows(result))
+
+
+def _share_text(value: object, empty: str) -> str:
+    """A share [-] with 6 significant digits, or `empty` when it is missing or NaN."""
+    if value is None or (isinstance(value, float | np.floating) and not math.isfinite(value)):
+        return empty
+    return _fmt(value)
+
+
+def coverage_rows(result: dict) -> list[tuple[str, str]]:
+    """Rows on the random systems inside / outside the worst case's coverage box (a
+    certify summary without those keys, from an older motionuq, says so in one row)."""
+    rows = []
+    if "share_violating_random" in result:
+        rows.append(
+            (
+                "share of random systems breaking a constraint",
+                _fmt(result["share_violating_random"]),
+            )
+        )
+    if "share_random_outside" not in result:
+        return [*rows, ("coverage box", "not recorded (older file: rerun motionuq certify)")]
+    n_random = int(result["random_systems"])
+    k = int(result["unbounded_inputs"])
+    expected = float(result["expected_share_random_outside"])
+    if k:
+        box = f"holds probability {result['coverage']:g} of the {k} unbounded input(s)"
+    elif int(result.get("support_grid_systems", 0)) == 0:
+        box = "the nominal system only (no uncertain input)"
+    else:
+        box = "the whole support (every input bounded)"
+    spread = math.sqrt(expected * (1.0 - expected) / n_random) if n_random else 0.0
+    rows += [
+        ("coverage box of the worst case", box),
+        (
+            "share of random systems outside that box",
+            f"{_fmt(result['share_random_outside'])} ({result['random_systems_outside']} of "
+            f"{n_random}; expected {expected:.6g}"
+            + (f" +- {spread:.2g} binomial std)" if k else ")"),
+        ),
+        (
+            "share breaking, among those inside",
+            _share_text(result["share_violating_random_inside"], "- (none inside)"),
+        ),
+        (
+            "share breaking, among those outside",
+            _share_text(result["share_violating_random_outside"], "- (none outside)"),
+        ),
+    ]
+    return rows
 
 
 def _as_dict(value: object) -> dict:

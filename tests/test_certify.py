@@ -1,0 +1,141 @@
+"""Certification: the share of random systems outside the worst case's coverage box.
+
+One small sigma-mode design of the paper problem (uniform payload, `SMALL` overrides) is
+solved once and certified on variants of its problem: as it is (every input bounded), with
+a normal payload, and with a normal payload and a normal first link (two unbounded
+inputs). The coverage is lowered to 0.9 so that a tenth of the random systems fall outside
+the box and 2,000 of them test the share within 4 binomial standard errors.
+"""
+
+from __future__ import annotations
+
+import math
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+from tests_support import PAPER, SMALL
+from typer.testing import CliRunner
+
+from motionuq import cli, storage, workflows
+from motionuq.certify import certify
+from motionuq.errors import EXIT_OK
+from motionuq.pipeline import build
+from motionuq.planner import plan
+from motionuq.report import certify_table
+from motionuq.spec import load_problem
+
+NORMAL_PAYLOAD = "uncertainty.parameters.payload_mass={distribution: normal, mean: 1.0, std: 0.15}"
+NORMAL_LINK = "uncertainty.parameters.links.0.length={distribution: normal, mean: 1.0, std: 0.01}"
+COVERAGE = "constraints.coverage=0.9"
+SAMPLES = 2000
+NEW_KEYS = (
+    "coverage",
+    "unbounded_inputs",
+    "random_systems_outside",
+    "share_random_outside",
+    "expected_share_random_outside",
+    "share_violating_random_inside",
+    "share_violating_random_outside",
+)
+
+
+@pytest.fixture(scope="module")
+def control_points() -> np.ndarray:
+    """Control points (8, 2) [N m] of the small paper problem's sigma-mode design."""
+    outcome = plan(build(load_problem(PAPER, overrides=SMALL)))
+    assert outcome.result.status == "converged"
+    return outcome.result.control_points
+
+
+def _certify(control_points: np.ndarray, *overrides: str, samples: int = SAMPLES) -> dict:
+    return certify(build(load_problem(PAPER, overrides=SMALL + overrides)), control_points,
+                   samples, seed=7)  # fmt: skip
+
+
+def _assert_split_adds_up(result: dict) -> None:
+    """Inside and outside violation shares, weighted by the systems there, give the
+    share of violating random systems: exactly in counts, to rounding in shares."""
+    n = result["random_systems"]
+    n_out = result["random_systems_outside"]
+    n_in = n - n_out
+    assert result["share_random_outside"] == n_out / n
+    counts = [0, 0]
+    for k, (count, key) in enumerate(((n_in, "inside"), (n_out, "outside"))):
+        share = result[f"share_violating_random_{key}"]
+        if count:
+            counts[k] = share * count
+            assert counts[k] == pytest.approx(round(counts[k]), abs=1e-9)
+        else:
+            assert math.isnan(share)
+    assert round(counts[0]) + round(counts[1]) == round(result["share_violating_random"] * n)
+    weighted = sum(c / n for c in counts)
+    assert weighted == pytest.approx(result["share_violating_random"], rel=1e-12, abs=1e-15)
+
+
+def test_bounded_inputs_have_no_system_outside(control_points):
+    result = _certify(control_points, COVERAGE, samples=300)
+    assert result["unbounded_inputs"] == 0
+    assert result["random_systems_outside"] == 0
+    assert result["share_random_outside"] == 0.0
+    assert result["expected_share_random_outside"] == 0.0
+    assert result["coverage"] == 0.9
+    assert result["share_violating_random_inside"] == result["share_violating_random"]
+    assert math.isnan(result["share_violating_random_outside"])
+    _assert_split_adds_up(result)
+    text = certify_table(result)
+    assert "the whole support (every input bounded)" in text
+    assert "- (none outside)" in text
+
+
+def _binomial_check(result: dict, expected: float) -> None:
+    assert result["expected_share_random_outside"] == pytest.approx(expected, rel=1e-12)
+    se = math.sqrt(expected * (1.0 - expected) / result["random_systems"])
+    assert abs(result["share_random_outside"] - expected) <= 4.0 * se
+
+
+def test_normal_input_share_outside_matches_coverage(control_points):
+    result = _certify(control_points, NORMAL_PAYLOAD, COVERAGE)
+    assert result["unbounded_inputs"] == 1
+    _binomial_check(result, 1.0 - 0.9**1)
+    # The design was made for payloads in [0.5, 1.5] kg: some systems collide, so the split
+    # is not trivial.
+    assert 0.0 < result["share_violating_random"] < 1.0
+    _assert_split_adds_up(result)
+    text = certify_table(result)
+    assert "holds probability 0.9 of the 1 unbounded input(s)" in text
+    assert "share of random systems outside that box" in text
+
+
+def test_two_normal_inputs_share_the_coverage(control_points):
+    """The box holds `coverage` as a whole (each of the k inputs coverage**(1/k)), so the
+    expected share outside is 1 - coverage, not 1 - coverage**k (0.19 here)."""
+    result = _certify(control_points, NORMAL_PAYLOAD, NORMAL_LINK, COVERAGE)
+    assert result["unbounded_inputs"] == 2
+    _binomial_check(result, 1.0 - 0.9)
+    _assert_split_adds_up(result)
+
+
+def test_stored_read_back_and_old_files_still_shown(control_points, tmp_path):
+    problem = load_problem(PAPER, overrides=(*SMALL, NORMAL_PAYLOAD, COVERAGE))
+    path = workflows.solve(None, tmp_path, figures=False, problem=problem).result_path
+    result = workflows.certify_result(path, samples=200, seed=3)
+    section = storage.read_plan(path).sections["certify"]
+    for key in NEW_KEYS:
+        assert key in section, key
+        np.testing.assert_equal(section[key], result[key])
+    runner = CliRunner()
+    shown = runner.invoke(cli.app, ["show", str(path)])
+    assert shown.exit_code == EXIT_OK, shown.output
+    assert "share breaking, among those outside" in shown.stdout
+    # A file certified before these keys existed: read and shown, the rows say so.
+    old = Path(shutil.copy(path, tmp_path / "old.h5"))
+    storage.update_sections(old, {"certify": {k: v for k, v in result.items()
+                                              if k not in NEW_KEYS}})  # fmt: skip
+    assert not set(NEW_KEYS) & set(storage.read_plan(old).sections["certify"])
+    for args in (["show", str(old)], ["show", str(old), "--json"]):
+        shown = runner.invoke(cli.app, args)
+        assert shown.exit_code == EXIT_OK, shown.output
+    assert "share breaking a constraint" in runner.invoke(cli.app, ["show", str(old)]).stdout
+    assert "not recorded (older file" in runner.invoke(cli.app, ["show", str(old)]).stdout
