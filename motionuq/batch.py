@@ -6,6 +6,11 @@ file already holds the same resolved problem (same SHA-256 of its YAML) is skipp
 rerunning an interrupted batch solves only what is missing. An exception in one problem
 is recorded as that problem's failure; the others go on. `batch-summary.json` lists every
 problem's status, objective terms, violation and time.
+
+Results are taken in the order the problems finish, so a finished problem is written even
+while an earlier one still runs. If the parallel run breaks off (a worker process dies),
+every problem finished so far is written, the others are listed as not solved in
+`batch-summary.json`, and `BrokenRunError` (exit 4) says what is saved.
 """
 
 from __future__ import annotations
@@ -17,7 +22,7 @@ from pathlib import Path
 
 from motionuq import storage
 from motionuq.errors import MotionUQError, ResultFileError
-from motionuq.parallel import Runner
+from motionuq.parallel import BrokenRunError, Runner, broken_off_reason
 from motionuq.pipeline import build
 from motionuq.plan_stats import problem_hash, solved_record
 from motionuq.planner import plan
@@ -119,10 +124,12 @@ def solve_batch(
             rows[index] = _row(problem.name, path, done, None, skipped=True)
         else:
             todo.append(index)
+    broken = None
     try:
         with Runner(workers, backend, scheduler) as runner:
-            results = runner.imap(_solve_safely, [problems[i] for i in todo])
-            for index, (kind, value) in zip(todo, results, strict=True):
+            results = runner.imap_unordered(_solve_safely, [problems[i] for i in todo])
+            for slot, (kind, value) in results:
+                index = todo[slot]
                 problem = problems[index]
                 path = out_dir / f"{problem.name}.h5"
                 if kind == "ok":
@@ -134,8 +141,9 @@ def solve_batch(
                     rows[index] = _row(problem.name, path, value, None, skipped=False)
                 else:
                     rows[index] = _row(problem.name, path, None, value, skipped=False)
-    except Exception as error:
-        message = f"not solved: the parallel run broke off ({type(error).__name__}: {error})"
+    except Exception as error:  # a worker died or the cluster went away
+        broken = broken_off_reason(error)
+        message = f"not solved: the parallel run broke off ({broken})"
         for index in todo:
             if index not in rows:
                 problem = problems[index]
@@ -150,6 +158,13 @@ def solve_batch(
         "wall_seconds": time.perf_counter() - started,
     }
     _write_json(out_dir / "batch-summary.json", summary)
+    if broken is not None:
+        saved = sum(1 for row in summary["problems"] if row["status"] != "failed")
+        raise BrokenRunError(
+            f"the batch broke off: {broken}; {saved} of {len(problems)} problems are solved "
+            f"and saved in {out_dir} (see batch-summary.json): rerun the same command to "
+            f"solve the other {len(problems) - saved}"
+        )
     return summary
 
 

@@ -7,15 +7,78 @@ number of workers or the backend.
 Backends: `loky` (default; joblib worker processes), `threading`, `dask` (joblib's dask
 backend over a dask.distributed Client: `scheduler` an address, or None to start a
 LocalCluster), `serial`.
+
+A worker process that dies (killed, out of memory, a crash in compiled code) breaks the
+whole pool: the runner raises `BrokenRunError` (exit code 4) with one line naming what
+happened; batches and sweeps add what is saved and that a rerun finishes the rest.
 """
 
 from __future__ import annotations
 
 import contextlib
+import re
+import sys
 from collections.abc import Callable, Iterable, Iterator
+from concurrent.futures import BrokenExecutor
 from typing import Any
 
+from motionuq.errors import MotionUQError
+
 BACKENDS = ("loky", "threading", "dask", "serial")
+EXIT_BROKEN_OFF = 4
+
+
+class BrokenRunError(MotionUQError):
+    """A parallel run broke off: a worker process died or the cluster went away (exit 4).
+
+    Everything finished before is kept; rerunning the same command finishes the rest."""
+
+    exit_code = EXIT_BROKEN_OFF
+
+
+def _is_worker_death(error: BaseException) -> bool:
+    """Whether `error` is a pool's report of a lost worker (loky, or dask's KilledWorker)."""
+    if isinstance(error, BrokenExecutor):
+        return True
+    distributed = sys.modules.get("distributed")
+    killed = getattr(distributed, "KilledWorker", None)
+    return killed is not None and isinstance(error, killed)
+
+
+def _describe_worker_death(error: BaseException) -> str:
+    """One line for a lost worker, with its exit codes when the pool gives them."""
+    codes = re.search(r"exit codes of the workers are \{([^}]*)\}", str(error))
+    if codes:
+        return f"a worker process died unexpectedly (exit code {codes.group(1)})"
+    first = str(error).strip().splitlines()
+    detail = f": {first[0]}" if first else ""
+    return f"a worker process died unexpectedly ({type(error).__name__}{detail})"
+
+
+def broken_off_reason(error: Exception) -> str:
+    """One line on why a parallel run broke off (a lost worker, a lost cluster, ...)."""
+    if isinstance(error, BrokenRunError):
+        return str(error)
+    if _is_worker_death(error):
+        return _describe_worker_death(error)
+    lines = str(error).strip().splitlines()
+    return f"{type(error).__name__}: {lines[0]}" if lines else type(error).__name__
+
+
+@contextlib.contextmanager
+def _worker_deaths() -> Iterator[None]:
+    """Turn a pool's lost-worker exception into `BrokenRunError` (one line, no chain)."""
+    try:
+        yield
+    except Exception as error:
+        if not _is_worker_death(error):
+            raise
+        raise BrokenRunError(_describe_worker_death(error)) from None
+
+
+def _indexed(function: Callable[[Any], Any], index: int, item: Any) -> tuple[int, Any]:
+    """`function(item)` tagged with the item's index (runs in the worker)."""
+    return index, function(item)
 
 
 class Runner:
@@ -40,7 +103,7 @@ class Runner:
             return [function(item) for item in items]
         import joblib
 
-        with self._backend():
+        with self._backend(), _worker_deaths():
             return joblib.Parallel(n_jobs=self.n_workers)(
                 joblib.delayed(function)(item) for item in items
             )
@@ -54,9 +117,28 @@ class Runner:
             return
         import joblib
 
-        with self._backend():
+        with self._backend(), _worker_deaths():
             yield from joblib.Parallel(n_jobs=self.n_workers, return_as="generator")(
                 joblib.delayed(function)(item) for item in items
+            )
+
+    def imap_unordered(
+        self, function: Callable[[Any], Any], items: Iterable[Any]
+    ) -> Iterator[tuple[int, Any]]:
+        """(index, result) pairs as each item finishes, in any order: a finished result is
+        handed over at once, even if an earlier item is still running (or its worker dies).
+        """
+        items = list(items)
+        if self.backend == "serial" or (len(items) <= 1 and self.backend != "dask"):
+            for index, item in enumerate(items):
+                yield index, function(item)
+            return
+        import joblib
+
+        with self._backend(), _worker_deaths():
+            yield from joblib.Parallel(n_jobs=self.n_workers, return_as="generator_unordered")(
+                joblib.delayed(_indexed)(function, index, item)
+                for index, item in enumerate(items)
             )
 
     @contextlib.contextmanager

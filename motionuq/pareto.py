@@ -15,7 +15,9 @@ point each per step, in parallel when `workers >= 2`. This split is fixed (it do
 depend on the number of workers), so a sweep gives the same numbers for any `--workers`.
 
 Resumable. Every finished point is added to `NAME-pareto.h5` at once (an atomic
-rewrite), by this process, never by a worker. A rerun of the same command reads the file,
+rewrite), by this process, never by a worker, as soon as it is done (not after its
+partner in the step). If a worker dies, the sweep stops with `BrokenRunError` (exit 4)
+naming how many points are saved. A rerun of the same command reads the file,
 keeps every finished point and solves only the missing ones, warm-starting each from its
 chain neighbour as before.
 """
@@ -31,8 +33,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from motionuq import storage
-from motionuq.errors import MotionUQError, SimulationError, SpecError
-from motionuq.parallel import Runner
+from motionuq.errors import MotionUQError, SpecError
+from motionuq.parallel import BrokenRunError, Runner, broken_off_reason
 from motionuq.pipeline import build, planning_problem, torque_bounds
 from motionuq.plan_stats import plan_record
 from motionuq.planner import plan
@@ -193,15 +195,17 @@ def sweep(
         with Runner(min(workers, 2), backend, scheduler) as runner:
             tasks, targets = next_tasks()
             while tasks:
-                for index, record in zip(targets, runner.map(solve_point, tasks), strict=True):
-                    record_point(index, record)
+                # Each point is saved as soon as it is done, so a point finished by one
+                # worker is kept when the other worker dies.
+                for slot, record in runner.imap_unordered(solve_point, tasks):
+                    record_point(targets[slot], record)
                 tasks, targets = next_tasks()
-    except (KeyboardInterrupt, MotionUQError):
-        raise
     except Exception as error:  # a worker died or the cluster went away
-        raise SimulationError(
-            f"the sweep broke off ({type(error).__name__}: {error}); {len(done)} of "
-            f"{n_points} points are saved in {path}: rerun the same command to finish"
+        if isinstance(error, MotionUQError) and not isinstance(error, BrokenRunError):
+            raise
+        raise BrokenRunError(
+            f"the sweep broke off: {broken_off_reason(error)}; {len(done)} of {n_points} "
+            f"points are saved in {path}: rerun the same command to finish"
         ) from None
     return path, storage.read_pareto(path)
 
