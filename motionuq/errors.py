@@ -3,10 +3,13 @@
     MotionUQError                 base of everything motionuq raises on purpose
     ├── SpecError(ValueError)     bad problem file or argument            -> exit 2
     ├── ResultFileError(OSError)  unreadable / wrong-version result file  -> exit 2
-    └── SimulationError           integration failed (non-finite state,
-                                  singular mass matrix) at a sample        -> exit 1
+    ├── SimulationError           integration failed (non-finite state,
+    │                             singular mass matrix) at a sample        -> exit 1
+    └── BrokenRunError            a parallel run broke off (a worker died) -> exit 4
 
-Any other exception is an internal error (exit 3).
+Any other exception is an internal error (exit 3); an interrupt (SIGINT, SIGTERM) exits
+130. SPEC.md lists 0-3; 4 and 130 are motionuq's additions (README, "When things go
+wrong"), so that a script can tell "rerun to finish" from a bug.
 """
 
 from __future__ import annotations
@@ -15,6 +18,7 @@ EXIT_OK = 0
 EXIT_NOT_CONVERGED = 1
 EXIT_BAD_INPUT = 2
 EXIT_INTERNAL = 3
+EXIT_BROKEN_OFF = 4
 EXIT_INTERRUPTED = 130
 
 
@@ -90,3 +94,11 @@ class SimulationError(MotionUQError):
         if self.parameters:
             parts.append(", ".join(f"{k} = {v:.6g}" for k, v in self.parameters.items()))
         super().__init__("; ".join(parts))
+
+
+class BrokenRunError(MotionUQError):
+    """A parallel run broke off: a worker process died or the cluster went away (exit 4).
+
+    Everything finished before is kept; rerunning the same command finishes the rest."""
+
+    exit_code = EXIT_BROKEN_OFF

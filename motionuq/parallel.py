@@ -22,18 +22,11 @@ from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import BrokenExecutor
 from typing import Any
 
-from motionuq.errors import MotionUQError
+from motionuq.errors import EXIT_BROKEN_OFF, BrokenRunError
+
+__all__ = ["BACKENDS", "EXIT_BROKEN_OFF", "BrokenRunError", "Runner", "broken_off_reason"]
 
 BACKENDS = ("loky", "threading", "dask", "serial")
-EXIT_BROKEN_OFF = 4
-
-
-class BrokenRunError(MotionUQError):
-    """A parallel run broke off: a worker process died or the cluster went away (exit 4).
-
-    Everything finished before is kept; rerunning the same command finishes the rest."""
-
-    exit_code = EXIT_BROKEN_OFF
 
 
 def _is_worker_death(error: BaseException) -> bool:
