@@ -141,7 +141,7 @@ def solve_batch(
                     rows[index] = _row(problem.name, path, value, None, skipped=False)
                 else:
                     rows[index] = _row(problem.name, path, None, value, skipped=False)
-    except Exception as error:  # a worker died or the cluster went away
+    except BrokenRunError as error:  # a worker died (the Runner says so); bugs propagate
         broken = broken_off_reason(error)
         message = f"not solved: the parallel run broke off ({broken})"
         for index in todo:

@@ -30,12 +30,15 @@ BACKENDS = ("loky", "threading", "dask", "serial")
 
 
 def _is_worker_death(error: BaseException) -> bool:
-    """Whether `error` is a pool's report of a lost worker (loky, or dask's KilledWorker)."""
+    """Whether `error` is a pool's report of a lost worker (loky; dask's KilledWorker, or
+    a closed connection to the scheduler: the cluster went away)."""
     if isinstance(error, BrokenExecutor):
         return True
-    distributed = sys.modules.get("distributed")
-    killed = getattr(distributed, "KilledWorker", None)
-    return killed is not None and isinstance(error, killed)
+    lost = (
+        getattr(sys.modules.get("distributed"), "KilledWorker", None),
+        getattr(sys.modules.get("distributed.comm.core"), "CommClosedError", None),
+    )
+    return any(kind is not None and isinstance(error, kind) for kind in lost)
 
 
 def _describe_worker_death(error: BaseException) -> str:

@@ -33,7 +33,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from motionuq import storage
-from motionuq.errors import MotionUQError, SpecError
+from motionuq.errors import SpecError
 from motionuq.parallel import BrokenRunError, Runner, broken_off_reason
 from motionuq.pipeline import build, planning_problem, torque_bounds
 from motionuq.plan_stats import plan_record
@@ -200,9 +200,7 @@ def sweep(
                 for slot, record in runner.imap_unordered(solve_point, tasks):
                     record_point(targets[slot], record)
                 tasks, targets = next_tasks()
-    except Exception as error:  # a worker died or the cluster went away
-        if isinstance(error, MotionUQError) and not isinstance(error, BrokenRunError):
-            raise
+    except BrokenRunError as error:  # a worker died (the Runner says so); bugs propagate
         raise BrokenRunError(
             f"the sweep broke off: {broken_off_reason(error)}; {len(done)} of {n_points} "
             f"points are saved in {path}: rerun the same command to finish"
