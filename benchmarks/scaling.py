@@ -97,9 +97,10 @@ PROFILED = {
     ("kernels.py", "integrate_arm"): "kernel",
     ("propagation.py", "outputs"): "outputs",
     ("propagation.py", "_derived_with_tangents"): "post_processing",
-    ("propagation.py", "complex_form"): "complex_form",
+    ("propagation.py", "complex_step"): "complex_form",  # complex-step form, on access only
     ("problem.py", "coefficients"): "lscm_fit",
     ("problem.py", "statistic"): "statistic",
+    ("problem.py", "statistic_with_tangent"): "statistic",  # the gradient path's statistics
     ("problem.py", "evaluate"): "evaluate",
 }
 
@@ -230,7 +231,8 @@ def _profile(fn: Callable[[], Any], calls: int) -> dict[str, float]:
 
 
 def _to_complex(value: np.ndarray, tangent: np.ndarray, step: float) -> np.ndarray:
-    """What `complex_form` in motionuq/propagation.py does with a (value, tangent) pair."""
+    """What `Dual.complex_step` in motionuq/propagation.py does with a (value, tangent) pair
+    (before the adjoint statistics, every gradient evaluation did it for every output)."""
     combined = np.moveaxis(tangent, -1, 1) * (1j * step)
     combined += value[:, None]
     return combined

@@ -9,6 +9,10 @@ Statistics (eqs. 16, 21-23) come from the LSCM coefficients of each output: the 
 c_0 and the std sqrt(sum_{j>=1} c_j^2) (SPEC's reading: the paper's std under (23) drops
 the square). A deterministic problem is the same with one sample and std = 0.
 
+Derivatives come from the propagation's real (value, tangent) pairs: a statistic s(c),
+c = A# y (A# the LSCM pseudo-inverse, y the per-sample values), has ds = g . dy with one
+adjoint vector g = A#^T ds/dc over the samples per output, so no tangent is fitted.
+
 Sign convention (one for everything): an inequality g >= 0 is satisfied; the violation
 of g is max(0, -g).
 
@@ -40,7 +44,7 @@ from functools import cached_property
 import numpy as np
 from numpy.typing import NDArray
 
-from motionuq.propagation import COMPLEX_STEP, Propagator, SampleOutputs
+from motionuq.propagation import Dual, Propagator, SampleOutputs, SampleTangents
 from motionuq.uq.basis import OrthonormalBasis
 from motionuq.uq.lscm import LSCMFit
 
@@ -90,17 +94,7 @@ class Evaluation:
     total_gradient: NDArray | None = None
     inequality_jacobian: NDArray | None = None
     equality_jacobian: NDArray | None = None
-    outputs: SampleOutputs | None = field(default=None, repr=False)
-
-
-def _split(z: NDArray, with_gradient: bool) -> tuple[NDArray, NDArray | None]:
-    """(value, derivative) of a complex-step array whose direction axis is 0.
-
-    value: z[0].real; derivative: Im(z) / h with the direction axis moved last.
-    """
-    if not with_gradient:
-        return np.asarray(z).real, None
-    return z[0].real, np.moveaxis(z.imag / COMPLEX_STEP, 0, -1)
+    outputs: SampleOutputs | SampleTangents | None = field(default=None, repr=False)
 
 
 class PlanningProblem:
@@ -167,6 +161,16 @@ class PlanningProblem:
         return basis.evaluate(points), weights
 
     # ------------------------------------------------------------------ statistics
+    @cached_property
+    def _fit_matrix(self) -> NDArray:
+        """A# (n_b, n_cp), coefficients = A# @ per-sample values (eq. 16); (1, 1) identity
+        for the deterministic problem."""
+        return self.gpc.fit.pseudo_inverse if self.gpc is not None else np.ones((1, 1))
+
+    @property
+    def _worst_case(self) -> bool:
+        return self.gpc is not None and self.settings.mode == "worst-case"
+
     def coefficients(self, values: NDArray) -> NDArray:
         """gPC coefficients (n_b, ...) of per-sample values (n_cp, ...) (eq. 16)."""
         if self.gpc is None:
@@ -184,51 +188,136 @@ class PlanningProblem:
         std = np.where(zero, 0.0, np.sqrt(np.where(zero, 1.0, variance)))
         return mean, std
 
+    def _minimiser_basis(self, coefficients: NDArray) -> NDArray:
+        """The basis (n_t, ..., n_b) at the minimiser xi* over the worst-case point set of
+        each output's surrogate; coefficients (n_b, [n_dir,] n_t, ...), found on the values."""
+        value = coefficients.real[:, 0] if np.iscomplexobj(coefficients) else coefficients
+        surrogate = np.tensordot(self._worst_psi, value, axes=(1, 0))  # (n_set, n_t, ...)
+        return self._worst_psi[np.argmin(surrogate, axis=0)]
+
     def statistic(self, values: NDArray) -> NDArray:
         """The constraint statistic of per-sample values (n_cp, [n_dir,] n_t, ...).
 
         Sigma mode: mean - k std (eq. 24); worst-case mode: the gPC surrogate's minimum
-        over the worst-case point set. Before the margin; real unless values is complex.
+        over the worst-case point set (eq. 22). Before the margin; real unless values is
+        complex (complex-step form, directions second: the result has them first).
         """
         coefficients = self.coefficients(values)
-        if self.gpc is not None and self.settings.mode == "worst-case":
-            # min over the point set: find the minimiser on the values (real, cheap), then
-            # evaluate the surrogate there with its derivatives (Danskin: the derivative of
-            # a min is the derivative at the minimiser, wherever that is unique).
-            value = coefficients.real[:, 0] if np.iscomplexobj(coefficients) else coefficients
-            surrogate = np.tensordot(self._worst_psi, value, axes=(1, 0))  # (n_set, n_t, ...)
-            index = np.argmin(surrogate, axis=0)  # (n_t, ...)
-            psi = self._worst_psi[index]  # (n_t, ..., n_b)
+        if self._worst_case:
+            # Danskin: the derivative of a min is the derivative at the minimiser, wherever
+            # that is unique.
+            psi = self._minimiser_basis(coefficients)
             if np.iscomplexobj(coefficients):
                 return np.einsum("t...b,bdt...->dt...", psi, coefficients)
             return np.einsum("t...b,bt...->t...", psi, coefficients)
         mean, std = self.mean_std(coefficients)
         return mean - self.settings.sigma_factor * std
 
-    def _power(
-        self, control_points: NDArray, states: NDArray, with_gradient: bool
-    ) -> tuple[float, NDArray | None]:
-        """Expected absolute mechanical power summed over the grid, sum_t sum_i E|tau_i qd_i|."""
-        n = self.n_joints
+    def statistic_with_tangent(self, values: Dual) -> Dual:
+        """The constraint statistic (n_t, ...) of per-sample values (n_cp, n_t, ...) with its
+        tangent (n_t, ..., n_dir) from theirs (n_cp, n_t, ..., n_dir), in adjoint form.
+
+        d statistic = sum_s g_s dy_s with g = A#_0 - (k / std) sum_{j>=1} c_j A#_j in sigma
+        mode (eq. 24; g = A#_0 where std = 0) and g = A#^T psi(xi*) in worst-case mode
+        (eq. 22, at the minimiser): n_cp (n_b + n_dir) operations per output where fitting
+        every tangent costs n_b n_cp n_dir. The value is `statistic(values.value)`.
+        """
+        coefficients = self.coefficients(values.value)
+        fit = self._fit_matrix
+        if self._worst_case:
+            psi = self._minimiser_basis(coefficients)
+            statistic = np.einsum("t...b,bt...->t...", psi, coefficients)
+            adjoint = psi @ fit  # (n_t, ..., n_cp)
+        else:
+            k = self.settings.sigma_factor
+            mean, std = self.mean_std(coefficients)
+            statistic = mean - k * std
+            positive = std > 0.0
+            inverse = np.where(positive, 1.0 / np.where(positive, std, 1.0), 0.0)
+            spread = np.tensordot(coefficients[1:], fit[1:], axes=(0, 0))  # (n_t, ..., n_cp)
+            adjoint = fit[0] - (k * inverse)[..., None] * spread
+        n_cp, n_dir = fit.shape[1], values.tangent.shape[-1]
+        tangent = np.einsum(
+            "ms,smd->md",
+            adjoint.reshape(-1, n_cp),
+            values.tangent.reshape(n_cp, -1, n_dir),
+        )
+        return Dual(statistic, tangent.reshape(*statistic.shape, n_dir))
+
+    # ------------------------------------------------------------------ objective terms
+    def _terminal_terms(self, tip: Dual) -> dict[str, tuple[float, NDArray | None]]:
+        """terminal_variance (20) [m^2] and terminal_mean_error (19) [m] of the per-sample
+        tip at t_f (n_cp, 2), each with its gradient (n_x,) when tip has tangents."""
+        coefficients = self.coefficients(tip.value)  # (n_b, 2)
+        variance = np.sum(coefficients[1:] ** 2, axis=(0, -1))
+        terminal_error = self.tip_target - coefficients[0]
+        mean_error = np.sqrt(np.sum(terminal_error**2, axis=-1))
+        if tip.tangent is None:
+            return {
+                "terminal_variance": (float(variance), None),
+                "terminal_mean_error": (float(mean_error), None),
+            }
+        tangents = self.coefficients(tip.tangent)  # (n_b, 2, n_dir)
+        d_variance = 2.0 * np.tensordot(coefficients[1:], tangents[1:], axes=([0, 1], [0, 1]))
+        if mean_error > 0.0:
+            d_mean_error = -(terminal_error @ tangents[0]) / mean_error
+        else:
+            d_mean_error = np.zeros(tangents.shape[-1])
+        return {
+            "terminal_variance": (float(variance), d_variance),
+            "terminal_mean_error": (float(mean_error), d_mean_error),
+        }
+
+    def _power(self, control_points: NDArray, states: Dual) -> tuple[float, NDArray | None]:
+        """Expected absolute mechanical power summed over the grid, sum_t sum_i E|tau_i qd_i|
+        (eq. 18) [W], with its gradient (n_x,) when the per-sample states (n_cp, n_t, 2n)
+        have tangents.
+
+        E is a weighted sum over the points of `_power_rule` of the gPC surrogate of qd;
+        d|z| = sign(z) dz (the kink at z = 0 has measure zero on the grid) with
+        dz = qd dtau + tau dqd, the qd part by the adjoint over the samples.
+        """
         torque = self.grid_design @ control_points  # (n_t, n)
-        qd = states[..., n:]  # (n_cp, [n_dir,] n_t, n)
-        if with_gradient:
-            n_ctrl = control_points.shape[0]
-            tangent = np.einsum("tc,jk->cjtk", self.grid_design, np.eye(n))
-            torque = torque + 1j * COMPLEX_STEP * tangent.reshape(n_ctrl * n, *torque.shape)
+        qd = states[..., self.n_joints :]
         if self.gpc is None:
-            samples, probabilities = qd, np.ones(1)
+            psi, probabilities = np.ones((1, 1)), np.ones(1)
+            samples = qd.value
         else:
             psi, probabilities = self._power_rule
-            samples = np.tensordot(psi, self.coefficients(qd), axes=(1, 0))
-        power = samples * torque
-        # |z| for a complex-step z: flip the sign where the value is negative (analytic
-        # on either side; the kink at z = 0 has measure zero on the grid).
-        absolute = np.where(power.real < 0.0, -power, power)
-        expected = np.tensordot(probabilities, absolute, axes=(0, 0))  # ([n_dir,] n_t, n)
-        total = np.sum(expected, axis=(-2, -1))
-        value, derivative = _split(total, with_gradient)
-        return float(value), derivative
+            samples = np.tensordot(psi, self.coefficients(qd.value), axes=(1, 0))
+        power = samples * torque  # (n_points, n_t, n)
+        absolute = np.where(power < 0.0, -power, power)
+        expected = np.tensordot(probabilities, absolute, axes=(0, 0))  # (n_t, n)
+        total = float(np.sum(expected, axis=(-2, -1)))
+        if qd.tangent is None:
+            return total, None
+        weights = probabilities[:, None, None]
+        weighted_sign = np.where(power < 0.0, -weights, weights)  # (n_points, n_t, n)
+        # Through the torque: d tau_ti / d P_cj = B_tc delta_ij (B the grid design matrix).
+        along_torque = self.grid_design.T @ np.sum(weighted_sign * samples, axis=0)
+        # Through qd: sum_s g_sti dqd_sti with g = tau * A#^T psi^T (w sign).
+        basis_weights = np.tensordot(psi, weighted_sign, axes=(0, 0))  # (n_b, n_t, n)
+        adjoint = np.tensordot(self._fit_matrix, basis_weights, axes=(0, 0)) * torque
+        along_qd = np.einsum("sti,stid->d", adjoint, qd.tangent)
+        return total, along_torque.ravel() + along_qd
+
+    # ------------------------------------------------------------------ constraints
+    def _constraint_rows(self, values: Dual) -> Dual:
+        """The constraint statistic of per-sample values (n_cp, n_t, ...) at every grid time
+        after t = 0, flattened (m,), with its Jacobian (m, n_x) when values has tangents."""
+        if values.tangent is None:
+            return Dual(self.statistic(values.value)[1:].reshape(-1))
+        statistic = self.statistic_with_tangent(values)
+        return Dual(statistic.value[1:].reshape(-1), statistic.tangent[1:].reshape(-1, self.n_x))
+
+    def _terminal_residual(self, final: Dual) -> Dual:
+        """mean(x(t_f)) - [q_f, qd_f] (2n,) [rad, rad/s] of the per-sample final states
+        (n_cp, 2n), with its Jacobian (2n, n_x) when final has tangents."""
+        target = np.concatenate([self.q_target, self.qd_target])
+        residual = self.coefficients(final.value)[0] - target
+        if final.tangent is None:
+            return Dual(residual)
+        return Dual(residual, np.tensordot(self._fit_matrix[0], final.tangent, axes=(0, 0)))
 
     # ------------------------------------------------------------------ evaluation
     def evaluate(
@@ -237,76 +326,48 @@ class PlanningProblem:
         """Objective terms and constraints of the plan P (n_ctrl, n) (see the module docstring)."""
         control_points = np.asarray(control_points, dtype=float)
         outputs = self.propagator.outputs(control_points, with_directions=with_gradient)
-        # Per-sample arrays have the samples first and, with a gradient, the directions
-        # second; a statistic (over the samples) then has the directions first.
+        # Per-sample (value, tangent) pairs, tangents None without a gradient.
+        if with_gradient:
+            states, tip = outputs.states_dual, outputs.tip_dual
+            wall, obstacles = outputs.wall_dual, outputs.obstacles_dual
+        else:
+            states, tip = Dual(outputs.states), Dual(outputs.tip)
+            wall, obstacles = Dual(outputs.wall), Dual(outputs.obstacles)
         terms: dict[str, float] = {}
-        grads: dict[str, NDArray] = {}
+        grads: dict[str, NDArray | None] = {}
 
         torque = self.grid_design @ control_points
         terms["effort"] = float(np.sum(torque**2))
         grads["effort"] = (2.0 * self.grid_design.T @ torque).ravel()
-
-        states = outputs.states  # (n_cp, [n_dir,] n_t, 2n)
-        tip_final = outputs.joints[..., -1, -1, :]  # (n_cp, [n_dir,] 2)
-        tip_coefficients = self.coefficients(tip_final)
-        tip_mean = tip_coefficients[0]
-        variance = np.sum(tip_coefficients[1:] ** 2, axis=(0, -1))
-        terminal_error = self.tip_target - tip_mean
-        mean_error = np.sqrt(np.sum(terminal_error**2, axis=-1))
-        for name, z in (("terminal_variance", variance), ("terminal_mean_error", mean_error)):
-            value, derivative = _split(z, with_gradient)
-            terms[name] = float(value)
-            if derivative is not None:
-                grads[name] = derivative
+        for name, (value, gradient) in self._terminal_terms(tip[:, -1]).items():
+            terms[name], grads[name] = value, gradient
         if "power" in self.weights or all_terms:
-            terms["power"], grads["power"] = self._power(control_points, states, with_gradient)
+            terms["power"], grads["power"] = self._power(control_points, states)
         else:
             terms["power"] = float("nan")  # not needed by the objective: not computed
+        total = float(sum(w * terms[k] for k, w in self.weights.items()))
 
-        total = sum(w * terms[k] for k, w in self.weights.items())
-
-        # Constraints: (n_dir,) leading when with_gradient after the move below.
-        pieces = []
-        for values in (outputs.obstacles, outputs.wall):
-            if values.size == 0:
-                continue
-            statistic = self.statistic(values)  # ([n_dir,] n_t, ...)
-            if with_gradient:
-                statistic = np.moveaxis(statistic, 0, -1)[1:]  # (n_t-1, ..., n_dir)
-                pieces.append(statistic.reshape(-1, self.n_x))
-            else:
-                pieces.append(statistic[1:].reshape(-1))
-        equalities = []
+        rows = [self._constraint_rows(v) for v in (obstacles, wall) if v.value.size]
         if self.settings.terminal == "mean":
-            final = self.coefficients(states[..., -1, :])[0]  # ([n_dir,] 2n)
-            target = np.concatenate([self.q_target, self.qd_target])
-            residual = final - target
-            equalities.append(np.moveaxis(residual, 0, -1) if with_gradient else residual)
-
-        def stack(parts: list[NDArray], width: int | None) -> NDArray:
-            if not parts:
-                return np.zeros((0, width)) if width else np.zeros(0)
-            return np.concatenate(parts, axis=0)
-
-        if with_gradient:
-            ineq = stack(pieces, self.n_x)
-            eq = stack(equalities, self.n_x)
-            evaluation = Evaluation(
-                terms=terms,
-                total=float(total),
-                inequality=ineq.real[:, 0] - self.settings.margin,
-                equality=eq.real[:, 0],
-                total_gradient=sum(w * grads[k] for k, w in self.weights.items()),
-                inequality_jacobian=ineq.imag / COMPLEX_STEP,
-                equality_jacobian=eq.imag / COMPLEX_STEP,
-                outputs=outputs,
-            )
+            equalities = [self._terminal_residual(states[:, -1])]
         else:
-            evaluation = Evaluation(
-                terms=terms,
-                total=float(total),
-                inequality=stack(pieces, None) - self.settings.margin,
-                equality=stack(equalities, None),
-                outputs=outputs,
-            )
+            equalities = []
+        inequality = np.concatenate([r.value for r in rows]) if rows else np.zeros(0)
+        equality = np.concatenate([e.value for e in equalities]) if equalities else np.zeros(0)
+        evaluation = Evaluation(
+            terms=terms,
+            total=total,
+            inequality=inequality - self.settings.margin,
+            equality=equality,
+            outputs=outputs,
+        )
+        if with_gradient:
+            evaluation.total_gradient = sum(w * grads[k] for k, w in self.weights.items())
+            evaluation.inequality_jacobian = _stack([r.tangent for r in rows], self.n_x)
+            evaluation.equality_jacobian = _stack([e.tangent for e in equalities], self.n_x)
         return evaluation
+
+
+def _stack(jacobians: list[NDArray], n_x: int) -> NDArray:
+    """Row blocks (m_i, n_x) stacked, (0, n_x) for none."""
+    return np.concatenate(jacobians, axis=0) if jacobians else np.zeros((0, n_x))

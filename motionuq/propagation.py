@@ -9,19 +9,23 @@ Derivatives with respect to the torque control points: the forward sensitivity e
 are integrated with the states, by the same Runge-Kutta steps, along all
 n_dir = n_ctrl * n_joints control-point directions at once (real arithmetic, vectorised
 over samples and directions). That is the exact derivative of the discrete trajectory.
-The algebraic outputs (kinematics, distances, and downstream the gPC statistics) are
-then differentiated by the complex step: states are handed on as value + i h tangent
-(h = 1e-30), so Im(output) / h is each output's derivative to rounding error and Re its
-value. No finite differences of an integrator anywhere.
+The algebraic outputs (kinematics, distances) are differentiated by the chain rule, also
+in real arithmetic, and handed on as real (value, tangent) pairs (`Dual`, direction axis
+last); downstream, the gPC statistics take their derivatives from the pairs in adjoint
+form (`motionuq.problem`). For other callers the same outputs are available in the
+complex-step form value + i h tangent (h = 1e-30, direction axis second), built on first
+access only. No finite differences of an integrator anywhere.
 
-Array layout, ensemble axis first: per-sample outputs are (n_s, n_t, k) for values and
-(n_s, n_dir, n_t, k) with directions.
+Array layout, ensemble axis first: per-sample outputs are (n_s, n_t, k) for values,
+(n_s, n_t, k, n_dir) for the tangents of a `Dual` and (n_s, n_dir, n_t, k) in the
+complex-step form.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 from functools import cached_property
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -36,20 +40,11 @@ from motionuq.model import ArmFamily
 COMPLEX_STEP = 1e-30
 
 
-@dataclass(frozen=True)
-class SampleOutputs:
-    """Outputs of every sample on the grid (complex with directions, see module docstring).
-
-    states: [q, qd] relative (n_s, [n_dir,] n_t, 2n) [rad, rad/s]; joints: positions of the
-    base, joints and tip (..., n_t, n+1, 2) [m]; tip (..., n_t, 2) [m]; wall: distances of
-    joints 1..n to the wall (..., n_t, n) [m]; obstacles: link-circle signed distances
-    (..., n_t, n, n_obs) [m].
-    """
+class _OutputViews:
+    """The tip, q and qd of outputs that have `states` and `joints` (see SampleOutputs)."""
 
     states: NDArray
     joints: NDArray
-    wall: NDArray
-    obstacles: NDArray
 
     @property
     def tip(self) -> NDArray:
@@ -66,6 +61,86 @@ class SampleOutputs:
     @property
     def qd(self) -> NDArray:
         return self.states[..., self.n_joints :]
+
+
+@dataclass(frozen=True)
+class SampleOutputs(_OutputViews):
+    """Outputs of every sample on the grid (complex with directions, see module docstring).
+
+    states: [q, qd] relative (n_s, [n_dir,] n_t, 2n) [rad, rad/s]; joints: positions of the
+    base, joints and tip (..., n_t, n+1, 2) [m]; tip (..., n_t, 2) [m]; wall: distances of
+    joints 1..n to the wall (..., n_t, n) [m]; obstacles: link-circle signed distances
+    (..., n_t, n, n_obs) [m].
+    """
+
+    states: NDArray
+    joints: NDArray
+    wall: NDArray
+    obstacles: NDArray
+
+
+@dataclass(frozen=True)
+class Dual:
+    """An output and its derivatives along the n_dir control-point directions.
+
+    value: per-sample (n_s, n_t, ...) or any other shape (a statistic: (n_t, ...));
+    tangent: the value's shape plus a last axis (..., n_dir) with d value / d P_d =
+    tangent[..., d] (d = c * n_joints + j, row-major over P), or None for a value alone.
+    """
+
+    value: NDArray
+    tangent: NDArray | None = None
+
+    def __getitem__(self, index: Any) -> Dual:
+        """The same entries of value and tangent (index over the value's axes)."""
+        index = index if isinstance(index, tuple) else (index,)
+        if self.tangent is None:
+            return Dual(self.value[index])
+        return Dual(self.value[index], self.tangent[(*index, slice(None))])
+
+    def complex_step(self) -> NDArray:
+        """The per-sample pair as value + i h tangent (h = COMPLEX_STEP) with the direction
+        axis second, (n_s, n_dir, n_t, ...)."""
+        combined = np.moveaxis(self.tangent, -1, 1) * (1j * COMPLEX_STEP)
+        combined += self.value[:, None]
+        return combined
+
+
+@dataclass(frozen=True)
+class SampleTangents(_OutputViews):
+    """Outputs of every sample on the grid with their tangents, as real `Dual` pairs.
+
+    states_dual, joints_dual, wall_dual, obstacles_dual: the fields of `SampleOutputs`
+    (same units and value shapes) with tangents (..., n_dir). The attributes of
+    `SampleOutputs` with directions (`states`, `joints`, `wall`, `obstacles`: complex-step
+    form, direction axis second) are built from the pairs on first access only.
+    """
+
+    states_dual: Dual
+    joints_dual: Dual
+    wall_dual: Dual
+    obstacles_dual: Dual
+
+    @property
+    def tip_dual(self) -> Dual:
+        """Tip positions (n_s, n_t, 2) [m] with tangents."""
+        return self.joints_dual[..., -1, :]
+
+    @cached_property
+    def states(self) -> NDArray:
+        return self.states_dual.complex_step()
+
+    @cached_property
+    def joints(self) -> NDArray:
+        return self.joints_dual.complex_step()
+
+    @cached_property
+    def wall(self) -> NDArray:
+        return self.wall_dual.complex_step()
+
+    @cached_property
+    def obstacles(self) -> NDArray:
+        return self.obstacles_dual.complex_step()
 
 
 class Propagator:
@@ -111,11 +186,14 @@ class Propagator:
     def n_joints(self) -> int:
         return self.family.n_joints
 
-    def outputs(self, control_points: NDArray, with_directions: bool = False) -> SampleOutputs:
+    def outputs(
+        self, control_points: NDArray, with_directions: bool = False
+    ) -> SampleOutputs | SampleTangents:
         """Every sample's outputs for the plan P (n_ctrl, n_joints).
 
-        with_directions: complex-step copies, one per control-point component (row-major
-        over P), so that d(output)/dP_d = Im(output[:, d]) / COMPLEX_STEP.
+        with_directions: a `SampleTangents`, the outputs with their derivatives along every
+        control-point component (row-major over P) as real pairs, and in the complex-step
+        form d(output)/dP_d = Im(output[:, d]) / COMPLEX_STEP on access.
         """
         control_points = np.asarray(control_points, dtype=float)
         n = self.n_joints
@@ -134,14 +212,15 @@ class Propagator:
             # (n_t, n_s, 2n, 1) -> (n_s, n_t, 2n)
             states = np.moveaxis(PlanarArm.to_relative(absolute[..., 0]), 1, 0)
             return self._derived(states, with_directions=False)
-        # (n_t, n_s, 2n, 1 + n_dir) -> (n_s, n_t, 2n, 1 + n_dir)
+        # (n_t, n_s, 2n, 1 + n_dir) -> (n_s, n_t, 2n, 1 + n_dir); [phi, phidot] -> [q, qd]
+        # is linear, the same map for the values and the tangents.
         absolute = np.moveaxis(absolute, 1, 0)
-        relative = np.einsum("ab,stbd->stad", self._to_relative, absolute)
+        relative = np.swapaxes(PlanarArm.to_relative(np.swapaxes(absolute, -1, -2)), -1, -2)
         return self._derived_with_tangents(absolute, relative)
 
-    def _derived_with_tangents(self, absolute: NDArray, relative: NDArray) -> SampleOutputs:
-        """Outputs and their tangents by the chain rule in real arithmetic, handed on in the
-        complex representation value + i h tangent with the direction axis second.
+    def _derived_with_tangents(self, absolute: NDArray, relative: NDArray) -> SampleTangents:
+        """Outputs and their tangents by the chain rule in real arithmetic, handed on as
+        real (value, tangent) pairs with the direction axis last.
 
         absolute, relative: (n_s, n_t, 2n, 1 + n_dir) states [phi, phidot] and [q, qd],
         column 0 the value, the others the tangents.
@@ -152,14 +231,18 @@ class Propagator:
         phi, dphi = absolute[:, :, :n, 0], absolute[:, :, :n, 1:]
         cos, sin = np.cos(phi)[..., None], np.sin(phi)[..., None]
         # Joint positions p_i = sum_{k<i} l_k e(phi_k): values (n_s, n_t, n+1, 2) and
-        # tangents dp_i = sum_{k<i} l_k e_perp(phi_k) dphi_k, (n_s, n_t, n+1, 2, n_dir).
+        # tangents dp_i = sum_{k<i} l_k e_perp(phi_k) dphi_k, (n_s, n_t, n+1, 2, n_dir),
+        # the tangents accumulated link by link in place (no per-link temporaries).
         steps = np.concatenate([lengths * cos, lengths * sin], axis=-1)
-        dsteps = np.stack([-lengths * sin * dphi, lengths * cos * dphi], axis=-2)
         joints = np.zeros((*steps.shape[:2], n + 1, 2))
         joints[:, :, 1:] = np.cumsum(steps, axis=2)
-        djoints = np.zeros((*dsteps.shape[:2], n + 1, *dsteps.shape[3:]))
-        djoints[:, :, 1:] = np.cumsum(dsteps, axis=2)
-        outputs = {"joints": (joints, djoints)}
+        djoints = np.empty((*steps.shape[:2], n + 1, 2, dphi.shape[-1]))
+        djoints[:, :, 0] = 0.0
+        for k in range(n):
+            length, along = lengths[:, :, k], dphi[:, :, k]  # (n_s, 1, 1), (n_s, n_t, n_dir)
+            np.add(djoints[:, :, k, 0], -length * sin[:, :, k] * along, out=djoints[:, :, k + 1, 0])
+            np.add(djoints[:, :, k, 1], length * cos[:, :, k] * along, out=djoints[:, :, k + 1, 1])
+        outputs = {"joints_dual": Dual(joints, djoints)}
         if env.has_wall:
             normal = env.wall_normal
             wall = env.wall_distances(joints)
@@ -167,7 +250,7 @@ class Propagator:
         else:
             wall = np.zeros((*joints.shape[:2], 0))
             dwall = np.zeros((*joints.shape[:2], 0, djoints.shape[-1]))
-        outputs["wall"] = (wall, dwall)
+        outputs["wall_dual"] = Dual(wall, dwall)
         # Link-circle distance d = |gap| - r with gap = c - a - s (b - a) and the clamped
         # projection s: the derivative is dd = -nhat . ((1 - s) da + s db) (the s-term
         # drops out: gap is orthogonal to b - a wherever s is not clamped).
@@ -181,15 +264,9 @@ class Propagator:
         unit = gap / distance[..., None]
         d_start = np.einsum("stjox,stjxd->stjod", unit * (1.0 - s[..., None]), djoints[:, :, :-1])
         d_end = np.einsum("stjox,stjxd->stjod", unit * s[..., None], djoints[:, :, 1:])
-        outputs["obstacles"] = (distance - env.radii, -(d_start + d_end))
-        outputs["states"] = (relative[..., 0], relative[..., 1:])
-
-        def complex_form(value: NDArray, tangent: NDArray) -> NDArray:
-            combined = np.moveaxis(tangent, -1, 1) * (1j * COMPLEX_STEP)
-            combined += value[:, None]
-            return combined
-
-        return SampleOutputs(**{k: complex_form(*v) for k, v in outputs.items()})
+        outputs["obstacles_dual"] = Dual(distance - env.radii, -(d_start + d_end))
+        outputs["states_dual"] = Dual(relative[..., 0], relative[..., 1:])
+        return SampleTangents(**outputs)
 
     def _with_parameters(self, error: SimulationError) -> SimulationError:
         """The same error, naming the uncertain parameter values of the failing sample."""
@@ -219,13 +296,6 @@ class Propagator:
         """R (n, n): Q = R tau, Q_k = tau_k - tau_(k+1)."""
         n = self.n_joints
         return np.eye(n) - np.eye(n, k=1)
-
-    @cached_property
-    def _to_relative(self) -> NDArray:
-        """(2n, 2n) block-diagonal map [phi, phidot] -> [q, qd] (first differences)."""
-        n = self.n_joints
-        difference = np.eye(n) - np.eye(n, k=-1)
-        return np.kron(np.eye(2), difference)
 
     def _derived(self, states: NDArray, with_directions: bool) -> SampleOutputs:
         n = self.n_joints

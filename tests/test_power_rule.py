@@ -14,6 +14,7 @@ import pytest
 from tests_support import PAPER
 
 from motionuq import pipeline, problem
+from motionuq.propagation import Dual
 from motionuq.spec import load_problem_text
 from motionuq.uq.collocation import sobol_standard_points
 
@@ -66,7 +67,7 @@ def test_capped_power_rule_is_an_accurate_expectation(monkeypatch: pytest.Monkey
     def power_with(points: np.ndarray | None) -> float:
         vars(planning).pop("_power_rule", None)
         planning._power_points = points
-        return planning._power(plan, states, with_gradient=False)[0]
+        return planning._power(plan, Dual(states))[0]
 
     capped = power_with(None)
     _, weights = planning._power_rule
