@@ -30,12 +30,13 @@ from numpy.typing import NDArray
 
 from motionuq.kinematics import tip_position
 from motionuq.montecarlo import sample_parameters, true_trajectories
+from motionuq.parallel import Runner
 from motionuq.pipeline import Built, joint_distribution, torque_bounds
 
 FINE_FACTOR = 10
 TOLERANCE = 1e-4  # [m] a violation beyond this counts as "broken by more than 0.1 mm"
 SUPPORT_GRID_TOTAL = 400  # about this many support-grid systems in all
-CHUNK = 1000
+CHUNK = 250  # systems integrated together; fixed, so results do not depend on workers
 
 
 def support_grid(built: Built) -> NDArray:
@@ -88,8 +89,34 @@ def _share(mask: NDArray) -> float:
     return float(np.mean(mask)) if mask.size else float("nan")
 
 
-def certify(built: Built, control_points: NDArray, n_samples: int = 2000, seed: int = 0) -> dict:
-    """Certification summary (see the module docstring) as a flat dict of numbers."""
+def _check_chunk(task: tuple) -> tuple[NDArray, NDArray]:
+    """Largest constraint violation [m] (m,) (-inf: no geometric constraint) and terminal
+    tip (m, 2) [m] of the systems theta (m, n_p) of one chunk (a picklable task)."""
+    built, control_points, theta, fine = task
+    env = built.environment
+    _, joints = true_trajectories(built, control_points, theta, fine)
+    violations = []
+    if env.has_wall:
+        violations.append(-env.wall_distances(joints).reshape(len(theta), -1))
+    if env.n_obstacles:
+        violations.append(-env.obstacle_distances(joints).reshape(len(theta), -1))
+    worst = (
+        np.max(np.concatenate(violations, axis=1), axis=1)
+        if violations
+        else np.full(len(theta), -np.inf)
+    )
+    return worst, joints[:, -1, -1, :]
+
+
+def certify(
+    built: Built,
+    control_points: NDArray,
+    n_samples: int = 2000,
+    seed: int = 0,
+    runner: Runner | None = None,
+) -> dict:
+    """Certification summary (see the module docstring) as a flat dict of numbers; the
+    chunks of CHUNK systems run on `runner`'s workers (default: in this process)."""
     control_points = np.asarray(control_points, dtype=float)
     problem = built.problem
     fine = np.linspace(0.0, problem.task.duration, FINE_FACTOR * (problem.task.time_points - 1) + 1)
@@ -102,21 +129,13 @@ def certify(built: Built, control_points: NDArray, n_samples: int = 2000, seed: 
         theta = np.empty((1, 0))
         random_theta = theta
         grid_theta = np.empty((0, 0))
-    env = built.environment
-    worst = np.full(len(theta), -np.inf)  # largest violation per system [m]
-    tip_final = np.empty((len(theta), 2))
-    for start in range(0, len(theta), CHUNK):
-        chunk = theta[start : start + CHUNK]
-        _, joints = true_trajectories(built, control_points, chunk, fine)
-        tip_final[start : start + len(chunk)] = joints[:, -1, -1, :]
-        violations = []
-        if env.has_wall:
-            violations.append(-env.wall_distances(joints).reshape(len(chunk), -1))
-        if env.n_obstacles:
-            violations.append(-env.obstacle_distances(joints).reshape(len(chunk), -1))
-        if violations:
-            stacked = np.concatenate(violations, axis=1)
-            worst[start : start + len(chunk)] = np.max(stacked, axis=1)
+    # Chunks are cut before dispatch, of a fixed size, and put back in order: the numbers
+    # do not depend on the number of workers or the backend.
+    chunks = [theta[start : start + CHUNK] for start in range(0, len(theta), CHUNK)]
+    tasks = [(built, control_points, chunk, fine) for chunk in chunks]
+    parts = (runner or Runner(1)).map(_check_chunk, tasks)
+    worst = np.concatenate([part[0] for part in parts])
+    tip_final = np.concatenate([part[1] for part in parts])
     spline = built.torque.spline(control_points)
     torque = spline(fine)
     low, high = torque_bounds(problem)

@@ -173,6 +173,7 @@ def simulate(
     override: Overrides = None,
     workers: Workers = 1,
     backend: Backend = "loky",
+    scheduler: Scheduler = None,
     no_figures: NoFigures = False,
     quiet: Quiet = False,
     as_json: AsJson = False,
@@ -190,6 +191,7 @@ def simulate(
             progress=lambda d, t: progress.count(d, t, "Monte Carlo samples"),
             workers=workers,
             backend=backend,
+            scheduler=scheduler,
         )
         progress.done()
         record = output.record
@@ -255,11 +257,14 @@ def certify(
     seed: Annotated[
         int | None, typer.Option("--seed", help="Seed (default: the problem's).")
     ] = None,
+    workers: Workers = 1,
+    backend: Backend = "loky",
+    scheduler: Scheduler = None,
     as_json: AsJson = False,
 ) -> None:
     """Replay a solved plan through the true dynamics over the whole input support."""
     with _exit_codes():
-        summary = workflows.certify_result(result, samples, seed)
+        summary = workflows.certify_result(result, samples, seed, workers, backend, scheduler)
         if as_json:
             _echo_json(summary)
         else:

@@ -72,6 +72,7 @@ def simulate(
     progress: Callable[[int, int], None] | None = None,
     workers: int = 1,
     backend: str = "loky",
+    scheduler: str | None = None,
 ) -> CommandOutput:
     """Propagate one plan (`plan_path`, else `controls.initial`, else the default guess)."""
     problem = load_problem(problem_path, overrides)
@@ -88,7 +89,7 @@ def simulate(
     )
     record = plan_record(built, control_points, "simulated", f"propagated plan: {source}")
     if monte_carlo_samples:
-        with Runner(workers, backend) as runner:
+        with Runner(workers, backend, scheduler) as runner:
             mc = monte_carlo(
                 built,
                 control_points,
@@ -135,17 +136,30 @@ def solve(
     return CommandOutput(record, path, written, ok=result.status == "converged")
 
 
-def certify_result(result_path: Path, samples: int = 2000, seed: int | None = None) -> dict:
-    """Certify a solved plan on the true dynamics and store the result in the file."""
+def certify_result(
+    result_path: Path,
+    samples: int = 2000,
+    seed: int | None = None,
+    workers: int = 1,
+    backend: str = "loky",
+    scheduler: str | None = None,
+) -> dict:
+    """Certify a solved plan on the true dynamics (chunks of systems on `workers` of
+    `backend`: the same numbers for any choice) and store the result in the file."""
     record = storage.read_plan(result_path)
     try:
         problem = load_problem_text(record.problem_yaml, source=f"{result_path}:problem_yaml")
     except SpecError as error:
         raise ResultFileError(f"{result_path}: its stored problem is not valid: {error}") from None
     built = build(problem)
-    result = certify(
-        built, record.control_points, samples, seed=problem.numerics.seed if seed is None else seed
-    )
+    with Runner(workers, backend, scheduler) as runner:
+        result = certify(
+            built,
+            record.control_points,
+            samples,
+            seed=problem.numerics.seed if seed is None else seed,
+            runner=runner,
+        )
     storage.update_sections(result_path, {"certify": result})
     return result
 

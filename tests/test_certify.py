@@ -139,3 +139,19 @@ def test_stored_read_back_and_old_files_still_shown(control_points, tmp_path):
         assert shown.exit_code == EXIT_OK, shown.output
     assert "share breaking a constraint" in runner.invoke(cli.app, ["show", str(old)]).stdout
     assert "not recorded (older file" in runner.invoke(cli.app, ["show", str(old)]).stdout
+
+
+def test_certify_on_two_workers_gives_the_same_numbers(control_points):
+    """Chunks of CHUNK systems are cut before dispatch and put back in order, so two loky
+    workers (and any backend) give the numbers of one process, bit for bit."""
+    from motionuq.certify import CHUNK
+    from motionuq.parallel import Runner
+
+    built = build(load_problem(PAPER, overrides=(*SMALL, NORMAL_PAYLOAD)))
+    assert SAMPLES > 2 * CHUNK  # several chunks, so the two workers share the work
+    serial = certify(built, control_points, SAMPLES, seed=7)
+    with Runner(2, "loky") as runner:
+        parallel = certify(built, control_points, SAMPLES, seed=7, runner=runner)
+    assert serial.keys() == parallel.keys()
+    for key, value in serial.items():
+        np.testing.assert_array_equal(np.asarray(parallel[key]), np.asarray(value), err_msg=key)
