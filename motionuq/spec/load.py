@@ -186,6 +186,9 @@ class _Validator:
                 value = parse_number(raw)
             except SpecError as error:
                 raise self.error(path, error.message) from None
+        if math.isfinite(value) and abs(value) > model.MAX_MAGNITUDE:
+            raise self.error(path, f"must be at most {model.MAX_MAGNITUDE:g} in magnitude, "
+                                   f"found {_fmt(value)}")
         self.bounds(path, value, gt=gt, ge=ge, lt=lt, le=le, what=what)
         return value
 
@@ -375,8 +378,8 @@ class _Validator:
 
     def link(self, path: KeyPath, raw: Any) -> Link:
         raw = self.mapping(path, raw, LINK_KEYS, ("length", "mass"), null_is_empty=False)
-        length = self.attempt(self.number, (*path, "length"), raw["length"], gt=0.0,
-                              what="link length [m]")
+        length = self.attempt(self.number, (*path, "length"), raw["length"],
+                              ge=model.MIN_LINK_LENGTH, what="link length [m]")
         mass = self.attempt(self.number, (*path, "mass"), raw["mass"], gt=0.0,
                             what="link mass [kg]")
         com = self.optional(raw, "com", None, self.number, path, ge=0.0,
@@ -723,6 +726,8 @@ class _Validator:
             name = str(link_field)
             if link_field == "com" and index is not None:
                 low, high, text = 0.0, system.links[index].length, "outside [0, length]"
+            elif link_field == "length":
+                low, high, text = model.MIN_LINK_LENGTH, math.inf, f"< {model.MIN_LINK_LENGTH:g} m"
             else:
                 low, high, text = 0.0, math.inf, "<= 0"
         elif head in ("payload_mass", "gravity", "joint_damping"):
@@ -822,7 +827,10 @@ class _Failed(SpecError):
 def _segment_distance(point: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:
     """Distance [m] from ``point`` to the segment a-b (a != b)."""
     direction = b - a
-    t = float(np.clip(np.dot(point - a, direction) / np.dot(direction, direction), 0.0, 1.0))
+    squared = float(np.dot(direction, direction))
+    if squared == 0.0:  # a point (cannot happen for links >= MIN_LINK_LENGTH; kept safe)
+        return float(np.linalg.norm(a - point))
+    t = float(np.clip(np.dot(point - a, direction) / squared, 0.0, 1.0))
     return float(np.linalg.norm(a + t * direction - point))
 
 

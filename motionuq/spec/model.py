@@ -56,6 +56,11 @@ MAX_PROPAGATION_ELEMENTS = 200_000_000
 propagation's state samples and coefficients, about 1.6 GB in float64."""
 NONPHYSICAL_PROBABILITY = 1e-9
 """Largest accepted probability that an uncertain parameter takes a non-physical value."""
+MAX_MAGNITUDE = 1e12
+"""Largest accepted |number| of a problem file (m, kg, s, N m, ...): beyond it products such
+as the inertia m l^2 / 12 overflow or lose every digit; no manipulator is that large."""
+MIN_LINK_LENGTH = 1e-6
+"""Shortest accepted link length [m] (a micron): shorter links make the kinematics 0/0."""
 
 
 def _zeros(n: int) -> tuple[float, ...]:

@@ -1,5 +1,5 @@
 # a negative link length
-# expect: system\.links\.1\.length: must be > 0 \(link length \[m\]\), found -1
+# expect: system\.links\.1\.length: must be >= 1e-06 \(link length \[m\]\), found -1
 # line: 9
 name: bad-example
 system:
