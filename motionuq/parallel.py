@@ -15,6 +15,7 @@ happened; batches and sweeps add what is saved and that a rerun finishes the res
 
 from __future__ import annotations
 
+import concurrent.futures
 import contextlib
 import re
 import sys
@@ -72,11 +73,6 @@ def _worker_deaths() -> Iterator[None]:
         raise BrokenRunError(_describe_worker_death(error)) from None
 
 
-def _indexed(function: Callable[[Any], Any], index: int, item: Any) -> tuple[int, Any]:
-    """`function(item)` tagged with the item's index (runs in the worker)."""
-    return index, function(item)
-
-
 class Runner:
     """Maps functions over items with `n_workers` workers of `backend`."""
 
@@ -122,20 +118,69 @@ class Runner:
         self, function: Callable[[Any], Any], items: Iterable[Any]
     ) -> Iterator[tuple[int, Any]]:
         """(index, result) pairs as each item finishes, in any order: a finished result is
-        handed over at once, even if an earlier item is still running (or its worker dies).
+        handed over at once, even if an earlier item is still running. If a worker dies,
+        every item finished by then is still handed over (also one that finished while the
+        caller was busy with an earlier result), then `BrokenRunError` is raised.
+
+        Futures, not joblib's unordered generator: that one stops handing over finished
+        items once another has failed, so a result finished while the caller was saving
+        the previous one would be lost.
         """
         items = list(items)
         if self.backend == "serial" or (len(items) <= 1 and self.backend != "dask"):
             for index, item in enumerate(items):
                 yield index, function(item)
             return
-        import joblib
+        futures, completed, cancel = self._submit(function, items)
+        order = {id(future): index for index, future in enumerate(futures)}
+        handed: set[int] = set()
+        try:
+            with _worker_deaths():
+                for future in completed:
+                    error = future.exception()
+                    if error is None:
+                        handed.add(id(future))
+                        yield order[id(future)], future.result()
+                        continue
+                    if not _is_worker_death(error):
+                        raise error
+                    # Hand over everything else that finished, then report the break.
+                    for other in futures:
+                        finished = other.done() and not other.cancelled()
+                        if id(other) not in handed and finished and other.exception() is None:
+                            handed.add(id(other))
+                            yield order[id(other)], other.result()
+                    raise BrokenRunError(_describe_worker_death(error)) from None
+        finally:
+            cancel()
 
-        with self._backend(), _worker_deaths():
-            yield from joblib.Parallel(n_jobs=self.n_workers, return_as="generator_unordered")(
-                joblib.delayed(_indexed)(function, index, item)
-                for index, item in enumerate(items)
-            )
+    def _submit(
+        self, function: Callable[[Any], Any], items: list[Any]
+    ) -> tuple[list[Any], Iterator[Any], Callable[[], None]]:
+        """Submit every item; return the futures, an iterator over them as they complete,
+        and a function cancelling what has not started."""
+        if self.backend == "dask":
+            from dask.distributed import as_completed
+
+            client = self._dask_client()
+            futures = [client.submit(function, item, pure=False) for item in items]
+            return futures, iter(as_completed(futures)), lambda: client.cancel(futures)
+        if self.backend == "threading":
+            executor = concurrent.futures.ThreadPoolExecutor(self.n_workers)
+        else:
+            from joblib.executor import get_memmapping_executor
+
+            # joblib's own reusable loky executor (the one joblib.Parallel reuses too).
+            executor = get_memmapping_executor(self.n_workers)
+        futures = [executor.submit(function, item) for item in items]
+
+        def cancel() -> None:
+            for future in futures:
+                future.cancel()
+            if self.backend == "threading":
+                executor.shutdown(wait=True)
+
+        return futures, concurrent.futures.as_completed(futures), cancel
 
     @contextlib.contextmanager
     def _backend(self) -> Iterator[None]:

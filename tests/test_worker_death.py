@@ -174,3 +174,28 @@ def test_runner_hands_over_finished_results_then_reports_the_death(tmp_path: Pat
     assert received == [(1, 1)]
     with Runner(2, "loky") as runner:  # a new pool works again
         assert sorted(runner.imap_unordered(abs, [-1, -2, -3])) == [(0, 1), (1, 2), (2, 3)]
+
+
+def _finish_after(item: tuple[int, float]) -> int:
+    """Item `index` finishes after `delay` s; index 2 then dies as a lost worker would."""
+    import concurrent.futures
+
+    index, delay = item
+    time.sleep(delay)
+    if index == 2:
+        raise concurrent.futures.BrokenExecutor("simulated lost worker")
+    return index
+
+
+@pytest.mark.parametrize("backend", ["threading", "loky"])
+def test_a_result_finished_while_the_caller_is_busy_is_not_lost(backend: str) -> None:
+    """Item 1 finishes while the caller is still busy with item 0's result (saving it,
+    drawing figures); then item 2's worker dies. Item 1 must still be handed over before
+    the break is reported (joblib's unordered generator dropped it)."""
+    received = []
+    items = [(0, 0.0), (1, 0.2), (2, 0.4)]
+    with Runner(3, backend) as runner, pytest.raises(BrokenRunError, match="lost worker"):
+        for index, value in runner.imap_unordered(_finish_after, items):
+            received.append((index, value))
+            time.sleep(1.0)  # busy: items 1 and 2 finish meanwhile
+    assert sorted(received) == [(0, 0), (1, 1)]

@@ -187,8 +187,9 @@ class _Validator:
             except SpecError as error:
                 raise self.error(path, error.message) from None
         if math.isfinite(value) and abs(value) > model.MAX_MAGNITUDE:
+            hint = "; write .inf for no limit" if allow_inf else ""
             raise self.error(path, f"must be at most {model.MAX_MAGNITUDE:g} in magnitude, "
-                                   f"found {_fmt(value)}")
+                                   f"found {_fmt(value)}{hint}")
         self.bounds(path, value, gt=gt, ge=ge, lt=lt, le=le, what=what)
         return value
 
@@ -388,6 +389,10 @@ class _Validator:
                                 what="inertia about the centre of mass [kg m^2]")
         if self.failed(length, mass, com, inertia):
             raise _Failed
+        if inertia is None and mass * length**2 / 12.0 > model.MAX_MAGNITUDE:
+            raise self.error((*path, "mass"), f"the derived inertia m l^2 / 12 = "
+                             f"{_fmt(mass * length**2 / 12.0)} kg m^2 would exceed "
+                             f"{model.MAX_MAGNITUDE:g}; give a smaller mass or length")
         if com is not None and com > length:
             raise self.error((*path, "com"), f"must be <= the link length {_fmt(length)} m "
                                               f"(centre of mass on the link), found {_fmt(com)}")
