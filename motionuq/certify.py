@@ -39,6 +39,16 @@ SUPPORT_GRID_TOTAL = 400  # about this many support-grid systems in all
 CHUNK = 250  # systems integrated together; fixed, so results do not depend on workers
 
 
+def torque_rounding(low: NDArray, high: NDArray) -> float:
+    """Torque overshoot [N m] below which a plan respects its limits: control points are
+    clipped to the limits, so the spline (a convex combination of them) can pass a limit
+    by rounding only (~1e-14 N m measured on the paper's +-10 N m); 1e-9 of the largest
+    finite limit (at least 1e-9 N m) separates that from a real overshoot."""
+    limits = np.abs(np.concatenate([np.ravel(low), np.ravel(high)]))
+    finite = limits[np.isfinite(limits)]
+    return 1e-9 * max(1.0, float(np.max(finite)) if finite.size else 1.0)
+
+
 def support_grid(built: Built) -> NDArray:
     """Physical parameter samples (m, n_p): an even grid over the support (corners included)."""
     joint = joint_distribution(built.problem)
@@ -140,7 +150,7 @@ def certify(
     torque = spline(fine)
     low, high = torque_bounds(problem)
     torque_violation = float(np.max(np.maximum(torque - high, low - torque)))
-    if torque_violation > 0:
+    if torque_violation > torque_rounding(low, high):
         worst = np.maximum(worst, torque_violation)
     tip_target = tip_position(np.array(problem.task.qf, dtype=float), built.family.lengths)
     error = tip_target - tip_final

@@ -155,3 +155,24 @@ def test_certify_on_two_workers_gives_the_same_numbers(control_points):
     assert serial.keys() == parallel.keys()
     for key, value in serial.items():
         np.testing.assert_array_equal(np.asarray(parallel[key]), np.asarray(value), err_msg=key)
+
+
+def test_torque_rounding_is_not_a_broken_constraint():
+    """The spline torque may pass a limit by rounding only (control points are clipped to
+    the limits): an overshoot of 1e-13 N m must not count as breaking, one of 1e-3 must
+    (every system then breaks). Before, a 1e-14 overshoot made every system of the
+    paper's terminal-variance design 'break' (share 1 against 0.23 geometric)."""
+    from motionuq.pipeline import torque_bounds
+
+    built = build(load_problem(PAPER.with_name("deterministic.yaml")))
+    optimum = plan(built).result.control_points
+    high = torque_bounds(built.problem)[1]
+    # The effort optimum ends on joint 1's limit; a clamped spline's end value is its last
+    # control point, so a bump of that point is an overshoot of exactly that size at t_f.
+    assert optimum[-1, 1] == high[1]
+    for overshoot, broken in ((1e-13, 0.0), (1e-3, 1.0)):
+        bumped = optimum.copy()
+        bumped[-1, 1] += overshoot
+        result = certify(built, bumped, 10, seed=0)
+        assert result["torque_violation"] > 0
+        assert result["share_violating"] == broken, overshoot
