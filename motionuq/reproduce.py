@@ -77,9 +77,22 @@ def _evaluation_times() -> dict:
     return out
 
 
+def _warm_kernel() -> float:
+    """Seconds to compile the numba kernel (or load it from its disk cache) by one value
+    and gradient evaluation, so that no solve time below includes it."""
+    built = build(load_problem(CONFIGS / "uncertain-effort.yaml"))
+    from motionuq.pipeline import initial_plan
+
+    start = time.perf_counter()
+    planning_problem(built).evaluate(initial_plan(built), True)
+    return time.perf_counter() - start
+
+
 def run(out_dir: Path, workers: int = 2, setup_seconds: float | None = None) -> Path:
     started = time.perf_counter()
     out_dir.mkdir(parents=True, exist_ok=True)
+    _say("compiling the kernel (or loading it from the cache) ...")
+    kernel_seconds = _warm_kernel()
     records = {}
     for design in DESIGNS:
         _say(f"solving {design} ...")
@@ -109,7 +122,10 @@ def run(out_dir: Path, workers: int = 2, setup_seconds: float | None = None) -> 
                 )
             sections["monte_carlo"] = compare(record, mc)
         _say(f"certifying {design} ...")
-        sections["certify"] = certify(built, record.control_points, CERTIFY_SAMPLES, seed=2)
+        with Runner(workers) as runner:
+            sections["certify"] = certify(
+                built, record.control_points, CERTIFY_SAMPLES, seed=2, runner=runner
+            )
         storage.update_sections(path, sections)
         checks[design] = sections
     _say(f"Pareto sweep ({SWEEP_POINTS} points, {workers} workers) ...")
@@ -124,7 +140,8 @@ def run(out_dir: Path, workers: int = 2, setup_seconds: float | None = None) -> 
     evaluation = _evaluation_times()
     compute_seconds = time.perf_counter() - started
     text = summary_markdown(
-        records, checks, pareto, evaluation, sweep_seconds, compute_seconds, setup_seconds, workers
+        records, checks, pareto, evaluation, sweep_seconds, compute_seconds, setup_seconds, workers,
+        kernel_seconds,
     )
     summary = out_dir / "summary.md"
     temporary = summary.with_name(f".summary.md.tmp-{os.getpid()}")
@@ -172,6 +189,7 @@ def summary_markdown(
     compute_seconds,
     setup_seconds,
     workers,
+    kernel_seconds: float | None = None,
 ) -> str:
     det, unc, var = (records[d] for d in DESIGNS)
     effort = {d: records[d].objective["effort"] for d in DESIGNS}
@@ -185,7 +203,13 @@ def summary_markdown(
         f"- machine: {platform.platform()}, {os.cpu_count()} cores ({platform.processor() or 'cpu'})",
         f"- paper: {PAPER_MACHINE}",
         f"- environment set-up: {_f(setup_seconds, 3) + ' s' if setup_seconds is not None else 'not measured (already set up)'}; "
-        f"computing part of this run: {_f(compute_seconds, 3)} s",
+        f"computing part of this run: {_f(compute_seconds, 3)} s"
+        + (
+            f", of which {_f(kernel_seconds, 2)} s compiling the kernel or loading it from "
+            "its cache (first, excluded from every solve time below)"
+            if kernel_seconds is not None
+            else ""
+        ),
         "",
         "## What the paper leaves open, and what we chose",
         "",
