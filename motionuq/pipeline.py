@@ -229,6 +229,19 @@ def default_initial_guess(built: Built) -> NDArray:
     """Control points (n_ctrl, n): the nominal inverse-dynamics torque of a smooth
     rest-to-rest joint path from q0 to qf (quintic, zero end accelerations), least-squares
     fitted onto the spline and clipped to the torque limits."""
+    return np.clip(inverse_dynamics_fit(built), *torque_bounds(built.problem))
+
+
+def default_guess_saturates(built: Built) -> bool:
+    """Whether `default_initial_guess` had to clip: the rest-to-rest path needs more torque
+    than the limits allow, so the guess is no longer the inverse dynamics of any path."""
+    low, high = torque_bounds(built.problem)
+    fit = inverse_dynamics_fit(built)
+    return bool(np.any(fit > high) or np.any(fit < low))
+
+
+def inverse_dynamics_fit(built: Built) -> NDArray:
+    """Unclipped control points (n_ctrl, n) of `default_initial_guess`."""
     problem = built.problem
     task = problem.task
     family = built.family
@@ -241,9 +254,7 @@ def default_initial_guess(built: Built) -> NDArray:
         path.derivative()(times)[:, None, :],
         path.derivative(2)(times)[:, None, :],
     )[:, 0, :]
-    control_points = built.torque.fit(times, tau)
-    low, high = torque_bounds(problem)
-    return np.clip(control_points, low, high)
+    return built.torque.fit(times, tau)
 
 
 def initial_plan(built: Built) -> NDArray:

@@ -3,7 +3,9 @@
 Starts (`solver.starts: K` takes the first K; the problem is non-convex):
 1. `controls.initial` if given, else the default guess of `pipeline.default_initial_guess`
    (nominal inverse-dynamics torque of a smooth rest-to-rest path, fitted and clipped);
-2. zero torque;
+2. zero torque (first, before 1, when the default guess had to be clipped: it is then the
+   inverse dynamics of no path; measured on the paper problem, SLSQP ends infeasible from
+   it after 0.36 s, while zero torque converges in 0.19 s to the same optimum);
 3. the hold-pose torque (the nominal gravity torque at q0, constant in time);
 4. two via-point paths (elbows flexed one way, then the other, at mid-time) whose
    inverse-dynamics torques are fitted and clipped, meant to pass obstacles on either side;
@@ -40,6 +42,7 @@ from motionuq.certify import TOLERANCE, certify
 from motionuq.dynamics.arm import PlanarArm
 from motionuq.pipeline import (
     Built,
+    default_guess_saturates,
     default_initial_guess,
     initial_plan,
     planning_problem,
@@ -83,6 +86,9 @@ def start_candidates(built: Built) -> list[tuple[str, NDArray]]:
     candidates.append(("hold-pose", np.clip(np.tile(hold, (n_ctrl, 1)), low, high)))
     if problem.controls.initial is not None:
         candidates.insert(1, ("inverse-dynamics", default_initial_guess(built)))
+    elif default_guess_saturates(built):
+        # A clipped guess is the inverse dynamics of no path; zero torque goes first.
+        candidates[0], candidates[1] = candidates[1], candidates[0]
     for sign, label in ((1.0, "via-flexed+"), (-1.0, "via-flexed-")):
         candidates.append((label, _via_point_guess(built, sign)))
     rng = np.random.default_rng(problem.numerics.seed)
