@@ -20,7 +20,6 @@ import contextlib
 import re
 import sys
 from collections.abc import Callable, Iterable, Iterator
-from concurrent.futures import BrokenExecutor
 from typing import Any
 
 from motionuq.errors import EXIT_BROKEN_OFF, BrokenRunError
@@ -31,11 +30,13 @@ BACKENDS = ("loky", "threading", "dask", "serial")
 
 
 def _is_worker_death(error: BaseException) -> bool:
-    """Whether `error` is a pool's report of a lost worker (loky; dask's KilledWorker, or
-    a closed connection to the scheduler: the cluster went away)."""
-    if isinstance(error, BrokenExecutor):
-        return True
+    """Whether `error` is a pool's report of a lost worker (loky's TerminatedWorkerError;
+    dask's KilledWorker, or a closed connection to the scheduler: the cluster went away).
+    Other broken-pool errors (a task or result that cannot be unpickled) are not: a rerun
+    would fail the same way, so they stay internal errors."""
     lost = (
+        getattr(sys.modules.get("joblib.externals.loky.process_executor"),
+                "TerminatedWorkerError", None),
         getattr(sys.modules.get("distributed"), "KilledWorker", None),
         getattr(sys.modules.get("distributed.comm.core"), "CommClosedError", None),
     )

@@ -177,14 +177,30 @@ def test_runner_hands_over_finished_results_then_reports_the_death(tmp_path: Pat
 
 
 def _finish_after(item: tuple[int, float]) -> int:
-    """Item `index` finishes after `delay` s; index 2 then dies as a lost worker would."""
-    import concurrent.futures
+    """Item `index` finishes after `delay` s; index 2 then fails as a lost worker does."""
+    from joblib.externals.loky.process_executor import TerminatedWorkerError
 
     index, delay = item
     time.sleep(delay)
     if index == 2:
-        raise concurrent.futures.BrokenExecutor("simulated lost worker")
+        raise TerminatedWorkerError("simulated lost worker")
     return index
+
+
+def _refuse_to_load() -> None:
+    raise ValueError("this result cannot be loaded")
+
+
+class _UnloadableResult:
+    """Pickles fine in the worker, fails to unpickle in the parent: loky then reports a
+    broken pool ('A result has failed to un-serialize') although no worker died."""
+
+    def __reduce__(self) -> tuple:
+        return (_refuse_to_load, ())
+
+
+def _unpicklable_result(_: int) -> object:
+    return _UnloadableResult()
 
 
 @pytest.mark.parametrize("backend", ["threading", "loky"])
@@ -199,3 +215,12 @@ def test_a_result_finished_while_the_caller_is_busy_is_not_lost(backend: str) ->
             received.append((index, value))
             time.sleep(1.0)  # busy: items 1 and 2 finish meanwhile
     assert sorted(received) == [(0, 0), (1, 1)]
+
+
+def test_a_broken_pool_that_is_no_worker_death_is_an_internal_error() -> None:
+    """A result that cannot be pickled breaks loky's pool too, but a rerun would fail the
+    same way: it must not be reported as 'broke off, rerun' (BrokenRunError, exit 4)."""
+    with Runner(2, "loky") as runner:
+        with pytest.raises(Exception) as caught:
+            list(runner.imap_unordered(_unpicklable_result, [0, 1]))
+    assert not isinstance(caught.value, BrokenRunError)
