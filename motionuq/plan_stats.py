@@ -98,9 +98,10 @@ def plan_record(
         float(np.max(np.abs(evaluation.equality))) if evaluation.equality.size else 0.0
     )
     # The constraint statistic itself (mean - k std, or the worst case over the point set
-    # in worst-case mode), smallest over the whole grid including t = 0.
-    clearance = [np.min(problem.statistic(outputs.obstacles))] if obstacle_mean.size else []
-    wall_clear = [np.min(problem.statistic(outputs.wall))] if wall_mean.size else []
+    # in worst-case mode), smallest over the grid times that are constrained (t > 0: the
+    # initial pose is the problem's, checked at load, and may be uncertain).
+    clearance = [np.min(problem.statistic(outputs.obstacles)[1:])] if obstacle_mean.size else []
+    wall_clear = [np.min(problem.statistic(outputs.wall)[1:])] if wall_mean.size else []
     constraints = {
         "max_violation": max(max_violation(evaluation), torque_violation),
         "geometric_violation": float(-np.min(evaluation.inequality))

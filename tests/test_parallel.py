@@ -38,3 +38,20 @@ def test_sweep_on_a_local_dask_cluster_matches_one_worker(tmp_path):
         np.testing.assert_array_equal(
             dask.points[k].plan.control_points, serial.points[k].plan.control_points
         )
+
+
+def test_certify_on_a_local_dask_cluster_matches_one_process():
+    """Large certifications run through the same backends: chunks of CHUNK systems on a
+    LocalCluster of 2 workers give the one-process numbers bit for bit."""
+    from motionuq.certify import CHUNK, certify
+    from motionuq.pipeline import build, initial_plan
+
+    built = build(small_paper_problem())
+    plan = initial_plan(built)
+    samples = 2 * CHUNK + 100  # several chunks (plus the support grid)
+    serial = certify(built, plan, samples, seed=3)
+    with Runner(2, "dask") as runner:
+        distributed = certify(built, plan, samples, seed=3, runner=runner)
+    assert serial.keys() == distributed.keys()
+    for key, value in serial.items():
+        np.testing.assert_array_equal(np.asarray(distributed[key]), np.asarray(value), key)

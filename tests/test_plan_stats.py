@@ -14,10 +14,11 @@ WORST_CASE = ("constraints.mode=worst-case", "task.time_points=41", "controls.co
 
 
 def test_worst_case_mode_reports_the_worst_case_clearance() -> None:
-    """min_obstacle_statistic in worst-case mode is min over the point set and the grid of
-    the gPC surrogate, not mean - k std. Checked against the true dynamics at the same 201
-    payloads: |min surrogate - min truth| <= |surrogate - truth| at the two minimisers (an
-    exact bound, no tolerance to choose), which mean - k std misses by far."""
+    """min_obstacle_statistic in worst-case mode is min over the point set and the grid
+    (t > 0, as constrained) of the gPC surrogate, not mean - k std. Checked against the
+    true dynamics at the same 201 payloads: |min surrogate - min truth| <= |surrogate -
+    truth| at the two minimisers (an exact bound, no tolerance to choose), which
+    mean - k std misses by far."""
     built = build(load_problem(PAPER, overrides=WORST_CASE))
     planning = planning_problem(built)
     plan = initial_plan(built)
@@ -28,14 +29,14 @@ def test_worst_case_mode_reports_the_worst_case_clearance() -> None:
     basis = built.gpc.basis
     theta = basis.distribution.to_physical(points)
     _, joints = true_trajectories(built, plan, theta, built.grid)
-    truth = built.environment.obstacle_distances(joints)  # (201, n_t, n_links, n_obs)
+    truth = built.environment.obstacle_distances(joints)[:, 1:]  # constrained: t > 0
     outputs = planning.propagator.outputs(plan)
     coefficients = planning.coefficients(outputs.obstacles)
-    surrogate = np.tensordot(basis.evaluate(points), coefficients, axes=(1, 0))
+    surrogate = np.tensordot(basis.evaluate(points), coefficients, axes=(1, 0))[:, 1:]
     # min f - min g is bounded by |f - g| at the two minimisers: exact, nothing to tune.
     error = np.abs(surrogate - truth).reshape(-1)
     bound = max(error[np.argmin(surrogate)], error[np.argmin(truth)])
     assert abs(reported - float(np.min(truth))) <= bound
     assert np.isclose(reported, float(np.min(surrogate)), rtol=1e-12, atol=1e-15)
-    sigma = float(np.min(record.obstacle_mean - record.obstacle_std))  # k = 1
+    sigma = float(np.min((record.obstacle_mean - record.obstacle_std)[1:]))  # k = 1
     assert abs(sigma - float(np.min(truth))) > 10 * bound
