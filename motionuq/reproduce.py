@@ -345,8 +345,9 @@ def summary_markdown(
         f"| terminal-variance solve [s] | {_f(var.timing['wall_seconds'], 3)} | - |",
         "",
         "Our solves use exact gradients (forward sensitivities) and SLSQP; the solve times",
-        "include every start tried (the default inverse-dynamics start does not converge on this",
-        "problem and a zero-torque rescue start does; both are in the result files' `starts`).",
+        "include every start tried (in the result files' `starts`; on this problem the default",
+        "inverse-dynamics guess exceeds the torque limits, so zero torque is tried first and",
+        "converges) and the deterministic warm start of the uncertain designs.",
         "",
     ]
     return "\n".join(lines)
