@@ -4,7 +4,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: test lint bench reproduce-paper clean
+.PHONY: test lint bench fuzz reproduce-paper clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -18,6 +18,9 @@ test: $(STAMP)
 
 lint: $(STAMP)
 	$(PY) -m ruff check motionuq tests benchmarks
+
+fuzz: $(STAMP)
+	MOTIONUQ_FUZZ=1 $(PY) -m pytest -q tests/test_spec_property.py
 
 bench: $(STAMP)
 	OPENBLAS_NUM_THREADS=1 $(PY) -m benchmarks.run

@@ -8,6 +8,7 @@ Problem that comes out must survive the dump/load round trip.
 
 from __future__ import annotations
 
+import os
 import time
 from pathlib import Path
 from typing import Any
@@ -36,11 +37,19 @@ DUMPER = getattr(yaml, "CSafeDumper", yaml.SafeDumper)
 # limit below is about.
 load_problem_text(PAPER_TEXTS[-1])
 
-MAX_SECONDS = 1.0
-"""Longest accepted time to load (or refuse) one document [s]."""
+MAX_SECONDS = 5.0
+"""Longest accepted time to load (or refuse) one document [s]: a guard against inputs that
+hang the loader (9**9**9, a huge basis), not a benchmark. A load takes milliseconds; 1 s
+was exceeded once (1.04 s, not reproducible: a stall of the shared VM) by `make fuzz`."""
 
+# `make test` replays a fixed set of examples (derandomized: the same 2,000 each run, so
+# CI never turns red on a new random draw); `make fuzz` (MOTIONUQ_FUZZ=1) draws fresh ones,
+# 20,000 per test. Fuzzing found the two bugs of tests/data/bad/*-link-length.yaml.
+FUZZ = bool(os.environ.get("MOTIONUQ_FUZZ"))
 PROPERTY_SETTINGS = settings(
-    max_examples=2000,
+    max_examples=20_000 if FUZZ else 2000,
+    derandomize=not FUZZ,
+    database=None if not FUZZ else settings.default.database,
     deadline=None,
     suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large],
 )
