@@ -106,8 +106,10 @@ def test_huge_powers_are_refused_at_once(text: str) -> None:
     start = time.perf_counter()
     with pytest.raises(SpecError, match="power too large"):
         parse_number(text)
-    # Checked before computing: a computed 9**9**9 would take minutes.
-    assert time.perf_counter() - start < 0.05
+    # Checked before computing: a computed 9**9**9 would take minutes. A refusal takes
+    # microseconds; 5 s leaves room for a stall of the shared machine (one of 1 s was seen)
+    # and still tells a refusal from a computation.
+    assert time.perf_counter() - start < 5.0
 
 
 def test_error_has_no_location() -> None:
