@@ -180,6 +180,7 @@ def certify(
         "terminal_error_std": error[:n_random].std(axis=0, ddof=1) if n_random > 1 else np.zeros(2),
         "terminal_error_max_norm": float(np.max(error_norm)),
         "terminal_error_p95_norm": float(np.quantile(error_norm[:n_random], 0.95)),
+        "constraints_mode": problem.constraints.mode if problem.is_uncertain else "none",
         "coverage": float(problem.constraints.coverage),
         "unbounded_inputs": unbounded_inputs(built),
         "random_systems_outside": int(np.sum(outside)),

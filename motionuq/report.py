@@ -171,8 +171,13 @@ def coverage_rows(result: dict) -> list[tuple[str, str]]:
     else:
         box = "the whole support (every input bounded)"
     spread = math.sqrt(expected * (1.0 - expected) / n_random) if n_random else 0.0
+    # The box is what worst-case constraints guarantee; a sigma-mode design never used it.
+    mode = result.get("constraints_mode", "worst-case")
+    label = "coverage box of the worst case" if mode == "worst-case" else (
+        "central box (what worst-case mode would cover)"
+    )
     rows += [
-        ("coverage box of the worst case", box),
+        (label, box),
         (
             "share of random systems outside that box",
             f"{_fmt(result['share_random_outside'])} ({result['random_systems_outside']} of "

@@ -176,3 +176,15 @@ def test_torque_rounding_is_not_a_broken_constraint():
         result = certify(built, bumped, 10, seed=0)
         assert result["torque_violation"] > 0
         assert result["share_violating"] == broken, overshoot
+
+
+def test_the_box_is_named_for_what_the_design_used(control_points):
+    """A sigma-mode design never used the coverage box: the table says 'what worst-case
+    mode would cover'; a worst-case certificate (and an older file without the key) names
+    it the worst case's coverage box."""
+    result = _certify(control_points, samples=50)
+    assert result["constraints_mode"] == "sigma"
+    assert "central box (what worst-case mode would cover)" in certify_table(result)
+    for worst_case in ({**result, "constraints_mode": "worst-case"},
+                       {k: v for k, v in result.items() if k != "constraints_mode"}):
+        assert "coverage box of the worst case" in certify_table(worst_case)
