@@ -158,19 +158,13 @@ def links_text(n: int, hanging: bool = True) -> tuple[str, list[float]]:
     """The n-link problem (module docstring) and its per-joint torque limits [N m]."""
     from motionuq import pipeline
     from motionuq.controls import rest_to_rest_path
-    from motionuq.dynamics.arm import PlanarArm
     from motionuq.spec import load_problem_text
 
     built = pipeline.build(load_problem_text(_links_yaml(n, None, hanging), f"<links-{n}>"))
     task, family = built.problem.task, built.family
     path = rest_to_rest_path(task.duration, family.q0, family.qd0, task.qf, task.qdf)
     times = np.linspace(0.0, task.duration, 4 * task.time_points)
-    params, _ = family.nominal()
-    tau = PlanarArm(params).inverse_dynamics(
-        path(times)[:, None, :],
-        path.derivative()(times)[:, None, :],
-        path.derivative(2)(times)[:, None, :],
-    )[:, 0, :]
+    tau = pipeline.path_torque(built, path, times)
     limits = [float(math.ceil(LIMIT_FACTOR * t)) for t in np.max(np.abs(tau), axis=0)]
     return _links_yaml(n, limits, hanging), limits
 
@@ -815,30 +809,13 @@ def figure(record: dict, path: Path) -> Path:
         cases = record[key]
         cp = [c["n_cp"] for c in cases]
         all_cp += cp
-        ax.plot(
-            cp,
-            [c["evaluation_gradient_median_s"] for c in cases],
-            marker=marker,
-            color="tab:blue",
-            ls="-",
-            label=f"gradient, {name}",
-        )
-        ax.plot(
-            cp,
-            [c["propagation_median_s"] for c in cases],
-            marker=marker,
-            color="tab:green",
-            ls=":",
-            label=f"propagation, {name}",
-        )
-        ax.plot(
-            cp,
-            [_get(c, "breakdown.lscm_fit_s") for c in cases],
-            marker=marker,
-            color="tab:purple",
-            ls="-.",
-            label=f"LSCM fit in gradient, {name}",
-        )
+        for field, color, style, what in (
+            ("evaluation_gradient_median_s", "tab:blue", "-", "gradient"),
+            ("propagation_median_s", "tab:green", ":", "propagation"),
+            ("breakdown.lscm_fit_s", "tab:purple", "-.", "LSCM fit in gradient"),
+        ):
+            ax.plot(cp, [_get(c, field) for c in cases], marker=marker, color=color, ls=style,
+                    label=f"{what}, {name}")  # fmt: skip
     first = min(record["order_1d"], key=lambda c: c["n_cp"])
     reference(ax, all_cp, first["evaluation_gradient_median_s"], 1, "slope 1")
     reference(ax, all_cp, first["propagation_median_s"], 1, "slope 1")
@@ -906,7 +883,7 @@ def figure(record: dict, path: Path) -> Path:
         ax, points, setup[-1]["problem_setup_median_s"] / points[-1] * points[0], 1, "slope 1"
     )
     ax.set_title(f"one-off costs, n_p = 1..6 at order {PARAMETER_ORDER}")
-    ax.set_xlabel("power quadrature points (p_o + 4)^n_p")
+    ax.set_xlabel("power-term points: (p_o + 4)^n_p, capped at 4,096 (n_p = 5, 6)")
     for ax in axes.flat:
         if ax is not axes[0, 0]:
             ax.set_xscale("log")

@@ -11,6 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
+from scipy.interpolate import BPoly
 
 from motionuq.controls import TorqueSpline, rest_to_rest_path
 from motionuq.dynamics.arm import PlanarArm
@@ -232,29 +233,24 @@ def default_initial_guess(built: Built) -> NDArray:
     return np.clip(inverse_dynamics_fit(built), *torque_bounds(built.problem))
 
 
-def default_guess_saturates(built: Built) -> bool:
-    """Whether `default_initial_guess` had to clip: the rest-to-rest path needs more torque
-    than the limits allow, so the guess is no longer the inverse dynamics of any path."""
-    low, high = torque_bounds(built.problem)
-    fit = inverse_dynamics_fit(built)
-    return bool(np.any(fit > high) or np.any(fit < low))
-
-
 def inverse_dynamics_fit(built: Built) -> NDArray:
     """Unclipped control points (n_ctrl, n) of `default_initial_guess`."""
-    problem = built.problem
-    task = problem.task
+    task = built.problem.task
     family = built.family
     path = rest_to_rest_path(task.duration, family.q0, family.qd0, task.qf, task.qdf)
     times = np.linspace(0.0, task.duration, 4 * task.time_points)
-    params, _ = family.nominal()
-    arm = PlanarArm(params)
-    tau = arm.inverse_dynamics(
+    return built.torque.fit(times, path_torque(built, path, times))
+
+
+def path_torque(built: Built, path: BPoly, times: NDArray) -> NDArray:
+    """Joint torques (n_t, n) [N m] of the nominal arm following the joint path `path`
+    (a twice-differentiable piecewise polynomial of time) at `times` [s]."""
+    params, _ = built.family.nominal()
+    return PlanarArm(params).inverse_dynamics(
         path(times)[:, None, :],
         path.derivative()(times)[:, None, :],
         path.derivative(2)(times)[:, None, :],
     )[:, 0, :]
-    return built.torque.fit(times, tau)
 
 
 def initial_plan(built: Built) -> NDArray:

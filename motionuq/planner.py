@@ -42,9 +42,9 @@ from motionuq.certify import TOLERANCE, certify
 from motionuq.dynamics.arm import PlanarArm
 from motionuq.pipeline import (
     Built,
-    default_guess_saturates,
-    default_initial_guess,
     initial_plan,
+    inverse_dynamics_fit,
+    path_torque,
     planning_problem,
     torque_bounds,
 )
@@ -73,22 +73,19 @@ def start_candidates(built: Built) -> list[tuple[str, NDArray]]:
     problem = built.problem
     low, high = torque_bounds(problem)
     n_ctrl, n = built.torque.n_ctrl, built.family.n_joints
-    candidates = [
-        (
-            "initial" if problem.controls.initial is not None else "inverse-dynamics",
-            initial_plan(built),
-        ),
-        ("zero-torque", np.zeros((n_ctrl, n))),
-    ]
+    fit = inverse_dynamics_fit(built)
+    guess = ("inverse-dynamics", np.clip(fit, low, high))
+    zero = ("zero-torque", np.zeros((n_ctrl, n)))
+    if problem.controls.initial is not None:
+        candidates = [("initial", initial_plan(built)), guess, zero]
+    elif np.array_equal(guess[1], fit):
+        candidates = [guess, zero]
+    else:  # a clipped guess is the inverse dynamics of no path: zero torque goes first
+        candidates = [zero, guess]
     params, x0 = built.family.nominal()
     arm = PlanarArm(params)
     hold = arm.inverse_dynamics(x0[:, :n], np.zeros((1, n)), np.zeros((1, n)))[0]
     candidates.append(("hold-pose", np.clip(np.tile(hold, (n_ctrl, 1)), low, high)))
-    if problem.controls.initial is not None:
-        candidates.insert(1, ("inverse-dynamics", default_initial_guess(built)))
-    elif default_guess_saturates(built):
-        # A clipped guess is the inverse dynamics of no path; zero torque goes first.
-        candidates[0], candidates[1] = candidates[1], candidates[0]
     for sign, label in ((1.0, "via-flexed+"), (-1.0, "via-flexed-")):
         candidates.append((label, _via_point_guess(built, sign)))
     rng = np.random.default_rng(problem.numerics.seed)
@@ -120,12 +117,7 @@ def _via_point_guess(built: Built, sign: float) -> NDArray:
     )
     path = BPoly.from_derivatives([0.0, duration / 2, duration], values)
     times = np.linspace(0.0, duration, 4 * task.time_points)
-    params, _ = family.nominal()
-    tau = PlanarArm(params).inverse_dynamics(
-        path(times)[:, None, :],
-        path.derivative()(times)[:, None, :],
-        path.derivative(2)(times)[:, None, :],
-    )[:, 0, :]
+    tau = path_torque(built, path, times)
     low, high = torque_bounds(built.problem)
     return np.clip(built.torque.fit(times, tau), low, high)
 

@@ -236,14 +236,15 @@ def test_a_clipped_default_guess_is_tried_after_zero_torque():
     """The paper problem's rest-to-rest inverse dynamics exceeds +-10 N m, so its clipped
     guess is the inverse dynamics of no path: zero torque goes first. The three-link
     example's guess is within its limits and stays first."""
-    from motionuq.pipeline import default_guess_saturates, inverse_dynamics_fit
+    from motionuq.pipeline import inverse_dynamics_fit
     from motionuq.planner import start_candidates
 
     paper = build(load_problem(PAPER / "deterministic.yaml"))
-    assert np.max(np.abs(inverse_dynamics_fit(paper))) > 10.0
-    assert default_guess_saturates(paper)
+    assert np.max(np.abs(inverse_dynamics_fit(paper))) > 10.0  # limits +-10 N m
     first_two = [label for label, _ in start_candidates(paper)[:2]]
     assert first_two == ["zero-torque", "inverse-dynamics"]
     three = build(load_problem(ROOT / "configs" / "examples" / "three-link.yaml"))
-    assert not default_guess_saturates(three)
+    low, high = torque_bounds(three.problem)
+    fit = inverse_dynamics_fit(three)
+    assert np.all((low <= fit) & (fit <= high))
     assert start_candidates(three)[0][0] == "inverse-dynamics"

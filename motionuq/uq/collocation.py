@@ -159,7 +159,7 @@ def _qr_gauss(basis: OrthonormalBasis, n_cp: int, rng: np.random.Generator | Non
 def _sobol(basis: OrthonormalBasis, n_cp: int, rng: np.random.Generator | None) -> _Nodes:
     if rng is None:
         raise ValueError("rule 'sobol' needs rng (a numpy.random.Generator) for scrambling")
-    return _to_standard(basis, _sobol_uniform(basis.n_p, n_cp, rng)), None
+    return sobol_standard_points(basis, n_cp, rng), None
 
 
 def _auto(basis: OrthonormalBasis, n_cp: int, rng: np.random.Generator | None) -> _Nodes:
