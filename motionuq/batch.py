@@ -22,7 +22,7 @@ from pathlib import Path
 
 from motionuq import storage
 from motionuq.errors import MotionUQError, ResultFileError
-from motionuq.parallel import BrokenRunError, Runner, broken_off_reason
+from motionuq.parallel import BrokenRunError, Runner
 from motionuq.pipeline import build
 from motionuq.plan_stats import problem_hash, solved_record
 from motionuq.planner import plan
@@ -142,7 +142,7 @@ def solve_batch(
                 else:
                     rows[index] = _row(problem.name, path, None, value, skipped=False)
     except BrokenRunError as error:  # a worker died (the Runner says so); bugs propagate
-        broken = broken_off_reason(error)
+        broken = str(error)
         message = f"not solved: the parallel run broke off ({broken})"
         for index in todo:
             if index not in rows:

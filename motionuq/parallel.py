@@ -24,7 +24,7 @@ from typing import Any
 
 from motionuq.errors import EXIT_BROKEN_OFF, BrokenRunError
 
-__all__ = ["BACKENDS", "EXIT_BROKEN_OFF", "BrokenRunError", "Runner", "broken_off_reason"]
+__all__ = ["BACKENDS", "EXIT_BROKEN_OFF", "BrokenRunError", "Runner"]
 
 BACKENDS = ("loky", "threading", "dask", "serial")
 
@@ -51,16 +51,6 @@ def _describe_worker_death(error: BaseException) -> str:
     first = str(error).strip().splitlines()
     detail = f": {first[0]}" if first else ""
     return f"a worker process died unexpectedly ({type(error).__name__}{detail})"
-
-
-def broken_off_reason(error: Exception) -> str:
-    """One line on why a parallel run broke off (a lost worker, a lost cluster, ...)."""
-    if isinstance(error, BrokenRunError):
-        return str(error)
-    if _is_worker_death(error):
-        return _describe_worker_death(error)
-    lines = str(error).strip().splitlines()
-    return f"{type(error).__name__}: {lines[0]}" if lines else type(error).__name__
 
 
 @contextlib.contextmanager

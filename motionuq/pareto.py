@@ -34,7 +34,7 @@ from numpy.typing import NDArray
 
 from motionuq import storage
 from motionuq.errors import SpecError
-from motionuq.parallel import BrokenRunError, Runner, broken_off_reason
+from motionuq.parallel import BrokenRunError, Runner
 from motionuq.pipeline import build, planning_problem, torque_bounds
 from motionuq.plan_stats import plan_record
 from motionuq.planner import plan
@@ -202,7 +202,7 @@ def sweep(
                 tasks, targets = next_tasks()
     except BrokenRunError as error:  # a worker died (the Runner says so); bugs propagate
         raise BrokenRunError(
-            f"the sweep broke off: {broken_off_reason(error)}; {len(done)} of {n_points} "
+            f"the sweep broke off: {error}; {len(done)} of {n_points} "
             f"points are saved in {path}: rerun the same command to finish"
         ) from None
     return path, storage.read_pareto(path)
