@@ -27,7 +27,7 @@ bench: $(STAMP)
 
 reproduce-paper:
 	@start=$$(date +%s); $(MAKE) --no-print-directory $(STAMP); end=$$(date +%s); \
-	OPENBLAS_NUM_THREADS=1 $(PY) -m motionuq.reproduce --out results/paper --setup-seconds $$((end - start))
+	OPENBLAS_NUM_THREADS=1 $(PY) -m motionuq.commands.reproduce --out results/paper --setup-seconds $$((end - start))
 
 clean:
 	rm -rf $(VENV) build *.egg-info

@@ -5,7 +5,7 @@
 The 12 problems are variants of configs/paper/uncertain-effort.yaml: sigma_factor in
 {0.5, 1.0, 1.5} x 4 payload ranges (uniform, centred on the nominal 1 kg), each written
 as its own small YAML file (the paper file's text with `name`, the payload range and the
-sigma factor changed) into a temporary folder, because `motionuq.batch.solve_batch` takes
+sigma factor changed) into a temporary folder, because `motionuq.commands.batch.solve_batch` takes
 file paths plus global overrides only. Every run goes into a fresh temporary folder
 (solve_batch skips problems whose result file already holds the same problem), with
 `figures=False`, exactly as `motionuq solve A.yaml ... --workers N --backend loky
@@ -19,7 +19,7 @@ run the cores two CPU-bound processes actually get (`parallel_capacity_before`: 
 an idle machine; other people's jobs on this shared machine lower it, and with it the
 speed-up two workers can reach), and
 `identical`: whether every result's `/solution/control_points` (read back with
-`motionuq.storage.read_plan`) is bit-for-bit the same in every run of both worker
+`motionuq.output.hdf5.read_plan`) is bit-for-bit the same in every run of both worker
 counts. The acceptance line this answers: "a 12-problem batch with --workers 2 finishes
 in less wall time than with --workers 1 on this 2-core machine, and with identical
 numbers" (`pass_faster_with_2_workers`, `identical`).
@@ -112,8 +112,8 @@ def one_run(files: list[Path], out_dir: Path, workers: int) -> dict:
     """One `solve_batch` call into the empty folder out_dir: wall time, summary, plans."""
     import numpy as np
 
-    from motionuq import storage
-    from motionuq.batch import solve_batch
+    from motionuq.commands.batch import solve_batch
+    from motionuq.output import hdf5
 
     load_before = os.getloadavg()
     capacity = parallel_capacity()
@@ -124,7 +124,7 @@ def one_run(files: list[Path], out_dir: Path, workers: int) -> dict:
     for row in summary["problems"]:
         path = Path(row["file"])
         plans[row["name"]] = (
-            np.asarray(storage.read_plan(path).control_points) if path.exists() else None
+            np.asarray(hdf5.read_plan(path).control_points) if path.exists() else None
         )
     return {
         "workers": workers,
@@ -169,11 +169,11 @@ def run(quick: bool = False, out_dir: Path | None = None, repeats: int | None = 
         files = write_files(folder / "problems")
         record["problem_names"] = [f.stem for f in files]
         # Warm the numba cache (compile on first use) outside the timed runs.
-        from motionuq import pipeline
+        from motionuq.nlp import assemble
         from motionuq.spec import load_problem
 
-        built = pipeline.build(load_problem(files[0]))
-        pipeline.planning_problem(built).evaluate(pipeline.initial_plan(built), True)
+        built = assemble.build(load_problem(files[0]))
+        assemble.planning_problem(built).evaluate(assemble.initial_plan(built), True)
         for repeat in range(n_repeats):
             for workers in (1, 2):
                 out = folder / f"run-{repeat}-workers-{workers}"

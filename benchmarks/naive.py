@@ -9,9 +9,10 @@ like in Python, written the obvious way and no worse:
   the task grid (`t_eval`); method and tolerances are an `Integration` (DEFAULT:
   solve_ivp's RK45 defaults; PORT: RK45 at rtol 1e-6, what the port optimises with;
   REFERENCE: DOP853 at rtol 1e-10);
-- statistics: kinematics and wall / obstacle distances per sample (`motionuq.kinematics`,
-  `motionuq.environment.Environment`), LSCM coefficients with motionuq's own fit matrix
-  `built.gpc.fit.pseudo_inverse` (eq. 16), mean c_0 and std sqrt(sum_{j>=1} c_j^2);
+- statistics: kinematics and wall / obstacle distances per sample
+  (`motionuq.models.planar.kinematics`, `motionuq.models.planar.environment.Environment`),
+  LSCM coefficients with motionuq's own fit matrix `built.gpc.fit.pseudo_inverse` (eq. 16),
+  mean c_0 and std sqrt(sum_{j>=1} c_j^2);
 - optimisation: scipy SLSQP on the raw control points [N m] with its own finite-difference
   gradients (no `jac`): the effort on the grid (eq. 5), mean - k std of every obstacle and
   wall distance after t = 0 (eqs. 23-24), the mean terminal state as equalities.
@@ -33,11 +34,11 @@ from numpy.typing import NDArray
 from scipy.integrate import solve_ivp
 from scipy.optimize import minimize
 
-from motionuq.dynamics.arm import ArmParameters, PlanarArm
 from motionuq.errors import SimulationError
-from motionuq.kinematics import joint_positions
-from motionuq.pipeline import Built
-from motionuq.solve import FEASIBILITY_TOLERANCE
+from motionuq.models.planar.dynamics import ArmParameters, PlanarArm
+from motionuq.models.planar.kinematics import joint_positions
+from motionuq.nlp.assemble import Built
+from motionuq.planning.slsqp import FEASIBILITY_TOLERANCE
 
 CACHE_SIZE = 64
 

@@ -11,10 +11,10 @@ wall time (the record says whether a cap was hit).
 
 Runs, each from the same start for both:
 - `deterministic`: configs/paper/deterministic.yaml from zero torque; ours is
-  `motionuq.solve.solve` on `pipeline.planning_problem(built, deterministic=True)`;
+  `motionuq.planning.slsqp.solve` on `assemble.planning_problem(built, deterministic=True)`;
 - `uncertain`: configs/paper/uncertain-effort.yaml from the deterministic optimum of
   our deterministic solve (`planner.plan` on deterministic.yaml); ours is
-  `motionuq.solve.solve` on `pipeline.planning_problem(built)`. Skipped for the port by
+  `motionuq.planning.slsqp.solve` on `assemble.planning_problem(built)`. Skipped for the port by
   `--quick` (it takes minutes).
 
 The same port at solve_ivp's default tolerances (rtol 1e-3, atol 1e-6, as Matlab's
@@ -43,7 +43,7 @@ from benchmarks.naive import (
     PortProblem,
     solve_port,
 )
-from motionuq.solve import FEASIBILITY_TOLERANCE, max_violation
+from motionuq.planning.slsqp import FEASIBILITY_TOLERANCE, max_violation
 
 NAME = "port"
 MAX_ITERATIONS = 100
@@ -60,7 +60,7 @@ def _judge(problem, control_points: np.ndarray) -> dict:
 
 
 def _ours(name: str, problem, x0, low, high, solver, repeats: int) -> tuple[dict, object]:
-    from motionuq.solve import solve
+    from motionuq.planning.slsqp import solve
 
     def once():
         return solve(problem, x0, low, high, solver.max_iterations, solver.tolerance)
@@ -135,8 +135,8 @@ def run(quick: bool = False, out_dir: Path | None = None, repeats: int | None = 
     Ours and the deterministic ports run 3 times (quick: 1); each uncertain port runs
     once (capped at MAX_ITERATIONS and TIME_LIMIT_S; skipped by quick).
     """
-    from motionuq import pipeline
-    from motionuq.planner import plan
+    from motionuq.nlp import assemble
+    from motionuq.planning.planner import plan
     from motionuq.spec import load_problem
 
     n_repeats = repeats or (1 if quick else 3)
@@ -154,14 +154,14 @@ def run(quick: bool = False, out_dir: Path | None = None, repeats: int | None = 
         }
     )
     # Warm the compiled kernel so that no timed solve pays for loading it.
-    warm = pipeline.build(load_problem(common.config("uncertain-effort")))
-    pipeline.planning_problem(warm).evaluate(pipeline.initial_plan(warm), with_gradient=True)
+    warm = assemble.build(load_problem(common.config("uncertain-effort")))
+    assemble.planning_problem(warm).evaluate(assemble.initial_plan(warm), with_gradient=True)
 
     # Deterministic, from zero torque.
-    built = pipeline.build(load_problem(common.config("deterministic")))
-    low, high = pipeline.torque_bounds(built.problem)
+    built = assemble.build(load_problem(common.config("deterministic")))
+    low, high = assemble.torque_bounds(built.problem)
     zero = np.zeros((built.torque.n_ctrl, built.family.n_joints))
-    problem = pipeline.planning_problem(built, deterministic=True)
+    problem = assemble.planning_problem(built, deterministic=True)
     record["deterministic_config"] = "configs/paper/deterministic.yaml"
     record["deterministic_start"] = "zero torque"
     ours, _ = _ours("deterministic", problem, zero, low, high, built.problem.solver, n_repeats)
@@ -176,8 +176,8 @@ def run(quick: bool = False, out_dir: Path | None = None, repeats: int | None = 
     # Uncertain, from the deterministic optimum of our deterministic solve.
     common.log(f"{NAME}: warm start (planner.plan on deterministic.yaml)")
     warm_start = plan(built).result.control_points
-    built = pipeline.build(load_problem(common.config("uncertain-effort")))
-    problem = pipeline.planning_problem(built)
+    built = assemble.build(load_problem(common.config("uncertain-effort")))
+    problem = assemble.planning_problem(built)
     record["uncertain_config"] = "configs/paper/uncertain-effort.yaml"
     record["uncertain_start"] = "deterministic optimum of planner.plan(deterministic.yaml)"
     ours, _ = _ours("uncertain", problem, warm_start, low, high, built.problem.solver, n_repeats)

@@ -41,11 +41,11 @@ CONFIG = "uncertain-effort"
 _FIRST_CALL = """
 import json, os, sys, time
 os.environ["OPENBLAS_NUM_THREADS"] = "1"
-from motionuq import pipeline
+from motionuq.nlp import assemble
 from motionuq.spec import load_problem
-built = pipeline.build(load_problem(sys.argv[1]))
-propagator = pipeline.propagator(built)
-plan = pipeline.initial_plan(built)
+built = assemble.build(load_problem(sys.argv[1]))
+propagator = assemble.propagator(built)
+plan = assemble.initial_plan(built)
 start = time.perf_counter(); propagator.outputs(plan); first = time.perf_counter() - start
 start = time.perf_counter(); propagator.outputs(plan); warm = time.perf_counter() - start
 print(json.dumps({"first": first, "warm": warm}))
@@ -102,24 +102,24 @@ def run(
     numba compilation) get fewer. measure_compile=False skips the subprocesses (its keys
     are then null).
     """
-    from motionuq import pipeline
-    from motionuq.plan_stats import plan_record
+    from motionuq.nlp import assemble
+    from motionuq.planning.record import plan_record
     from motionuq.spec import load_problem
 
     fast = repeats or (15 if quick else 50)
     medium = repeats or (5 if quick else 15)
     slow = repeats or (1 if quick else 3)
     record = common.machine()
-    built = pipeline.build(load_problem(common.config(CONFIG)))
-    propagator = pipeline.propagator(built)
-    problem = pipeline.planning_problem(built)
-    plan = pipeline.initial_plan(built)
+    built = assemble.build(load_problem(common.config(CONFIG)))
+    propagator = assemble.propagator(built)
+    problem = assemble.planning_problem(built)
+    plan = assemble.initial_plan(built)
     fit = built.gpc.fit
     record.update(
         {
             "benchmark": NAME,
             "config": f"configs/paper/{CONFIG}.yaml",
-            "plan": "the problem's initial guess (pipeline.initial_plan)",
+            "plan": "the problem's initial guess (assemble.initial_plan)",
             "n_samples": propagator.n_samples,
             "n_grid": len(built.grid),
             "n_steps": propagator.integrator.n_steps,

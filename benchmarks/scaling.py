@@ -11,7 +11,7 @@ Sweeps (problems built as YAML text and loaded with `load_problem_text`):
   ...) (30 deg right of straight down) to qf = (-2 pi/3, -pi/(3n), ...), viscous joint
   damping 1 N m s/rad, 12 control points per joint, per-joint torque limits ceil(1.5 x)
   the peak nominal inverse-dynamics torque of the quintic rest-to-rest path (so the plan
-  used for timing, `pipeline.initial_plan`, is that torque, unclipped), and one circle
+  used for timing, `assemble.initial_plan`, is that torque, unclipped), and one circle
   out of reach (its distances are computed, it is never active), so only the arm's size
   changes the work. (Upright and undamped, as the paper's arm, SLSQP does not converge
   for n >= 3 from any start: `probe_upright_links_4`, docs/scaling.md);
@@ -21,19 +21,19 @@ Sweeps (problems built as YAML text and loaded with `load_problem_text`):
 - `order_1d`, `order_2d`: p_o in {1..6} with the payload alone and with the payload and
   links.1.length;
 - `setup`: n_p in {1..6} at order 3 (two more: links.1.mass, gravity), for the one-off
-  costs: `pipeline.build` (collocation nodes + LSCM factorisation),
-  `pipeline.planning_problem` and `plan_stats.plan_record` (what every result file costs).
+  costs: `assemble.build` (collocation nodes + LSCM factorisation),
+  `assemble.planning_problem` and `plan_stats.plan_record` (what every result file costs).
 
 Per case: n_b, n_cp, n_dir = n_ctrl * n_joints, and timings (wall, median/min/max over
 repeats, and the process CPU time) of one value-only propagation
-`pipeline.propagator(built).outputs(P)`, one value-only and one value-and-gradient
-`pipeline.planning_problem(built).evaluate(P, ...)` at P = `pipeline.initial_plan(built)`,
+`assemble.propagator(built).outputs(P)`, one value-only and one value-and-gradient
+`assemble.planning_problem(built).evaluate(P, ...)` at P = `assemble.initial_plan(built)`,
 a cProfile breakdown of the gradient evaluation (medians of 5 profiled calls: compiled
 kernel, chain-rule and complex-step post-processing in `motionuq/propagation.py`, LSCM
 fit and statistics in `motionuq/problem.py`), a prototype of the statistics' Jacobian by
 the adjoint of the fit in real arithmetic (checked against the library's, see
 docs/scaling.md), and one full
-solve `motionuq.planner.plan(built)` run in a child process that is stopped after `--cap`
+solve `motionuq.planning.planner.plan(built)` run in a child process that is stopped after `--cap`
 seconds (default 60; the record then says `capped` and how many SLSQP iterations it did).
 Log-log slopes of the measured times are fitted and set beside the expected ones.
 
@@ -156,15 +156,15 @@ def _links_yaml(n: int, limits: list[float] | None, hanging: bool = True) -> str
 
 def links_text(n: int, hanging: bool = True) -> tuple[str, list[float]]:
     """The n-link problem (module docstring) and its per-joint torque limits [N m]."""
-    from motionuq import pipeline
-    from motionuq.controls import rest_to_rest_path
+    from motionuq.nlp import assemble
+    from motionuq.nlp.splines import rest_to_rest_path
     from motionuq.spec import load_problem_text
 
-    built = pipeline.build(load_problem_text(_links_yaml(n, None, hanging), f"<links-{n}>"))
+    built = assemble.build(load_problem_text(_links_yaml(n, None, hanging), f"<links-{n}>"))
     task, family = built.problem.task, built.family
     path = rest_to_rest_path(task.duration, family.q0, family.qd0, task.qf, task.qdf)
     times = np.linspace(0.0, task.duration, 4 * task.time_points)
-    tau = pipeline.path_torque(built, path, times)
+    tau = assemble.path_torque(built, path, times)
     limits = [float(math.ceil(LIMIT_FACTOR * t)) for t in np.max(np.abs(tau), axis=0)]
     return _links_yaml(n, limits, hanging), limits
 
@@ -249,7 +249,7 @@ def adjoint_sigma_statistic(
     flat = value.reshape(n_cp, -1)
     c = pinv @ flat  # (n_b, m)
     variance = np.sum(c[1:] ** 2, axis=0)
-    zero = variance <= 1e-28  # as motionuq.problem._TINY_VARIANCE
+    zero = variance <= 1e-28  # as motionuq.nlp.program._TINY_VARIANCE
     std = np.where(zero, 0.0, np.sqrt(np.where(zero, 1.0, variance)))
     inverse = np.where(zero, 0.0, 1.0 / np.where(zero, 1.0, std))
     g = pinv[0][:, None] - k * (pinv[1:].T @ c[1:]) * inverse  # (n_cp, m)
@@ -264,7 +264,7 @@ def worst_case_problem(problem: Any) -> Any:
     """The same problem with `constraints.mode: worst-case` (its built objects reused)."""
     import dataclasses
 
-    from motionuq import pipeline
+    from motionuq.nlp import assemble
 
     built = _BUILT.get(id(problem))
     if built is None:
@@ -272,7 +272,7 @@ def worst_case_problem(problem: Any) -> Any:
     spec = built.problem
     constraints = dataclasses.replace(spec.constraints, mode="worst-case")
     changed = dataclasses.replace(built, problem=dataclasses.replace(spec, constraints=constraints))
-    return pipeline.planning_problem(changed)
+    return assemble.planning_problem(changed)
 
 
 def prototype(problem: Any, plan: np.ndarray, repeats: int) -> dict:
@@ -281,7 +281,7 @@ def prototype(problem: Any, plan: np.ndarray, repeats: int) -> dict:
     conversion of those outputs) against `adjoint_sigma_statistic` on real arrays, and
     the complex conversion of the outputs the default objective does not need over the
     grid (all joint positions, all states: only the tip and the states at t_f are used)."""
-    from motionuq.propagation import COMPLEX_STEP
+    from motionuq.nlp.forward import COMPLEX_STEP
 
     if problem.gpc is None or problem.settings.mode != "sigma":
         return {}
@@ -347,14 +347,14 @@ def _solve_child(text: str, source: str, messages: Any) -> None:
     """Child process: warm the kernel, then `planner.plan`, reporting every iteration."""
     os.environ["OPENBLAS_NUM_THREADS"] = "1"
     try:
-        from motionuq import pipeline
-        from motionuq.planner import plan
+        from motionuq.nlp import assemble
+        from motionuq.planning.planner import plan
         from motionuq.spec import load_problem_text
 
-        built = pipeline.build(load_problem_text(text, source))
-        guess = pipeline.initial_plan(built)
+        built = assemble.build(load_problem_text(text, source))
+        guess = assemble.initial_plan(built)
         for deterministic in (True, False):  # numba cache load outside the timing
-            pipeline.planning_problem(built, deterministic=deterministic).evaluate(guess, True)
+            assemble.planning_problem(built, deterministic=deterministic).evaluate(guess, True)
     except Exception as error:  # pragma: no cover - reported to the parent
         messages.put(("error", 0.0, f"set-up: {type(error).__name__}: {error}"))
         return
@@ -463,18 +463,18 @@ def solve_case(text: str, source: str, cap: float, repeats: int) -> dict:
 
 def measure(label: str, text: str, repeats: int, light: bool = False) -> dict:
     """Sizes, timings, cProfile breakdown and the adjoint prototype of one problem."""
-    from motionuq import pipeline
+    from motionuq.nlp import assemble
     from motionuq.spec import load_problem_text
 
     common.log(f"{NAME}: {label}")
     problem = load_problem_text(text, f"<{label}>")
     record: dict[str, Any] = {"label": label, "load_average": list(os.getloadavg())}
-    built = _timed(record, "build", lambda: pipeline.build(problem), max(3, repeats // 2))
+    built = _timed(record, "build", lambda: assemble.build(problem), max(3, repeats // 2))
     planning = _timed(
-        record, "problem_setup", lambda: pipeline.planning_problem(built), max(3, repeats // 2)
+        record, "problem_setup", lambda: assemble.planning_problem(built), max(3, repeats // 2)
     )
-    propagator = pipeline.propagator(built)
-    plan = pipeline.initial_plan(built)
+    propagator = assemble.propagator(built)
+    plan = assemble.initial_plan(built)
     gpc = built.gpc
     record.update(
         {
@@ -511,15 +511,15 @@ def measure(label: str, text: str, repeats: int, light: bool = False) -> dict:
 
 def measure_setup(label: str, text: str, repeats: int) -> dict:
     """One-off costs: build, planning problem, plan_record (result-file statistics)."""
-    from motionuq import pipeline
-    from motionuq.plan_stats import plan_record
+    from motionuq.nlp import assemble
+    from motionuq.planning.record import plan_record
 
     record = measure(label, text, repeats, light=True)
     from motionuq.spec import load_problem_text
 
-    built = pipeline.build(load_problem_text(text, f"<{label}>"))
-    planning = pipeline.planning_problem(built)
-    plan = pipeline.initial_plan(built)
+    built = assemble.build(load_problem_text(text, f"<{label}>"))
+    planning = assemble.planning_problem(built)
+    plan = assemble.initial_plan(built)
     _timed(
         record,
         "evaluation_all_terms",
@@ -865,10 +865,10 @@ def figure(record: dict, path: Path) -> Path:
     setup = record["setup"]
     points = [c["power_quadrature_points"] for c in setup]
     for timing, marker, name in (
-        ("problem_setup", "o", "pipeline.planning_problem"),
+        ("problem_setup", "o", "assemble.planning_problem"),
         ("plan_record", "s", "plan_stats.plan_record"),
         ("evaluation_value", "^", "evaluate, value"),
-        ("build", "v", "pipeline.build (nodes + LSCM)"),
+        ("build", "v", "assemble.build (nodes + LSCM)"),
     ):
         ax.plot(points, [c[f"{timing}_median_s"] for c in setup], marker=marker, label=name)
     for c in setup:
@@ -920,7 +920,7 @@ def run(
         {
             "benchmark": NAME,
             "config": f"configs/paper/{CONFIG}.yaml",
-            "plan": "pipeline.initial_plan(built) (inverse-dynamics torque of a quintic path)",
+            "plan": "assemble.initial_plan(built) (inverse-dynamics torque of a quintic path)",
             "repeats": n_repeats,
             "solve_cap_s": cap,
             "solves": solves,
@@ -928,11 +928,11 @@ def run(
         }
     )
     # Warm the compiled kernel (numba cache) before any timing.
-    from motionuq import pipeline
+    from motionuq.nlp import assemble
     from motionuq.spec import load_problem
 
-    built = pipeline.build(load_problem(common.config(CONFIG)))
-    pipeline.planning_problem(built).evaluate(pipeline.initial_plan(built), True)
+    built = assemble.build(load_problem(common.config(CONFIG)))
+    assemble.planning_problem(built).evaluate(assemble.initial_plan(built), True)
 
     cache: dict[str, dict] = {}
 

@@ -54,18 +54,18 @@ def _outcome_summary(outcome) -> dict:
 
 def run(quick: bool = False, out_dir: Path | None = None, repeats: int | None = None) -> dict:
     """Measure, write `out_dir/solve.json`, return the record (3 repeats; quick: 1)."""
-    from motionuq import pipeline
-    from motionuq.planner import plan
+    from motionuq.nlp import assemble
+    from motionuq.planning.planner import plan
     from motionuq.spec import load_problem
 
     n_repeats = repeats or (1 if quick else 3)
     record = common.machine()
     record["benchmark"] = NAME
     # Warm the compiled kernel so that no timed solve pays for loading it.
-    warm = pipeline.build(load_problem(common.config("uncertain-effort")))
-    pipeline.planning_problem(warm).evaluate(pipeline.initial_plan(warm), with_gradient=True)
+    warm = assemble.build(load_problem(common.config("uncertain-effort")))
+    assemble.planning_problem(warm).evaluate(assemble.initial_plan(warm), with_gradient=True)
     for name, config in CASES.items():
-        built = pipeline.build(load_problem(common.config(config)))
+        built = assemble.build(load_problem(common.config(config)))
         seconds, phases, summaries = [], {"deterministic_seconds": [], "uncertain_seconds": []}, []
         for k in range(n_repeats):
             common.log(f"{NAME}: {name} ({k + 1}/{n_repeats})")

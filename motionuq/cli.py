@@ -17,9 +17,10 @@ from typing import Annotated
 
 import typer
 
-from motionuq import batch, report, storage, workflows
+from motionuq.commands import batch, workflows
 from motionuq.errors import EXIT_INTERNAL, EXIT_INTERRUPTED, MotionUQError, SpecError
-from motionuq.results import ParetoRecord
+from motionuq.output import hdf5, report
+from motionuq.records import ParetoRecord
 from motionuq.spec import dump_problem, load_problem
 from motionuq.spec.model import Problem, propagation_size
 
@@ -279,9 +280,9 @@ def show(
 ) -> None:
     """Print the summary of a result or sweep file."""
     with _exit_codes():
-        record = storage.read_any(result)
+        record = hdf5.read_any(result)
         if isinstance(record, ParetoRecord):
-            rows = storage.pareto_summary_rows(record)
+            rows = hdf5.pareto_summary_rows(record)
             if as_json:
                 _echo_json({"file": str(result), "points": [list(r) for r in rows]})
             else:
@@ -289,7 +290,7 @@ def show(
                     f"{result}: Pareto sweep, {len(record.points)} of "
                     f"{len(record.weights)} points solved"
                 )
-                typer.echo(report.table(rows, storage.PARETO_SUMMARY_COLUMNS))
+                typer.echo(report.table(rows, hdf5.PARETO_SUMMARY_COLUMNS))
         elif as_json:
             _echo_json(report.plan_summary_dict(record, str(result)))
         else:
@@ -318,7 +319,7 @@ def pareto_sweep(
 ) -> None:
     """Scalarised sweep between effort and terminal variance; resumable (rerun to finish)."""
     with _exit_codes():
-        from motionuq import pareto
+        from motionuq.planning import pareto
 
         problem = load_problem(file, overrides=override or ())
         progress = _Progress(quiet)
@@ -335,7 +336,7 @@ def pareto_sweep(
         figure = None
         if not no_figures:
             figure = workflows.pareto_figure(record, path.with_suffix(".png"))
-        rows = storage.pareto_summary_rows(record)
+        rows = hdf5.pareto_summary_rows(record)
         if as_json:
             _echo_json(
                 {
@@ -346,7 +347,7 @@ def pareto_sweep(
             )
         else:
             typer.echo(f"wrote {path}" + (f" and {figure}" if figure else ""))
-            typer.echo(report.table(rows, storage.PARETO_SUMMARY_COLUMNS))
+            typer.echo(report.table(rows, hdf5.PARETO_SUMMARY_COLUMNS))
         converged = all(p.plan.status == "converged" for p in record.points.values())
         raise typer.Exit(0 if converged else 1)
 

@@ -7,7 +7,8 @@ import json
 
 from tests_support import PAPER, ROOT
 
-from motionuq import batch, storage
+from motionuq.commands import batch
+from motionuq.output import hdf5
 
 DETERMINISTIC = ROOT / "configs" / "paper" / "deterministic.yaml"
 # Overrides valid for both files (the deterministic one has no uncertainty section).
@@ -30,7 +31,7 @@ def test_batch_records_a_failure_and_resumes(tmp_path, monkeypatch):
     assert "simulated crash in one problem" in rows["paper-deterministic"]["message"]
     written = json.loads((tmp_path / "batch-summary.json").read_text())
     assert [r["status"] for r in written["problems"]] == ["converged", "failed"]
-    record = storage.read_plan(tmp_path / "paper-uncertain-effort.h5")
+    record = hdf5.read_plan(tmp_path / "paper-uncertain-effort.h5")
     assert record.attrs["overrides"] == list(SMALL)
     # Rerun without the fault: the solved problem is skipped, the failed one solved.
     monkeypatch.setattr(batch, "solve_problem", real)

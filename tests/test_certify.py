@@ -18,12 +18,14 @@ import pytest
 from tests_support import PAPER, SMALL
 from typer.testing import CliRunner
 
-from motionuq import cli, storage, workflows
-from motionuq.certify import certify
+from motionuq import cli
+from motionuq.checks.certify import certify
+from motionuq.commands import workflows
 from motionuq.errors import EXIT_OK
-from motionuq.pipeline import build
-from motionuq.planner import plan
-from motionuq.report import certify_table
+from motionuq.nlp.assemble import build
+from motionuq.output import hdf5
+from motionuq.output.report import certify_table
+from motionuq.planning.planner import plan
 from motionuq.spec import load_problem
 
 NORMAL_PAYLOAD = "uncertainty.parameters.payload_mass={distribution: normal, mean: 1.0, std: 0.15}"
@@ -121,7 +123,7 @@ def test_stored_read_back_and_old_files_still_shown(control_points, tmp_path):
     problem = load_problem(PAPER, overrides=(*SMALL, NORMAL_PAYLOAD, COVERAGE))
     path = workflows.solve(None, tmp_path, figures=False, problem=problem).result_path
     result = workflows.certify_result(path, samples=200, seed=3)
-    section = storage.read_plan(path).sections["certify"]
+    section = hdf5.read_plan(path).sections["certify"]
     for key in NEW_KEYS:
         assert key in section, key
         np.testing.assert_equal(section[key], result[key])
@@ -131,9 +133,9 @@ def test_stored_read_back_and_old_files_still_shown(control_points, tmp_path):
     assert "share breaking, among those outside" in shown.stdout
     # A file certified before these keys existed: read and shown, the rows say so.
     old = Path(shutil.copy(path, tmp_path / "old.h5"))
-    storage.update_sections(old, {"certify": {k: v for k, v in result.items()
+    hdf5.update_sections(old, {"certify": {k: v for k, v in result.items()
                                               if k not in NEW_KEYS}})  # fmt: skip
-    assert not set(NEW_KEYS) & set(storage.read_plan(old).sections["certify"])
+    assert not set(NEW_KEYS) & set(hdf5.read_plan(old).sections["certify"])
     for args in (["show", str(old)], ["show", str(old), "--json"]):
         shown = runner.invoke(cli.app, args)
         assert shown.exit_code == EXIT_OK, shown.output
@@ -144,7 +146,7 @@ def test_stored_read_back_and_old_files_still_shown(control_points, tmp_path):
 def test_certify_on_two_workers_gives_the_same_numbers(control_points):
     """Chunks of CHUNK systems are cut before dispatch and put back in order, so two loky
     workers (and any backend) give the numbers of one process, bit for bit."""
-    from motionuq.certify import CHUNK
+    from motionuq.checks.certify import CHUNK
     from motionuq.parallel import Runner
 
     built = build(load_problem(PAPER, overrides=(*SMALL, NORMAL_PAYLOAD)))
@@ -162,7 +164,7 @@ def test_torque_rounding_is_not_a_broken_constraint():
     the limits): an overshoot of 1e-13 N m must not count as breaking, one of 1e-3 must
     (every system then breaks). Before, a 1e-14 overshoot made every system of the
     paper's terminal-variance design 'break' (share 1 against 0.23 geometric)."""
-    from motionuq.pipeline import torque_bounds
+    from motionuq.nlp.assemble import torque_bounds
 
     built = build(load_problem(PAPER.with_name("deterministic.yaml")))
     optimum = plan(built).result.control_points

@@ -21,8 +21,9 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from motionuq import cli, storage
+from motionuq import cli
 from motionuq.errors import EXIT_BAD_INPUT, EXIT_OK
+from motionuq.output import hdf5
 
 ROOT = Path(__file__).resolve().parents[1]
 PAPER = ROOT / "configs" / "paper"
@@ -78,7 +79,7 @@ def test_simulate_writes_simulation_file(tmp_path):
         assert h5["gpc/nodes"].shape == (18, 1)
         assert h5["gpc/coefficients"].shape == (6, 101, 4)
         assert np.max(h5["stats/tip_std"][()]) > 0
-    record = storage.read_plan(path)
+    record = hdf5.read_plan(path)
     assert record.status == "simulated"
     assert not any(tmp_path.glob("*.png"))  # --no-figures
 
@@ -90,7 +91,7 @@ def test_simulate_with_monte_carlo_prints_comparison(tmp_path):
     for row in ("samples (seed)", "tip mean: max |gPC - MC| [m]", "tip std: max error / SE"):
         assert row in result.stdout, row
     assert "200 (0)" in result.stdout  # samples and the problem's seed
-    comparison = storage.read_plan(tmp_path / "paper-uncertain-effort-simulation.h5").sections[
+    comparison = hdf5.read_plan(tmp_path / "paper-uncertain-effort-simulation.h5").sections[
         "monte_carlo"
     ]
     assert comparison["n_samples"] == 200
@@ -115,7 +116,7 @@ def test_simulate_plan_of_wrong_shape_is_bad_input(tmp_path):
                   "--set", "controls.control_points=8")  # fmt: skip
     assert made.exit_code == EXIT_OK, made.output
     plan = other / "paper-uncertain-effort-simulation.h5"
-    assert storage.read_plan(plan).control_points.shape == (8, 2)
+    assert hdf5.read_plan(plan).control_points.shape == (8, 2)
     result = invoke("simulate", UNCERTAIN, "--plan", plan, "-o", tmp_path / "out", "--no-figures")
     assert result.exit_code == EXIT_BAD_INPUT, result.output
     assert str(plan) in result.stderr
@@ -129,8 +130,8 @@ def test_simulate_a_solved_plan(solved, tmp_path):
     plan = out / "paper-uncertain-effort.h5"
     result = invoke("simulate", UNCERTAIN, "--plan", plan, "-o", tmp_path, "--no-figures")
     assert result.exit_code == EXIT_OK, result.output
-    simulated = storage.read_plan(tmp_path / "paper-uncertain-effort-simulation.h5")
-    solved_record = storage.read_plan(plan)
+    simulated = hdf5.read_plan(tmp_path / "paper-uncertain-effort-simulation.h5")
+    solved_record = hdf5.read_plan(plan)
     np.testing.assert_array_equal(simulated.control_points, solved_record.control_points)
     # Same plan, same propagation: the same statistics.
     np.testing.assert_allclose(simulated.tip_std, solved_record.tip_std, rtol=1e-12, atol=1e-15)
@@ -144,7 +145,7 @@ def test_solve_exits_0_and_writes_result_and_figures(solved):
     assert result.exit_code == EXIT_OK, result.output
     path = out / "paper-uncertain-effort.h5"
     assert f"converged; wrote {path}" in result.stdout
-    record = storage.read_plan(path)
+    record = hdf5.read_plan(path)
     assert record.status == "converged"
     assert record.objective["effort"] > 0 and "terminal_variance" in record.objective
     assert record.constraints["max_violation"] <= 1e-6
@@ -196,7 +197,7 @@ def test_certify_prints_table_and_writes_section(solved, solved_copy):
     for row in ("systems (random + support grid)", "share breaking a constraint",
                 "worst violation [m]", "terminal tip error std [m]"):  # fmt: skip
         assert row in result.stdout, row
-    record = storage.read_plan(solved_copy)
+    record = hdf5.read_plan(solved_copy)
     section = record.sections["certify"]
     assert section["random_systems"] == 50
     assert section["systems"] == 50 + section["support_grid_systems"]
@@ -204,7 +205,7 @@ def test_certify_prints_table_and_writes_section(solved, solved_copy):
     assert section["fine_grid_points"] == 10 * 100 + 1
     # The plan itself is untouched by the update.
     assert record.status == "converged"
-    original = storage.read_plan(solved[1] / "paper-uncertain-effort.h5")
+    original = hdf5.read_plan(solved[1] / "paper-uncertain-effort.h5")
     assert "certify" not in original.sections
     np.testing.assert_array_equal(record.control_points, original.control_points)
 
@@ -215,7 +216,7 @@ def test_certify_json_is_valid(solved_copy):
     summary = json.loads(result.stdout)
     assert summary["random_systems"] == 20
     assert len(summary["terminal_error_std"]) == 2
-    assert "certify" in storage.read_plan(solved_copy).sections
+    assert "certify" in hdf5.read_plan(solved_copy).sections
 
 
 def test_certify_missing_file_exits_2(tmp_path):
@@ -244,7 +245,7 @@ def test_show_json_is_valid(solved):
     result = invoke("show", path, "--json")
     assert result.exit_code == EXIT_OK, result.output
     summary = json.loads(result.stdout)
-    record = storage.read_plan(path)
+    record = hdf5.read_plan(path)
     assert summary["file"] == str(path)
     assert summary["status"] == "converged"
     np.testing.assert_allclose(summary["objective"]["effort"], record.objective["effort"])

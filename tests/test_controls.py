@@ -1,4 +1,4 @@
-"""Torque B-splines (motionuq.controls): the basis properties the planner relies on."""
+"""Torque B-splines (motionuq.nlp.splines): the basis properties the planner relies on."""
 
 from __future__ import annotations
 
@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from scipy.interpolate import BSpline
 
-from motionuq.controls import TorqueSpline, rest_to_rest_path
+from motionuq.nlp.splines import TorqueSpline, rest_to_rest_path
 
 CASES = [(1.5, 3, 12), (2.0, 1, 5), (1.0, 2, 7), (3.0, 5, 9)]  # (duration, degree, n_ctrl)
 

@@ -1,4 +1,4 @@
-"""Truths about the batched planar-arm equations of motion (motionuq.dynamics.arm).
+"""Truths about the batched planar-arm equations of motion (motionuq.models.planar.dynamics).
 
 Every check compares PlanarArm against something derived independently of its
 absolute-angle formulation: the textbook two-link closed form, a sympy Lagrangian in
@@ -14,10 +14,10 @@ import pytest
 import sympy as sp
 from scipy.interpolate import BSpline
 
-from motionuq import kinematics
-from motionuq.dynamics.arm import ArmParameters, PlanarArm
-from motionuq.dynamics.integrate import FixedStepIntegrator
-from motionuq.dynamics.reference import reference_trajectory
+from motionuq.models.integrate import FixedStepIntegrator
+from motionuq.models.planar import kinematics
+from motionuq.models.planar.dynamics import ArmParameters, PlanarArm
+from motionuq.models.reference import reference_trajectory
 
 EPS = np.finfo(float).eps
 

@@ -31,11 +31,11 @@ import pytest
 from numpy.polynomial.hermite_e import hermegauss
 from numpy.polynomial.legendre import leggauss
 
-from motionuq.montecarlo import monte_carlo, sample_parameters, true_trajectories
-from motionuq.pipeline import build, initial_plan
-from motionuq.plan_stats import plan_record
+from motionuq.checks.convergence import convergence, with_order
+from motionuq.checks.montecarlo import monte_carlo, sample_parameters, true_trajectories
+from motionuq.nlp.assemble import build, initial_plan
+from motionuq.planning.record import plan_record
 from motionuq.spec import Problem, UncertainParameter, load_problem
-from motionuq.studies.convergence import convergence, with_order
 
 ROOT = Path(__file__).resolve().parents[1]
 PAPER = ROOT / "configs" / "paper" / "uncertain-effort.yaml"
@@ -187,7 +187,7 @@ def test_gpc_statistics_converge_to_quadrature_reference(n_p, order):
 
 
 def test_convergence_study_rows_meet_the_acceptance():
-    """The product's own study (`motionuq.studies.convergence`, its 40-point reference)
+    """The product's own study (`motionuq.checks.convergence`, its 40-point reference)
     reports the same: order 5 under 5e-3 and order 9 under 2e-4, errors falling."""
     rows = convergence(case(1), [3, 5, 7, 9], n_quad=40, control_points=fixed_plan())
     by_order = {row["order"]: row for row in rows}

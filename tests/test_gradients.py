@@ -49,8 +49,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from motionuq.pipeline import Built, build, planning_problem, worst_case_points
-from motionuq.problem import OBJECTIVE_TERMS, PlanningProblem
+from motionuq.nlp.assemble import Built, build, planning_problem, worst_case_points
+from motionuq.nlp.program import OBJECTIVE_TERMS, PlanningProblem
 from motionuq.spec import Problem, load_problem
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -1,4 +1,4 @@
-"""Fixed-step Runge-Kutta integration (motionuq.dynamics.integrate) against the reference.
+"""Fixed-step Runge-Kutta integration (motionuq.models.integrate) against the reference.
 
 The "paper arm": two unit links of unit mass, a tip payload U[0.5, 1.5] (18 samples),
 gravity 1, t_f = 1.5 s, a 101-point grid, the paper task's start q0 = (pi/6, pi/6) at rest,
@@ -12,11 +12,11 @@ import functools
 import numpy as np
 import pytest
 
-from motionuq.controls import TorqueSpline
-from motionuq.dynamics.arm import ArmParameters, PlanarArm
-from motionuq.dynamics.integrate import TABLEAUS, FixedStepIntegrator, step_nodes
-from motionuq.dynamics.reference import reference_trajectory
 from motionuq.errors import SimulationError
+from motionuq.models.integrate import TABLEAUS, FixedStepIntegrator, step_nodes
+from motionuq.models.planar.dynamics import ArmParameters, PlanarArm
+from motionuq.models.reference import reference_trajectory
+from motionuq.nlp.splines import TorqueSpline
 
 DURATION = 1.5
 GRID = np.linspace(0.0, DURATION, 101)

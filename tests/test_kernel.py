@@ -1,7 +1,7 @@
 """The compiled (numba) integration kernel against the numpy right-hand sides, and the
 product's default integration against the adaptive reference.
 
-1. `FixedStepIntegrator.integrate_arm` runs `motionuq.dynamics.kernels` (loops, Cholesky);
+1. `FixedStepIntegrator.integrate_arm` runs `motionuq.models.planar.kernels` (loops, Cholesky);
    `FixedStepIntegrator.integrate` with `PlanarArm.absolute_state_derivative(_with_tangents)`
    runs the readable numpy equations (matrix inverse) through the same Runge-Kutta steps.
    Same arithmetic up to the order of operations, so they agree to rounding: 1e-12
@@ -28,12 +28,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from motionuq.controls import TorqueSpline
-from motionuq.dynamics import integrate
-from motionuq.dynamics.arm import ArmParameters, PlanarArm
-from motionuq.dynamics.integrate import FixedStepIntegrator
-from motionuq.montecarlo import true_trajectories
-from motionuq.pipeline import DEFAULT_STEPS_PER_TASK, build, initial_plan, max_step, propagator
+from motionuq.checks.montecarlo import true_trajectories
+from motionuq.models import integrate
+from motionuq.models.integrate import FixedStepIntegrator
+from motionuq.models.planar.dynamics import ArmParameters, PlanarArm
+from motionuq.nlp.assemble import DEFAULT_STEPS_PER_TASK, build, initial_plan, max_step, propagator
+from motionuq.nlp.splines import TorqueSpline
 from motionuq.spec import DEFAULT_METHOD, load_problem
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -171,8 +171,8 @@ def test_kernel_tangents_are_derivatives_of_the_values():
 _NUMPY_PATH_SCRIPT = """
 import json, sys
 import numpy as np
-from motionuq.dynamics import integrate
-from motionuq.pipeline import build, initial_plan, propagator
+from motionuq.models import integrate
+from motionuq.nlp.assemble import build, initial_plan, propagator
 from motionuq.spec import load_problem
 built = build(load_problem(sys.argv[1]))
 control_points = initial_plan(built)

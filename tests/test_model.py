@@ -1,11 +1,12 @@
-"""ArmFamily.batch (motionuq.model): uncertain parameter paths land where they should."""
+"""ArmFamily.batch (motionuq.models.planar.family):
+uncertain parameter paths land where they should."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from motionuq.model import ArmFamily
+from motionuq.models.planar.family import ArmFamily
 
 N_SAMPLES = 6
 

@@ -8,7 +8,7 @@ import pytest
 from tests_support import small_paper_problem
 
 from motionuq.parallel import BACKENDS, Runner
-from motionuq.pareto import sweep
+from motionuq.planning.pareto import sweep
 
 
 def _square(x: int) -> int:
@@ -43,8 +43,8 @@ def test_sweep_on_a_local_dask_cluster_matches_one_worker(tmp_path):
 def test_certify_on_a_local_dask_cluster_matches_one_process():
     """Large certifications run through the same backends: chunks of CHUNK systems on a
     LocalCluster of 2 workers give the one-process numbers bit for bit."""
-    from motionuq.certify import CHUNK, certify
-    from motionuq.pipeline import build, initial_plan
+    from motionuq.checks.certify import CHUNK, certify
+    from motionuq.nlp.assemble import build, initial_plan
 
     built = build(small_paper_problem())
     plan = initial_plan(built)

@@ -12,8 +12,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from motionuq import storage
-from motionuq.pareto import chains, nondominated, sweep, sweep_weights
+from motionuq.output import hdf5
+from motionuq.planning.pareto import chains, nondominated, sweep, sweep_weights
 from motionuq.spec import load_problem
 
 PAPER = Path(__file__).resolve().parent.parent / "configs" / "paper" / "uncertain-effort.yaml"
@@ -69,7 +69,7 @@ def _motionuq(*args: str) -> list[str]:
 
 def _solved(path: Path) -> int:
     try:
-        return len(storage.read_pareto(path).points)
+        return len(hdf5.read_pareto(path).points)
     except Exception:
         return 0
 
@@ -87,12 +87,12 @@ def test_killed_sweep_resumes_and_keeps_finished_points(tmp_path):
         time.sleep(0.05)
     process.send_signal(signal.SIGKILL)
     process.wait()
-    before = storage.read_pareto(path)
+    before = hdf5.read_pareto(path)
     assert 2 <= len(before.points) < 5, "the kill should land mid-sweep"
     kept = _points(before)
     result = subprocess.run(_motionuq(*args), capture_output=True, text=True, timeout=300)
     assert result.returncode == 0, result.stderr
-    after = storage.read_pareto(path)
+    after = hdf5.read_pareto(path)
     assert sorted(after.points) == list(range(5))
     for k, plan in kept.items():
         np.testing.assert_array_equal(after.points[k].plan.control_points, plan)

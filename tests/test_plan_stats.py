@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 from tests_support import PAPER
 
-from motionuq.montecarlo import true_trajectories
-from motionuq.pipeline import build, initial_plan, planning_problem
-from motionuq.plan_stats import plan_record
+from motionuq.checks.montecarlo import true_trajectories
+from motionuq.nlp.assemble import build, initial_plan, planning_problem
+from motionuq.planning.record import plan_record
 from motionuq.spec import load_problem
 
 WORST_CASE = ("constraints.mode=worst-case", "task.time_points=41", "controls.control_points=8")

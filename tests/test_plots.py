@@ -10,9 +10,9 @@ import matplotlib as mpl
 import numpy as np
 import pytest
 
-from motionuq import plots
-from motionuq.kinematics import joint_positions
-from motionuq.results import GpcRecord, PlanRecord
+from motionuq.models.planar.kinematics import joint_positions
+from motionuq.output import figures
+from motionuq.records import GpcRecord, PlanRecord
 from motionuq.spec import Environment, dump_problem, load_problem, load_problem_text
 
 CONFIGS = Path(__file__).resolve().parents[1] / "configs"
@@ -106,7 +106,7 @@ def assert_no_temporaries(folder: Path) -> None:
 
 
 def check_plan(record: PlanRecord, folder: Path, stem: str = "plan") -> list[Path]:
-    written = plots.plot_plan(record, folder, stem)
+    written = figures.plot_plan(record, folder, stem)
     assert written[: len(PLAN_SUFFIXES)] == [folder / f"{stem}-{s}.png" for s in PLAN_SUFFIXES]
     for path in written:
         assert_png(path)
@@ -181,7 +181,7 @@ def test_plot_plan_sobol_bad_shape_names_the_section(tmp_path: Path) -> None:
     record = realistic_plan(paper_yaml("uncertain-effort"))
     record.sections["sobol"] = {"first": np.ones((2, 1)), "total": np.ones((2, 2))}
     with pytest.raises(ValueError, match=r"sections\['sobol'\]: first \(2, 1\)"):
-        plots.plot_plan(record, tmp_path, "plan")
+        figures.plot_plan(record, tmp_path, "plan")
     assert_no_temporaries(tmp_path)
 
 
@@ -191,9 +191,9 @@ def test_plot_plan_leaves_no_temporary_when_saving_fails(
     def broken(self: object, *args: object, **kwargs: object) -> None:
         raise RuntimeError("disk full")
 
-    monkeypatch.setattr(plots.Figure, "savefig", broken)
+    monkeypatch.setattr(figures.Figure, "savefig", broken)
     with pytest.raises(RuntimeError, match="disk full"):
-        plots.plot_plan(realistic_plan(paper_yaml("deterministic")), tmp_path, "plan")
+        figures.plot_plan(realistic_plan(paper_yaml("deterministic")), tmp_path, "plan")
     assert list(tmp_path.iterdir()) == []
 
 
@@ -207,8 +207,8 @@ def test_plots_change_no_global_matplotlib_state(tmp_path: Path) -> None:
 def test_plot_plan_is_deterministic(tmp_path: Path) -> None:
     # Same record, same pixels: figures can be compared across runs.
     record = realistic_plan(paper_yaml("uncertain-effort"))
-    first = [p.read_bytes() for p in plots.plot_plan(record, tmp_path / "1", "plan")]
-    second = [p.read_bytes() for p in plots.plot_plan(record, tmp_path / "2", "plan")]
+    first = [p.read_bytes() for p in figures.plot_plan(record, tmp_path / "1", "plan")]
+    second = [p.read_bytes() for p in figures.plot_plan(record, tmp_path / "2", "plan")]
     assert first == second
 
 
@@ -252,7 +252,7 @@ def test_plot_pareto_with_reference_points(tmp_path: Path) -> None:
         ("paper: effort-optimal", 3530.0, 0.2327),
         ("paper: terminal-variance-optimal", 5910.0, 0.1837),
     ]
-    written = plots.plot_pareto(
+    written = figures.plot_pareto(
         efforts,
         stds,
         weights,
@@ -271,14 +271,14 @@ def test_plot_pareto_norms_and_unsolved_points(tmp_path: Path) -> None:
     efforts[2] = np.nan  # a point of the sweep not solved yet
     norms = np.hypot(stds[:, 0], stds[:, 1])
     out = tmp_path / "deep" / "pareto.png"
-    assert plots.plot_pareto(efforts, norms, weights, mask, out) == [out]
+    assert figures.plot_pareto(efforts, norms, weights, mask, out) == [out]
     assert_png(out)
 
 
 def test_plot_pareto_rejects_mismatched_lengths(tmp_path: Path) -> None:
     efforts, stds, weights, mask = pareto_data()
     with pytest.raises(ValueError, match="one entry a point"):
-        plots.plot_pareto(efforts[:-1], stds, weights, mask, tmp_path / "p.png")
+        figures.plot_pareto(efforts[:-1], stds, weights, mask, tmp_path / "p.png")
 
 
 # --------------------------------------------------------------------------- convergence
@@ -292,25 +292,25 @@ def test_plot_convergence(tmp_path: Path) -> None:
         "exact at order 8": np.r_[10.0 ** -orders[:-1].astype(float), 0.0],
     }
     out = tmp_path / "convergence.png"
-    assert plots.plot_convergence(orders, errors, out, "gPC convergence") == [out]
+    assert figures.plot_convergence(orders, errors, out, "gPC convergence") == [out]
     assert_png(out)
     assert_no_temporaries(tmp_path)
 
 
 def test_plot_convergence_without_positive_errors(tmp_path: Path) -> None:
     out = tmp_path / "zero.png"
-    plots.plot_convergence([1, 2, 3], {"exact": [0.0, 0.0, 0.0]}, out, "all exact")
+    figures.plot_convergence([1, 2, 3], {"exact": [0.0, 0.0, 0.0]}, out, "all exact")
     assert_png(out)
 
 
 def test_plot_convergence_rejects_mismatched_lengths(tmp_path: Path) -> None:
     with pytest.raises(ValueError, match=r"errors_dict\['a'\]: 2 errors for 3 orders"):
-        plots.plot_convergence([1, 2, 3], {"a": [1.0, 0.1]}, tmp_path / "c.png", "t")
+        figures.plot_convergence([1, 2, 3], {"a": [1.0, 0.1]}, tmp_path / "c.png", "t")
 
 
 def test_written_files_follow_the_umask(tmp_path: Path) -> None:
     out = tmp_path / "mode.png"
-    plots.plot_convergence([1, 2], {"a": [1.0, 0.1]}, out, "t")
+    figures.plot_convergence([1, 2], {"a": [1.0, 0.1]}, out, "t")
     umask = os.umask(0)
     os.umask(umask)
     assert out.stat().st_mode & 0o777 == 0o666 & ~umask

@@ -13,8 +13,8 @@ import numpy as np
 import pytest
 from tests_support import PAPER
 
-from motionuq import pipeline, problem
-from motionuq.propagation import Dual
+from motionuq.nlp import assemble, program
+from motionuq.nlp.forward import Dual
 from motionuq.spec import load_problem_text
 from motionuq.uq.collocation import sobol_standard_points
 
@@ -45,10 +45,10 @@ def _problem_text(n_p: int, order: int) -> str:
 
 def test_power_rule_is_not_built_for_a_problem_without_the_power_term() -> None:
     # n_p = 7 at order 3: the old tensor rule had 7^7 = 823,543 points (790 MB of basis).
-    built = pipeline.build(load_problem_text(_problem_text(7, 3), "<n_p=7>"))
-    planning = pipeline.planning_problem(built)
+    built = assemble.build(load_problem_text(_problem_text(7, 3), "<n_p=7>"))
+    planning = assemble.planning_problem(built)
     assert "power" not in planning.weights
-    planning.evaluate(pipeline.initial_plan(built))
+    planning.evaluate(assemble.initial_plan(built))
     assert "_power_rule" not in vars(planning)  # cached_property: set on first use only
 
 
@@ -57,11 +57,11 @@ def test_capped_power_rule_is_an_accurate_expectation(monkeypatch: pytest.Monkey
     capped rule is one scrambled Sobol set of 4,096 points. Its error is judged against
     the spread of independent scrambles (randomised QMC: each scramble is an unbiased
     estimate, so their spread is the capped rule's own error scale), not a guessed band."""
-    built = pipeline.build(load_problem_text(_problem_text(5, 2), "<n_p=5>"))
-    planning = pipeline.planning_problem(built, weights={"effort": 1.0, "power": 1.0})
+    built = assemble.build(load_problem_text(_problem_text(5, 2), "<n_p=5>"))
+    planning = assemble.planning_problem(built, weights={"effort": 1.0, "power": 1.0})
     basis = built.gpc.basis
-    assert (basis.order + 4) ** basis.n_p > problem.MAX_POWER_POINTS
-    plan = pipeline.initial_plan(built)
+    assert (basis.order + 4) ** basis.n_p > program.MAX_POWER_POINTS
+    plan = assemble.initial_plan(built)
     states = planning.propagator.outputs(plan).states
 
     def power_with(points: np.ndarray | None) -> float:
@@ -71,11 +71,11 @@ def test_capped_power_rule_is_an_accurate_expectation(monkeypatch: pytest.Monkey
 
     capped = power_with(None)
     _, weights = planning._power_rule
-    assert len(weights) == problem.MAX_POWER_POINTS
+    assert len(weights) == program.MAX_POWER_POINTS
     scrambles = np.array(
         [
             power_with(
-                sobol_standard_points(basis, problem.MAX_POWER_POINTS, np.random.default_rng(seed))
+                sobol_standard_points(basis, program.MAX_POWER_POINTS, np.random.default_rng(seed))
             )
             for seed in range(1, 17)
         ]
@@ -88,7 +88,7 @@ def test_capped_power_rule_is_an_accurate_expectation(monkeypatch: pytest.Monkey
     # relative (measured: 2.0e-5; the tensor rule is 6e-6 from the mean).
     assert spread / reference < 1e-3
     # The uncapped tensor Gauss rule (what was built before) agrees to the same level.
-    monkeypatch.setattr(problem, "MAX_POWER_POINTS", 10**5)
+    monkeypatch.setattr(program, "MAX_POWER_POINTS", 10**5)
     tensor = power_with(None)
     assert len(planning._power_rule[1]) == 6**5
     assert abs(tensor - reference) / reference < 1e-3
@@ -96,8 +96,8 @@ def test_capped_power_rule_is_an_accurate_expectation(monkeypatch: pytest.Monkey
 
 def test_small_problems_keep_the_tensor_gauss_rule() -> None:
     """Under the cap the rule is unchanged: (order + 4)^n_p Gauss points and weights."""
-    built = pipeline.build(load_problem_text(_problem_text(2, 3), "<n_p=2>"))
-    planning = pipeline.planning_problem(built)
+    built = assemble.build(load_problem_text(_problem_text(2, 3), "<n_p=2>"))
+    planning = assemble.planning_problem(built)
     psi, weights = planning._power_rule
     assert psi.shape == (7**2, built.gpc.basis.n_b)
     np.testing.assert_allclose(weights.sum(), 1.0, rtol=1e-14)

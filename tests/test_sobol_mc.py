@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 from tests_support import PAPER
 
-from motionuq.montecarlo import true_trajectories
-from motionuq.pipeline import build, joint_distribution
-from motionuq.plan_stats import plan_record
+from motionuq.checks.montecarlo import true_trajectories
+from motionuq.nlp.assemble import build, joint_distribution
+from motionuq.planning.record import plan_record
 from motionuq.spec import load_problem_text
 
 N_SALTELLI = 4000

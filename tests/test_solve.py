@@ -22,13 +22,14 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from motionuq import cli, storage
+from motionuq import cli
 from motionuq.errors import EXIT_NOT_CONVERGED, SimulationError
-from motionuq.pipeline import build, initial_plan, planning_problem, torque_bounds
-from motionuq.plan_stats import plan_record
-from motionuq.planner import plan
-from motionuq.propagation import Propagator
-from motionuq.solve import solve
+from motionuq.nlp.assemble import build, initial_plan, planning_problem, torque_bounds
+from motionuq.nlp.forward import Propagator
+from motionuq.output import hdf5
+from motionuq.planning.planner import plan
+from motionuq.planning.record import plan_record
+from motionuq.planning.slsqp import solve
 from motionuq.spec import Problem, load_problem
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -152,7 +153,7 @@ def test_cli_solve_at_iteration_limit_exits_1_and_writes_the_file(tmp_path):
     assert result.exit_code == EXIT_NOT_CONVERGED, result.output
     written = tmp_path / "paper-deterministic.h5"
     assert written.is_file()
-    record = storage.read_plan(written)
+    record = hdf5.read_plan(written)
     assert record.status in ("not-converged", "infeasible")
     assert record.status in result.stdout
     assert "Iteration limit" in record.message
@@ -227,7 +228,7 @@ def test_cli_solve_with_failing_dynamics_exits_1_and_writes_failed_file(tmp_path
     assert result.exit_code == EXIT_NOT_CONVERGED, result.output
     written = tmp_path / "paper-uncertain-effort.h5"
     assert written.is_file(), f"no result file; output: {result.output!r}"
-    record = storage.read_plan(written)
+    record = hdf5.read_plan(written)
     assert record.status == "failed"
     assert "injected divergence" in record.message
 
@@ -236,8 +237,8 @@ def test_a_clipped_default_guess_is_tried_after_zero_torque():
     """The paper problem's rest-to-rest inverse dynamics exceeds +-10 N m, so its clipped
     guess is the inverse dynamics of no path: zero torque goes first. The three-link
     example's guess is within its limits and stays first."""
-    from motionuq.pipeline import inverse_dynamics_fit
-    from motionuq.planner import start_candidates
+    from motionuq.nlp.assemble import inverse_dynamics_fit
+    from motionuq.planning.planner import start_candidates
 
     paper = build(load_problem(PAPER / "deterministic.yaml"))
     assert np.max(np.abs(inverse_dynamics_fit(paper))) > 10.0  # limits +-10 N m

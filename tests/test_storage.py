@@ -13,9 +13,10 @@ import h5py
 import numpy as np
 import pytest
 
-from motionuq import RESULT_FORMAT_VERSION, __version__, storage
+from motionuq import RESULT_FORMAT_VERSION, __version__
 from motionuq.errors import ResultFileError
-from motionuq.results import GpcRecord, ParetoPoint, ParetoRecord, PlanRecord
+from motionuq.output import hdf5
+from motionuq.records import GpcRecord, ParetoPoint, ParetoRecord, PlanRecord
 
 YAML = "name: test-arm\njoints: 2\n"
 
@@ -33,7 +34,7 @@ def random_plan(
     degree: int = 3,
     status: str = "converged",
 ) -> PlanRecord:
-    """A PlanRecord of random arrays with the shapes of `motionuq.results`."""
+    """A PlanRecord of random arrays with the shapes of `motionuq.records`."""
     n_states = 2 * n
 
     def r(*shape: int) -> np.ndarray:
@@ -122,10 +123,10 @@ def _folder_names(folder: Path) -> list[str]:
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_plan_round_trip_is_exact(tmp_path: Path, seed: int) -> None:
     plan = random_plan(np.random.default_rng(seed))
-    out = storage.write_plan(tmp_path / "plan.h5", plan)
+    out = hdf5.write_plan(tmp_path / "plan.h5", plan)
     assert out == tmp_path / "plan.h5"
-    _assert_same(storage.read_plan(out), plan)
-    _assert_same(storage.read_any(out), plan)
+    _assert_same(hdf5.read_plan(out), plan)
+    _assert_same(hdf5.read_any(out), plan)
     assert _folder_names(tmp_path) == ["plan.h5"]
 
 
@@ -134,14 +135,14 @@ def test_attribute_order_is_kept(tmp_path: Path) -> None:
     plan = random_plan(np.random.default_rng(30))
     plan.objective = {"total": 1.0, "zeta": 2.0, "alpha": 3.0, "effort": 4.0}
     plan.attrs = {f"k{9 - i}": i for i in range(10)}
-    back = storage.read_plan(storage.write_plan(tmp_path / "plan.h5", plan))
+    back = hdf5.read_plan(hdf5.write_plan(tmp_path / "plan.h5", plan))
     assert list(back.objective) == list(plan.objective)
     assert list(back.attrs) == list(plan.attrs)
 
 
 def test_plan_file_has_the_spec_layout(tmp_path: Path) -> None:
     plan = random_plan(np.random.default_rng(3))
-    path = storage.write_plan(tmp_path / "plan.h5", plan)
+    path = hdf5.write_plan(tmp_path / "plan.h5", plan)
     with h5py.File(path, "r") as h5:
         assert h5.attrs["format_version"] == RESULT_FORMAT_VERSION
         assert h5.attrs["motionuq_version"] == __version__
@@ -173,7 +174,7 @@ def test_plan_file_has_the_spec_layout(tmp_path: Path) -> None:
 def test_created_is_set_at_write_when_empty(tmp_path: Path) -> None:
     plan = dataclasses.replace(random_plan(np.random.default_rng(4)), created="")
     before = datetime.now(UTC).replace(microsecond=0)
-    back = storage.read_plan(storage.write_plan(tmp_path / "plan.h5", plan))
+    back = hdf5.read_plan(hdf5.write_plan(tmp_path / "plan.h5", plan))
     assert plan.created == ""  # the record given is not changed
     assert re.fullmatch(r"\d{4}-\d\d-\d\dT\d\d:\d\d:\d\dZ", back.created)
     created = datetime.fromisoformat(back.created)
@@ -203,12 +204,12 @@ def test_root_attrs_of_every_kind_round_trip(tmp_path: Path) -> None:
         "names_like_json": ["json:x", "y"],
     }
     plan = dataclasses.replace(random_plan(np.random.default_rng(5)), attrs=attrs)
-    back = storage.read_plan(storage.write_plan(tmp_path / "plan.h5", plan))
+    back = hdf5.read_plan(hdf5.write_plan(tmp_path / "plan.h5", plan))
     expected = dict(attrs, numpy_scalar=2.5)
     _assert_same(back.attrs, expected)
     # Tuples are stored like lists and come back as lists.
     plan = dataclasses.replace(plan, attrs={"pair": (1.0, 2.0), "words": ("x", "y")})
-    back = storage.read_plan(storage.write_plan(tmp_path / "plan.h5", plan))
+    back = hdf5.read_plan(hdf5.write_plan(tmp_path / "plan.h5", plan))
     _assert_same(back.attrs, {"pair": [1.0, 2.0], "words": ["x", "y"]})
     with h5py.File(tmp_path / "plan.h5", "r") as h5:  # native attrs, not JSON text
         assert h5.attrs["pair"].dtype == np.float64
@@ -237,8 +238,8 @@ def test_sections_with_nested_dicts_and_arrays_round_trip(tmp_path: Path) -> Non
         "sobol": {},
     }
     plan = dataclasses.replace(random_plan(rng), sections=sections)
-    path = storage.write_plan(tmp_path / "plan.h5", plan)
-    back = storage.read_plan(path)
+    path = hdf5.write_plan(tmp_path / "plan.h5", plan)
+    back = hdf5.read_plan(path)
     _assert_same(back, plan)
     with h5py.File(path, "r") as h5:
         mc = h5["monte_carlo"]
@@ -256,7 +257,7 @@ def test_nan_and_inf_values_round_trip(tmp_path: Path) -> None:
     plan.objective["terminal_variance"] = math.nan
     plan.constraints["max_violation"] = math.inf
     plan.gpc.condition_number = math.inf
-    back = storage.read_plan(storage.write_plan(tmp_path / "plan.h5", plan))
+    back = hdf5.read_plan(hdf5.write_plan(tmp_path / "plan.h5", plan))
     _assert_same(back, plan)
 
 
@@ -264,20 +265,20 @@ def test_deterministic_plan_without_obstacles_round_trips(tmp_path: Path) -> Non
     # Deterministic records: n_b = n_cp = 1, n_p = 0; no obstacles gives (n_t, n, 0).
     plan = random_plan(np.random.default_rng(8), n_b=1, n_cp=1, n_p=0, n_obs=0)
     assert plan.obstacle_mean.shape == (11, 2, 0) and plan.gpc.paths == ()
-    back = storage.read_plan(storage.write_plan(tmp_path / "plan.h5", plan))
+    back = hdf5.read_plan(hdf5.write_plan(tmp_path / "plan.h5", plan))
     _assert_same(back, plan)
 
 
 def test_bad_names_are_refused(tmp_path: Path) -> None:
     plan = random_plan(np.random.default_rng(9))
     with pytest.raises(ValueError, match=r"\['status'\] are set by the result layout"):
-        storage.write_plan(tmp_path / "a.h5", dataclasses.replace(plan, attrs={"status": "x"}))
+        hdf5.write_plan(tmp_path / "a.h5", dataclasses.replace(plan, attrs={"status": "x"}))
     with pytest.raises(ValueError, match="'stats' is a group of the result layout"):
-        storage.write_plan(tmp_path / "a.h5", dataclasses.replace(plan, sections={"stats": {}}))
+        hdf5.write_plan(tmp_path / "a.h5", dataclasses.replace(plan, sections={"stats": {}}))
     with pytest.raises(ValueError, match="invalid name 'a/b'"):
-        storage.write_plan(tmp_path / "a.h5", dataclasses.replace(plan, sections={"a/b": {}}))
+        hdf5.write_plan(tmp_path / "a.h5", dataclasses.replace(plan, sections={"a/b": {}}))
     with pytest.raises(TypeError, match=r"attrs\.array: numpy arrays are stored only in sections"):
-        storage.write_plan(
+        hdf5.write_plan(
             tmp_path / "a.h5", dataclasses.replace(plan, attrs={"array": np.ones(2)})
         )
     assert _folder_names(tmp_path) == []
@@ -290,15 +291,15 @@ def test_write_goes_through_a_temporary_file_in_the_same_folder(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     renames: list[tuple[Path, Path]] = []
-    real_replace = storage.os.replace
+    real_replace = hdf5.os.replace
 
     def spy(src: str, dst: str) -> None:
         renames.append((Path(src), Path(dst)))
         assert Path(src).is_file() and h5py.is_hdf5(src)
         real_replace(src, dst)
 
-    monkeypatch.setattr(storage.os, "replace", spy)
-    storage.write_plan(tmp_path / "plan.h5", random_plan(np.random.default_rng(10)))
+    monkeypatch.setattr(hdf5.os, "replace", spy)
+    hdf5.write_plan(tmp_path / "plan.h5", random_plan(np.random.default_rng(10)))
     [(src, dst)] = renames
     assert dst == tmp_path / "plan.h5" and src.parent == tmp_path
     assert re.fullmatch(r"\.plan\.h5\.tmp-\d+-[0-9a-f]+", src.name)
@@ -317,12 +318,12 @@ def test_failed_write_keeps_the_earlier_file_and_leaves_no_temp_file(
 ) -> None:
     rng = np.random.default_rng(11)
     good = random_plan(rng)
-    path = storage.write_plan(tmp_path / "plan.h5", good)
+    path = hdf5.write_plan(tmp_path / "plan.h5", good)
     bad = dataclasses.replace(random_plan(rng), **change)
     with pytest.raises(TypeError, match=error):
-        storage.write_plan(path, bad)
+        hdf5.write_plan(path, bad)
     assert _folder_names(tmp_path) == ["plan.h5"]
-    _assert_same(storage.read_plan(path), good)
+    _assert_same(hdf5.read_plan(path), good)
 
 
 def test_update_sections_adds_and_replaces_and_keeps_everything_else(tmp_path: Path) -> None:
@@ -332,13 +333,13 @@ def test_update_sections_adds_and_replaces_and_keeps_everything_else(tmp_path: P
         attrs={"names": ["a", "b"], "settings": {"x": 1}, "flags": [True], "pi": 3.14},
         sections={"monte_carlo": {"samples": 10, "err": rng.standard_normal(30)}, "old": {"a": 1}},
     )
-    path = storage.write_plan(tmp_path / "plan.h5", plan)
+    path = hdf5.write_plan(tmp_path / "plan.h5", plan)
     certify = {"samples": 4096, "violation_share": 0.0, "worst": {"value": -1e-3}}
-    storage.update_sections(path, {"certify": certify, "old": {"b": np.arange(3)}})
+    hdf5.update_sections(path, {"certify": certify, "old": {"b": np.arange(3)}})
     expected = dataclasses.replace(
         plan, sections={**plan.sections, "old": {"b": np.arange(3)}, "certify": certify}
     )
-    back = storage.read_plan(path)
+    back = hdf5.read_plan(path)
     assert set(back.sections) == {"monte_carlo", "old", "certify"}
     _assert_same(back.sections["old"], expected.sections["old"])
     _assert_same(back.sections["certify"], certify)
@@ -351,13 +352,13 @@ def test_update_sections_adds_and_replaces_and_keeps_everything_else(tmp_path: P
 
 def test_failed_update_sections_keeps_the_file(tmp_path: Path) -> None:
     plan = random_plan(np.random.default_rng(13))
-    path = storage.write_plan(tmp_path / "plan.h5", plan)
+    path = hdf5.write_plan(tmp_path / "plan.h5", plan)
     with pytest.raises(TypeError, match=r"sections\.certify\.bad"):
-        storage.update_sections(path, {"certify": {"ok": 1, "bad": object()}})
-    _assert_same(storage.read_plan(path), plan)
+        hdf5.update_sections(path, {"certify": {"ok": 1, "bad": object()}})
+    _assert_same(hdf5.read_plan(path), plan)
     assert _folder_names(tmp_path) == ["plan.h5"]
     with pytest.raises(ResultFileError, match=r"missing\.h5: no such result file"):
-        storage.update_sections(tmp_path / "missing.h5", {"certify": {}})
+        hdf5.update_sections(tmp_path / "missing.h5", {"certify": {}})
 
 
 # --------------------------------------------------------------------------- read errors
@@ -365,35 +366,35 @@ def test_failed_update_sections_keeps_the_file(tmp_path: Path) -> None:
 
 def test_missing_file_is_a_result_file_error(tmp_path: Path) -> None:
     with pytest.raises(ResultFileError, match=r"nothing\.h5: no such result file"):
-        storage.read_plan(tmp_path / "nothing.h5")
+        hdf5.read_plan(tmp_path / "nothing.h5")
 
 
 def test_not_hdf5_is_a_result_file_error(tmp_path: Path) -> None:
     path = tmp_path / "notes.h5"
     path.write_text("status: converged\n")
     with pytest.raises(ResultFileError, match=r"notes\.h5: cannot open result file \(not an HDF5"):
-        storage.read_any(path)
+        hdf5.read_any(path)
 
 
 @pytest.mark.parametrize("keep", [0.05, 0.5, 0.95])
 def test_truncated_file_is_a_result_file_error(tmp_path: Path, keep: float) -> None:
-    path = storage.write_plan(tmp_path / "plan.h5", random_plan(np.random.default_rng(14)))
+    path = hdf5.write_plan(tmp_path / "plan.h5", random_plan(np.random.default_rng(14)))
     data = path.read_bytes()
     path.write_bytes(data[: int(len(data) * keep)])
     with pytest.raises(ResultFileError, match=r"plan\.h5: cannot (open|read) result file"):
-        storage.read_plan(path)
+        hdf5.read_plan(path)
 
 
 def test_missing_dataset_is_a_result_file_error(tmp_path: Path) -> None:
-    path = storage.write_plan(tmp_path / "plan.h5", random_plan(np.random.default_rng(15)))
+    path = hdf5.write_plan(tmp_path / "plan.h5", random_plan(np.random.default_rng(15)))
     with h5py.File(path, "r+") as h5:
         del h5["stats/q_mean"]
     with pytest.raises(ResultFileError, match=r"plan\.h5: missing dataset /stats/q_mean"):
-        storage.read_plan(path)
+        hdf5.read_plan(path)
 
 
 def test_other_format_version_is_a_result_file_error(tmp_path: Path) -> None:
-    path = storage.write_plan(tmp_path / "plan.h5", random_plan(np.random.default_rng(16)))
+    path = hdf5.write_plan(tmp_path / "plan.h5", random_plan(np.random.default_rng(16)))
     with h5py.File(path, "r+") as h5:
         h5.attrs["format_version"] = RESULT_FORMAT_VERSION + 98
     message = (
@@ -401,9 +402,9 @@ def test_other_format_version_is_a_result_file_error(tmp_path: Path) -> None:
         rf"\({re.escape(__version__)}\) reads format version {RESULT_FORMAT_VERSION}"
     )
     with pytest.raises(ResultFileError, match=message):
-        storage.read_plan(path)
+        hdf5.read_plan(path)
     with pytest.raises(ResultFileError, match=message):
-        storage.update_sections(path, {"certify": {}})
+        hdf5.update_sections(path, {"certify": {}})
 
 
 def test_hdf5_file_of_someone_else_is_a_result_file_error(tmp_path: Path) -> None:
@@ -411,18 +412,18 @@ def test_hdf5_file_of_someone_else_is_a_result_file_error(tmp_path: Path) -> Non
     with h5py.File(path, "w") as h5:
         h5["x"] = np.ones(3)
     with pytest.raises(ResultFileError, match="not a motionuq result file"):
-        storage.read_any(path)
+        hdf5.read_any(path)
 
 
 def test_kind_is_checked(tmp_path: Path) -> None:
-    plan = storage.write_plan(tmp_path / "plan.h5", random_plan(np.random.default_rng(17)))
-    sweep = storage.write_pareto(tmp_path / "s-pareto.h5", ParetoRecord(YAML, np.array([0.5])))
+    plan = hdf5.write_plan(tmp_path / "plan.h5", random_plan(np.random.default_rng(17)))
+    sweep = hdf5.write_pareto(tmp_path / "s-pareto.h5", ParetoRecord(YAML, np.array([0.5])))
     with pytest.raises(ResultFileError, match="is a 'plan' result file, expected 'pareto'"):
-        storage.read_pareto(plan)
+        hdf5.read_pareto(plan)
     with pytest.raises(ResultFileError, match="is a 'pareto' result file, expected 'plan'"):
-        storage.read_plan(sweep)
-    assert isinstance(storage.read_any(plan), PlanRecord)
-    assert isinstance(storage.read_any(sweep), ParetoRecord)
+        hdf5.read_plan(sweep)
+    assert isinstance(hdf5.read_any(plan), PlanRecord)
+    assert isinstance(hdf5.read_any(sweep), ParetoRecord)
 
 
 # --------------------------------------------------------------------------- Pareto sweeps
@@ -444,9 +445,9 @@ def _sweep(rng: np.random.Generator, weights: np.ndarray, solved: list[int]) -> 
 def test_pareto_round_trip_with_three_points(tmp_path: Path) -> None:
     record = _sweep(np.random.default_rng(18), np.linspace(0, 1, 3), [0, 1, 2])
     record.points[1].plan.sections = {"sobol": {"first": np.ones((11, 1))}}
-    path = storage.write_pareto(tmp_path / "arm-pareto.h5", record)
-    _assert_same(storage.read_pareto(path), record)
-    _assert_same(storage.read_any(path), record)
+    path = hdf5.write_pareto(tmp_path / "arm-pareto.h5", record)
+    _assert_same(hdf5.read_pareto(path), record)
+    _assert_same(hdf5.read_any(path), record)
     with h5py.File(path, "r") as h5:
         assert h5.attrs["kind"] == "pareto" and h5.attrs["format_version"] == 1
         np.testing.assert_array_equal(h5.attrs["weights"], record.weights)
@@ -470,9 +471,9 @@ def test_pareto_points_added_one_by_one(tmp_path: Path) -> None:
     record = _sweep(np.random.default_rng(19), weights, [3, 0, 4])
     path = tmp_path / "arm-pareto.h5"
     for i in (3, 0, 4):  # out of order, as parallel workers finish
-        storage.write_pareto_point(path, record.points[i], YAML, weights)
+        hdf5.write_pareto_point(path, record.points[i], YAML, weights)
         assert _folder_names(tmp_path) == ["arm-pareto.h5"]
-    back = storage.read_pareto(path)
+    back = hdf5.read_pareto(path)
     assert list(back.points) == [0, 3, 4]  # 1 and 2 not solved: no group
     _assert_same(back.points, record.points)
     np.testing.assert_array_equal(back.weights, weights)
@@ -485,12 +486,12 @@ def test_pareto_point_replaced_keeps_the_others_and_the_file_size(tmp_path: Path
     rng = np.random.default_rng(20)
     weights = np.linspace(0, 1, 3)
     record = _sweep(rng, weights, [0, 1, 2])
-    path = storage.write_pareto(tmp_path / "arm-pareto.h5", record)
+    path = hdf5.write_pareto(tmp_path / "arm-pareto.h5", record)
     size = path.stat().st_size
     for _ in range(3):
         new = ParetoPoint(index=1, weight=0.5, plan=random_plan(rng, status="infeasible"))
-        storage.write_pareto_point(path, new, YAML, weights)
-    back = storage.read_pareto(path)
+        hdf5.write_pareto_point(path, new, YAML, weights)
+    back = hdf5.read_pareto(path)
     _assert_same(back.points[1], new)
     _assert_same(back.points[0], record.points[0])
     _assert_same(back.points[2], record.points[2])
@@ -503,17 +504,17 @@ def test_pareto_point_refuses_a_sweep_of_another_problem(tmp_path: Path) -> None
     rng = np.random.default_rng(21)
     weights = np.linspace(0, 1, 3)
     record = _sweep(rng, weights, [0])
-    path = storage.write_pareto(tmp_path / "arm-pareto.h5", record)
+    path = hdf5.write_pareto(tmp_path / "arm-pareto.h5", record)
     point = ParetoPoint(index=1, weight=0.5, plan=random_plan(rng))
     with pytest.raises(ResultFileError, match="holds a sweep of another problem"):
-        storage.write_pareto_point(path, point, YAML + "x: 1\n", weights)
+        hdf5.write_pareto_point(path, point, YAML + "x: 1\n", weights)
     with pytest.raises(ResultFileError, match="holds a sweep with weights"):
-        storage.write_pareto_point(path, point, YAML, np.linspace(0, 1, 4))
+        hdf5.write_pareto_point(path, point, YAML, np.linspace(0, 1, 4))
     bad = ParetoPoint(index=1, weight=0.5, plan=random_plan(rng))
     bad.plan.attrs["oops"] = object()
     with pytest.raises(TypeError, match="oops"):
-        storage.write_pareto_point(path, bad, YAML, weights)
-    _assert_same(storage.read_pareto(path), record)
+        hdf5.write_pareto_point(path, bad, YAML, weights)
+    _assert_same(hdf5.read_pareto(path), record)
     assert _folder_names(tmp_path) == ["arm-pareto.h5"]
 
 
@@ -521,7 +522,7 @@ def test_pareto_mismatched_point_index_is_refused(tmp_path: Path) -> None:
     record = _sweep(np.random.default_rng(22), np.linspace(0, 1, 3), [0])
     record.points[2] = record.points.pop(0)
     with pytest.raises(ValueError, match="points\\[2\\] has index 0"):
-        storage.write_pareto(tmp_path / "arm-pareto.h5", record)
+        hdf5.write_pareto(tmp_path / "arm-pareto.h5", record)
 
 
 # --------------------------------------------------------------------------- summaries
@@ -539,7 +540,7 @@ def test_summary_rows_show_the_key_facts() -> None:
     }
     plan.terminal_error_mean = np.array([1e-3, -2.5e-4])
     plan.terminal_error_std = np.array([1.0 / 3.0, 0.0])
-    rows = dict(storage.summary_rows(plan))
+    rows = dict(hdf5.summary_rows(plan))
     assert list(rows)[:3] == ["status", "message", "objective total"]
     assert rows["status"] == "converged"
     assert rows["objective total"] == "12.3457"
@@ -552,12 +553,12 @@ def test_summary_rows_show_the_key_facts() -> None:
     assert rows["function evaluations"] == "42"
     assert rows["gradient evaluations"] == "17"
     assert rows["wall time [s]"] == "3.14159"
-    assert all(isinstance(k, str) and isinstance(v, str) for k, v in storage.summary_rows(plan))
+    assert all(isinstance(k, str) and isinstance(v, str) for k, v in hdf5.summary_rows(plan))
 
 
 def test_summary_rows_of_an_empty_plan_show_dashes() -> None:
     plan = dataclasses.replace(random_plan(np.random.default_rng(24)), objective={}, timing={})
-    rows = dict(storage.summary_rows(plan))
+    rows = dict(hdf5.summary_rows(plan))
     assert rows["iterations"] == "-" and rows["wall time [s]"] == "-"
     assert rows["max violation"] != "-"
 
@@ -565,8 +566,8 @@ def test_summary_rows_of_an_empty_plan_show_dashes() -> None:
 def test_pareto_summary_rows_one_a_point() -> None:
     record = _sweep(np.random.default_rng(25), np.array([0.0, 0.25, 0.5]), [0, 2])
     record.points[0].plan.objective["effort"] = 10.123456789
-    rows = storage.pareto_summary_rows(record)
-    assert len(storage.PARETO_SUMMARY_COLUMNS) == 6
+    rows = hdf5.pareto_summary_rows(record)
+    assert len(hdf5.PARETO_SUMMARY_COLUMNS) == 6
     assert [r[0] for r in rows] == ["0", "1", "2"]
     assert rows[0][1:3] == ("0", "10.1235")
     assert rows[0][5] == "converged"

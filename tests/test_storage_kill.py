@@ -21,8 +21,8 @@ import numpy as np
 import pytest
 from test_storage import YAML, _assert_same, random_plan
 
-from motionuq import storage
-from motionuq.results import ParetoPoint, ParetoRecord, PlanRecord
+from motionuq.output import hdf5
+from motionuq.records import ParetoPoint, ParetoRecord, PlanRecord
 
 pytestmark = [
     pytest.mark.slow,
@@ -74,10 +74,10 @@ def child_main(mode: str, path: str, first_generation: int) -> None:
     generation = first_generation
     while True:
         if mode == "plan":
-            storage.write_plan(path, make_plan(generation, PLAN_BULK))
+            hdf5.write_plan(path, make_plan(generation, PLAN_BULK))
         else:  # replace the two big points of the sweep in turn
             point = make_point(2 + generation % 2, generation, POINT_BULK)
-            storage.write_pareto_point(path, point, YAML, WEIGHTS)
+            hdf5.write_pareto_point(path, point, YAML, WEIGHTS)
         generation += 1
 
 
@@ -123,7 +123,7 @@ def _remove_temp_files(path: Path) -> int:
 
 def test_sigkill_during_write_plan_leaves_the_old_or_the_new_file(tmp_path: Path) -> None:
     path = tmp_path / "big.h5"
-    storage.write_plan(path, make_plan(0, PLAN_BULK))
+    hdf5.write_plan(path, make_plan(0, PLAN_BULK))
     current = 0
     rng = np.random.default_rng(2024)
     delays = [0.02, *rng.uniform(0.05, 0.6, 4)]
@@ -132,7 +132,7 @@ def test_sigkill_during_write_plan_leaves_the_old_or_the_new_file(tmp_path: Path
         first = 1000 * round_
         _run_and_kill("plan", path, first, delay)
         interrupted += _remove_temp_files(path) > 0
-        generation = assert_is_generation(storage.read_plan(path), PLAN_BULK)
+        generation = assert_is_generation(hdf5.read_plan(path), PLAN_BULK)
         assert generation == current or generation >= first, (delay, generation, current)
         current = generation
     # Guard against a vacuous pass: some kill must have landed in the middle of a write.
@@ -142,7 +142,7 @@ def test_sigkill_during_write_plan_leaves_the_old_or_the_new_file(tmp_path: Path
 def test_sigkill_during_write_pareto_point_keeps_earlier_points(tmp_path: Path) -> None:
     path = tmp_path / "arm-pareto.h5"
     earlier = {i: make_point(i, 100 + i, 10) for i in (0, 1)}
-    storage.write_pareto(path, ParetoRecord(YAML, WEIGHTS, points=dict(earlier)))
+    hdf5.write_pareto(path, ParetoRecord(YAML, WEIGHTS, points=dict(earlier)))
     solved: dict[int, int] = {}  # generation of each big point now in the file
     rng = np.random.default_rng(7)
     delays = [0.02, *rng.uniform(0.05, 0.6, 3)]
@@ -151,7 +151,7 @@ def test_sigkill_during_write_pareto_point_keeps_earlier_points(tmp_path: Path) 
         first = 1000 * round_
         _run_and_kill("pareto", path, first, delay)
         interrupted += _remove_temp_files(path) > 0
-        back = storage.read_pareto(path)
+        back = hdf5.read_pareto(path)
         assert set(back.points) >= {0, 1}
         for i in (0, 1):
             _assert_same(back.points[i], earlier[i])

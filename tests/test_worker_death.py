@@ -26,9 +26,9 @@ import numpy as np
 import pytest
 from tests_support import PAPER, SMALL, small_paper_problem
 
-from motionuq import storage
+from motionuq.output import hdf5
 from motionuq.parallel import EXIT_BROKEN_OFF, BrokenRunError, Runner
-from motionuq.pareto import sweep, sweep_weights
+from motionuq.planning.pareto import sweep, sweep_weights
 
 pytestmark = pytest.mark.skipif(not hasattr(signal, "SIGKILL"), reason="needs POSIX SIGKILL")
 
@@ -85,7 +85,7 @@ def test_batch_keeps_every_finished_problem_when_a_worker_dies(tmp_path: Path) -
         "rerun the same command to solve the other 2",
     )
     assert sorted(p.name for p in out.iterdir()) == ["batch-summary.json", "first.h5"]
-    first = storage.read_plan(out / "first.h5")
+    first = hdf5.read_plan(out / "first.h5")
     assert first.status == "converged"
     summary = json.loads((out / "batch-summary.json").read_text())
     rows = {row["name"]: row for row in summary["problems"]}
@@ -103,7 +103,7 @@ def test_batch_keeps_every_finished_problem_when_a_worker_dies(tmp_path: Path) -
     assert (out / "first.h5").read_bytes() == first_bytes  # kept, not solved again
     for name in ("doomed", "last"):
         # The same problem solved in another run: identical to the last bit.
-        record = storage.read_plan(out / f"{name}.h5")
+        record = hdf5.read_plan(out / f"{name}.h5")
         assert record.status == "converged"
         np.testing.assert_array_equal(record.control_points, first.control_points)
         assert record.objective == first.objective
@@ -129,14 +129,14 @@ def test_sweep_keeps_every_finished_point_when_a_worker_dies(tmp_path: Path) -> 
         "rerun the same command to finish",
     )
     assert [p.name for p in out.iterdir()] == [path.name]
-    before = storage.read_pareto(path)
+    before = hdf5.read_pareto(path)
     assert sorted(before.points) == [0, 1, 3]
     assert all(p.plan.status == "converged" for p in before.points.values())
 
     again = _run(args)
     assert again.returncode == 0, again.stderr
     assert again.stderr == ""
-    after = storage.read_pareto(path)
+    after = hdf5.read_pareto(path)
     assert sorted(after.points) == [0, 1, 2, 3]
     for k, point in before.points.items():  # kept as they were, not solved again
         np.testing.assert_array_equal(after.points[k].plan.control_points,

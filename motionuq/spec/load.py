@@ -24,7 +24,7 @@ import numpy as np
 import yaml
 
 from motionuq.errors import SpecError
-from motionuq.kinematics import joint_positions
+from motionuq.models.planar.kinematics import joint_positions
 from motionuq.spec import model
 from motionuq.spec.expr import is_number, parse_number
 from motionuq.spec.model import (

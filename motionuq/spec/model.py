@@ -2,7 +2,8 @@
 
 Units: lengths [m], masses [kg], inertias [kg m^2] (about the link's centre of mass), angles
 [rad], angular velocities [rad/s], time [s], torques [N m], viscous damping [N m s/rad],
-gravity [m/s^2] (acting along -y). Joint angles are relative (see motionuq.kinematics).
+gravity [m/s^2] (acting along -y). Joint angles are relative
+(see motionuq.models.planar.kinematics).
 
 Names of choices are tables here (INTEGRATION_METHODS, DISTRIBUTIONS, ...); other modules
 implement them and may extend the tables. ``docs/problem-file.md`` documents every field

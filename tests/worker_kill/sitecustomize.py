@@ -6,8 +6,8 @@ It does nothing unless MOTIONUQ_TEST_KILL is set, and nothing outside loky worke
 processes (the main process and loky's resource trackers are left alone). In a worker it
 wraps the function the worker is sent:
 
-- MOTIONUQ_TEST_KILL=problem:NAME  `motionuq.batch.solve_problem` dies on problem NAME;
-- MOTIONUQ_TEST_KILL=weight:W       `motionuq.pareto.solve_point` dies on weight W.
+- MOTIONUQ_TEST_KILL=problem:NAME  `motionuq.commands.batch.solve_problem` dies on problem NAME;
+- MOTIONUQ_TEST_KILL=weight:W       `motionuq.planning.pareto.solve_point` dies on weight W.
 
 MOTIONUQ_TEST_KILL_AFTER=PATH makes the doomed worker first wait (at most 60 s) until PATH
 is written (created, or replaced by a new version) after the doomed item started: the
@@ -60,11 +60,11 @@ def _wrap(function: Callable[[Any], Any], doomed: Callable[[Any], bool]) -> Call
 def _install(spec: str) -> None:
     kind, _, value = spec.partition(":")
     if kind == "problem":
-        from motionuq import batch
+        from motionuq.commands import batch
 
         batch.solve_problem = _wrap(batch.solve_problem, lambda problem: problem.name == value)
     elif kind == "weight":
-        from motionuq import pareto
+        from motionuq.planning import pareto
 
         pareto.solve_point = _wrap(
             pareto.solve_point, lambda task: abs(float(task[1]) - float(value)) < 1e-12

@@ -20,13 +20,13 @@ import os
 import time
 from pathlib import Path
 
-from motionuq import storage
 from motionuq.errors import MotionUQError, ResultFileError
+from motionuq.nlp.assemble import build
+from motionuq.output import hdf5
 from motionuq.parallel import BrokenRunError, Runner
-from motionuq.pipeline import build
-from motionuq.plan_stats import problem_hash, solved_record
-from motionuq.planner import plan
-from motionuq.results import PlanRecord
+from motionuq.planning.planner import plan
+from motionuq.planning.record import problem_hash, solved_record
+from motionuq.records import PlanRecord
 from motionuq.spec import Problem, dump_problem, load_problem
 
 
@@ -62,7 +62,7 @@ def _already_solved(path: Path, problem: Problem) -> PlanRecord | None:
     if not path.exists():
         return None
     try:
-        record = storage.read_plan(path)
+        record = hdf5.read_plan(path)
     except ResultFileError:
         return None
     if record.attrs.get("problem_sha256") != problem_hash(dump_problem(problem)):
@@ -133,9 +133,9 @@ def solve_batch(
                 problem = problems[index]
                 path = out_dir / f"{problem.name}.h5"
                 if kind == "ok":
-                    storage.write_plan(path, value)
+                    hdf5.write_plan(path, value)
                     if figures:
-                        from motionuq.plots import plot_plan
+                        from motionuq.output.figures import plot_plan
 
                         plot_plan(value, out_dir, problem.name)
                     rows[index] = _row(problem.name, path, value, None, skipped=False)
@@ -169,7 +169,7 @@ def solve_batch(
 
 
 def _write_json(path: Path, value: dict) -> None:
-    from motionuq.report import to_jsonable
+    from motionuq.output.report import to_jsonable
 
     temporary = path.with_name(f".{path.name}.tmp-{os.getpid()}")
     temporary.write_text(json.dumps(to_jsonable(value), indent=2))

@@ -15,8 +15,8 @@ from numpy.typing import NDArray
 from scipy.integrate import solve_ivp
 from scipy.interpolate import BSpline
 
-from motionuq.dynamics.arm import PlanarArm
 from motionuq.errors import SimulationError
+from motionuq.models.planar.dynamics import PlanarArm
 
 REFERENCE_RTOL = 1e-10
 REFERENCE_ATOL = 1e-12

@@ -17,11 +17,11 @@ import numpy as np
 import scipy
 
 from motionuq.errors import SimulationError
-from motionuq.pipeline import Built, planning_problem, torque_bounds
-from motionuq.problem import Evaluation, PlanningProblem
-from motionuq.propagation import SampleOutputs
-from motionuq.results import GpcRecord, PlanRecord
-from motionuq.solve import max_violation
+from motionuq.nlp.assemble import Built, planning_problem, torque_bounds
+from motionuq.nlp.forward import SampleOutputs
+from motionuq.nlp.program import Evaluation, PlanningProblem
+from motionuq.planning.slsqp import max_violation
+from motionuq.records import GpcRecord, PlanRecord
 from motionuq.spec import dump_problem
 from motionuq.uq.lscm import LSCMFit
 from motionuq.uq.sobol import sobol_indices

@@ -25,7 +25,7 @@ not by the plan; it is checked when the problem is loaded):
 - wall: the same statistic of the distance of every moving joint and the tip to the wall;
 - terminal (equalities): mean(q(t_f)) = q_f, mean(qd(t_f)) = qd_f (exact in the
   deterministic problem, where the mean is the value).
-Torque limits are bounds on the control points (see `motionuq.controls`).
+Torque limits are bounds on the control points (see `motionuq.nlp.splines`).
 
 Objective terms, each reported alone, weighted and summed:
 - effort (5): sum over the grid of sum_i tau_i^2 [N^2 m^2];
@@ -44,7 +44,7 @@ from functools import cached_property
 import numpy as np
 from numpy.typing import NDArray
 
-from motionuq.propagation import Dual, Propagator, SampleOutputs, SampleTangents
+from motionuq.nlp.forward import Dual, Propagator, SampleOutputs, SampleTangents
 from motionuq.uq.basis import OrthonormalBasis
 from motionuq.uq.lscm import LSCMFit
 

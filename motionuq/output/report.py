@@ -8,8 +8,8 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from motionuq.results import PlanRecord
-from motionuq.storage import summary_rows
+from motionuq.output.hdf5 import summary_rows
+from motionuq.records import PlanRecord
 
 LOO_WARNING = 0.1  # pooled LOO above this: the surrogate errs by ~30 % of the spread
 

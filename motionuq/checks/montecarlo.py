@@ -19,12 +19,12 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from motionuq.dynamics.arm import PlanarArm
-from motionuq.dynamics.reference import reference_trajectory
-from motionuq.kinematics import joint_positions
+from motionuq.models.planar.dynamics import PlanarArm
+from motionuq.models.planar.kinematics import joint_positions
+from motionuq.models.reference import reference_trajectory
+from motionuq.nlp.assemble import Built, joint_distribution
 from motionuq.parallel import Runner
-from motionuq.pipeline import Built, joint_distribution
-from motionuq.results import PlanRecord
+from motionuq.records import PlanRecord
 
 DEFAULT_CHUNK = 2000
 

@@ -10,7 +10,7 @@ The step sequence is the task grid merged with the torque spline's knots (the to
 a polynomial between knots, so no step straddles a kink in its higher derivatives), each
 interval split evenly so that no step exceeds `max_step`. The accuracy of the result is
 checked against scipy's adaptive DOP853 in the tests and can be measured for any plan
-with `motionuq.propagation` (the "true dynamics" reference).
+with `motionuq.nlp.forward` (the "true dynamics" reference).
 
 Butcher tableaus are scipy's own (RK45: Dormand-Prince 5(4), DOP853: order 8); "rk4"
 is the classical fourth-order method.
@@ -32,7 +32,7 @@ from scipy.integrate import DOP853, RK45
 from motionuq.errors import SimulationError
 
 if TYPE_CHECKING:
-    from motionuq.dynamics.arm import PlanarArm
+    from motionuq.models.planar.dynamics import PlanarArm
 
 
 def _load_kernels() -> ModuleType | None:
@@ -40,7 +40,7 @@ def _load_kernels() -> ModuleType | None:
     if os.environ.get("MOTIONUQ_NUMBA", "1") == "0":
         return None
     try:
-        from motionuq.dynamics import kernels
+        from motionuq.models.planar import kernels
     except ImportError:  # pragma: no cover - numba is a dependency; this is the fallback
         return None
     return kernels

@@ -38,9 +38,9 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.interpolate import BPoly
 
-from motionuq.certify import TOLERANCE, certify
-from motionuq.dynamics.arm import PlanarArm
-from motionuq.pipeline import (
+from motionuq.checks.certify import TOLERANCE, certify
+from motionuq.models.planar.dynamics import PlanarArm
+from motionuq.nlp.assemble import (
     Built,
     initial_plan,
     inverse_dynamics_fit,
@@ -48,7 +48,7 @@ from motionuq.pipeline import (
     planning_problem,
     torque_bounds,
 )
-from motionuq.solve import ProgressCallback, SolveResult, best_of, solve, summary_of
+from motionuq.planning.slsqp import ProgressCallback, SolveResult, best_of, solve, summary_of
 
 RESCUE_STARTS = 4
 MAX_TIGHTENING = 4

@@ -28,10 +28,10 @@ import itertools
 import numpy as np
 from numpy.typing import NDArray
 
-from motionuq.kinematics import tip_position
-from motionuq.montecarlo import sample_parameters, true_trajectories
+from motionuq.checks.montecarlo import sample_parameters, true_trajectories
+from motionuq.models.planar.kinematics import tip_position
+from motionuq.nlp.assemble import Built, joint_distribution, torque_bounds
 from motionuq.parallel import Runner
-from motionuq.pipeline import Built, joint_distribution, torque_bounds
 
 FINE_FACTOR = 10
 TOLERANCE = 1e-4  # [m] a violation beyond this counts as "broken by more than 0.1 mm"

@@ -1,4 +1,4 @@
-"""Result files (SPEC "Result file (HDF5)"): write and read the records of `motionuq.results`.
+"""Result files (SPEC "Result file (HDF5)"): write and read the records of `motionuq.records`.
 
 This is the only module that imports h5py. Every write is atomic: the file is built under
 a temporary name in the same folder (``.NAME.h5.tmp-<pid>-<random>``), flushed, closed,
@@ -59,7 +59,7 @@ from numpy.typing import NDArray
 
 from motionuq import RESULT_FORMAT_VERSION, __version__
 from motionuq.errors import ResultFileError
-from motionuq.results import GpcRecord, ParetoPoint, ParetoRecord, PlanRecord
+from motionuq.records import GpcRecord, ParetoPoint, ParetoRecord, PlanRecord
 
 __all__ = [
     "PARETO_SUMMARY_COLUMNS",

@@ -12,15 +12,15 @@ from pathlib import Path
 
 import numpy as np
 
-from motionuq import storage
-from motionuq.certify import certify
+from motionuq.checks.certify import certify
+from motionuq.checks.montecarlo import compare, monte_carlo
 from motionuq.errors import ResultFileError, SpecError
-from motionuq.montecarlo import compare, monte_carlo
+from motionuq.nlp.assemble import Built, build, initial_plan
+from motionuq.output import hdf5
 from motionuq.parallel import Runner
-from motionuq.pipeline import Built, build, initial_plan
-from motionuq.plan_stats import plan_record, solved_record
-from motionuq.planner import plan
-from motionuq.results import ParetoRecord, PlanRecord
+from motionuq.planning.planner import plan
+from motionuq.planning.record import plan_record, solved_record
+from motionuq.records import ParetoRecord, PlanRecord
 from motionuq.spec import Problem, load_problem, load_problem_text
 
 Progress = Callable[[dict], None]
@@ -37,14 +37,14 @@ class CommandOutput:
 
 
 def _write_figures(record: PlanRecord, out_dir: Path, stem: str) -> list[Path]:
-    from motionuq.plots import plot_plan
+    from motionuq.output.figures import plot_plan
 
     return plot_plan(record, out_dir, stem)
 
 
 def plan_from_file(path: Path, built: Built) -> np.ndarray:
     """Control points of a result file, checked against the problem's spline."""
-    record = storage.read_plan(path)
+    record = hdf5.read_plan(path)
     expected = (built.torque.n_ctrl, built.family.n_joints)
     if (
         record.control_points.shape != expected
@@ -100,7 +100,7 @@ def simulate(
             )
         record.sections["monte_carlo"] = compare(record, mc)
     out_dir.mkdir(parents=True, exist_ok=True)
-    path = storage.write_plan(out_dir / f"{problem.name}-simulation.h5", record)
+    path = hdf5.write_plan(out_dir / f"{problem.name}-simulation.h5", record)
     written = _write_figures(record, out_dir, f"{problem.name}-simulation") if figures else []
     return CommandOutput(record, path, written, ok=True)
 
@@ -131,7 +131,7 @@ def solve(
         }
         record.constraints["margin"] = outcome.margin
     out_dir.mkdir(parents=True, exist_ok=True)
-    path = storage.write_plan(out_dir / f"{problem.name}.h5", record)
+    path = hdf5.write_plan(out_dir / f"{problem.name}.h5", record)
     written = _write_figures(record, out_dir, problem.name) if figures else []
     return CommandOutput(record, path, written, ok=result.status == "converged")
 
@@ -146,7 +146,7 @@ def certify_result(
 ) -> dict:
     """Certify a solved plan on the true dynamics (chunks of systems on `workers` of
     `backend`: the same numbers for any choice) and store the result in the file."""
-    record = storage.read_plan(result_path)
+    record = hdf5.read_plan(result_path)
     try:
         problem = load_problem_text(record.problem_yaml, source=f"{result_path}:problem_yaml")
     except SpecError as error:
@@ -160,7 +160,7 @@ def certify_result(
             seed=problem.numerics.seed if seed is None else seed,
             runner=runner,
         )
-    storage.update_sections(result_path, {"certify": result})
+    hdf5.update_sections(result_path, {"certify": result})
     return result
 
 
@@ -186,8 +186,8 @@ def pareto_figure(
     title: str = "Effort vs terminal tip-error std",
 ) -> Path:
     """The Pareto-front figure of a sweep record (effort vs terminal tip-error std)."""
-    from motionuq.pareto import nondominated
-    from motionuq.plots import plot_pareto
+    from motionuq.output.figures import plot_pareto
+    from motionuq.planning.pareto import nondominated
 
     a = pareto_arrays(record)
     plot_pareto(

@@ -22,7 +22,7 @@ from numpy.typing import NDArray
 from scipy.optimize import minimize
 
 from motionuq.errors import SimulationError
-from motionuq.problem import Evaluation, PlanningProblem
+from motionuq.nlp.program import Evaluation, PlanningProblem
 
 FEASIBILITY_TOLERANCE = 1e-6  # [m] distances, [rad] / [rad/s] terminal residuals
 _SLSQP_MESSAGES_NOT_CONVERGED = {8, 9}

@@ -32,14 +32,14 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
-from motionuq import storage
 from motionuq.errors import SpecError
+from motionuq.nlp.assemble import build, planning_problem, torque_bounds
+from motionuq.output import hdf5
 from motionuq.parallel import BrokenRunError, Runner
-from motionuq.pipeline import build, planning_problem, torque_bounds
-from motionuq.plan_stats import plan_record
-from motionuq.planner import plan
-from motionuq.results import ParetoPoint, ParetoRecord, PlanRecord
-from motionuq.solve import solve
+from motionuq.planning.planner import plan
+from motionuq.planning.record import plan_record
+from motionuq.planning.slsqp import solve
+from motionuq.records import ParetoPoint, ParetoRecord, PlanRecord
 from motionuq.spec import Problem, dump_problem
 
 Progress = Callable[[int, int], None]
@@ -149,7 +149,7 @@ def sweep(
     path = out_dir / f"{problem.name}-pareto.h5"
     done: dict[int, ParetoPoint] = {}
     if path.exists():
-        existing = storage.read_pareto(path)
+        existing = hdf5.read_pareto(path)
         if existing.problem_yaml != problem_yaml or not np.array_equal(existing.weights, weights):
             raise SpecError(
                 f"{path} holds a sweep of another problem or other weights; remove it or "
@@ -160,7 +160,7 @@ def sweep(
 
     def record_point(index: int, plan_record_: PlanRecord) -> None:
         point = ParetoPoint(index=index, weight=float(weights[index]), plan=plan_record_)
-        storage.write_pareto_point(path, point, problem_yaml, weights)
+        hdf5.write_pareto_point(path, point, problem_yaml, weights)
         done[index] = point
         if progress is not None:
             progress(len(done), n_points)
@@ -205,7 +205,7 @@ def sweep(
             f"the sweep broke off: {error}; {len(done)} of {n_points} "
             f"points are saved in {path}: rerun the same command to finish"
         ) from None
-    return path, storage.read_pareto(path)
+    return path, hdf5.read_pareto(path)
 
 
 def nondominated(efforts: NDArray, variances: NDArray) -> NDArray:

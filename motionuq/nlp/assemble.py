@@ -13,13 +13,13 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.interpolate import BPoly
 
-from motionuq.controls import TorqueSpline, rest_to_rest_path
-from motionuq.dynamics.arm import PlanarArm
-from motionuq.environment import Environment
-from motionuq.kinematics import tip_position
-from motionuq.model import ArmFamily
-from motionuq.problem import ConstraintSettings, GpcSetup, PlanningProblem
-from motionuq.propagation import Propagator
+from motionuq.models.planar.dynamics import PlanarArm
+from motionuq.models.planar.environment import Environment
+from motionuq.models.planar.family import ArmFamily
+from motionuq.models.planar.kinematics import tip_position
+from motionuq.nlp.forward import Propagator
+from motionuq.nlp.program import ConstraintSettings, GpcSetup, PlanningProblem
+from motionuq.nlp.splines import TorqueSpline, rest_to_rest_path
 from motionuq.spec import Problem, UncertainParameter, collocation_size
 from motionuq.uq.basis import OrthonormalBasis, hyperbolic_indices
 from motionuq.uq.collocation import collocation_nodes

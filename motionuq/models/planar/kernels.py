@@ -1,7 +1,7 @@
 """Compiled (numba) fixed-step Runge-Kutta integration of the arm and its sensitivities.
 
 The same equations as `PlanarArm.absolute_state_derivative` and
-`PlanarArm.absolute_state_derivative_with_tangents` (see `motionuq.dynamics.arm` for the
+`PlanarArm.absolute_state_derivative_with_tangents` (see `motionuq.models.planar.dynamics` for the
 derivation), written as loops over samples, stages and joints so that no numpy call
 overhead is paid per right-hand side: the numpy versions stay the readable reference and
 the tests hold the two to rounding error of each other. The mass matrix H = D o cos(dphi)

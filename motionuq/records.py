@@ -1,4 +1,4 @@
-"""Plain records of what a command computed; `motionuq.storage` writes and reads them.
+"""Plain records of what a command computed; `motionuq.output.hdf5` writes and reads them.
 
 Shapes use n_t grid times, n joints, n_b basis terms, n_cp collocation points, n_p
 uncertain parameters, n_obs obstacles, n_states = 2n ([q, qd]). Deterministic records

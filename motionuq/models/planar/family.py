@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from motionuq.dynamics.arm import ArmParameters
+from motionuq.models.planar.dynamics import ArmParameters
 
 _LINK_FIELDS = ("length", "mass", "com", "inertia")
 _UNIFORM_ROD_RTOL = 1e-12

@@ -39,8 +39,8 @@ from matplotlib.patches import Circle, Ellipse, Patch, Polygon
 from matplotlib.ticker import MaxNLocator
 from numpy.typing import ArrayLike, NDArray
 
-from motionuq.kinematics import joint_positions
-from motionuq.results import PlanRecord
+from motionuq.models.planar.kinematics import joint_positions
+from motionuq.records import PlanRecord
 from motionuq.spec import Problem, load_problem_text
 
 __all__ = ["DPI", "plot_convergence", "plot_pareto", "plot_plan"]

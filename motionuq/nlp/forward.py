@@ -2,7 +2,7 @@
 
 The n_cp collocation samples of the uncertain parameters are n_cp arms; their forward
 dynamics (eq. 12) are integrated together as one stacked system by the fixed-step
-integrator (`motionuq.dynamics.integrate`), in absolute angles (cheaper right-hand side),
+integrator (`motionuq.models.integrate`), in absolute angles (cheaper right-hand side),
 and converted back to relative joint angles on the task grid.
 
 Derivatives with respect to the torque control points: the forward sensitivity equations
@@ -12,7 +12,7 @@ over samples and directions). That is the exact derivative of the discrete traje
 The algebraic outputs (kinematics, distances) are differentiated by the chain rule, also
 in real arithmetic, and handed on as real (value, tangent) pairs (`Dual`, direction axis
 last); downstream, the gPC statistics take their derivatives from the pairs in adjoint
-form (`motionuq.problem`). For other callers the same outputs are available in the
+form (`motionuq.nlp.program`). For other callers the same outputs are available in the
 complex-step form value + i h tangent (h = 1e-30, direction axis second), built on first
 access only. No finite differences of an integrator anywhere.
 
@@ -30,12 +30,12 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from motionuq.controls import TorqueSpline
-from motionuq.dynamics.arm import PlanarArm
-from motionuq.dynamics.integrate import FixedStepIntegrator
-from motionuq.environment import Environment
 from motionuq.errors import SimulationError
-from motionuq.model import ArmFamily
+from motionuq.models.integrate import FixedStepIntegrator
+from motionuq.models.planar.dynamics import PlanarArm
+from motionuq.models.planar.environment import Environment
+from motionuq.models.planar.family import ArmFamily
+from motionuq.nlp.splines import TorqueSpline
 
 COMPLEX_STEP = 1e-30
 

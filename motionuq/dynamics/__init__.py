@@ -1,1 +1,0 @@
-"""Batched planar serial-arm dynamics (paper eq. 1) and fixed-step integration."""

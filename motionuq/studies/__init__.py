@@ -1,1 +1,0 @@
-"""Numerical studies behind the documentation (convergence of the gPC statistics)."""
