@@ -15,7 +15,7 @@ import pytest
 
 from motionuq import RESULT_FORMAT_VERSION, __version__
 from motionuq.errors import ResultFileError
-from motionuq.output import hdf5
+from motionuq.output import hdf5, report
 from motionuq.records import GpcRecord, ParetoPoint, ParetoRecord, PlanRecord
 
 YAML = "name: test-arm\njoints: 2\n"
@@ -540,7 +540,7 @@ def test_summary_rows_show_the_key_facts() -> None:
     }
     plan.terminal_error_mean = np.array([1e-3, -2.5e-4])
     plan.terminal_error_std = np.array([1.0 / 3.0, 0.0])
-    rows = dict(hdf5.summary_rows(plan))
+    rows = dict(report.summary_rows(plan))
     assert list(rows)[:3] == ["status", "message", "objective total"]
     assert rows["status"] == "converged"
     assert rows["objective total"] == "12.3457"
@@ -553,12 +553,12 @@ def test_summary_rows_show_the_key_facts() -> None:
     assert rows["function evaluations"] == "42"
     assert rows["gradient evaluations"] == "17"
     assert rows["wall time [s]"] == "3.14159"
-    assert all(isinstance(k, str) and isinstance(v, str) for k, v in hdf5.summary_rows(plan))
+    assert all(isinstance(k, str) and isinstance(v, str) for k, v in report.summary_rows(plan))
 
 
 def test_summary_rows_of_an_empty_plan_show_dashes() -> None:
     plan = dataclasses.replace(random_plan(np.random.default_rng(24)), objective={}, timing={})
-    rows = dict(hdf5.summary_rows(plan))
+    rows = dict(report.summary_rows(plan))
     assert rows["iterations"] == "-" and rows["wall time [s]"] == "-"
     assert rows["max violation"] != "-"
 
@@ -566,8 +566,8 @@ def test_summary_rows_of_an_empty_plan_show_dashes() -> None:
 def test_pareto_summary_rows_one_a_point() -> None:
     record = _sweep(np.random.default_rng(25), np.array([0.0, 0.25, 0.5]), [0, 2])
     record.points[0].plan.objective["effort"] = 10.123456789
-    rows = hdf5.pareto_summary_rows(record)
-    assert len(hdf5.PARETO_SUMMARY_COLUMNS) == 6
+    rows = report.pareto_summary_rows(record)
+    assert len(report.PARETO_SUMMARY_COLUMNS) == 6
     assert [r[0] for r in rows] == ["0", "1", "2"]
     assert rows[0][1:3] == ("0", "10.1235")
     assert rows[0][5] == "converged"

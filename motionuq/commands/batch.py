@@ -15,8 +15,6 @@ every problem finished so far is written, the others are listed as not solved in
 
 from __future__ import annotations
 
-import json
-import os
 import time
 from pathlib import Path
 
@@ -169,8 +167,7 @@ def solve_batch(
 
 
 def _write_json(path: Path, value: dict) -> None:
+    from motionuq.output.atomic import write_json
     from motionuq.output.report import to_jsonable
 
-    temporary = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    temporary.write_text(json.dumps(to_jsonable(value), indent=2))
-    os.replace(temporary, path)
+    write_json(path, to_jsonable(value))

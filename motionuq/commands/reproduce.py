@@ -27,6 +27,8 @@ from motionuq.checks.montecarlo import compare, monte_carlo
 from motionuq.commands.workflows import pareto_arrays, pareto_figure, solve
 from motionuq.nlp.assemble import build, planning_problem
 from motionuq.output import hdf5
+from motionuq.output.atomic import write_text
+from motionuq.output.report import number
 from motionuq.parallel import Runner
 from motionuq.planning.pareto import nondominated, sweep
 from motionuq.records import ParetoRecord
@@ -144,10 +146,7 @@ def run(out_dir: Path, workers: int = 2, setup_seconds: float | None = None) -> 
         records, checks, pareto, evaluation, sweep_seconds, compute_seconds, setup_seconds, workers,
         kernel_seconds,
     )
-    summary = out_dir / "summary.md"
-    temporary = summary.with_name(f".summary.md.tmp-{os.getpid()}")
-    temporary.write_text(text)
-    os.replace(temporary, summary)
+    summary = write_text(out_dir / "summary.md", text)
     _say(
         f"wrote {summary} and {sweep_path.name}, {pareto_figure.name} "
         f"(compute {compute_seconds:.0f} s)"
@@ -178,7 +177,7 @@ def _count_distinct(efforts: np.ndarray, variances: np.ndarray, rtol: float = 1e
 
 
 def _f(x: float, digits: int = 4) -> str:
-    return format(float(x), f".{digits}g")
+    return number(float(x), digits)
 
 
 def summary_markdown(

@@ -1,9 +1,9 @@
 """Result files (SPEC "Result file (HDF5)"): write and read the records of `motionuq.records`.
 
-This is the only module that imports h5py. Every write is atomic: the file is built under
-a temporary name in the same folder (``.NAME.h5.tmp-<pid>-<random>``), flushed, closed,
-fsynced and then renamed onto ``NAME.h5`` with `os.replace`, so the final name only ever
-holds a complete file — the earlier one or the new one — even if the process is killed.
+This is the only module that imports h5py. Every write is atomic (`motionuq.output.atomic`):
+the file is built under ``.NAME.h5.tmp-<pid>-<random>`` in the same folder and renamed
+onto ``NAME.h5``, so the final name only ever holds a complete file — the earlier one or
+the new one — even if the process is killed.
 
 Layout of a plan file (``kind = "plan"``)::
 
@@ -45,9 +45,7 @@ from __future__ import annotations
 
 import contextlib
 import json
-import math
 import os
-import secrets
 from collections.abc import Iterator, Mapping
 from datetime import UTC, datetime
 from pathlib import Path
@@ -59,15 +57,17 @@ from numpy.typing import NDArray
 
 from motionuq import RESULT_FORMAT_VERSION, __version__
 from motionuq.errors import ResultFileError
+from motionuq.output.atomic import atomic_path
+
+# The Pareto summary rows are text and live in `report`; motionuq/cli.py still takes them
+# from here (drop this line once it imports them from `report`).
+from motionuq.output.report import PARETO_SUMMARY_COLUMNS, pareto_summary_rows  # noqa: F401
 from motionuq.records import GpcRecord, ParetoPoint, ParetoRecord, PlanRecord
 
 __all__ = [
-    "PARETO_SUMMARY_COLUMNS",
-    "pareto_summary_rows",
     "read_any",
     "read_pareto",
     "read_plan",
-    "summary_rows",
     "update_sections",
     "write_pareto",
     "write_pareto_point",
@@ -106,65 +106,18 @@ _RESERVED_GROUPS = frozenset(
     ("solution", "time", "torque", "stats", "gpc", "points", *_ATTR_GROUPS)
 )
 
-PARETO_SUMMARY_COLUMNS = (
-    "index",
-    "weight",
-    "effort",
-    "terminal variance",
-    "terminal error std [m]",
-    "status",
-)
-
-
 # --------------------------------------------------------------------------- atomic writes
 
 
 @contextlib.contextmanager
 def _atomic_file(path: Path) -> Iterator[h5py.File]:
-    """An h5py file open for writing under a temporary name next to `path`.
+    """An h5py file open for writing under a temporary name next to `path` (`atomic_path`).
 
     On normal exit the file is closed, fsynced and renamed onto `path`; on an exception
     the temporary file is removed and the exception propagates, leaving `path` untouched.
     """
-    folder = path.parent
-    tmp = folder / f".{path.name}.tmp-{os.getpid()}-{secrets.token_hex(4)}"
-    h5 = None
-    try:
-        h5 = h5py.File(tmp, "x", track_order=True)
+    with atomic_path(path) as tmp, h5py.File(tmp, "x", track_order=True) as h5:
         yield h5
-        h5.flush()
-        h5.close()
-        h5 = None
-        # The rename must not reach the disk before the data does, or a crash could leave
-        # the final name pointing at a file with unwritten blocks.
-        fd = os.open(tmp, os.O_RDONLY)
-        try:
-            os.fsync(fd)
-        finally:
-            os.close(fd)
-        os.replace(tmp, path)
-    except BaseException:
-        if h5 is not None:
-            with contextlib.suppress(Exception):
-                h5.close()
-        with contextlib.suppress(FileNotFoundError):
-            tmp.unlink()
-        raise
-    _fsync_folder(folder)
-
-
-def _fsync_folder(folder: Path) -> None:
-    """Make the rename durable; not every platform or file system allows it."""
-    try:
-        fd = os.open(folder, os.O_RDONLY)
-    except OSError:
-        return
-    try:
-        os.fsync(fd)
-    except OSError:
-        pass
-    finally:
-        os.close(fd)
 
 
 # --------------------------------------------------------------------------- attributes
@@ -654,71 +607,3 @@ def _write_point(points: h5py.Group, point: ParetoPoint) -> None:
     node.attrs["effort"] = point.effort
     node.attrs["terminal_variance"] = point.terminal_variance
     node.attrs["terminal_error_std"] = np.asarray(point.plan.terminal_error_std, dtype=float)
-
-
-# --------------------------------------------------------------------------- summaries
-
-
-def _number(x: Any) -> str:
-    if x is None:
-        return "-"
-    if isinstance(x, (bool, np.bool_)):
-        return str(bool(x))
-    if isinstance(x, (int, np.integer)):
-        return str(int(x))
-    if isinstance(x, (float, np.floating)):
-        return format(float(x), ".6g")
-    return str(x)
-
-
-def _count(x: Any) -> str:
-    """Counters may arrive as floats; show them as integers when they are whole."""
-    if isinstance(x, (float, np.floating)) and math.isfinite(x) and float(x).is_integer():
-        return str(int(x))
-    return _number(x)
-
-
-def _vector(values: Any) -> str:
-    return "(" + ", ".join(_number(float(v)) for v in np.ravel(values)) + ")"
-
-
-def summary_rows(record: PlanRecord) -> list[tuple[str, str]]:
-    """(label, value) rows of the key facts of a plan, for ``motionuq show``."""
-    rows = [("status", record.status), ("message", record.message)]
-    terms = dict(record.objective)
-    if "total" in terms:
-        rows.append(("objective total", _number(terms.pop("total"))))
-    rows += [(f"objective {name}", _number(value)) for name, value in terms.items()]
-    rows += [
-        ("max violation", _number(record.constraints.get("max_violation"))),
-        ("terminal error mean [m]", _vector(record.terminal_error_mean)),
-        ("terminal error std [m]", _vector(record.terminal_error_std)),
-        ("iterations", _count(record.timing.get("iterations"))),
-        ("function evaluations", _count(record.timing.get("function_evaluations"))),
-        ("gradient evaluations", _count(record.timing.get("gradient_evaluations"))),
-        ("wall time [s]", _number(record.timing.get("wall_seconds"))),
-    ]
-    return rows
-
-
-def pareto_summary_rows(record: ParetoRecord) -> list[tuple[str, str, str, str, str, str]]:
-    """One row a planned point (columns `PARETO_SUMMARY_COLUMNS`); unsolved ones 'pending'."""
-    weights = np.asarray(record.weights, dtype=float)
-    rows = []
-    for index in sorted(set(range(weights.size)) | set(record.points)):
-        point = record.points.get(index)
-        if point is None:
-            weight = _number(float(weights[index])) if index < weights.size else "-"
-            rows.append((str(index), weight, "-", "-", "-", "pending"))
-            continue
-        rows.append(
-            (
-                str(index),
-                _number(point.weight),
-                _number(point.effort),
-                _number(point.terminal_variance),
-                _vector(point.plan.terminal_error_std),
-                point.plan.status,
-            )
-        )
-    return rows

@@ -1,30 +1,121 @@
-"""Plain-text tables and JSON-ready summaries of records (no I/O besides returning strings)."""
+"""Plain-text tables, summary rows and JSON-ready summaries of records (strings only, no I/O).
+
+Every number shown goes through `number`: floats with 6 significant digits (``.6g``)
+unless a caller asks for other digits, integers and bools as they are, arrays as
+``[a, b, ...]``, None as ``-`` in summary rows.
+"""
 
 from __future__ import annotations
 
 import json
 import math
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 
-from motionuq.output.hdf5 import summary_rows
-from motionuq.records import PlanRecord
+from motionuq.records import ParetoRecord, PlanRecord
 
 LOO_WARNING = 0.1  # pooled LOO above this: the surrogate errs by ~30 % of the spread
 
+PARETO_SUMMARY_COLUMNS = (
+    "index",
+    "weight",
+    "effort",
+    "terminal variance",
+    "terminal error std [m]",
+    "status",
+)
 
-def _fmt(value: object) -> str:
+
+# --------------------------------------------------------------------------- numbers
+
+
+def number(value: Any, digits: int = 6, *, missing: str = "-") -> str:
+    """The text of one value: a float (numpy or not) with `digits` significant digits
+    (``format(x, ".6g")``), an int or bool as itself, an ndarray as ``[a, b, ...]`` of
+    its entries, None as `missing`, anything else as ``str(value)``."""
+    if value is None:
+        return missing
+    if isinstance(value, bool | np.bool_):
+        return str(bool(value))
+    if isinstance(value, int | np.integer):
+        return str(int(value))
     if isinstance(value, float | np.floating):
-        return format(float(value), ".6g")
+        return format(float(value), f".{digits}g")
     if isinstance(value, np.ndarray):
-        return "[" + ", ".join(_fmt(v) for v in value.ravel()) + "]"
+        return "[" + ", ".join(number(v, digits, missing=missing) for v in value.ravel()) + "]"
     return str(value)
+
+
+def _count(value: Any) -> str:
+    """Counters may arrive as floats; show them as integers when they are whole."""
+    if isinstance(value, float | np.floating) and math.isfinite(value) and value.is_integer():
+        return str(int(value))
+    return number(value)
+
+
+def _vector(values: Any) -> str:
+    """``(a, b, ...)`` of the entries of `values`, each as a float."""
+    return "(" + ", ".join(number(float(v)) for v in np.ravel(values)) + ")"
+
+
+def _cell(value: object) -> str:
+    """A value in a table cell: `number`, with None shown as "None" (as tables show it)."""
+    return number(value, missing="None")
+
+
+# --------------------------------------------------------------------------- summary rows
+
+
+def summary_rows(record: PlanRecord) -> list[tuple[str, str]]:
+    """(label, value) rows of the key facts of a plan, for ``motionuq show``."""
+    rows = [("status", record.status), ("message", record.message)]
+    terms = dict(record.objective)
+    if "total" in terms:
+        rows.append(("objective total", number(terms.pop("total"))))
+    rows += [(f"objective {name}", number(value)) for name, value in terms.items()]
+    rows += [
+        ("max violation", number(record.constraints.get("max_violation"))),
+        ("terminal error mean [m]", _vector(record.terminal_error_mean)),
+        ("terminal error std [m]", _vector(record.terminal_error_std)),
+        ("iterations", _count(record.timing.get("iterations"))),
+        ("function evaluations", _count(record.timing.get("function_evaluations"))),
+        ("gradient evaluations", _count(record.timing.get("gradient_evaluations"))),
+        ("wall time [s]", number(record.timing.get("wall_seconds"))),
+    ]
+    return rows
+
+
+def pareto_summary_rows(record: ParetoRecord) -> list[tuple[str, str, str, str, str, str]]:
+    """One row a planned point (columns `PARETO_SUMMARY_COLUMNS`); unsolved ones 'pending'."""
+    weights = np.asarray(record.weights, dtype=float)
+    rows = []
+    for index in sorted(set(range(weights.size)) | set(record.points)):
+        point = record.points.get(index)
+        if point is None:
+            weight = number(float(weights[index])) if index < weights.size else "-"
+            rows.append((str(index), weight, "-", "-", "-", "pending"))
+            continue
+        rows.append(
+            (
+                str(index),
+                number(point.weight),
+                number(point.effort),
+                number(point.terminal_variance),
+                _vector(point.plan.terminal_error_std),
+                point.plan.status,
+            )
+        )
+    return rows
+
+
+# --------------------------------------------------------------------------- tables
 
 
 def table(rows: Sequence[Sequence[object]], headers: Sequence[str] | None = None) -> str:
     """Left-aligned text table of rows (cells formatted with 6 significant digits)."""
-    cells = [[_fmt(c) for c in row] for row in rows]
+    cells = [[_cell(c) for c in row] for row in rows]
     if headers:
         cells.insert(0, list(headers))
     if not cells:
@@ -45,17 +136,17 @@ def plan_summary(record: PlanRecord) -> str:
     timing = record.timing
     for key in ("deterministic_seconds", "uncertain_seconds", "propagations", "starts_tried"):
         if key in timing:
-            rows.append((key.replace("_", " "), _fmt(timing[key])))
+            rows.append((key.replace("_", " "), _cell(timing[key])))
     attrs = record.attrs
     if not attrs.get("deterministic", True):
         rows.append(
             (
                 "gPC basis",
                 f"n_b = {attrs.get('n_b')}, n_cp = {attrs.get('n_cp')}, "
-                f"cond = {_fmt(record.gpc.condition_number)}",
+                f"cond = {_cell(record.gpc.condition_number)}",
             )
         )
-        rows.append(("max LOO error (states)", _fmt(attrs.get("max_loo_error", float("nan")))))
+        rows.append(("max LOO error (states)", _cell(attrs.get("max_loo_error", float("nan")))))
     out = [table(rows)]
     warnings = loo_warnings(record)
     if warnings:
@@ -145,7 +236,7 @@ def _share_text(value: object, empty: str) -> str:
     """A share [-] with 6 significant digits, or `empty` when it is missing or NaN."""
     if value is None or (isinstance(value, float | np.floating) and not math.isfinite(value)):
         return empty
-    return _fmt(value)
+    return _cell(value)
 
 
 def coverage_rows(result: dict) -> list[tuple[str, str]]:
@@ -156,7 +247,7 @@ def coverage_rows(result: dict) -> list[tuple[str, str]]:
         rows.append(
             (
                 "share of random systems breaking a constraint",
-                _fmt(result["share_violating_random"]),
+                _cell(result["share_violating_random"]),
             )
         )
     if "share_random_outside" not in result:
@@ -180,7 +271,7 @@ def coverage_rows(result: dict) -> list[tuple[str, str]]:
         (label, box),
         (
             "share of random systems outside that box",
-            f"{_fmt(result['share_random_outside'])} ({result['random_systems_outside']} of "
+            f"{_cell(result['share_random_outside'])} ({result['random_systems_outside']} of "
             f"{n_random}; expected {expected:.6g}"
             + (f" +- {spread:.2g} binomial std)" if k else ")"),
         ),
