@@ -191,7 +191,7 @@ def test_plot_plan_leaves_no_temporary_when_saving_fails(
     def broken(self: object, *args: object, **kwargs: object) -> None:
         raise RuntimeError("disk full")
 
-    monkeypatch.setattr(figures.Figure, "savefig", broken)
+    monkeypatch.setattr(figures.style.Figure, "savefig", broken)
     with pytest.raises(RuntimeError, match="disk full"):
         figures.plot_plan(realistic_plan(paper_yaml("deterministic")), tmp_path, "plan")
     assert list(tmp_path.iterdir()) == []

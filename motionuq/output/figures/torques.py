@@ -1,0 +1,67 @@
+"""Joint torques tau_i(t) [N m] with the finite torque limits dashed.
+
+Limits shared by every joint are drawn once in grey, per-joint limits in the joint's
+colour. A limit far outside the torques (over 3x their largest magnitude) is kept out of
+view, so it does not squash the curves, and named in a note under the axes.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from matplotlib.figure import Figure
+
+from motionuq.output.figures.style import colors, figure, title
+from motionuq.records import PlanRecord
+from motionuq.spec import Problem
+
+
+def torques_figure(record: PlanRecord, problem: Problem) -> Figure:
+    """The torque figure of `record`, with the limits of `problem`'s controls."""
+    t = np.asarray(record.time, dtype=float)
+    tau = np.asarray(record.torque, dtype=float)
+    n = tau.shape[1]
+    joint_colors = colors(n)
+    fig = figure(8.0, 4.5)
+    ax = fig.add_subplot()
+    for i, color in enumerate(joint_colors):
+        ax.plot(t, tau[:, i], color=color, lw=2, label=rf"$\tau_{{{i + 1}}}$")
+
+    limits = [tuple(map(float, pair)) for pair in problem.controls.torque_limits][:n]
+    shared = len(set(limits)) == 1
+    scale = max(float(np.max(np.abs(tau))) if tau.size else 0.0, 1e-12)
+    shown = [0.0]
+    off_scale: list[str] = []
+    for i, (lo, hi) in enumerate(limits):
+        if shared and i > 0:
+            break
+        color = "0.4" if shared else joint_colors[i]
+        who = "torque limits" if shared else rf"$\tau_{{{i + 1}}}$ limits"
+        finite = [v for v in (lo, hi) if math.isfinite(v)]
+        in_view = [v for v in finite if abs(v) <= 3 * scale]
+        for j, value in enumerate(in_view):
+            label = f"{who} [{lo:g}, {hi:g}] N m" if j == 0 else None
+            ax.axhline(value, color=color, ls="--", lw=1.3, label=label)
+        shown += in_view
+        off_scale += [
+            f"{who.replace('limits', side)} limit {value:g} N m"
+            for side, value in (("lower", lo), ("upper", hi))
+            if math.isfinite(value) and value not in in_view
+        ]
+    ax.axhline(0.0, color="0.7", lw=0.8, zorder=0)
+    data_low, data_high = (float(tau.min()), float(tau.max())) if tau.size else (0.0, 0.0)
+    low, high = min(data_low, *shown), max(data_high, *shown)
+    margin = 0.08 * max(high - low, 1e-9)
+    ax.set_ylim(low - margin, high + margin)
+    ax.set_xlim(t[0], t[-1])
+    ax.set_xlabel("time t [s]")
+    ax.set_ylabel(r"torque $\tau$ [N m]")
+    ax.grid(True, alpha=0.3)
+    ax.set_title(title(problem, "joint torques", record))
+    if off_scale:
+        fig.supxlabel(
+            "; ".join(off_scale) + " (off scale)", fontsize=8, style="italic", color="0.3"
+        )
+    fig.legend(loc="outside right upper")
+    return fig
