@@ -38,7 +38,7 @@ def run(quick: bool = False, out_dir: Path | None = None, repeats: int | None = 
             "benchmark": NAME,
             "config": f"configs/paper/{CONFIG}.yaml",
             "plan": "the problem's initial guess (assemble.initial_plan)",
-            "n_samples": uncertain.propagator.n_samples,
+            "n_samples": uncertain.formulation.n_samples,
             "n_variables": int(plan.size),
             "n_inequalities": int(sample.inequality.size),
             "n_equalities": int(sample.equality.size),

@@ -77,7 +77,7 @@ class NaivePropagation:
         self.built = built
         self.integration = integration
         uncertain = built.gpc is not None and not deterministic
-        family = built.family
+        family = built.model.family  # the planar family (the naive port is planar)
         params, self.x0 = family.batch(built.gpc.theta) if uncertain else family.nominal()
         self.arms = [
             PlanarArm(
@@ -100,7 +100,7 @@ class NaivePropagation:
 
     def states(self, control_points: NDArray) -> NDArray:
         """Relative states [q, qd] (n_s, n_t, 2n) on the grid, one solve_ivp per sample."""
-        spline = self.built.torque.spline(control_points)
+        spline = self.built.spline.spline(control_points)
         duration = float(self.grid[-1])
         out = np.empty((self.n_samples, len(self.grid), 2 * self.n_joints))
         for s, arm in enumerate(self.arms):
@@ -161,7 +161,7 @@ class PortProblem:
         self.propagation = propagation
         self.sigma_factor = float(sigma_factor)
         self.target = np.concatenate([q_target, qd_target])
-        self.shape = (propagation.built.torque.n_ctrl, propagation.n_joints)
+        self.shape = (propagation.built.spline.n_ctrl, propagation.n_joints)
         self.deadline = deadline
         self._cache: OrderedDict[bytes, dict] = OrderedDict()
         self.propagations = 0
@@ -185,7 +185,7 @@ class PortProblem:
 
     def fun(self, x: NDArray) -> float:
         """Effort (eq. 5): sum over the grid of sum_i tau_i^2 [N^2 m^2]."""
-        spline = self.propagation.built.torque.spline(self.plan(x))
+        spline = self.propagation.built.spline.spline(self.plan(x))
         return float(np.sum(spline(self.propagation.grid) ** 2))
 
     def ineq(self, x: NDArray) -> NDArray:

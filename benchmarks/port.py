@@ -160,7 +160,7 @@ def run(quick: bool = False, out_dir: Path | None = None, repeats: int | None = 
     # Deterministic, from zero torque.
     built = assemble.build(load_problem(common.config("deterministic")))
     low, high = assemble.torque_bounds(built.problem)
-    zero = np.zeros((built.torque.n_ctrl, built.family.n_joints))
+    zero = np.zeros((built.spline.n_ctrl, built.model.n_joints))
     problem = assemble.planning_problem(built, deterministic=True)
     record["deterministic_config"] = "configs/paper/deterministic.yaml"
     record["deterministic_start"] = "zero torque"

@@ -3,10 +3,10 @@
 configs/paper/uncertain-effort.yaml: n_cp = 18 collocation samples of the payload mass,
 a 101-point grid, the file's initial guess as the plan. Timed:
 
-- `propagation`: `Propagator.outputs(P)` (one batched fixed-step integration of the 18
+- `propagation`: `ForwardFormulation.outputs(P)` (one batched fixed-step integration of the 18
   arms, kinematics, distances) plus the LSCM statistics of every output (coefficients,
   mean, std of states, tip, wall and obstacle distances); target median <= 20 ms;
-- `outputs`: `Propagator.outputs(P)` alone; `plan_record`: `plan_stats.plan_record`
+- `outputs`: `ForwardFormulation.outputs(P)` alone; `plan_record`: `plan_stats.plan_record`
   (everything a result file holds, LOO errors and the resolved YAML included);
 - `naive_rk45`, `naive_dop853`: the straightforward way (`benchmarks.naive`): 18
   separate `solve_ivp` calls, RK45 at its default tolerances and DOP853 at rtol 1e-10,
@@ -44,7 +44,7 @@ os.environ["OPENBLAS_NUM_THREADS"] = "1"
 from motionuq.nlp import assemble
 from motionuq.spec import load_problem
 built = assemble.build(load_problem(sys.argv[1]))
-propagator = assemble.propagator(built)
+propagator = assemble.formulation(built)
 plan = assemble.initial_plan(built)
 start = time.perf_counter(); propagator.outputs(plan); first = time.perf_counter() - start
 start = time.perf_counter(); propagator.outputs(plan); warm = time.perf_counter() - start
@@ -111,7 +111,7 @@ def run(
     slow = repeats or (1 if quick else 3)
     record = common.machine()
     built = assemble.build(load_problem(common.config(CONFIG)))
-    propagator = assemble.propagator(built)
+    propagator = assemble.formulation(built)
     problem = assemble.planning_problem(built)
     plan = assemble.initial_plan(built)
     fit = built.gpc.fit

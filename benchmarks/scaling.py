@@ -26,7 +26,7 @@ Sweeps (problems built as YAML text and loaded with `load_problem_text`):
 
 Per case: n_b, n_cp, n_dir = n_ctrl * n_joints, and timings (wall, median/min/max over
 repeats, and the process CPU time) of one value-only propagation
-`assemble.propagator(built).outputs(P)`, one value-only and one value-and-gradient
+`assemble.formulation(built).outputs(P)`, one value-only and one value-and-gradient
 `assemble.planning_problem(built).evaluate(P, ...)` at P = `assemble.initial_plan(built)`,
 a cProfile breakdown of the gradient evaluation (medians of 5 profiled calls: compiled
 kernel, chain-rule and complex-step post-processing in `motionuq/propagation.py`, LSCM
@@ -161,7 +161,7 @@ def links_text(n: int, hanging: bool = True) -> tuple[str, list[float]]:
     from motionuq.spec import load_problem_text
 
     built = assemble.build(load_problem_text(_links_yaml(n, None, hanging), f"<links-{n}>"))
-    task, family = built.problem.task, built.family
+    task, family = built.problem.task, built.model
     path = rest_to_rest_path(task.duration, family.q0, family.qd0, task.qf, task.qdf)
     times = np.linspace(0.0, task.duration, 4 * task.time_points)
     tau = assemble.path_torque(built, path, times)
@@ -281,11 +281,11 @@ def prototype(problem: Any, plan: np.ndarray, repeats: int) -> dict:
     conversion of those outputs) against `adjoint_sigma_statistic` on real arrays, and
     the complex conversion of the outputs the default objective does not need over the
     grid (all joint positions, all states: only the tip and the states at t_f are used)."""
-    from motionuq.nlp.forward import COMPLEX_STEP
+    from motionuq.dual import COMPLEX_STEP
 
     if problem.gpc is None or problem.settings.mode != "sigma":
         return {}
-    outputs = problem.propagator.outputs(plan, with_directions=True)
+    outputs = problem.formulation.outputs(plan, with_directions=True)
     pinv = problem.gpc.fit.pseudo_inverse
     k = problem.settings.sigma_factor
     fields = {"obstacles": outputs.obstacles, "wall": outputs.wall}
@@ -296,7 +296,7 @@ def prototype(problem: Any, plan: np.ndarray, repeats: int) -> dict:
     }
     unused = {
         name: (z[:, 0].real.copy(), np.ascontiguousarray(np.moveaxis(z.imag / COMPLEX_STEP, 1, -1)))
-        for name, z in (("joints", outputs.joints), ("states", outputs.states))
+        for name, z in (("points", outputs.points), ("states", outputs.states))
     }
     record: dict[str, Any] = {}
 
@@ -473,17 +473,17 @@ def measure(label: str, text: str, repeats: int, light: bool = False) -> dict:
     planning = _timed(
         record, "problem_setup", lambda: assemble.planning_problem(built), max(3, repeats // 2)
     )
-    propagator = assemble.propagator(built)
+    propagator = assemble.formulation(built)
     plan = assemble.initial_plan(built)
     gpc = built.gpc
     record.update(
         {
-            "n_joints": built.family.n_joints,
+            "n_joints": built.model.n_joints,
             "n_p": gpc.basis.n_p if gpc else 0,
             "order": gpc.basis.order if gpc else 0,
             "n_b": gpc.basis.n_b if gpc else 1,
             "n_cp": gpc.fit.n_cp if gpc else 1,
-            "n_ctrl": built.torque.n_ctrl,
+            "n_ctrl": built.spline.n_ctrl,
             "n_dir": propagator.n_directions,
             "n_steps": propagator.integrator.n_steps,
             "n_t": len(built.grid),

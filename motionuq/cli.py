@@ -319,7 +319,7 @@ def pareto_sweep(
 ) -> None:
     """Scalarised sweep between effort and terminal variance; resumable (rerun to finish)."""
     with _exit_codes():
-        from motionuq.planning import pareto
+        from motionuq.commands import pareto
 
         problem = load_problem(file, overrides=override or ())
         progress = _Progress(quiet)

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from scipy.interpolate import BSpline
 
-from motionuq.nlp.splines import TorqueSpline, rest_to_rest_path
+from motionuq.nlp.splines import ClampedSpline, rest_to_rest_path
 
 CASES = [(1.5, 3, 12), (2.0, 1, 5), (1.0, 2, 7), (3.0, 5, 9)]  # (duration, degree, n_ctrl)
 
@@ -17,7 +17,7 @@ def fine_grid(duration: float) -> np.ndarray:
 
 @pytest.mark.parametrize(("duration", "degree", "n_ctrl"), CASES)
 def test_knot_vector_is_clamped_and_uniform(duration, degree, n_ctrl):
-    spline = TorqueSpline(duration, degree, n_ctrl)
+    spline = ClampedSpline(duration, degree, n_ctrl)
     # scipy's convention: n_ctrl + degree + 1 knots, ends repeated degree + 1 times.
     assert spline.knots.shape == (n_ctrl + degree + 1,)
     np.testing.assert_array_equal(spline.knots[: degree + 1], 0.0)
@@ -32,7 +32,7 @@ def test_knot_vector_is_clamped_and_uniform(duration, degree, n_ctrl):
 
 @pytest.mark.parametrize(("duration", "degree", "n_ctrl"), CASES)
 def test_partition_of_unity_and_nonnegativity(duration, degree, n_ctrl):
-    design = TorqueSpline(duration, degree, n_ctrl).design_matrix(fine_grid(duration))
+    design = ClampedSpline(duration, degree, n_ctrl).design_matrix(fine_grid(duration))
     assert design.shape == (1001, n_ctrl)
     # Cox-de Boor builds the basis from products and sums of nonnegative ratios, so
     # B >= 0 exactly, and the rows sum to one up to rounding of <= degree+1 terms.
@@ -44,7 +44,7 @@ def test_partition_of_unity_and_nonnegativity(duration, degree, n_ctrl):
 
 @pytest.mark.parametrize(("duration", "degree", "n_ctrl"), CASES)
 def test_design_matrix_reproduces_bspline(duration, degree, n_ctrl):
-    spline = TorqueSpline(duration, degree, n_ctrl)
+    spline = ClampedSpline(duration, degree, n_ctrl)
     control_points = np.random.default_rng(degree).uniform(-5, 5, (n_ctrl, 2))
     times = fine_grid(duration)
     expected = BSpline(spline.knots, control_points, degree)(times)
@@ -57,7 +57,7 @@ def test_design_matrix_reproduces_bspline(duration, degree, n_ctrl):
 
 
 def test_design_matrix_keeps_the_shape_of_times():
-    spline = TorqueSpline(1.5, 3, 12)
+    spline = ClampedSpline(1.5, 3, 12)
     times = np.random.default_rng(0).uniform(0, 1.5, (7, 4))  # e.g. (n_steps, n_stages)
     design = spline.design_matrix(times)
     assert design.shape == (7, 4, 12)
@@ -66,7 +66,7 @@ def test_design_matrix_keeps_the_shape_of_times():
 
 def test_stage_time_rounding_past_the_end_is_clamped():
     """A stage time one ulp past t_f (node + h * c with c = 1) must give tau(t_f)."""
-    spline = TorqueSpline(1.5, 3, 12)
+    spline = ClampedSpline(1.5, 3, 12)
     past_end = np.nextafter(1.5, 2.0)
     np.testing.assert_array_equal(spline.design_matrix(np.array([past_end])),
                                   spline.design_matrix(np.array([1.5])))
@@ -74,7 +74,7 @@ def test_stage_time_rounding_past_the_end_is_clamped():
 
 @pytest.mark.parametrize(("duration", "degree", "n_ctrl"), CASES)
 def test_derivative_matches_finite_differences(duration, degree, n_ctrl):
-    spline = TorqueSpline(duration, degree, n_ctrl)
+    spline = ClampedSpline(duration, degree, n_ctrl)
     control_points = np.random.default_rng(10 + degree).uniform(-5, 5, (n_ctrl, 2))
     step = 1e-6
     # Away from the knots (where a degree-1 spline's derivative jumps) and the ends.
@@ -93,7 +93,7 @@ def test_derivative_matches_finite_differences(duration, degree, n_ctrl):
 
 @pytest.mark.parametrize(("duration", "degree", "n_ctrl"), CASES)
 def test_clamped_ends(duration, degree, n_ctrl):
-    spline = TorqueSpline(duration, degree, n_ctrl)
+    spline = ClampedSpline(duration, degree, n_ctrl)
     control_points = np.random.default_rng(20 + degree).uniform(-5, 5, (n_ctrl, 3))
     ends = spline.design_matrix(np.array([0.0, duration])) @ control_points
     # Clamping makes B_0(0) = B_last(t_f) = 1 exactly; only rounding remains.
@@ -106,7 +106,7 @@ def test_clamped_ends(duration, degree, n_ctrl):
 
 @pytest.mark.parametrize(("duration", "degree", "n_ctrl"), CASES)
 def test_convex_hull(duration, degree, n_ctrl):
-    spline = TorqueSpline(duration, degree, n_ctrl)
+    spline = ClampedSpline(duration, degree, n_ctrl)
     rng = np.random.default_rng(30 + degree)
     for _ in range(20):
         control_points = rng.uniform(-10, 10, (n_ctrl, 2))
@@ -119,7 +119,7 @@ def test_convex_hull(duration, degree, n_ctrl):
 
 @pytest.mark.parametrize(("duration", "degree", "n_ctrl"), CASES)
 def test_fit_recovers_control_points(duration, degree, n_ctrl):
-    spline = TorqueSpline(duration, degree, n_ctrl)
+    spline = ClampedSpline(duration, degree, n_ctrl)
     control_points = np.random.default_rng(40 + degree).uniform(-5, 5, (n_ctrl, 2))
     times = np.linspace(0.0, duration, 101)
     fitted = spline.fit(times, spline.design_matrix(times) @ control_points)
@@ -132,7 +132,7 @@ def test_fit_recovers_control_points(duration, degree, n_ctrl):
 @pytest.mark.parametrize(("degree", "n_ctrl"), [(0, 5), (3, 3), (4, 2)])
 def test_invalid_sizes_rejected(degree, n_ctrl):
     with pytest.raises(ValueError, match=r"need 1 <= degree < n_ctrl"):
-        TorqueSpline(1.0, degree, n_ctrl)
+        ClampedSpline(1.0, degree, n_ctrl)
 
 
 def test_rest_to_rest_path_boundary_conditions():

@@ -31,8 +31,8 @@ import pytest
 from numpy.polynomial.hermite_e import hermegauss
 from numpy.polynomial.legendre import leggauss
 
-from motionuq.checks.convergence import convergence, with_order
 from motionuq.checks.montecarlo import monte_carlo, sample_parameters, true_trajectories
+from motionuq.commands.convergence import convergence, with_order
 from motionuq.nlp.assemble import build, initial_plan
 from motionuq.planning.record import plan_record
 from motionuq.spec import Problem, UncertainParameter, load_problem
@@ -104,8 +104,7 @@ def reference(n_p: int, counts: tuple[int, ...] | None = None) -> tuple[np.ndarr
         np.stack([g.ravel() for g in np.meshgrid(*[r[1] for r in rules], indexing="ij")], 1), 1
     )
     built = build(problem)
-    _, joints = true_trajectories(built, fixed_plan(), theta, built.grid)
-    tip = joints[..., -1, :]  # (n_quad, n_t, 2)
+    tip = true_trajectories(built, fixed_plan(), theta, built.grid).tip  # (n_quad, n_t, 2)
     mean = np.tensordot(weights, tip, axes=(0, 0))
     variance = np.tensordot(weights, (tip - mean) ** 2, axes=(0, 0))
     return mean, np.sqrt(variance)
@@ -187,7 +186,7 @@ def test_gpc_statistics_converge_to_quadrature_reference(n_p, order):
 
 
 def test_convergence_study_rows_meet_the_acceptance():
-    """The product's own study (`motionuq.checks.convergence`, its 40-point reference)
+    """The product's own study (`motionuq.commands.convergence`, its 40-point reference)
     reports the same: order 5 under 5e-3 and order 9 under 2e-4, errors falling."""
     rows = convergence(case(1), [3, 5, 7, 9], n_quad=40, control_points=fixed_plan())
     by_order = {row["order"]: row for row in rows}
@@ -246,8 +245,8 @@ def test_monte_carlo_standard_errors_are_sound_at_every_grid_point():
     mc = monte_carlo(built, fixed_plan(), n, seed=MONTE_CARLO_SEED)
     # monte_carlo draws theta with default_rng(seed) through sample_parameters.
     theta = sample_parameters(built, n, np.random.default_rng(MONTE_CARLO_SEED))
-    _, joints = true_trajectories(built, fixed_plan(), theta, built.grid)
-    std, std_se = _two_pass_std_standard_error(joints[..., -1, :])
+    tip = true_trajectories(built, fixed_plan(), theta, built.grid).tip
+    std, std_se = _two_pass_std_standard_error(tip)
     meaningful = std > 1e-9  # [m]; at t = 0 all samples coincide (std ~ 1e-14)
     np.testing.assert_allclose(mc.tip_std[meaningful], std[meaningful], rtol=1e-3)
     np.testing.assert_allclose(mc.tip_std_se[meaningful], std_se[meaningful], rtol=1e-2)

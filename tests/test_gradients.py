@@ -139,7 +139,7 @@ MIXED_WEIGHTS = {"effort": 1e-4, "terminal_variance": 3.0, "terminal_mean_error"
 @functools.cache
 def check(name: str, seed: int) -> Check:
     built = build(PROBLEMS[name]())
-    shape = (built.torque.n_ctrl, built.family.n_joints)
+    shape = (built.spline.n_ctrl, built.model.n_joints)
     control_points = np.random.default_rng(seed).uniform(-3.0, 3.0, shape)
     exact_terms = {}
     for term in OBJECTIVE_TERMS:
@@ -263,7 +263,7 @@ def test_inequality_jacobian(name, seed):
 @pytest.mark.parametrize(("name", "seed"), CASES, ids=IDS)
 def test_equality_jacobian(name, seed):
     c = check(name, seed)
-    n = c.built.family.n_joints
+    n = c.built.model.n_joints
     assert c.exact_equality.shape == (2 * n, c.control_points.size)  # mean q(t_f), qd(t_f)
     assert_gradients(c.exact_equality, c.fd_equality, c.equality, c.h, "equality")
 

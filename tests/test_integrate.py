@@ -16,11 +16,11 @@ from motionuq.errors import SimulationError
 from motionuq.models.integrate import TABLEAUS, FixedStepIntegrator, step_nodes
 from motionuq.models.planar.dynamics import ArmParameters, PlanarArm
 from motionuq.models.reference import reference_trajectory
-from motionuq.nlp.splines import TorqueSpline
+from motionuq.nlp.splines import ClampedSpline
 
 DURATION = 1.5
 GRID = np.linspace(0.0, DURATION, 101)
-SPLINE = TorqueSpline(DURATION, degree=3, n_ctrl=12)
+SPLINE = ClampedSpline(DURATION, degree=3, n_ctrl=12)
 INTERIOR_KNOTS = SPLINE.breakpoints[1:-1]
 N_SAMPLES = 18
 

@@ -1,7 +1,7 @@
 """The compiled (numba) integration kernel against the numpy right-hand sides, and the
 product's default integration against the adaptive reference.
 
-1. `FixedStepIntegrator.integrate_arm` runs `motionuq.models.planar.kernels` (loops, Cholesky);
+1. `PlanarSystems.integrate_absolute` runs `motionuq.models.planar.kernels` (loops, Cholesky);
    `FixedStepIntegrator.integrate` with `PlanarArm.absolute_state_derivative(_with_tangents)`
    runs the readable numpy equations (matrix inverse) through the same Runge-Kutta steps.
    Same arithmetic up to the order of operations, so they agree to rounding: 1e-12
@@ -29,11 +29,12 @@ import numpy as np
 import pytest
 
 from motionuq.checks.montecarlo import true_trajectories
-from motionuq.models import integrate
 from motionuq.models.integrate import FixedStepIntegrator
+from motionuq.models.planar import model as planar_model
 from motionuq.models.planar.dynamics import ArmParameters, PlanarArm
-from motionuq.nlp.assemble import DEFAULT_STEPS_PER_TASK, build, initial_plan, max_step, propagator
-from motionuq.nlp.splines import TorqueSpline
+from motionuq.models.planar.model import PlanarSystems
+from motionuq.nlp.assemble import DEFAULT_STEPS_PER_TASK, build, formulation, initial_plan, max_step
+from motionuq.nlp.splines import ClampedSpline
 from motionuq.spec import DEFAULT_METHOD, load_problem
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -47,10 +48,15 @@ def test_numba_kernel_is_in_use():
     """Otherwise the comparisons below would compare the numpy path with itself."""
     if os.environ.get("MOTIONUQ_NUMBA", "1") == "0":
         pytest.fail("MOTIONUQ_NUMBA=0 is set: the kernel tests need the compiled path")
-    assert integrate._KERNELS is not None
+    assert planar_model.KERNELS is not None
 
 
 # ---------------------------------------------------------------------------- kernel vs numpy
+
+
+def integrate_arm(integrator, arm, y0, forces):
+    """The compiled path: absolute states and tangents (n_t, n_s, 2n, n_col)."""
+    return PlanarSystems(arm, y0[..., 0]).integrate_absolute(integrator, y0, forces)
 
 
 def arm_batch(n_joints: int, n_samples: int, seed: int) -> PlanarArm:
@@ -78,7 +84,7 @@ def kernel_case(n_joints: int, seed: int, with_tangents: bool):
     n_samples = 4
     duration = 1.0
     grid = np.linspace(0.0, duration, 41)
-    spline = TorqueSpline(duration, degree=3, n_ctrl=8)
+    spline = ClampedSpline(duration, degree=3, n_ctrl=8)
     integrator = FixedStepIntegrator(grid, spline.breakpoints, "dop853", duration / 200)
     arm = arm_batch(n_joints, n_samples, seed)
     rng = np.random.default_rng(100 + seed)
@@ -130,7 +136,7 @@ def assert_rounding_close(got: np.ndarray, expected: np.ndarray, axes=(0, 1)) ->
 def test_kernel_values_match_numpy_rhs(n_joints, seed):
     integrator, arm, y0, forces = kernel_case(n_joints, seed, with_tangents=False)
     assert arm.damping_abs is not None  # the damped equations are the ones under test
-    kernel = integrator.integrate_arm(arm, y0, forces)  # (n_t, n_s, 2n, 1)
+    kernel = integrate_arm(integrator, arm, y0, forces)  # (n_t, n_s, 2n, 1)
     numpy = integrator.integrate(arm.absolute_state_derivative, y0[..., 0], forces[..., 0])
     assert kernel.shape == (len(integrator.grid), *y0.shape)
     # The motion is not trivial (a zero state would agree for any kernel).
@@ -142,7 +148,7 @@ def test_kernel_values_match_numpy_rhs(n_joints, seed):
 @pytest.mark.parametrize("seed", [0, 1])
 def test_kernel_tangents_match_numpy_sensitivity_rhs(n_joints, seed):
     integrator, arm, y0, forces = kernel_case(n_joints, seed, with_tangents=True)
-    kernel = integrator.integrate_arm(arm, y0, forces)  # (n_t, n_s, 2n, 1 + n_dir)
+    kernel = integrate_arm(integrator, arm, y0, forces)  # (n_t, n_s, 2n, 1 + n_dir)
     numpy = integrator.integrate(arm.absolute_state_derivative_with_tangents, y0, forces)
     assert kernel.shape == numpy.shape == (len(integrator.grid), *y0.shape)
     assert np.min(np.max(np.abs(numpy[-1, ..., 1:]), axis=(0, 1))) > 1e-4  # every column moves
@@ -153,7 +159,7 @@ def test_kernel_tangents_are_derivatives_of_the_values():
     """The tangent columns are d(state)/dP of the value column (central differences of
     the kernel's own values; guards against both paths sharing one wrong equation)."""
     integrator, arm, y0, forces = kernel_case(3, 0, with_tangents=True)
-    tangents = integrator.integrate_arm(arm, y0, forces)[..., 1:]
+    tangents = integrate_arm(integrator, arm, y0, forces)[..., 1:]
     direction = 5  # control point 1, joint 2
     h = 1e-6
     y0_values = y0[..., :1]
@@ -161,7 +167,7 @@ def test_kernel_tangents_are_derivatives_of_the_values():
     for sign in (1.0, -1.0):
         y_start = y0_values + sign * h * y0[..., 1 + direction : 2 + direction]
         f = forces[..., :1] + sign * h * forces[..., 1 + direction : 2 + direction]
-        shifted.append(integrator.integrate_arm(arm, y_start, f)[..., 0])
+        shifted.append(integrate_arm(integrator, arm, y_start, f)[..., 0])
     fd = (shifted[0] - shifted[1]) / (2 * h)
     exact = tangents[..., direction]
     # Central differences: O(h^2) truncation and eps/h ~ 1e-10 rounding on O(1) states.
@@ -171,14 +177,14 @@ def test_kernel_tangents_are_derivatives_of_the_values():
 _NUMPY_PATH_SCRIPT = """
 import json, sys
 import numpy as np
-from motionuq.models import integrate
-from motionuq.nlp.assemble import build, initial_plan, propagator
+from motionuq.models.planar import model as planar_model
+from motionuq.nlp.assemble import build, initial_plan, formulation
 from motionuq.spec import load_problem
 built = build(load_problem(sys.argv[1]))
 control_points = initial_plan(built)
-outputs = propagator(built).outputs(control_points, with_directions=True)
+outputs = formulation(built).outputs(control_points, with_directions=True)
 np.savez(sys.argv[2], states=outputs.states, control_points=control_points)
-print(json.dumps({"kernels": integrate._KERNELS is not None}))
+print(json.dumps({"kernels": planar_model.KERNELS is not None}))
 """
 
 
@@ -201,7 +207,7 @@ def test_numpy_path_selected_by_environment_gives_same_propagation(tmp_path):
     numpy_path = np.load(out)
     built = build(load_problem(PAPER))
     np.testing.assert_array_equal(numpy_path["control_points"], initial_plan(built))
-    compiled = propagator(built).outputs(numpy_path["control_points"], with_directions=True)
+    compiled = formulation(built).outputs(numpy_path["control_points"], with_directions=True)
     # Complex layout value + i h tangent (h = 1e-30): compare values and tangents apart.
     for part in (np.real, np.imag):
         # (n_s, n_dir, n_t, 2n): each state and direction at its own scale.
@@ -214,7 +220,7 @@ def test_numpy_path_selected_by_environment_gives_same_propagation(tmp_path):
 @pytest.fixture(scope="module")
 def paper():
     built = build(load_problem(PAPER))
-    return built, propagator(built)
+    return built, formulation(built)
 
 
 def test_default_integration_settings(paper):
@@ -244,9 +250,9 @@ def test_default_integration_meets_reference(paper, label, control_points):
         low, high = -10.0, 10.0
         # The default plan is the clipped inverse-dynamics torque: it saturates.
         assert np.any(control_points == high) or np.any(control_points == low)
-    assert control_points.shape == (built.torque.n_ctrl, built.family.n_joints)
+    assert control_points.shape == (built.spline.n_ctrl, built.model.n_joints)
     states = prop.outputs(control_points).states  # (n_s, n_t, 2n)
-    reference, _ = true_trajectories(built, control_points, built.gpc.theta, built.grid)
+    reference = true_trajectories(built, control_points, built.gpc.theta, built.grid).states
     assert states.shape == reference.shape == (18, len(built.grid), 4)
     error = np.abs(states - reference)
     worst = np.unravel_index(np.argmax(error), error.shape)
@@ -259,6 +265,6 @@ def test_default_integration_meets_reference(paper, label, control_points):
 def test_default_integration_meets_reference_for_the_nominal_arm(paper):
     built, _ = paper
     control_points = initial_plan(built)
-    states = propagator(built, deterministic=True).outputs(control_points).states
-    reference, _ = true_trajectories(built, control_points, np.empty((1, 0)), built.grid)
+    states = formulation(built, deterministic=True).outputs(control_points).states
+    reference = true_trajectories(built, control_points, np.empty((1, 0)), built.grid).states
     np.testing.assert_allclose(states, reference, rtol=0, atol=REFERENCE_ATOL)

@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 from tests_support import small_paper_problem
 
+from motionuq.commands.pareto import sweep
 from motionuq.parallel import BACKENDS, Runner
-from motionuq.planning.pareto import sweep
 
 
 def _square(x: int) -> int:

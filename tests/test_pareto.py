@@ -12,8 +12,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from motionuq.commands.pareto import sweep
 from motionuq.output import hdf5
-from motionuq.planning.pareto import chains, nondominated, sweep, sweep_weights
+from motionuq.planning.pareto import chains, nondominated, sweep_weights
 from motionuq.spec import load_problem
 
 PAPER = Path(__file__).resolve().parent.parent / "configs" / "paper" / "uncertain-effort.yaml"

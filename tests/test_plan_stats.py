@@ -28,9 +28,9 @@ def test_worst_case_mode_reports_the_worst_case_clearance() -> None:
     points = planning.settings.worst_case_points  # (201, 1) standard points
     basis = built.gpc.basis
     theta = basis.distribution.to_physical(points)
-    _, joints = true_trajectories(built, plan, theta, built.grid)
+    joints = true_trajectories(built, plan, theta, built.grid).points
     truth = built.environment.obstacle_distances(joints)[:, 1:]  # constrained: t > 0
-    outputs = planning.propagator.outputs(plan)
+    outputs = planning.formulation.outputs(plan)
     coefficients = planning.coefficients(outputs.obstacles)
     surrogate = np.tensordot(basis.evaluate(points), coefficients, axes=(1, 0))[:, 1:]
     # min f - min g is bounded by |f - g| at the two minimisers: exact, nothing to tune.

@@ -13,8 +13,8 @@ import numpy as np
 import pytest
 from tests_support import PAPER
 
+from motionuq.dual import Dual
 from motionuq.nlp import assemble, program
-from motionuq.nlp.forward import Dual
 from motionuq.spec import load_problem_text
 from motionuq.uq.collocation import sobol_standard_points
 
@@ -62,7 +62,7 @@ def test_capped_power_rule_is_an_accurate_expectation(monkeypatch: pytest.Monkey
     basis = built.gpc.basis
     assert (basis.order + 4) ** basis.n_p > program.MAX_POWER_POINTS
     plan = assemble.initial_plan(built)
-    states = planning.propagator.outputs(plan).states
+    states = planning.formulation.outputs(plan).states
 
     def power_with(points: np.ndarray | None) -> float:
         vars(planning).pop("_power_rule", None)

@@ -32,8 +32,8 @@ def saltelli(built, plan, rng):
     b = joint.sample_standard(rng, N_SALTELLI)
     blocks = [a, b] + [np.where(np.arange(2) == i, b, a) for i in range(2)]  # A, B, AB_0, AB_1
     theta = joint.to_physical(np.concatenate(blocks))
-    _, joints = true_trajectories(built, plan, theta, built.grid[[0, -1]])
-    tip = joints[:, -1, -1, :].reshape(4, N_SALTELLI, 2)  # (block, sample, xy)
+    motion = true_trajectories(built, plan, theta, built.grid[[0, -1]])
+    tip = motion.tip[:, -1, :].reshape(4, N_SALTELLI, 2)  # (block, sample, xy)
     f_a, f_b, f_ab = tip[0], tip[1], tip[2:]
 
     def estimate(rows):
@@ -54,7 +54,7 @@ def test_gpc_sobol_indices_match_saltelli_monte_carlo():
     problem = two_parameter_problem()
     built = build(problem)
     # A constant torque lifting the arm: both the payload and the link length then matter.
-    plan = np.tile([4.0, 1.5], (built.torque.n_ctrl, 1))
+    plan = np.tile([4.0, 1.5], (built.spline.n_ctrl, 1))
     record = plan_record(built, plan, "simulated", "Sobol check")
     sobol = record.sections["sobol"]
     assert list(sobol["outputs"][:2]) == ["terminal_error_x", "terminal_error_y"]

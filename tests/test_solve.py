@@ -25,7 +25,7 @@ from typer.testing import CliRunner
 from motionuq import cli
 from motionuq.errors import EXIT_NOT_CONVERGED, SimulationError
 from motionuq.nlp.assemble import build, initial_plan, planning_problem, torque_bounds
-from motionuq.nlp.forward import Propagator
+from motionuq.nlp.forward import ForwardFormulation
 from motionuq.output import hdf5
 from motionuq.planning.planner import plan
 from motionuq.planning.record import plan_record
@@ -161,11 +161,11 @@ def test_cli_solve_at_iteration_limit_exits_1_and_writes_the_file(tmp_path):
 
 
 class _FailingPropagation:
-    """A Propagator.outputs replacement raising SimulationError for every propagation of
+    """A ForwardFormulation.outputs replacement raising SimulationError for every propagation of
     more than `min_samples` samples, after `calls_before` successful ones (`install`)."""
 
     def __init__(self, min_samples: int = 0, calls_before: int = 0) -> None:
-        self.original = Propagator.outputs
+        self.original = ForwardFormulation.outputs
         self.min_samples = min_samples
         self.calls_before = calls_before
         self.calls = 0
@@ -178,7 +178,7 @@ class _FailingPropagation:
                     raise SimulationError("injected divergence", sample=3, time=0.75)
             return self.original(propagator, control_points, with_directions)
 
-        monkeypatch.setattr(Propagator, "outputs", outputs)
+        monkeypatch.setattr(ForwardFormulation, "outputs", outputs)
         return self
 
 

@@ -26,9 +26,10 @@ import numpy as np
 import pytest
 from tests_support import PAPER, SMALL, small_paper_problem
 
+from motionuq.commands.pareto import sweep
 from motionuq.output import hdf5
 from motionuq.parallel import EXIT_BROKEN_OFF, BrokenRunError, Runner
-from motionuq.planning.pareto import sweep, sweep_weights
+from motionuq.planning.pareto import sweep_weights
 
 pytestmark = pytest.mark.skipif(not hasattr(signal, "SIGKILL"), reason="needs POSIX SIGKILL")
 

@@ -29,7 +29,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from motionuq.checks.montecarlo import sample_parameters, true_trajectories
-from motionuq.models.planar.kinematics import tip_position
+from motionuq.dual import Dual
 from motionuq.nlp.assemble import Built, joint_distribution, torque_bounds
 from motionuq.parallel import Runner
 
@@ -104,18 +104,19 @@ def _check_chunk(task: tuple) -> tuple[NDArray, NDArray]:
     tip (m, 2) [m] of the systems theta (m, n_p) of one chunk (a picklable task)."""
     built, control_points, theta, fine = task
     env = built.environment
-    _, joints = true_trajectories(built, control_points, theta, fine)
+    motion = true_trajectories(built, control_points, theta, fine)
+    clearances = env.clearances(Dual(motion.points))
     violations = []
     if env.has_wall:
-        violations.append(-env.wall_distances(joints).reshape(len(theta), -1))
+        violations.append(-clearances.wall.value.reshape(len(theta), -1))
     if env.n_obstacles:
-        violations.append(-env.obstacle_distances(joints).reshape(len(theta), -1))
+        violations.append(-clearances.obstacles.value.reshape(len(theta), -1))
     worst = (
         np.max(np.concatenate(violations, axis=1), axis=1)
         if violations
         else np.full(len(theta), -np.inf)
     )
-    return worst, joints[:, -1, -1, :]
+    return worst, motion.tip[:, -1, :]
 
 
 def certify(
@@ -146,13 +147,13 @@ def certify(
     parts = (runner or Runner(1)).map(_check_chunk, tasks)
     worst = np.concatenate([part[0] for part in parts])
     tip_final = np.concatenate([part[1] for part in parts])
-    spline = built.torque.spline(control_points)
+    spline = built.spline.spline(control_points)
     torque = spline(fine)
     low, high = torque_bounds(problem)
     torque_violation = float(np.max(np.maximum(torque - high, low - torque)))
     if torque_violation > torque_rounding(low, high):
         worst = np.maximum(worst, torque_violation)
-    tip_target = tip_position(np.array(problem.task.qf, dtype=float), built.family.lengths)
+    tip_target = built.model.tip_at(np.array(problem.task.qf, dtype=float))
     error = tip_target - tip_final
     error_norm = np.sqrt(np.sum(error**2, axis=1))
     n_random = len(random_theta)

@@ -19,8 +19,6 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from motionuq.models.planar.dynamics import PlanarArm
-from motionuq.models.planar.kinematics import joint_positions
 from motionuq.models.reference import reference_trajectory
 from motionuq.nlp.assemble import Built, joint_distribution
 from motionuq.parallel import Runner
@@ -51,18 +49,25 @@ def sample_parameters(built: Built, n_samples: int, rng: np.random.Generator) ->
     return joint.to_physical(joint.sample_standard(rng, n_samples))
 
 
+@dataclass(frozen=True)
+class TrueMotion:
+    """The true dynamics of n_s systems on a grid: states [q, qd] (n_s, n_t, 2n), the
+    model's geometry points (n_s, n_t, n_pts, n_dim) and the tip (n_s, n_t, n_dim)."""
+
+    states: NDArray
+    points: NDArray
+    tip: NDArray
+
+
 def true_trajectories(
     built: Built, control_points: NDArray, theta: NDArray, grid: NDArray
-) -> tuple[NDArray, NDArray]:
-    """Relative states (n_s, n_t, 2n) and joint positions (n_s, n_t, n+1, 2) of the true
-    dynamics for parameter samples theta (n_s, n_p) on `grid`."""
-    params, x0 = built.family.batch(theta) if theta.shape[1] else built.family.nominal()
-    arm = PlanarArm(params)
-    spline = built.torque.spline(control_points)
-    states = np.moveaxis(reference_trajectory(arm, spline, x0, grid), 1, 0)
-    n = built.family.n_joints
-    joints = joint_positions(states[..., :n], params.lengths[:, None, :])
-    return states, joints
+) -> TrueMotion:
+    """The true dynamics of the plan for parameter samples theta (n_s, n_p) on `grid`."""
+    systems = built.model.systems(theta) if theta.shape[1] else built.model.nominal()
+    spline = built.spline.spline(control_points)
+    states = np.moveaxis(reference_trajectory(systems, spline, systems.x0, grid), 1, 0)
+    q = states[..., : built.model.n_joints]
+    return TrueMotion(states, systems.points(q), systems.tip(q))
 
 
 def _moments(values: NDArray, shift: NDArray) -> NDArray:
@@ -94,9 +99,10 @@ def _finish(sums: NDArray, n: int, shift: NDArray) -> tuple[NDArray, NDArray, ND
 def _chunk_moments(task: tuple) -> tuple[NDArray, NDArray]:
     """Shifted power sums of q and tip over one chunk of samples (a picklable task)."""
     built, control_points, theta, grid, q_shift, tip_shift = task
-    states, joints = true_trajectories(built, control_points, theta, grid)
-    n = built.family.n_joints
-    return _moments(states[..., :n], q_shift), _moments(joints[..., -1, :], tip_shift)
+    motion = true_trajectories(built, control_points, theta, grid)
+    states = motion.states
+    n = built.model.n_joints
+    return _moments(states[..., :n], q_shift), _moments(motion.tip, tip_shift)
 
 
 def monte_carlo(
@@ -114,16 +120,17 @@ def monte_carlo(
     rng = np.random.default_rng(seed)
     theta = sample_parameters(built, n_samples, rng)
     grid = built.grid
-    n = built.family.n_joints
+    n = built.model.n_joints
     chunks = [theta[start : start + chunk] for start in range(0, n_samples, chunk)]
     # The first chunk fixes the shift of the power sums; the others may run on workers.
     # Chunks are cut before dispatch and summed in order: the result does not depend on
     # the number of workers.
-    states, joints = true_trajectories(built, control_points, chunks[0], grid)
+    first = true_trajectories(built, control_points, chunks[0], grid)
+    states = first.states
     q_shift = states[..., :n].mean(axis=0)
-    tip_shift = joints[..., -1, :].mean(axis=0)
+    tip_shift = first.tip.mean(axis=0)
     q_sums = _moments(states[..., :n], q_shift)
-    tip_sums = _moments(joints[..., -1, :], tip_shift)
+    tip_sums = _moments(first.tip, tip_shift)
     done = len(chunks[0])
     if progress is not None:
         progress(done, n_samples)

@@ -24,13 +24,14 @@ import numpy as np
 from motionuq import __version__
 from motionuq.checks.certify import certify
 from motionuq.checks.montecarlo import compare, monte_carlo
+from motionuq.commands.pareto import sweep
 from motionuq.commands.workflows import pareto_arrays, pareto_figure, solve
 from motionuq.nlp.assemble import build, planning_problem
 from motionuq.output import hdf5
 from motionuq.output.atomic import write_text
 from motionuq.output.report import number
 from motionuq.parallel import Runner
-from motionuq.planning.pareto import nondominated, sweep
+from motionuq.planning.pareto import nondominated
 from motionuq.records import ParetoRecord
 from motionuq.spec import load_problem
 

@@ -45,16 +45,16 @@ def _write_figures(record: PlanRecord, out_dir: Path, stem: str) -> list[Path]:
 def plan_from_file(path: Path, built: Built) -> np.ndarray:
     """Control points of a result file, checked against the problem's spline."""
     record = hdf5.read_plan(path)
-    expected = (built.torque.n_ctrl, built.family.n_joints)
+    expected = (built.spline.n_ctrl, built.model.n_joints)
     if (
         record.control_points.shape != expected
-        or record.degree != built.torque.degree
-        or (not np.allclose(record.knots, built.torque.knots, rtol=0, atol=1e-12))
+        or record.degree != built.spline.degree
+        or (not np.allclose(record.knots, built.spline.knots, rtol=0, atol=1e-12))
     ):
         raise SpecError(
             f"the plan has {record.control_points.shape[0]} control points of degree "
             f"{record.degree} for {record.control_points.shape[1]} joints; the problem needs "
-            f"{expected[0]} of degree {built.torque.degree} for {expected[1]} joints "
+            f"{expected[0]} of degree {built.spline.degree} for {expected[1]} joints "
             "on the same knots",
             file=str(path),
             key_path="solution/control_points",

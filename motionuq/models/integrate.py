@@ -19,34 +19,14 @@ is the classical fourth-order method.
 from __future__ import annotations
 
 import itertools
-import os
 from collections.abc import Callable
 from dataclasses import dataclass
-from types import ModuleType
-from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
 from scipy.integrate import DOP853, RK45
 
 from motionuq.errors import SimulationError
-
-if TYPE_CHECKING:
-    from motionuq.models.planar.dynamics import PlanarArm
-
-
-def _load_kernels() -> ModuleType | None:
-    """The compiled kernels, unless numba is missing or MOTIONUQ_NUMBA=0 asks for numpy."""
-    if os.environ.get("MOTIONUQ_NUMBA", "1") == "0":
-        return None
-    try:
-        from motionuq.models.planar import kernels
-    except ImportError:  # pragma: no cover - numba is a dependency; this is the fallback
-        return None
-    return kernels
-
-
-_KERNELS = _load_kernels()
 
 
 @dataclass(frozen=True)
@@ -186,45 +166,10 @@ class FixedStepIntegrator:
                     out[next_out] = x
                     next_out += 1
         if not np.all(np.isfinite(out[-1])):
-            self._raise_non_finite(out)
+            self.raise_non_finite(out)
         return out
 
-    def integrate_arm(self, arm: PlanarArm, y0: NDArray, forces: NDArray) -> NDArray:
-        """Absolute states and tangents of a batch of arms at the grid times.
-
-        y0: (n_s, 2n, n_col) initial [phi, phidot] (column 0) and tangents (columns 1..);
-        forces: (n_steps, n_stages, n, n_col) generalised forces and their tangents at the
-        stage times. Returns (n_t, n_s, 2n, n_col). Runs the compiled kernel when numba is
-        available, else the numpy right-hand sides of `PlanarArm` (same equations).
-        """
-        n_col = y0.shape[-1]
-        if _KERNELS is None:
-            if n_col == 1:
-                out = self.integrate(arm.absolute_state_derivative, y0[..., 0], forces[..., 0])
-                return out[..., None]
-            return self.integrate(arm.absolute_state_derivative_with_tangents, y0, forces)
-        record = np.full(self.n_steps + 1, -1, dtype=np.int64)
-        record[self.grid_index] = np.arange(len(self.grid))
-        n = arm.n_joints
-        damping = arm.damping_abs if arm.damping_abs is not None else np.zeros((y0.shape[0], n, n))
-        tab = self.tableau
-        out = _KERNELS.integrate_arm(
-            np.ascontiguousarray(arm.D, dtype=float),
-            np.ascontiguousarray(arm.gravity_moment, dtype=float),
-            np.ascontiguousarray(damping, dtype=float),
-            arm.damping_abs is not None,
-            np.ascontiguousarray(y0, dtype=float),
-            np.ascontiguousarray(forces, dtype=float),
-            np.ascontiguousarray(tab.a),
-            np.ascontiguousarray(tab.b),
-            np.ascontiguousarray(self.steps),
-            record,
-        )
-        if not np.all(np.isfinite(out[-1])):
-            self._raise_non_finite(out[..., 0])
-        return out
-
-    def _raise_non_finite(self, out: NDArray) -> None:
+    def raise_non_finite(self, out: NDArray) -> None:
         bad_time = np.flatnonzero(~np.all(np.isfinite(out.reshape(len(out), -1)), axis=1))[0]
         frame = out[bad_time]
         sample = None

@@ -16,21 +16,22 @@ from scipy.integrate import solve_ivp
 from scipy.interpolate import BSpline
 
 from motionuq.errors import SimulationError
-from motionuq.models.planar.dynamics import PlanarArm
+from motionuq.models.base import Systems
 
 REFERENCE_RTOL = 1e-10
 REFERENCE_ATOL = 1e-12
 
 
 def reference_trajectory(
-    arm: PlanarArm,
+    systems: Systems,
     torque: BSpline,
     x0: NDArray,
     grid: NDArray,
     rtol: float = REFERENCE_RTOL,
     atol: float = REFERENCE_ATOL,
 ) -> NDArray:
-    """Relative states [q, qd] on the grid, shape (n_t, n_s, 2n), of every arm in the batch.
+    """Relative states [q, qd] on the grid, shape (n_t, n_s, 2n), of every arm of the batch
+    (any model: its `state_derivative`).
 
     x0: (n_s, 2n) initial relative states. All samples are integrated together as one
     stacked system (the step size is set by the most demanding sample).
@@ -41,7 +42,7 @@ def reference_trajectory(
     breaks = breaks[(breaks >= grid[0]) & (breaks <= grid[-1])]
 
     def rhs(t: float, y: NDArray) -> NDArray:
-        return arm.state_derivative(y.reshape(n_s, n_x), torque(t)).ravel()
+        return systems.state_derivative(y.reshape(n_s, n_x), torque(t)).ravel()
 
     out = np.empty((len(grid), n_s, n_x))
     y = np.asarray(x0, dtype=float).ravel()

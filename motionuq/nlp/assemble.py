@@ -1,8 +1,8 @@
 """The one place that reads problem-spec fields and builds the numerical objects.
 
-problem file -> `motionuq.spec.Problem` -> ArmFamily, Environment, TorqueSpline, gPC
-collocation, Propagator, PlanningProblem. Everything downstream takes these objects, not
-the spec.
+problem file -> `motionuq.spec.Problem` -> arm model and environment (`motionuq.models`,
+by the problem's kind), decision spline, gPC collocation, formulation, PlanningProblem.
+Everything downstream takes these objects, not the spec.
 """
 
 from __future__ import annotations
@@ -13,13 +13,10 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.interpolate import BPoly
 
-from motionuq.models.planar.dynamics import PlanarArm
-from motionuq.models.planar.environment import Environment
-from motionuq.models.planar.family import ArmFamily
-from motionuq.models.planar.kinematics import tip_position
-from motionuq.nlp.forward import Propagator
+from motionuq.models import ArmModel, Environment, build_environment, build_model
+from motionuq.nlp.forward import ForwardFormulation
 from motionuq.nlp.program import ConstraintSettings, GpcSetup, PlanningProblem
-from motionuq.nlp.splines import TorqueSpline, rest_to_rest_path
+from motionuq.nlp.splines import ClampedSpline, rest_to_rest_path
 from motionuq.spec import Problem, UncertainParameter, collocation_size
 from motionuq.uq.basis import OrthonormalBasis, hyperbolic_indices
 from motionuq.uq.collocation import collocation_nodes
@@ -39,46 +36,11 @@ class Built:
     """The numerical objects of one problem."""
 
     problem: Problem
-    family: ArmFamily
+    model: ArmModel
     environment: Environment
-    torque: TorqueSpline
+    spline: ClampedSpline
     grid: NDArray
     gpc: GpcSetup | None
-
-
-def arm_family(problem: Problem) -> ArmFamily:
-    """Nominal parameters (each uncertain one at its distribution's mean), uncertain paths."""
-    system, task = problem.system, problem.task
-    family = ArmFamily(
-        lengths=np.array([link.length for link in system.links]),
-        masses=np.array([link.mass for link in system.links]),
-        com=np.array([link.com for link in system.links]),
-        inertia=np.array([link.inertia for link in system.links]),
-        payload=float(system.payload_mass),
-        gravity=float(system.gravity),
-        damping=np.array(system.joint_damping, dtype=float),
-        q0=np.array(task.q0, dtype=float),
-        qd0=np.array(task.qd0, dtype=float),
-        uncertain_paths=problem.uncertainty.paths if problem.is_uncertain else (),
-    )
-    if not problem.is_uncertain:
-        return family
-    # The nominal arm: every uncertain parameter at its mean.
-    means = np.array([[distribution(p).mean for p in problem.uncertainty.parameters]])
-    params, x0 = family.batch(means)
-    n = family.n_joints
-    return ArmFamily(
-        lengths=params.lengths[0],
-        masses=params.masses[0],
-        com=params.com[0],
-        inertia=params.inertia[0],
-        payload=float(params.payload[0]),
-        gravity=float(params.gravity[0]),
-        damping=params.damping[0],
-        q0=x0[0, :n],
-        qd0=x0[0, n:],
-        uncertain_paths=family.uncertain_paths,
-    )
 
 
 def distribution(parameter: UncertainParameter) -> Distribution:
@@ -90,19 +52,9 @@ def joint_distribution(problem: Problem) -> JointDistribution:
     return JointDistribution([distribution(p) for p in problem.uncertainty.parameters])
 
 
-def environment(problem: Problem) -> Environment:
-    env = problem.environment
-    centers = np.array([c.center for c in env.obstacles], dtype=float).reshape(-1, 2)
-    radii = np.array([c.radius for c in env.obstacles], dtype=float)
-    if env.wall is None:
-        return Environment(None, None, centers, radii)
-    return Environment(
-        np.array(env.wall.point, float), np.array(env.wall.normal, float), centers, radii
-    )
-
-
-def torque_spline(problem: Problem) -> TorqueSpline:
-    return TorqueSpline(
+def decision_spline(problem: Problem) -> ClampedSpline:
+    """The spline of the decision variables (the torques, eq. 3) on [0, duration]."""
+    return ClampedSpline(
         problem.task.duration, problem.controls.degree, problem.controls.control_points
     )
 
@@ -131,12 +83,13 @@ def gpc_setup(problem: Problem) -> GpcSetup | None:
     )
 
 
-def build(problem: Problem) -> Built:
+def build(problem: Problem, model: ArmModel | None = None) -> Built:
+    """The numerical objects of a problem; `model` replaces the one its kind names."""
     return Built(
         problem=problem,
-        family=arm_family(problem),
-        environment=environment(problem),
-        torque=torque_spline(problem),
+        model=build_model(problem) if model is None else model,
+        environment=build_environment(problem),
+        spline=decision_spline(problem),
         grid=time_grid(problem),
         gpc=gpc_setup(problem),
     )
@@ -149,12 +102,12 @@ def max_step(problem: Problem) -> float:
     return problem.task.duration / DEFAULT_STEPS_PER_TASK
 
 
-def propagator(built: Built, deterministic: bool = False) -> Propagator:
-    """Propagator over the collocation samples, or over the nominal arm alone."""
+def formulation(built: Built, deterministic: bool = False) -> ForwardFormulation:
+    """The formulation over the collocation samples, or over the nominal arm alone."""
     theta = np.empty((1, 0)) if deterministic or built.gpc is None else built.gpc.theta
-    return Propagator(
-        built.family,
-        built.torque,
+    return ForwardFormulation(
+        built.model,
+        built.spline,
         built.grid,
         theta,
         built.environment,
@@ -210,13 +163,13 @@ def planning_problem(
         }
     qf = np.array(problem.task.qf, dtype=float)
     return PlanningProblem(
-        propagator(built, deterministic=gpc is None),
+        formulation(built, deterministic=gpc is None),
         gpc,
         weights,
         settings,
         q_target=qf,
         qd_target=np.array(problem.task.qdf, dtype=float),
-        tip_target=tip_position(qf, built.family.lengths),
+        tip_target=built.model.tip_at(qf),
     )
 
 
@@ -236,17 +189,16 @@ def default_initial_guess(built: Built) -> NDArray:
 def inverse_dynamics_fit(built: Built) -> NDArray:
     """Unclipped control points (n_ctrl, n) of `default_initial_guess`."""
     task = built.problem.task
-    family = built.family
-    path = rest_to_rest_path(task.duration, family.q0, family.qd0, task.qf, task.qdf)
+    model = built.model
+    path = rest_to_rest_path(task.duration, model.q0, model.qd0, task.qf, task.qdf)
     times = np.linspace(0.0, task.duration, 4 * task.time_points)
-    return built.torque.fit(times, path_torque(built, path, times))
+    return built.spline.fit(times, path_torque(built, path, times))
 
 
 def path_torque(built: Built, path: BPoly, times: NDArray) -> NDArray:
     """Joint torques (n_t, n) [N m] of the nominal arm following the joint path `path`
     (a twice-differentiable piecewise polynomial of time) at `times` [s]."""
-    params, _ = built.family.nominal()
-    return PlanarArm(params).inverse_dynamics(
+    return built.model.nominal().inverse_dynamics(
         path(times)[:, None, :],
         path.derivative()(times)[:, None, :],
         path.derivative(2)(times)[:, None, :],

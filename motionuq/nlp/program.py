@@ -44,7 +44,8 @@ from functools import cached_property
 import numpy as np
 from numpy.typing import NDArray
 
-from motionuq.nlp.forward import Dual, Propagator, SampleOutputs, SampleTangents
+from motionuq.dual import Dual
+from motionuq.nlp.formulation import Formulation, SampleOutputs, SampleTangents
 from motionuq.uq.basis import OrthonormalBasis
 from motionuq.uq.lscm import LSCMFit
 
@@ -100,7 +101,8 @@ class Evaluation:
 class PlanningProblem:
     """Objective terms and constraints of plans for one problem.
 
-    propagator: the collocation samples (n_cp arms; one for the deterministic problem);
+    formulation: what the plan means and its propagation through the collocation samples
+    (n_cp arms; one for the deterministic problem);
     gpc: their LSCM fit (None: deterministic, the single sample is the mean); weights:
     term -> weight; q_target, qd_target (n,): terminal state; tip_target (2,): the tip at
     q_target for nominal parameters.
@@ -108,7 +110,7 @@ class PlanningProblem:
 
     def __init__(
         self,
-        propagator: Propagator,
+        formulation: Formulation,
         gpc: GpcSetup | None,
         weights: dict[str, float],
         constraints: ConstraintSettings,
@@ -120,16 +122,16 @@ class PlanningProblem:
         unknown = set(weights) - set(OBJECTIVE_TERMS)
         if unknown:
             raise ValueError(f"unknown objective terms {sorted(unknown)}; valid: {OBJECTIVE_TERMS}")
-        self.propagator = propagator
+        self.formulation = formulation
         self.gpc = gpc
         self.weights = {k: float(v) for k, v in weights.items() if v}
         self.settings = constraints
         self.q_target = np.asarray(q_target, dtype=float)
         self.qd_target = np.asarray(qd_target, dtype=float)
         self.tip_target = np.asarray(tip_target, dtype=float)
-        self.n_joints = propagator.n_joints
-        self.n_x = propagator.torque.n_ctrl * self.n_joints
-        self.grid_design = propagator.grid_design
+        self.n_joints = formulation.n_joints
+        self.n_x = formulation.n_directions
+        self.grid_design = formulation.grid_design
         # Points of E|tau qd| of the power term: built on first use (`_power_rule`).
         self._power_points = power_points
         if gpc is not None and constraints.mode == "worst-case":
@@ -325,7 +327,7 @@ class PlanningProblem:
     ) -> Evaluation:
         """Objective terms and constraints of the plan P (n_ctrl, n) (see the module docstring)."""
         control_points = np.asarray(control_points, dtype=float)
-        outputs = self.propagator.outputs(control_points, with_directions=with_gradient)
+        outputs = self.formulation.outputs(control_points, with_directions=with_gradient)
         # Per-sample (value, tangent) pairs, tangents None without a gradient.
         if with_gradient:
             states, tip = outputs.states_dual, outputs.tip_dual

@@ -1,5 +1,6 @@
-"""Joint torques as clamped B-splines (paper eq. 3) on scipy.interpolate.BSpline.
+"""The decision spline: clamped B-splines (paper eq. 3) on scipy.interpolate.BSpline.
 
+In the forward formulation the spline is the joint torques,
 tau(t) = sum_c B_c(t) P_c with P (n_ctrl, n_joints) the control points. The spline is
 clamped (the first and last knots repeated degree+1 times, interior knots uniform), so
 tau(0) = P_0 and tau(t_f) = P_(n_ctrl-1). Because B_c(t) >= 0 and sum_c B_c(t) = 1, the
@@ -14,7 +15,7 @@ from numpy.typing import NDArray
 from scipy.interpolate import BPoly, BSpline
 
 
-class TorqueSpline:
+class ClampedSpline:
     """Clamped uniform B-spline basis of given degree and size on [0, duration] [s]."""
 
     def __init__(self, duration: float, degree: int, n_ctrl: int) -> None:

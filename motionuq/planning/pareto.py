@@ -14,12 +14,8 @@ warm-started from its neighbour in the chain. The two chains advance in lock ste
 point each per step, in parallel when `workers >= 2`. This split is fixed (it does not
 depend on the number of workers), so a sweep gives the same numbers for any `--workers`.
 
-Resumable. Every finished point is added to `NAME-pareto.h5` at once (an atomic
-rewrite), by this process, never by a worker, as soon as it is done (not after its
-partner in the step). If a worker dies, the sweep stops with `BrokenRunError` (exit 4)
-naming how many points are saved. A rerun of the same command reads the file,
-keeps every finished point and solves only the missing ones, warm-starting each from its
-chain neighbour as before.
+Resumable: `run_sweep` takes the points solved so far and hands every new one to a save
+callback as soon as it is done; the sweep file around it is `motionuq.commands.pareto`'s.
 """
 
 from __future__ import annotations
@@ -27,22 +23,18 @@ from __future__ import annotations
 import dataclasses
 import time
 from collections.abc import Callable
-from pathlib import Path
 
 import numpy as np
 from numpy.typing import NDArray
 
 from motionuq.errors import SpecError
 from motionuq.nlp.assemble import build, planning_problem, torque_bounds
-from motionuq.output import hdf5
-from motionuq.parallel import BrokenRunError, Runner
+from motionuq.parallel import Runner
 from motionuq.planning.planner import plan
 from motionuq.planning.record import plan_record
 from motionuq.planning.slsqp import solve
-from motionuq.records import ParetoPoint, ParetoRecord, PlanRecord
-from motionuq.spec import Problem, dump_problem
-
-Progress = Callable[[int, int], None]
+from motionuq.records import ParetoPoint, PlanRecord
+from motionuq.spec import Problem
 
 
 def sweep_weights(n_points: int) -> NDArray:
@@ -59,7 +51,7 @@ def chains(n_points: int) -> tuple[list[int], list[int]]:
     return interior[:half], interior[half:][::-1]
 
 
-def _point_problem(problem: Problem) -> Problem:
+def point_problem(problem: Problem) -> Problem:
     """The sweep's problem: effort and terminal variance only (weights set per point)."""
     objective = dataclasses.replace(
         problem.objective, effort=1.0, terminal_variance=1.0, terminal_mean_error=0.0, power=0.0
@@ -125,48 +117,27 @@ def _anchor_variance(problem: Problem, effort_anchor: ParetoPoint) -> PlanRecord
     return record
 
 
-def sweep(
+def run_sweep(
     problem: Problem,
-    out_dir: Path,
-    n_points: int = 11,
-    workers: int = 1,
-    backend: str = "loky",
-    scheduler: str | None = None,
-    progress: Progress | None = None,
-) -> tuple[Path, ParetoRecord]:
-    """Run (or finish) the sweep of the problem; returns the sweep file and its record."""
-    if not problem.is_uncertain:
-        raise SpecError(
-            "a Pareto sweep needs an uncertain problem (terminal variance is 0 "
-            "without uncertainty)",
-            key_path="uncertainty",
-            file=problem.source,
-        )
-    problem = _point_problem(problem)
-    weights = sweep_weights(n_points)
-    problem_yaml = dump_problem(problem)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    path = out_dir / f"{problem.name}-pareto.h5"
-    done: dict[int, ParetoPoint] = {}
-    if path.exists():
-        existing = hdf5.read_pareto(path)
-        if existing.problem_yaml != problem_yaml or not np.array_equal(existing.weights, weights):
-            raise SpecError(
-                f"{path} holds a sweep of another problem or other weights; remove it or "
-                "choose another output folder",
-                key_path="--out",
-            )
-        done = dict(existing.points)
+    weights: NDArray,
+    done: dict[int, ParetoPoint],
+    save: Callable[[ParetoPoint], None],
+    runner: Runner,
+) -> None:
+    """Solve every point of the sweep that `done` lacks (see the module docstring).
+
+    problem: the sweep's problem (`point_problem`); weights (K,) on effort; done: the
+    points solved so far (index -> point), completed in place; save: called with every
+    newly solved point as soon as it is done (in this process, never in a worker);
+    runner: where the two chains' points run (at most two at a time).
+    """
+    n_points = len(weights)
 
     def record_point(index: int, plan_record_: PlanRecord) -> None:
         point = ParetoPoint(index=index, weight=float(weights[index]), plan=plan_record_)
-        hdf5.write_pareto_point(path, point, problem_yaml, weights)
         done[index] = point
-        if progress is not None:
-            progress(len(done), n_points)
+        save(point)
 
-    if progress is not None:
-        progress(len(done), n_points)
     last = n_points - 1
     if 0 not in done:
         record_point(0, _anchor_effort(problem))
@@ -191,21 +162,13 @@ def sweep(
                 previous = index
         return tasks, targets
 
-    try:
-        with Runner(min(workers, 2), backend, scheduler) as runner:
-            tasks, targets = next_tasks()
-            while tasks:
-                # Each point is saved as soon as it is done, so a point finished by one
-                # worker is kept when the other worker dies.
-                for slot, record in runner.imap_unordered(solve_point, tasks):
-                    record_point(targets[slot], record)
-                tasks, targets = next_tasks()
-    except BrokenRunError as error:  # a worker died (the Runner says so); bugs propagate
-        raise BrokenRunError(
-            f"the sweep broke off: {error}; {len(done)} of {n_points} "
-            f"points are saved in {path}: rerun the same command to finish"
-        ) from None
-    return path, hdf5.read_pareto(path)
+    tasks, targets = next_tasks()
+    while tasks:
+        # Each point is saved as soon as it is done, so a point finished by one worker is
+        # kept when the other worker dies.
+        for slot, record in runner.imap_unordered(solve_point, tasks):
+            record_point(targets[slot], record)
+        tasks, targets = next_tasks()
 
 
 def nondominated(efforts: NDArray, variances: NDArray) -> NDArray:

@@ -39,7 +39,6 @@ from numpy.typing import NDArray
 from scipy.interpolate import BPoly
 
 from motionuq.checks.certify import TOLERANCE, certify
-from motionuq.models.planar.dynamics import PlanarArm
 from motionuq.nlp.assemble import (
     Built,
     initial_plan,
@@ -72,7 +71,7 @@ def start_candidates(built: Built) -> list[tuple[str, NDArray]]:
     """Labelled initial control points (n_ctrl, n) in the order of the module docstring."""
     problem = built.problem
     low, high = torque_bounds(problem)
-    n_ctrl, n = built.torque.n_ctrl, built.family.n_joints
+    n_ctrl, n = built.spline.n_ctrl, built.model.n_joints
     fit = inverse_dynamics_fit(built)
     guess = ("inverse-dynamics", np.clip(fit, low, high))
     zero = ("zero-torque", np.zeros((n_ctrl, n)))
@@ -82,9 +81,9 @@ def start_candidates(built: Built) -> list[tuple[str, NDArray]]:
         candidates = [guess, zero]
     else:  # a clipped guess is the inverse dynamics of no path: zero torque goes first
         candidates = [zero, guess]
-    params, x0 = built.family.nominal()
-    arm = PlanarArm(params)
-    hold = arm.inverse_dynamics(x0[:, :n], np.zeros((1, n)), np.zeros((1, n)))[0]
+    nominal = built.model.nominal()
+    x0 = nominal.x0
+    hold = nominal.inverse_dynamics(x0[:, :n], np.zeros((1, n)), np.zeros((1, n)))[0]
     candidates.append(("hold-pose", np.clip(np.tile(hold, (n_ctrl, 1)), low, high)))
     for sign, label in ((1.0, "via-flexed+"), (-1.0, "via-flexed-")):
         candidates.append((label, _via_point_guess(built, sign)))
@@ -101,8 +100,8 @@ def start_candidates(built: Built) -> list[tuple[str, NDArray]]:
 def _via_point_guess(built: Built, sign: float) -> NDArray:
     """Inverse-dynamics torque of a path through a flexed via configuration at t_f / 2."""
     task = built.problem.task
-    family = built.family
-    q0, qf = family.q0, np.array(task.qf, dtype=float)
+    model = built.model
+    q0, qf = model.q0, np.array(task.qf, dtype=float)
     via = (q0 + qf) / 2
     via[1:] += sign * VIA_FLEX
     duration = task.duration
@@ -110,7 +109,7 @@ def _via_point_guess(built: Built, sign: float) -> NDArray:
     zero = np.zeros_like(q0)
     values = np.stack(
         [
-            np.stack([q0, family.qd0, zero]),
+            np.stack([q0, model.qd0, zero]),
             np.stack([via, mid_rate, zero]),
             np.stack([qf, np.array(task.qdf, dtype=float), zero]),
         ]
@@ -119,7 +118,7 @@ def _via_point_guess(built: Built, sign: float) -> NDArray:
     times = np.linspace(0.0, duration, 4 * task.time_points)
     tau = path_torque(built, path, times)
     low, high = torque_bounds(built.problem)
-    return np.clip(built.torque.fit(times, tau), low, high)
+    return np.clip(built.spline.fit(times, tau), low, high)
 
 
 def _run_starts(

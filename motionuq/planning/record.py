@@ -57,7 +57,7 @@ def plan_record(
     problem = problem or planning_problem(built, deterministic=deterministic)
     evaluation: Evaluation = problem.evaluate(control_points, all_terms=True)
     outputs = evaluation.outputs
-    n = built.family.n_joints
+    n = built.model.n_joints
 
     def stats(values: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         coefficients = problem.coefficients(values)
@@ -91,7 +91,7 @@ def plan_record(
             coefficients=state_coefficients,
             loo_error=np.zeros(state_mean.shape),
         )
-    torque = problem.propagator.torque_on_grid(control_points)
+    torque = problem.formulation.torque_on_grid(control_points)
     low, high = torque_bounds(built.problem)
     torque_violation = float(np.max(np.maximum(torque - high, low - torque)))
     terminal_residual = (
@@ -123,8 +123,8 @@ def plan_record(
             "n_b": int(gpc_record.multi_indices.shape[0]),
             "n_cp": int(gpc_record.nodes.shape[0]),
             "deterministic": bool(gpc is None),
-            "integration_method": problem.propagator.integrator.method,
-            "integration_steps": int(problem.propagator.integrator.n_steps),
+            "integration_method": problem.formulation.integrator.method,
+            "integration_steps": int(problem.formulation.integrator.n_steps),
             "max_loo_error": float(np.max(gpc_record.loo_error)) if gpc is not None else 0.0,
             "loo_reliable": bool(gpc.fit.loo_reliable) if gpc is not None else True,
         }
@@ -138,8 +138,8 @@ def plan_record(
         status=status,
         message=message,
         control_points=control_points,
-        knots=built.torque.knots,
-        degree=built.torque.degree,
+        knots=built.spline.knots,
+        degree=built.spline.degree,
         time=built.grid,
         torque=torque,
         q_mean=state_mean[:, :n],
@@ -211,7 +211,7 @@ def failed_record(
     """A record with status `failed` for a plan whose dynamics cannot be integrated:
     the plan, the grid and the torques are real, every statistic is NaN."""
     control_points = np.asarray(control_points, dtype=float)
-    n_t, n = len(built.grid), built.family.n_joints
+    n_t, n, n_dim = len(built.grid), built.model.n_joints, built.model.n_dim
     n_obs = built.environment.n_obstacles
     n_wall = n if built.environment.has_wall else 0
     nan = np.full
@@ -225,18 +225,18 @@ def failed_record(
         status="failed",
         message=message,
         control_points=control_points,
-        knots=built.torque.knots,
-        degree=built.torque.degree,
+        knots=built.spline.knots,
+        degree=built.spline.degree,
         time=built.grid,
-        torque=built.torque.design_matrix(built.grid) @ control_points,
+        torque=built.spline.design_matrix(built.grid) @ control_points,
         q_mean=nan((n_t, n), np.nan),
         q_std=nan((n_t, n), np.nan),
         qd_mean=nan((n_t, n), np.nan),
         qd_std=nan((n_t, n), np.nan),
-        tip_mean=nan((n_t, 2), np.nan),
-        tip_std=nan((n_t, 2), np.nan),
-        terminal_error_mean=nan(2, np.nan),
-        terminal_error_std=nan(2, np.nan),
+        tip_mean=nan((n_t, n_dim), np.nan),
+        tip_std=nan((n_t, n_dim), np.nan),
+        terminal_error_mean=nan(n_dim, np.nan),
+        terminal_error_std=nan(n_dim, np.nan),
         wall_mean=nan((n_t, n_wall), np.nan),
         wall_std=nan((n_t, n_wall), np.nan),
         obstacle_mean=nan((n_t, n, n_obs), np.nan),

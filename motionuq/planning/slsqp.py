@@ -160,7 +160,7 @@ def natural_objective_scale(problem: PlanningProblem, joint_scale: NDArray, reac
     problem (not the value at the start: a zero-torque start has zero effort), it changes
     nothing that is reported.
     """
-    n_t = len(problem.propagator.grid)
+    n_t = len(problem.formulation.grid)
     joint_scale = np.asarray(joint_scale, dtype=float)
     typical = {
         "effort": n_t * float(np.sum((0.3 * joint_scale) ** 2)),
@@ -191,7 +191,7 @@ def solve(
     fallback = max(1.0, float(np.max(np.abs(x0))))
     joint_scale = np.where(np.isfinite(joint_scale) & (joint_scale > 0), joint_scale, fallback)
     torque_scale = np.tile(joint_scale, x0.shape[0])  # per variable, row-major over P
-    reach = float(np.sum(problem.propagator.family.lengths))
+    reach = problem.formulation.model.reach
     scaled = _Scaled(problem, torque_scale, length_scale or 0.1 * reach, x0.shape)
     bounds = [
         (

@@ -18,6 +18,9 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from motionuq.dual import Dual
+from motionuq.models.base import Clearances
+
 
 @dataclass(frozen=True)
 class Environment:
@@ -56,6 +59,37 @@ class Environment:
         s = np.where(s.real < 0.0, 0.0, np.where(s.real > 1.0, 1.0, s))
         gap = to_center - s[..., None] * along
         return np.sqrt(gap[..., 0] ** 2 + gap[..., 1] ** 2) - self.radii
+
+    def clearances(self, points: Dual) -> Clearances:
+        """Wall distances (n_s, n_t, n) of joints 1..n and link-circle distances (n_s, n_t, n,
+        n_obs) of the base, joint and tip positions points (n_s, n_t, n+1, 2), with tangents
+        (..., n_dir) by the chain rule when points has them (interface `Environment`)."""
+        joints = points.value
+        if points.tangent is None:
+            return Clearances(
+                Dual(self.wall_distances(joints)), Dual(self.obstacle_distances(joints))
+            )
+        djoints = points.tangent
+        if self.has_wall:
+            wall = self.wall_distances(joints)
+            dwall = np.einsum("stjxd,x->stjd", djoints[:, :, 1:], self.wall_normal)
+        else:
+            wall = np.zeros((*joints.shape[:2], 0))
+            dwall = np.zeros((*joints.shape[:2], 0, djoints.shape[-1]))
+        # Link-circle distance d = |gap| - r with gap = c - a - s (b - a) and the clamped
+        # projection s: the derivative is dd = -nhat . ((1 - s) da + s db) (the s-term
+        # drops out: gap is orthogonal to b - a wherever s is not clamped).
+        start, end = joints[:, :, :-1], joints[:, :, 1:]
+        along = (end - start)[:, :, :, None, :]
+        to_center = self.centers - start[:, :, :, None, :]  # (n_s, n_t, n, n_obs, 2)
+        s = np.sum(to_center * along, axis=-1) / np.sum(along**2, axis=-1)
+        s = np.clip(s, 0.0, 1.0)
+        gap = to_center - s[..., None] * along
+        distance = np.sqrt(np.sum(gap**2, axis=-1))
+        unit = gap / distance[..., None]
+        d_start = np.einsum("stjox,stjxd->stjod", unit * (1.0 - s[..., None]), djoints[:, :, :-1])
+        d_end = np.einsum("stjox,stjxd->stjod", unit * s[..., None], djoints[:, :, 1:])
+        return Clearances(Dual(wall, dwall), Dual(distance - self.radii, -(d_start + d_end)))
 
     def point_obstacle_distances(self, points: NDArray) -> NDArray:
         """Signed distances (..., n_obs) of points (..., 2) to every circle."""

@@ -1,0 +1,155 @@
+"""The arm-model interface: what propagation, the NLP, certify and the figures ask of an arm.
+
+An `ArmModel` is a family of arms: nominal parameters, the uncertain parameter paths it
+accepts and a way to realise a batch of arms from samples of them (`Systems`). A batch
+integrates its forward dynamics with forward sensitivities (`Systems.motion`), evaluates
+its right-hand side for the reference integrator and its inverse dynamics, and places the
+points that carry its geometry. An `Environment` turns those points into signed distances.
+Nothing above `motionuq.models` knows which implementation it holds: the kind named in
+the problem file picks one from `motionuq.models.MODEL_KINDS`.
+
+Shapes, ensemble axis first: n_s samples (arms of a batch), n_t grid times, n joints,
+n_pts geometry points, n_dim workspace dimensions (2 planar, 3 spatial), n_col = 1 +
+n_dir columns (the value, then its tangents along the n_dir decision directions).
+States are x = [q, qd] (..., 2n) [rad, rad/s]; torques tau (..., n) [N m]; positions [m].
+Sign convention of every distance: positive is clear, negative a collision.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Protocol
+
+from numpy.typing import NDArray
+
+from motionuq.dual import Dual
+
+if TYPE_CHECKING:
+    from motionuq.models.integrate import FixedStepIntegrator
+
+
+class Motion(Protocol):
+    """The integrated batch on the grid, as real (value, tangent) pairs.
+
+    states: [q, qd] (n_s, n_t, 2n[, n_dir]); points: the geometry points (n_s, n_t, n_pts,
+    n_dim[, n_dir]); tip: the end-effector (n_s, n_t, n_dim[, n_dir]). Tangents are None
+    when the motion was integrated without directions.
+    """
+
+    @property
+    def states(self) -> Dual: ...
+
+    @property
+    def points(self) -> Dual: ...
+
+    @property
+    def tip(self) -> Dual: ...
+
+
+class Systems(Protocol):
+    """A batch of n_s realised arms, one per parameter sample, with their initial states."""
+
+    @property
+    def n_samples(self) -> int: ...
+
+    @property
+    def x0(self) -> NDArray:
+        """Initial states [q, qd] (n_s, 2n)."""
+        ...
+
+    def motion(self, integrator: FixedStepIntegrator, torque: NDArray) -> Motion:
+        """Integrate every arm from x0 under joint torques given at the integrator's stage
+        times, torque (n_steps, n_stages, n, n_col): column 0 the torque, columns 1.. its
+        tangents along the decision directions (the initial state has zero tangents).
+        Raises SimulationError when a state stops being finite."""
+        ...
+
+    def state_derivative(self, x: NDArray, tau: NDArray) -> NDArray:
+        """dx/dt (n_s, 2n) of states x (n_s, 2n) under torques tau broadcastable to (n_s, n)."""
+        ...
+
+    def inverse_dynamics(self, q: NDArray, qd: NDArray, qdd: NDArray) -> NDArray:
+        """Torques tau (..., n_s, n) [N m] that give qdd at (q, qd), each (..., n_s, n)."""
+        ...
+
+    def points(self, q: NDArray) -> NDArray:
+        """Geometry points (n_s, ..., n_pts, n_dim) [m] of joint angles q (n_s, ..., n)."""
+        ...
+
+    def tip(self, q: NDArray) -> NDArray:
+        """The end-effector (n_s, ..., n_dim) [m] of joint angles q (n_s, ..., n)."""
+        ...
+
+
+@dataclass(frozen=True)
+class Clearances:
+    """Signed distances [m] of the geometry points to the environment, per sample and time.
+
+    wall: (n_s, n_t, n_wall[, n_dir]) to the allowed half-space(s); obstacles: (n_s, n_t,
+    n_bodies, n_obs[, n_dir]) of every body to every obstacle. Empty trailing axes when the
+    environment has none.
+    """
+
+    wall: Dual
+    obstacles: Dual
+
+
+class Environment(Protocol):
+    """What the arm must stay clear of (a wall, obstacles)."""
+
+    @property
+    def n_obstacles(self) -> int: ...
+
+    @property
+    def has_wall(self) -> bool: ...
+
+    def clearances(self, points: Dual) -> Clearances:
+        """Signed distances of points (n_s, n_t, n_pts, n_dim[, n_dir]) with their tangents
+        (by the chain rule) when points has tangents."""
+        ...
+
+
+class ArmModel(Protocol):
+    """A family of arms: nominal parameters, uncertain paths, and the batches they make.
+
+    A sample theta (n_p values, physical units, in the order of `uncertain_paths`) replaces
+    the nominal values at those paths; `systems(theta)` makes one arm per sample.
+    """
+
+    @property
+    def n_joints(self) -> int: ...
+
+    @property
+    def n_dim(self) -> int:
+        """Workspace dimension: 2 (planar) or 3 (spatial)."""
+        ...
+
+    @property
+    def uncertain_paths(self) -> tuple[str, ...]: ...
+
+    @property
+    def q0(self) -> NDArray:
+        """Nominal initial joint angles (n,) [rad]."""
+        ...
+
+    @property
+    def qd0(self) -> NDArray:
+        """Nominal initial joint rates (n,) [rad/s]."""
+        ...
+
+    @property
+    def reach(self) -> float:
+        """A length scale of the arm [m] (its reach), for scaling distances."""
+        ...
+
+    def tip_at(self, q: NDArray) -> NDArray:
+        """The nominal arm's end-effector (..., n_dim) [m] at joint angles q (..., n)."""
+        ...
+
+    def systems(self, theta: NDArray) -> Systems:
+        """The arms of parameter samples theta (n_s, n_p) in physical units."""
+        ...
+
+    def nominal(self) -> Systems:
+        """The nominal arm (every uncertain parameter at its nominal value), a batch of one."""
+        ...

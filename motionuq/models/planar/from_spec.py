@@ -1,0 +1,73 @@
+"""The planar model and environment of a problem file's `system`, `task` and `environment`.
+
+The problem is read by attribute only (the records of `motionuq.spec`): the model layer
+never imports the spec. The nominal arm has every uncertain parameter at its
+distribution's mean.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from motionuq.models.planar.environment import Environment
+from motionuq.models.planar.family import ArmFamily
+from motionuq.models.planar.model import PlanarModel
+from motionuq.uq.distributions import make_distribution
+
+
+def planar_model(problem: Any) -> PlanarModel:
+    """Nominal parameters (each uncertain one at its distribution's mean), uncertain paths."""
+    system, task = problem.system, problem.task
+    family = ArmFamily(
+        lengths=np.array([link.length for link in system.links]),
+        masses=np.array([link.mass for link in system.links]),
+        com=np.array([link.com for link in system.links]),
+        inertia=np.array([link.inertia for link in system.links]),
+        payload=float(system.payload_mass),
+        gravity=float(system.gravity),
+        damping=np.array(system.joint_damping, dtype=float),
+        q0=np.array(task.q0, dtype=float),
+        qd0=np.array(task.qd0, dtype=float),
+        uncertain_paths=problem.uncertainty.paths if problem.is_uncertain else (),
+    )
+    if not problem.is_uncertain:
+        return PlanarModel(family)
+    # The nominal arm: every uncertain parameter at its mean.
+    means = np.array(
+        [
+            [
+                make_distribution(p.distribution, p.params).mean
+                for p in problem.uncertainty.parameters
+            ]
+        ]
+    )
+    params, x0 = family.batch(means)
+    n = family.n_joints
+    return PlanarModel(
+        ArmFamily(
+            lengths=params.lengths[0],
+            masses=params.masses[0],
+            com=params.com[0],
+            inertia=params.inertia[0],
+            payload=float(params.payload[0]),
+            gravity=float(params.gravity[0]),
+            damping=params.damping[0],
+            q0=x0[0, :n],
+            qd0=x0[0, n:],
+            uncertain_paths=family.uncertain_paths,
+        )
+    )
+
+
+def planar_environment(problem: Any) -> Environment:
+    """The wall (or none) and the circles of the problem's `environment` section."""
+    env = problem.environment
+    centers = np.array([c.center for c in env.obstacles], dtype=float).reshape(-1, 2)
+    radii = np.array([c.radius for c in env.obstacles], dtype=float)
+    if env.wall is None:
+        return Environment(None, None, centers, radii)
+    return Environment(
+        np.array(env.wall.point, float), np.array(env.wall.normal, float), centers, radii
+    )

@@ -1,0 +1,228 @@
+"""The planar serial arm behind the model interface (`motionuq.models.base`).
+
+`PlanarModel` wraps the family of arms (`ArmFamily`: nominal parameters and uncertain
+paths); `PlanarSystems` is a batch of realised arms. Their forward dynamics are integrated
+in absolute angles (cheaper right-hand side: `motionuq.models.planar.dynamics`) by the
+compiled kernel (`motionuq.models.planar.kernels`) or, without numba, by the numpy
+right-hand sides on the same fixed steps; `PlanarMotion` converts back to relative joint
+angles and places the base, the joints and the tip (the geometry points: link i is the
+segment from point i to point i + 1; the last point is the tip).
+
+Tangents: the joint torques tau map to the generalised forces Q = R tau conjugate to the
+absolute angles (Q_k = tau_k - tau_(k+1)), a linear map applied to the tangent columns
+alike; the joint positions p_i = sum_{k<i} l_k e(phi_k) have tangents dp_i = sum_{k<i}
+l_k e_perp(phi_k) dphi_k, accumulated link by link in real arithmetic.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from functools import cached_property
+from types import ModuleType
+
+import numpy as np
+from numpy.typing import NDArray
+
+from motionuq.dual import Dual
+from motionuq.models.integrate import FixedStepIntegrator
+from motionuq.models.planar.dynamics import ArmParameters, PlanarArm
+from motionuq.models.planar.family import ArmFamily
+from motionuq.models.planar.kinematics import joint_positions, tip_position
+
+
+def _load_kernels() -> ModuleType | None:
+    """The compiled kernels, unless numba is missing or MOTIONUQ_NUMBA=0 asks for numpy."""
+    if os.environ.get("MOTIONUQ_NUMBA", "1") == "0":
+        return None
+    try:
+        from motionuq.models.planar import kernels
+    except ImportError:  # pragma: no cover - numba is a dependency; this is the fallback
+        return None
+    return kernels
+
+
+KERNELS = _load_kernels()
+
+
+class PlanarMotion:
+    """The motion of a batch on the grid from its absolute states (n_t, n_s, 2n, n_col)."""
+
+    def __init__(self, absolute: NDArray, lengths: NDArray) -> None:
+        self._absolute = absolute
+        self._lengths = lengths  # (n_s, n)
+
+    @property
+    def _with_tangents(self) -> bool:
+        return self._absolute.shape[-1] > 1
+
+    @cached_property
+    def states(self) -> Dual:
+        """Relative states [q, qd] (n_s, n_t, 2n) with tangents (..., n_dir)."""
+        if not self._with_tangents:
+            # (n_t, n_s, 2n, 1) -> (n_s, n_t, 2n)
+            return Dual(np.moveaxis(PlanarArm.to_relative(self._absolute[..., 0]), 1, 0))
+        # [phi, phidot] -> [q, qd] is linear, the same map for the values and the tangents.
+        absolute = np.moveaxis(self._absolute, 1, 0)
+        relative = np.swapaxes(PlanarArm.to_relative(np.swapaxes(absolute, -1, -2)), -1, -2)
+        return Dual(relative[..., 0], relative[..., 1:])
+
+    @cached_property
+    def points(self) -> Dual:
+        """Positions of the base, the joints and the tip (n_s, n_t, n+1, 2) [m]."""
+        if not self._with_tangents:
+            n = self._lengths.shape[1]
+            q = self.states.value[..., :n]
+            return Dual(joint_positions(q, self._lengths[:, None, :]))
+        absolute = np.moveaxis(self._absolute, 1, 0)  # (n_s, n_t, 2n, 1 + n_dir)
+        n = self._lengths.shape[1]
+        lengths = self._lengths[:, None, :, None]  # (n_s, 1, n, 1)
+        phi, dphi = absolute[:, :, :n, 0], absolute[:, :, :n, 1:]
+        cos, sin = np.cos(phi)[..., None], np.sin(phi)[..., None]
+        # Values (n_s, n_t, n+1, 2) and tangents (n_s, n_t, n+1, 2, n_dir), the tangents
+        # accumulated link by link in place (no per-link temporaries).
+        steps = np.concatenate([lengths * cos, lengths * sin], axis=-1)
+        joints = np.zeros((*steps.shape[:2], n + 1, 2))
+        joints[:, :, 1:] = np.cumsum(steps, axis=2)
+        djoints = np.empty((*steps.shape[:2], n + 1, 2, dphi.shape[-1]))
+        djoints[:, :, 0] = 0.0
+        for k in range(n):
+            length, along = lengths[:, :, k], dphi[:, :, k]  # (n_s, 1, 1), (n_s, n_t, n_dir)
+            np.add(djoints[:, :, k, 0], -length * sin[:, :, k] * along, out=djoints[:, :, k + 1, 0])
+            np.add(djoints[:, :, k, 1], length * cos[:, :, k] * along, out=djoints[:, :, k + 1, 1])
+        return Dual(joints, djoints)
+
+    @property
+    def tip(self) -> Dual:
+        """Tip positions (n_s, n_t, 2) [m] with tangents."""
+        return self.points[..., -1, :]
+
+
+@dataclass(frozen=True)
+class PlanarSystems:
+    """A batch of n_s planar arms (`PlanarArm`) and their initial relative states (n_s, 2n)."""
+
+    arm: PlanarArm
+    x0: NDArray
+
+    @property
+    def params(self) -> ArmParameters:
+        return self.arm.params
+
+    @property
+    def n_samples(self) -> int:
+        return self.x0.shape[0]
+
+    @property
+    def n_joints(self) -> int:
+        return self.arm.n_joints
+
+    @cached_property
+    def _to_generalised(self) -> NDArray:
+        """R (n, n): Q = R tau, Q_k = tau_k - tau_(k+1)."""
+        n = self.n_joints
+        return np.eye(n) - np.eye(n, k=1)
+
+    def motion(self, integrator: FixedStepIntegrator, torque: NDArray) -> PlanarMotion:
+        """Integrate the batch under torques (n_steps, n_stages, n, n_col) (interface)."""
+        forces = np.einsum("kj,tsjd->tskd", self._to_generalised, torque)
+        y0 = np.zeros((self.n_samples, 2 * self.n_joints, forces.shape[-1]))
+        y0[..., 0] = PlanarArm.to_absolute(self.x0)
+        return PlanarMotion(self.integrate_absolute(integrator, y0, forces), self.params.lengths)
+
+    def integrate_absolute(
+        self, integrator: FixedStepIntegrator, y0: NDArray, forces: NDArray
+    ) -> NDArray:
+        """Absolute states and tangents (n_t, n_s, 2n, n_col) at the grid times.
+
+        y0: (n_s, 2n, n_col) initial [phi, phidot] (column 0) and tangents (columns 1..);
+        forces: (n_steps, n_stages, n, n_col) generalised forces and their tangents at the
+        stage times. Runs the compiled kernel when numba is available, else the numpy
+        right-hand sides of `PlanarArm` (same equations).
+        """
+        arm = self.arm
+        n_col = y0.shape[-1]
+        if KERNELS is None:
+            if n_col == 1:
+                rhs = arm.absolute_state_derivative
+                return integrator.integrate(rhs, y0[..., 0], forces[..., 0])[..., None]
+            return integrator.integrate(arm.absolute_state_derivative_with_tangents, y0, forces)
+        record = np.full(integrator.n_steps + 1, -1, dtype=np.int64)
+        record[integrator.grid_index] = np.arange(len(integrator.grid))
+        n = arm.n_joints
+        damping = arm.damping_abs if arm.damping_abs is not None else np.zeros((y0.shape[0], n, n))
+        tab = integrator.tableau
+        out = KERNELS.integrate_arm(
+            np.ascontiguousarray(arm.D, dtype=float),
+            np.ascontiguousarray(arm.gravity_moment, dtype=float),
+            np.ascontiguousarray(damping, dtype=float),
+            arm.damping_abs is not None,
+            np.ascontiguousarray(y0, dtype=float),
+            np.ascontiguousarray(forces, dtype=float),
+            np.ascontiguousarray(tab.a),
+            np.ascontiguousarray(tab.b),
+            np.ascontiguousarray(integrator.steps),
+            record,
+        )
+        if not np.all(np.isfinite(out[-1])):
+            integrator.raise_non_finite(out[..., 0])
+        return out
+
+    def state_derivative(self, x: NDArray, tau: NDArray) -> NDArray:
+        return self.arm.state_derivative(x, tau)
+
+    def inverse_dynamics(self, q: NDArray, qd: NDArray, qdd: NDArray) -> NDArray:
+        return self.arm.inverse_dynamics(q, qd, qdd)
+
+    def points(self, q: NDArray) -> NDArray:
+        """Base, joints and tip (n_s, ..., n+1, 2) [m] of q (n_s, ..., n)."""
+        lengths = self.params.lengths.reshape(self.n_samples, *([1] * (q.ndim - 2)), -1)
+        return joint_positions(q, lengths)
+
+    def tip(self, q: NDArray) -> NDArray:
+        """Tip (n_s, ..., 2) [m] of q (n_s, ..., n)."""
+        return self.points(q)[..., -1, :]
+
+
+@dataclass(frozen=True)
+class PlanarModel:
+    """The planar family of arms behind the `ArmModel` interface."""
+
+    family: ArmFamily
+
+    @property
+    def n_joints(self) -> int:
+        return self.family.n_joints
+
+    @property
+    def n_dim(self) -> int:
+        return 2
+
+    @property
+    def uncertain_paths(self) -> tuple[str, ...]:
+        return self.family.uncertain_paths
+
+    @property
+    def q0(self) -> NDArray:
+        return self.family.q0
+
+    @property
+    def qd0(self) -> NDArray:
+        return self.family.qd0
+
+    @property
+    def reach(self) -> float:
+        """Sum of the nominal link lengths [m]."""
+        return float(np.sum(self.family.lengths))
+
+    def systems(self, theta: NDArray) -> PlanarSystems:
+        params, x0 = self.family.batch(theta)
+        return PlanarSystems(PlanarArm(params), x0)
+
+    def nominal(self) -> PlanarSystems:
+        params, x0 = self.family.nominal()
+        return PlanarSystems(PlanarArm(params), x0)
+
+    def tip_at(self, q: NDArray) -> NDArray:
+        """The nominal arm's tip (..., 2) [m] at joint angles q (..., n)."""
+        return tip_position(q, self.family.lengths)

@@ -1,0 +1,147 @@
+"""The formulation interface: what the decision variables of the NLP mean.
+
+A formulation turns the decision variables x (the control points of one spline, (n_ctrl,
+n_joints), flattened row-major into n_x = n_dir directions d = c * n_joints + j) into the
+per-sample outputs the objective terms and constraints are built from, with their
+tangents along every direction. The nonlinear program (`motionuq.nlp.program`) knows only
+this interface. Today's implementation is the paper's forward formulation
+(`motionuq.nlp.forward`: open-loop torque splines, uncertain states); a joint-trajectory
+(inverse-dynamics) formulation or a closed-loop controller plugs in beside it.
+
+Outputs, ensemble axis first (n_s samples, n_t grid times): states [q, qd] (n_s, n_t, 2n)
+[rad, rad/s]; points, the model's geometry points (n_s, n_t, n_pts, n_dim) [m]; tip
+(n_s, n_t, n_dim) [m]; wall (n_s, n_t, n_wall) and obstacles (n_s, n_t, n_bodies, n_obs)
+signed distances [m] (positive clear).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cached_property
+from typing import Protocol
+
+from numpy.typing import NDArray
+
+from motionuq.dual import Dual
+from motionuq.models.base import ArmModel
+from motionuq.models.integrate import FixedStepIntegrator
+from motionuq.nlp.splines import ClampedSpline
+
+
+class _OutputViews:
+    """The q and qd of outputs that have `states` (see SampleOutputs)."""
+
+    states: NDArray
+
+    @property
+    def n_joints(self) -> int:
+        return self.states.shape[-1] // 2
+
+    @property
+    def q(self) -> NDArray:
+        return self.states[..., : self.n_joints]
+
+    @property
+    def qd(self) -> NDArray:
+        return self.states[..., self.n_joints :]
+
+
+@dataclass(frozen=True)
+class SampleOutputs(_OutputViews):
+    """Every sample's outputs on the grid, values only (shapes in the module docstring)."""
+
+    states: NDArray
+    points: NDArray
+    tip: NDArray
+    wall: NDArray
+    obstacles: NDArray
+
+
+@dataclass(frozen=True)
+class SampleTangents(_OutputViews):
+    """Every sample's outputs on the grid with their tangents, as real `Dual` pairs.
+
+    states_dual, points_dual, tip_dual, wall_dual, obstacles_dual: the fields of
+    `SampleOutputs` (same units and value shapes) with tangents (..., n_dir). The attributes
+    of `SampleOutputs` (`states`, `points`, `tip`, `wall`, `obstacles`) are here in the
+    complex-step form (value + i h tangent, direction axis second), built on first access.
+    """
+
+    states_dual: Dual
+    points_dual: Dual
+    tip_dual: Dual
+    wall_dual: Dual
+    obstacles_dual: Dual
+
+    @cached_property
+    def states(self) -> NDArray:
+        return self.states_dual.complex_step()
+
+    @cached_property
+    def points(self) -> NDArray:
+        return self.points_dual.complex_step()
+
+    @cached_property
+    def tip(self) -> NDArray:
+        return self.tip_dual.complex_step()
+
+    @cached_property
+    def wall(self) -> NDArray:
+        return self.wall_dual.complex_step()
+
+    @cached_property
+    def obstacles(self) -> NDArray:
+        return self.obstacles_dual.complex_step()
+
+
+class Formulation(Protocol):
+    """Decision variables -> per-sample outputs with tangents (see the module docstring)."""
+
+    @property
+    def name(self) -> str:
+        """`forward` (open-loop torques), ..."""
+        ...
+
+    @property
+    def model(self) -> ArmModel: ...
+
+    @property
+    def spline(self) -> ClampedSpline:
+        """The decision spline (its knots and degree are the result file's /solution)."""
+        ...
+
+    @property
+    def grid(self) -> NDArray:
+        """The task grid (n_t,) [s]."""
+        ...
+
+    @property
+    def integrator(self) -> FixedStepIntegrator | None:
+        """The fixed-step integrator of the propagation (None when nothing is integrated)."""
+        ...
+
+    @property
+    def n_samples(self) -> int: ...
+
+    @property
+    def n_joints(self) -> int: ...
+
+    @property
+    def n_directions(self) -> int:
+        """n_x: the number of decision variables."""
+        ...
+
+    @property
+    def grid_design(self) -> NDArray:
+        """B (n_t, n_ctrl): the decision spline on the grid, spline(grid) = B @ x."""
+        ...
+
+    def outputs(
+        self, control_points: NDArray, with_directions: bool = False
+    ) -> SampleOutputs | SampleTangents:
+        """Every sample's outputs for the decision variables (n_ctrl, n_joints)."""
+        ...
+
+    def torque_on_grid(self, control_points: NDArray) -> NDArray:
+        """The nominal torques (n_t, n_joints) [N m] on the grid."""
+        ...

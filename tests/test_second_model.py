@@ -1,0 +1,299 @@
+"""A second arm model written against `motionuq.models.base` runs through simulate, solve
+and certify: nothing above `motionuq.models` depends on the planar implementation.
+
+The toy is a point-mass pendulum on a torsion spring, written here from scratch (numpy
+only, no planar code): m l^2 qdd + b qd + k q + m g l cos(q) = tau, with q from the +x
+axis and gravity along -y; its geometry points are the pivot and the bob, and its own
+environment measures the bob's distance to circles. The planar model would give other
+numbers for the same problem file (a rod's inertia, no spring), and the planar model's
+classes are made to raise while these tests run, so any path that bypassed the interface
+would fail. Truths: exact Gauss-Legendre quadrature of an independent solve_ivp of the toy
+ODE for the statistics of `simulate`, and the toy ODE for the plan found by `solve`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cached_property
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from motionuq import models
+from motionuq.commands import workflows
+from motionuq.dual import Dual
+from motionuq.models.base import Clearances
+from motionuq.models.planar.model import PlanarModel
+from motionuq.output import hdf5
+
+SPRING = 3.0  # [N m / rad]
+DAMPING = 0.4  # [N m s / rad]
+
+PROBLEM = """
+name: pendulum
+system:
+  gravity: 9.81
+  links: [{length: 0.8, mass: 0.0001}]
+  payload_mass: 1.0
+uncertainty:
+  order: 6
+  parameters: {payload_mass: {distribution: uniform, low: 0.8, high: 1.2}}
+task: {duration: 1.0, q0: [0.0], qf: [0.9], time_points: 51}
+controls: {control_points: 8, torque_limits: [-30, 30]}
+environment:
+  obstacles: [{shape: circle, center: [0.35, 0.75], radius: 0.12}]
+solver: {max_iterations: 200}
+"""
+
+
+# ---------------------------------------------------------------------------- the toy model
+
+
+class PendulumMotion:
+    """States [q, qd] (n_s, n_t, 2, [n_dir]) and the pivot and bob positions, from the
+    integrated y (n_t, n_s, 2, n_col)."""
+
+    def __init__(self, y: np.ndarray, length: float) -> None:
+        self.y = y
+        self.length = length
+
+    @cached_property
+    def states(self) -> Dual:
+        y = np.moveaxis(self.y, 1, 0)  # (n_s, n_t, 2, n_col)
+        return Dual(y[..., 0], y[..., 1:] if y.shape[-1] > 1 else None)
+
+    @cached_property
+    def points(self) -> Dual:
+        q = self.states.value[..., 0]
+        value = np.zeros((*q.shape, 2, 2))
+        value[..., 1, 0] = self.length * np.cos(q)
+        value[..., 1, 1] = self.length * np.sin(q)
+        if self.states.tangent is None:
+            return Dual(value)
+        dq = self.states.tangent[..., 0, :]  # (n_s, n_t, n_dir)
+        tangent = np.zeros((*value.shape, dq.shape[-1]))
+        tangent[..., 1, 0, :] = -self.length * np.sin(q)[..., None] * dq
+        tangent[..., 1, 1, :] = self.length * np.cos(q)[..., None] * dq
+        return Dual(value, tangent)
+
+    @property
+    def tip(self) -> Dual:
+        return self.points[..., -1, :]
+
+
+@dataclass(frozen=True)
+class PendulumSystems:
+    mass: np.ndarray  # (n_s,) [kg]
+    length: float
+    gravity: float
+    x0: np.ndarray  # (n_s, 2)
+
+    @property
+    def n_samples(self) -> int:
+        return len(self.mass)
+
+    def _inertia(self) -> np.ndarray:
+        return self.mass * self.length**2
+
+    def state_derivative(self, x: np.ndarray, tau: np.ndarray) -> np.ndarray:
+        q, qd = x[..., 0], x[..., 1]
+        weight = self.mass * self.gravity * self.length
+        tau = np.broadcast_to(tau, (*x.shape[:-1], 1))[..., 0]
+        qdd = (tau - DAMPING * qd - SPRING * q - weight * np.cos(q)) / self._inertia()
+        return np.stack([qd, qdd], axis=-1)
+
+    def _with_tangents(self, y: np.ndarray, tau: np.ndarray) -> np.ndarray:
+        """d/dt of y (n_s, 2, n_col) under tau (1, n_col) and its tangents."""
+        q, qd = y[:, 0, :], y[:, 1, :]
+        weight = (self.mass * self.gravity * self.length)[:, None]
+        inertia = self._inertia()[:, None]
+        qdd = np.empty_like(q)
+        qdd[:, 0] = (
+            tau[:, 0] - DAMPING * qd[:, 0] - SPRING * q[:, 0] - weight[:, 0] * np.cos(q[:, 0])
+        ) / inertia[:, 0]
+        sin = np.sin(q[:, :1])
+        qdd[:, 1:] = (
+            tau[:, 1:] - DAMPING * qd[:, 1:] - SPRING * q[:, 1:] + weight * sin * q[:, 1:]
+        ) / inertia
+        return np.stack([qd, qdd], axis=1)
+
+    def motion(self, integrator, torque: np.ndarray) -> PendulumMotion:
+        y0 = np.zeros((self.n_samples, 2, torque.shape[-1]))
+        y0[..., 0] = self.x0
+        return PendulumMotion(integrator.integrate(self._with_tangents, y0, torque), self.length)
+
+    def inverse_dynamics(self, q, qd, qdd) -> np.ndarray:
+        weight = self.mass[:, None] * self.gravity * self.length
+        inertia = self._inertia()[:, None]
+        return inertia * qdd + DAMPING * qd + SPRING * q + weight * np.cos(q)
+
+    def points(self, q: np.ndarray) -> np.ndarray:
+        value = np.zeros((*q.shape[:-1], 2, 2))
+        value[..., 1, 0] = self.length * np.cos(q[..., 0])
+        value[..., 1, 1] = self.length * np.sin(q[..., 0])
+        return value
+
+    def tip(self, q: np.ndarray) -> np.ndarray:
+        return self.points(q)[..., -1, :]
+
+
+@dataclass(frozen=True)
+class PendulumModel:
+    mass: float
+    length: float
+    gravity: float
+    q0: np.ndarray
+    qd0: np.ndarray
+    uncertain_paths: tuple[str, ...] = ("payload_mass",)
+    n_joints: int = 1
+    n_dim: int = 2
+
+    @property
+    def reach(self) -> float:
+        return self.length
+
+    def tip_at(self, q: np.ndarray) -> np.ndarray:
+        q = np.asarray(q)
+        return self.length * np.stack([np.cos(q[..., 0]), np.sin(q[..., 0])], axis=-1)
+
+    def systems(self, theta: np.ndarray) -> PendulumSystems:
+        theta = np.atleast_2d(theta)
+        x0 = np.tile(np.concatenate([self.q0, self.qd0]), (len(theta), 1))
+        return PendulumSystems(theta[:, 0].copy(), self.length, self.gravity, x0)
+
+    def nominal(self) -> PendulumSystems:
+        return self.systems(np.array([[self.mass]]))
+
+
+@dataclass(frozen=True)
+class BobEnvironment:
+    """Circles; the bob (the last point) must keep its distance to each."""
+
+    centers: np.ndarray  # (n_obs, 2)
+    radii: np.ndarray
+
+    n_obstacles = property(lambda self: len(self.radii))
+    has_wall = property(lambda self: False)
+
+    def clearances(self, points: Dual) -> Clearances:
+        bob = points.value[:, :, -1, :]  # (n_s, n_t, 2)
+        gap = bob[:, :, None, :] - self.centers  # (n_s, n_t, n_obs, 2)
+        norm = np.sqrt(np.sum(gap**2, axis=-1))
+        distance = (norm - self.radii)[:, :, None, :]  # one body: (n_s, n_t, 1, n_obs)
+        wall = np.zeros((*bob.shape[:2], 0))
+        if points.tangent is None:
+            return Clearances(Dual(wall), Dual(distance))
+        dbob = points.tangent[:, :, -1]  # (n_s, n_t, 2, n_dir)
+        unit = gap / norm[..., None]
+        ddist = np.einsum("stox,stxd->stod", unit, dbob)[:, :, None]
+        return Clearances(
+            Dual(wall, np.zeros((*wall.shape, dbob.shape[-1]))), Dual(distance, ddist)
+        )
+
+
+def _pendulum_kind() -> models.ModelKind:
+    def model(problem) -> PendulumModel:
+        return PendulumModel(
+            mass=float(problem.system.payload_mass),
+            length=float(problem.system.links[0].length),
+            gravity=float(problem.system.gravity),
+            q0=np.array(problem.task.q0, dtype=float),
+            qd0=np.array(problem.task.qd0, dtype=float),
+        )
+
+    def environment(problem) -> BobEnvironment:
+        obstacles = problem.environment.obstacles
+        return BobEnvironment(
+            np.array([o.center for o in obstacles], dtype=float).reshape(-1, 2),
+            np.array([o.radius for o in obstacles], dtype=float),
+        )
+
+    return models.ModelKind(model=model, environment=environment)
+
+
+@pytest.fixture
+def pendulum_kind(monkeypatch, tmp_path) -> Path:
+    """The toy registered under the problem's kind; the planar model made unusable."""
+    monkeypatch.setitem(models.MODEL_KINDS, "planar-serial", _pendulum_kind())
+
+    def refuse(*args, **kwargs):
+        raise AssertionError("the planar model was used behind the interface's back")
+
+    monkeypatch.setattr(PlanarModel, "systems", refuse)
+    monkeypatch.setattr(PlanarModel, "nominal", refuse)
+    path = tmp_path / "pendulum.yaml"
+    path.write_text(PROBLEM)
+    return path
+
+
+# ---------------------------------------------------------------------------- truths
+
+
+def _toy_final_states(control_points: np.ndarray, knots: np.ndarray, masses: np.ndarray):
+    """q, qd at t_f of the toy ODE (solve_ivp DOP853, rtol 1e-11) for each mass."""
+    from scipy.interpolate import BSpline
+
+    torque = BSpline(knots, control_points[:, 0], 3)
+    length, gravity = 0.8, 9.81
+    out = []
+    for m in masses:
+
+        def rhs(t, x, m=m):
+            q, qd = x
+            tau = torque(t)
+            qdd = (tau - DAMPING * qd - SPRING * q - m * gravity * length * np.cos(q)) / (
+                m * length**2
+            )
+            return [qd, qdd]
+
+        solution = solve_ivp(rhs, (0.0, 1.0), [0.0, 0.0], method="DOP853", rtol=1e-11, atol=1e-12)
+        out.append(solution.y[:, -1])
+    return np.array(out)  # (n_m, 2)
+
+
+def _exact_statistics(control_points, knots) -> tuple[np.ndarray, np.ndarray]:
+    """Mean and std of [q, qd](t_f) over mass ~ U[0.8, 1.2]: 12-point Gauss-Legendre."""
+    nodes, weights = np.polynomial.legendre.leggauss(12)
+    masses = 1.0 + 0.2 * nodes
+    final = _toy_final_states(control_points, knots, masses)
+    weights = weights / 2.0
+    mean = weights @ final
+    std = np.sqrt(weights @ (final - mean) ** 2)
+    return mean, std
+
+
+# ---------------------------------------------------------------------------- tests
+
+
+def test_simulate_runs_the_toy_model_through_the_interface(pendulum_kind, tmp_path) -> None:
+    out = workflows.simulate(pendulum_kind, tmp_path / "sim", monte_carlo_samples=400)
+    record = out.record
+    mean, std = _exact_statistics(record.control_points, record.knots)
+    # Order 6 in one smooth input. Measured: mean errors 4e-10 rad and 1.1e-9 rad/s (the
+    # fixed-step integration's), std errors 5e-10 rad and 1.3e-8 rad/s (the truncation's;
+    # at order 4 they are 2.3e-7 and 8.9e-6): each held at about 3x. The planar rod model
+    # would differ at the 1e-1 level.
+    np.testing.assert_allclose(record.q_mean[-1, 0], mean[0], rtol=0, atol=1.5e-9)
+    np.testing.assert_allclose(record.qd_mean[-1, 0], mean[1], rtol=0, atol=4e-9)
+    np.testing.assert_allclose(record.q_std[-1, 0], std[0], rtol=0, atol=1.5e-9)
+    np.testing.assert_allclose(record.qd_std[-1, 0], std[1], rtol=0, atol=4e-8)
+    # The Monte Carlo check (true dynamics = the toy's state_derivative) agrees.
+    assert record.sections["monte_carlo"]["tip_mean_max_error_in_se"] < 4.0
+    assert out.result_path.exists() and out.figures
+
+
+def test_solve_and_certify_the_toy_model(pendulum_kind, tmp_path) -> None:
+    out = workflows.solve(pendulum_kind, tmp_path / "solve")
+    record = out.record
+    assert record.status == "converged", record.message
+    assert out.ok and out.result_path.exists()
+    # The terminal condition holds on the toy's own dynamics: mean q(t_f) = q_f = 0.9.
+    mean, _ = _exact_statistics(record.control_points, record.knots)
+    np.testing.assert_allclose(mean, [0.9, 0.0], rtol=0, atol=1e-5)
+    # The obstacle constraint (mean - std of the bob's clearance) holds on the grid.
+    assert record.constraints["min_obstacle_statistic"] >= -1e-6
+    result = workflows.certify_result(out.result_path, samples=50)
+    assert result["systems"] >= 50
+    assert hdf5.read_plan(out.result_path).sections["certify"]["systems"] == result["systems"]
