@@ -13,7 +13,21 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-STATUSES = ("converged", "not-converged", "infeasible", "failed", "simulated")
+# converged: SLSQP converged and nothing known breaks a constraint or rests on a rejected
+# surrogate; not-converged: iteration limit or stalled line search; infeasible: SLSQP ended
+# with a constraint violated; not-certified: a constraint is broken on the true dynamics
+# (certify-and-tighten could not repair it); inaccurate: a statistic rests on a gPC
+# surrogate whose leave-one-out error exceeds `uncertainty.max_loo_error`; failed: the
+# dynamics could not be integrated; simulated: `motionuq simulate` (no optimisation).
+STATUSES = (
+    "converged",
+    "not-converged",
+    "infeasible",
+    "not-certified",
+    "inaccurate",
+    "failed",
+    "simulated",
+)
 
 
 @dataclass

@@ -295,5 +295,5 @@ def test_solve_and_certify_the_toy_model(pendulum_kind, tmp_path) -> None:
     # The obstacle constraint (mean - std of the bob's clearance) holds on the grid.
     assert record.constraints["min_obstacle_statistic"] >= -1e-6
     result = workflows.certify_result(out.result_path, samples=50)
-    assert result["systems"] >= 50
-    assert hdf5.read_plan(out.result_path).sections["certify"]["systems"] == result["systems"]
+    assert result.systems >= 50
+    assert hdf5.read_plan(out.result_path).sections["certify"]["systems"] == result.systems

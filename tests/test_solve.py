@@ -139,8 +139,8 @@ def test_iteration_limit_is_reported_not_hidden():
     assert "Iteration limit" in outcome.result.message
     # Every start tried (the rescue included) is reported with its own status.
     assert len(outcome.starts) >= 2
-    assert all(s["status"] != "converged" for s in outcome.starts)
-    assert all(s["iterations"] <= 2 for s in outcome.starts)
+    assert all(s.status != "converged" for s in outcome.starts)
+    assert all(s.iterations <= 2 for s in outcome.starts)
 
 
 def test_cli_solve_at_iteration_limit_exits_1_and_writes_the_file(tmp_path):
@@ -189,7 +189,7 @@ def test_simulation_error_at_the_start_gives_failed_status(monkeypatch):
     assert result.status == "failed"
     assert "injected divergence" in result.message and "t = 0.75 s" in result.message
     assert result.evaluation is None
-    assert all(s["status"] == "failed" for s in outcome.starts)
+    assert all(s.status == "failed" for s in outcome.starts)
 
 
 def test_simulation_error_during_the_iterations_gives_failed_status(monkeypatch):
@@ -217,7 +217,7 @@ def test_simulation_error_in_the_uncertain_phase_gives_failed_status(monkeypatch
     assert outcome.deterministic is not None and outcome.deterministic.status == "converged"
     assert outcome.result.status == "failed"
     assert "injected divergence" in outcome.result.message
-    phases = {s["phase"] for s in outcome.starts if s["status"] == "failed"}
+    phases = {s.phase for s in outcome.starts if s.status == "failed"}
     assert phases == {"uncertain"}
 
 

@@ -170,6 +170,8 @@ class FixedStepIntegrator:
         return out
 
     def raise_non_finite(self, out: NDArray) -> None:
+        """Raise SimulationError at the first grid time and sample where out (n_t, n_s, k),
+        the states (and their tangents) on the grid, is not finite."""
         bad_time = np.flatnonzero(~np.all(np.isfinite(out.reshape(len(out), -1)), axis=1))[0]
         frame = out[bad_time]
         sample = None

@@ -17,7 +17,14 @@ from motionuq.models import ArmModel, Environment, build_environment, build_mode
 from motionuq.nlp.forward import ForwardFormulation
 from motionuq.nlp.program import ConstraintSettings, GpcSetup, PlanningProblem
 from motionuq.nlp.splines import ClampedSpline, rest_to_rest_path
-from motionuq.spec import Problem, UncertainParameter, collocation_size
+from motionuq.spec import (
+    Constraints,
+    Objective,
+    Problem,
+    Solver,
+    UncertainParameter,
+    collocation_size,
+)
 from motionuq.uq.basis import OrthonormalBasis, hyperbolic_indices
 from motionuq.uq.collocation import collocation_nodes
 from motionuq.uq.distributions import Distribution, JointDistribution, make_distribution
@@ -27,13 +34,24 @@ from motionuq.uq.lscm import LSCMFit
 # parameter (1-D), or this many points in all (several parameters; corners included).
 WORST_CASE_POINTS_1D = 201
 WORST_CASE_POINTS_ND_LOG2 = 9  # 512 Sobol points
+# Chance constraints: the surrogate is sampled at this many scrambled Sobol points (fixed
+# seed: the problem's), so a probability of 0.99 rests on a tail of 41 systems.
+CHANCE_POINTS = 4096
+# A converged plan's surrogate must have a pooled leave-one-out error at most this (the
+# ratio of the mean squared LOO residual to the output's variance: 0.1 is an RMS error of
+# about 30 % of the spread). Until the spec carries `uncertainty.max_loo_error`.
+DEFAULT_MAX_LOO_ERROR = 0.1
 # The default integration step when the problem gives none: at most duration / this.
 DEFAULT_STEPS_PER_TASK = 200
 
 
 @dataclass(frozen=True)
 class Built:
-    """The numerical objects of one problem."""
+    """The numerical objects of one problem, and the settings read from it.
+
+    `problem` is kept for what is written to files (its resolved YAML, its name); every
+    setting the numerics need is one of the properties below, read here and only here.
+    """
 
     problem: Problem
     model: ArmModel
@@ -41,6 +59,63 @@ class Built:
     spline: ClampedSpline
     grid: NDArray
     gpc: GpcSetup | None
+
+    @property
+    def is_uncertain(self) -> bool:
+        return self.problem.is_uncertain
+
+    @property
+    def paths(self) -> tuple[str, ...]:
+        """The uncertain parameter paths (n_p,), () for a deterministic problem."""
+        return self.problem.uncertainty.paths if self.problem.is_uncertain else ()
+
+    @property
+    def joint(self) -> JointDistribution:
+        """The joint distribution of the uncertain inputs (uncertain problems only)."""
+        return joint_distribution(self.problem)
+
+    @property
+    def torque_limits(self) -> tuple[NDArray, NDArray]:
+        """Lower and upper torque limits (n_joints,) [N m]."""
+        return torque_bounds(self.problem)
+
+    @property
+    def q_target(self) -> NDArray:
+        """Terminal joint angles q_f (n_joints,) [rad]."""
+        return np.array(self.problem.task.qf, dtype=float)
+
+    @property
+    def qd_target(self) -> NDArray:
+        """Terminal joint rates qd_f (n_joints,) [rad/s]."""
+        return np.array(self.problem.task.qdf, dtype=float)
+
+    @property
+    def duration(self) -> float:
+        """t_f [s]."""
+        return float(self.problem.task.duration)
+
+    @property
+    def constraints(self) -> Constraints:
+        return self.problem.constraints
+
+    @property
+    def objective(self) -> Objective:
+        return self.problem.objective
+
+    @property
+    def solver(self) -> Solver:
+        return self.problem.solver
+
+    @property
+    def seed(self) -> int:
+        return int(self.problem.numerics.seed)
+
+    @property
+    def max_loo_error(self) -> float:
+        """Largest accepted leave-one-out error of a converged plan's surrogate
+        (`uncertainty.max_loo_error`; see `motionuq.planning.record.outcome_record`)."""
+        uncertainty = self.problem.uncertainty
+        return float(getattr(uncertainty, "max_loo_error", DEFAULT_MAX_LOO_ERROR))
 
 
 def distribution(parameter: UncertainParameter) -> Distribution:
@@ -134,6 +209,15 @@ def worst_case_points(built: Built) -> NDArray:
     return np.concatenate([corners, inner])
 
 
+def chance_points(built: Built) -> NDArray:
+    """Standard points (CHANCE_POINTS, n_p) at which chance constraints sample the
+    surrogate: scrambled Sobol points through the inverse CDFs (seeded by the problem)."""
+    from motionuq.uq.collocation import sobol_standard_points
+
+    rng = np.random.default_rng(built.seed)
+    return sobol_standard_points(built.gpc.basis, CHANCE_POINTS, rng)
+
+
 def planning_problem(
     built: Built,
     deterministic: bool = False,
@@ -152,6 +236,8 @@ def planning_problem(
         worst_case_points=worst_case_points(built)
         if gpc is not None and c.mode == "worst-case"
         else None,
+        probability=float(getattr(c, "probability", 0.99)),
+        chance_points=chance_points(built) if gpc is not None and c.mode == "chance" else None,
     )
     objective = problem.objective
     if weights is None:

@@ -23,6 +23,15 @@ not by the plan; it is checked when the problem is loaded):
   `worst-case`: min over a dense set of xi of the gPC surrogate of d >= 0 (22), the set
   holding the support's corners for bounded inputs, or the central `coverage` box;
 - wall: the same statistic of the distance of every moving joint and the tip to the wall;
+- chance (`constraints.mode: chance`, probability p): ONE inequality for all obstacle and
+  wall constraints over the whole task, -CVaR_p(L) >= 0 with L(xi) = max over constraints
+  and times of -d(t; xi), the largest violation of a system, evaluated on the gPC
+  surrogate at M quasi-random points (CHANCE_POINTS in `motionuq.nlp.assemble`):
+  CVaR_p(L) is the mean of the ceil((1 - p) M) largest L. CVaR_p(L) <= 0 implies
+  VaR_p(L) <= 0, i.e. P(every constraint holds over the task) >= p on the surrogate, so
+  the approximation is conservative (its bias: it demands the mean of the worst (1 - p)
+  tail be feasible, not only its edge). Its gradient is the mean of the tail's gradients,
+  each at its own worst constraint and time (Danskin), in adjoint form;
 - terminal (equalities): mean(q(t_f)) = q_f, mean(qd(t_f)) = qd_f (exact in the
   deterministic problem, where the mean is the value).
 Torque limits are bounds on the control points (see `motionuq.nlp.splines`).
@@ -76,6 +85,8 @@ class ConstraintSettings:
     sigma_factor: float = 1.0
     terminal: str = "mean"
     worst_case_points: NDArray | None = None  # (n_set, n_p) standard points, worst-case mode
+    probability: float = 0.99  # chance mode: the share of systems that must keep every constraint
+    chance_points: NDArray | None = None  # (M, n_p) standard points, chance mode
     margin: float = 0.0  # [m] subtracted from every geometric constraint (surrogate error)
 
 
@@ -138,6 +149,10 @@ class PlanningProblem:
             if constraints.worst_case_points is None:
                 raise ValueError("worst-case constraints need their standard points")
             self._worst_psi = gpc.basis.evaluate(constraints.worst_case_points)
+        if gpc is not None and constraints.mode == "chance":
+            if constraints.chance_points is None:
+                raise ValueError("chance constraints need their standard points")
+            self._chance_psi = gpc.basis.evaluate(constraints.chance_points)
 
     @cached_property
     def _power_rule(self) -> tuple[NDArray, NDArray]:
@@ -173,6 +188,10 @@ class PlanningProblem:
     def _worst_case(self) -> bool:
         return self.gpc is not None and self.settings.mode == "worst-case"
 
+    @property
+    def _chance(self) -> bool:
+        return self.gpc is not None and self.settings.mode == "chance"
+
     def coefficients(self, values: NDArray) -> NDArray:
         """gPC coefficients (n_b, ...) of per-sample values (n_cp, ...) (eq. 16)."""
         if self.gpc is None:
@@ -205,6 +224,11 @@ class PlanningProblem:
         complex (complex-step form, directions second: the result has them first).
         """
         coefficients = self.coefficients(values)
+        if self._chance and not np.iscomplexobj(coefficients):
+            # For reports: each output's own (1 - p) lower quantile over the surrogate
+            # points (the constraint itself is the joint CVaR row, `_chance_row`).
+            surrogate = np.tensordot(self._chance_psi, coefficients, axes=(1, 0))
+            return np.quantile(surrogate, 1.0 - self.settings.probability, axis=0)
         if self._worst_case:
             # Danskin: the derivative of a min is the derivative at the minimiser, wherever
             # that is unique.
@@ -312,6 +336,31 @@ class PlanningProblem:
         statistic = self.statistic_with_tangent(values)
         return Dual(statistic.value[1:].reshape(-1), statistic.tangent[1:].reshape(-1, self.n_x))
 
+    def _chance_row(self, groups: list[Dual]) -> Dual:
+        """The chance constraint -CVaR_p(L) (1,) [m] of the per-sample distances of every
+        group (n_cp, n_t, ...) at the grid times after t = 0, with its Jacobian (1, n_x)
+        when they have tangents (see the module docstring)."""
+        n_cp = self._fit_matrix.shape[1]
+        values = np.concatenate([g.value[:, 1:].reshape(n_cp, -1) for g in groups], axis=1)
+        coefficients = self._fit_matrix @ values  # (n_b, m)
+        surrogate = self._chance_psi @ coefficients  # (M, m): distances of M systems
+        n_points = surrogate.shape[0]
+        worst = np.argmin(surrogate, axis=1)  # each system's worst constraint and time
+        loss = -surrogate[np.arange(n_points), worst]  # (M,) its largest violation
+        n_tail = max(1, int(np.ceil((1.0 - self.settings.probability) * n_points - 1e-9)))
+        tail = np.argpartition(loss, n_points - n_tail)[n_points - n_tail :]
+        value = np.array([-np.mean(loss[tail])])
+        if any(g.tangent is None for g in groups):
+            return Dual(value)
+        tangents = np.concatenate(
+            [g.tangent[:, 1:].reshape(n_cp, -1, self.n_x) for g in groups], axis=1
+        )  # (n_cp, m, n_x)
+        # d value = (1 / n_tail) sum over the tail of psi(xi_m) A# dy[:, j_m]: one adjoint
+        # vector over the samples per tail system, at its own worst constraint j_m.
+        adjoint = (self._chance_psi[tail] @ self._fit_matrix) / n_tail  # (n_tail, n_cp)
+        gradient = np.einsum("ms,smd->d", adjoint, tangents[:, worst[tail], :])
+        return Dual(value, gradient[None, :])
+
     def _terminal_residual(self, final: Dual) -> Dual:
         """mean(x(t_f)) - [q_f, qd_f] (2n,) [rad, rad/s] of the per-sample final states
         (n_cp, 2n), with its Jacobian (2n, n_x) when final has tangents."""
@@ -349,7 +398,11 @@ class PlanningProblem:
             terms["power"] = float("nan")  # not needed by the objective: not computed
         total = float(sum(w * terms[k] for k, w in self.weights.items()))
 
-        rows = [self._constraint_rows(v) for v in (obstacles, wall) if v.value.size]
+        groups = [v for v in (obstacles, wall) if v.value.size]
+        if self._chance and groups:
+            rows = [self._chance_row(groups)]
+        else:
+            rows = [self._constraint_rows(v) for v in groups]
         if self.settings.terminal == "mean":
             equalities = [self._terminal_residual(states[:, -1])]
         else:

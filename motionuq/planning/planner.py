@@ -22,10 +22,16 @@ through the uncertain effort design (`_variance_continuation`).
 
 Worst case (`constraints.mode: worst-case`): the surrogate's own error is accounted for by
 certify-and-tighten: after each solve the plan is checked on the true dynamics (support
-grid plus random systems, fine time grid); while some system breaks a constraint by more
-than half the certification tolerance, a margin of that size is added to every
-geometric constraint and the solve is repeated from the current plan (MAX_TIGHTENING
-rounds).
+grid plus TIGHTEN_CHECK_SAMPLES random systems, fine time grid); while some system breaks a
+constraint by more than half the certification tolerance, a margin of that size is added
+to every geometric constraint and the solve is repeated from the current plan
+(MAX_TIGHTENING rounds). A plan that passes is checked once more on the systems that
+`motionuq certify` draws by default (its seed, CERTIFY_SAMPLES random systems plus the
+support grid), so a `converged` worst-case plan is one that the default `certify` finds
+breaking nothing by more than its tolerance. Whenever the returned plan is known to break
+a constraint by more than that tolerance (a tightened re-solve failed, the rounds ran out,
+or the final check found a violation) its status is `not-certified`, with the worst
+violation in the message; the margin reported is the one the returned plan was solved with.
 """
 
 from __future__ import annotations
@@ -45,37 +51,79 @@ from motionuq.nlp.assemble import (
     inverse_dynamics_fit,
     path_torque,
     planning_problem,
-    torque_bounds,
 )
-from motionuq.planning.slsqp import ProgressCallback, SolveResult, best_of, solve, summary_of
+from motionuq.planning.slsqp import ProgressCallback, SolveResult, best_of, solve
 
 RESCUE_STARTS = 4
 MAX_TIGHTENING = 4
 TIGHTEN_CHECK_SAMPLES = 200
+CERTIFY_SAMPLES = 2000  # the default of `motionuq certify`: the final check of a worst-case plan
 VIA_FLEX = 0.6  # [rad] flexion of the elbow joints at the via point
+
+
+@dataclass(frozen=True)
+class StartRecord:
+    """One SLSQP run of a solve: the start it came from and how it ended.
+
+    label: the start (`zero-torque`, `inverse-dynamics`, ...); phase: `deterministic` or
+    `uncertain`; rescue: tried because none of the first `solver.starts` converged;
+    objective: the scalarised objective at its end; max_violation [m or rad] (<= 0
+    feasible); seconds: wall time.
+    """
+
+    label: str
+    status: str
+    objective: float
+    max_violation: float
+    iterations: int
+    seconds: float
+    phase: str
+    rescue: bool
+
+    def as_section(self) -> dict:
+        """The result file's `starts/NN` attributes."""
+        return dataclasses.asdict(self)
+
+
+@dataclass(frozen=True)
+class TighteningRound:
+    """One certify-and-tighten round: the margin [m] the plan was solved with, the worst
+    violation [m] certify found on the true dynamics (NaN: the re-solve did not converge,
+    so nothing was certified) and the status of that plan's solve."""
+
+    round: int
+    margin: float
+    worst_violation: float
+    status: str
+
+    def as_section(self) -> dict:
+        """The result file's `tightening/NN` attributes."""
+        return dataclasses.asdict(self)
 
 
 @dataclass
 class PlanOutcome:
-    """The final solve, the deterministic warm start (if any), every start and timings [s]."""
+    """The final solve, the deterministic warm start (if any), every start and timings [s].
+
+    margin [m]: the margin on every geometric constraint that `result` was solved with.
+    """
 
     result: SolveResult
     deterministic: SolveResult | None
-    starts: list[dict] = field(default_factory=list)
-    tightening: list[dict] = field(default_factory=list)
+    starts: list[StartRecord] = field(default_factory=list)
+    tightening: list[TighteningRound] = field(default_factory=list)
     timing: dict = field(default_factory=dict)
     margin: float = 0.0
 
 
 def start_candidates(built: Built) -> list[tuple[str, NDArray]]:
     """Labelled initial control points (n_ctrl, n) in the order of the module docstring."""
-    problem = built.problem
-    low, high = torque_bounds(problem)
+    low, high = built.torque_limits
     n_ctrl, n = built.spline.n_ctrl, built.model.n_joints
     fit = inverse_dynamics_fit(built)
     guess = ("inverse-dynamics", np.clip(fit, low, high))
     zero = ("zero-torque", np.zeros((n_ctrl, n)))
-    if problem.controls.initial is not None:
+    if built.problem.controls.initial is not None:
         candidates = [("initial", initial_plan(built)), guess, zero]
     elif np.array_equal(guess[1], fit):
         candidates = [guess, zero]
@@ -87,7 +135,7 @@ def start_candidates(built: Built) -> list[tuple[str, NDArray]]:
     candidates.append(("hold-pose", np.clip(np.tile(hold, (n_ctrl, 1)), low, high)))
     for sign, label in ((1.0, "via-flexed+"), (-1.0, "via-flexed-")):
         candidates.append((label, _via_point_guess(built, sign)))
-    rng = np.random.default_rng(problem.numerics.seed)
+    rng = np.random.default_rng(built.seed)
     finite_low = np.where(np.isfinite(low), low, -10.0)
     finite_high = np.where(np.isfinite(high), high, 10.0)
     for k in range(RESCUE_STARTS):
@@ -99,25 +147,24 @@ def start_candidates(built: Built) -> list[tuple[str, NDArray]]:
 
 def _via_point_guess(built: Built, sign: float) -> NDArray:
     """Inverse-dynamics torque of a path through a flexed via configuration at t_f / 2."""
-    task = built.problem.task
     model = built.model
-    q0, qf = model.q0, np.array(task.qf, dtype=float)
+    q0, qf = model.q0, built.q_target
     via = (q0 + qf) / 2
     via[1:] += sign * VIA_FLEX
-    duration = task.duration
+    duration = built.duration
     mid_rate = (qf - q0) / duration
     zero = np.zeros_like(q0)
     values = np.stack(
         [
             np.stack([q0, model.qd0, zero]),
             np.stack([via, mid_rate, zero]),
-            np.stack([qf, np.array(task.qdf, dtype=float), zero]),
+            np.stack([qf, built.qd_target, zero]),
         ]
     )
     path = BPoly.from_derivatives([0.0, duration / 2, duration], values)
-    times = np.linspace(0.0, duration, 4 * task.time_points)
+    times = np.linspace(0.0, duration, 4 * len(built.grid))
     tau = path_torque(built, path, times)
-    low, high = torque_bounds(built.problem)
+    low, high = built.torque_limits
     return np.clip(built.spline.fit(times, tau), low, high)
 
 
@@ -129,16 +176,16 @@ def _run_starts(
     progress: ProgressCallback | None,
     phase: str,
     margin: float = 0.0,
-) -> tuple[SolveResult, list[dict], list[SolveResult]]:
-    objective = built.problem.objective
+) -> tuple[SolveResult, list[StartRecord], list[SolveResult]]:
+    objective = built.objective
     weights = None
     if deterministic and not (objective.effort or objective.power or objective.terminal_mean_error):
         weights = {"effort": 1.0}  # the variance of a deterministic arm is 0: use effort
     problem = planning_problem(built, deterministic=deterministic, weights=weights, margin=margin)
-    low, high = torque_bounds(built.problem)
-    solver = built.problem.solver
+    low, high = built.torque_limits
+    solver = built.solver
     results: list[SolveResult] = []
-    summaries: list[dict] = []
+    summaries: list[StartRecord] = []
     limit = min(len(candidates), n_starts + RESCUE_STARTS)
     for k, (label, x0) in enumerate(candidates[:limit]):
         if k >= n_starts and any(r.status == "converged" for r in results):
@@ -154,24 +201,33 @@ def _run_starts(
             label=f"{phase}:{label}",
         )
         results.append(result)
-        summary = summary_of(result, label)
-        summary["phase"] = phase
-        summary["rescue"] = k >= n_starts
-        summaries.append(summary)
+        summaries.append(
+            StartRecord(
+                label=label,
+                status=result.status,
+                objective=result.evaluation.total
+                if result.evaluation is not None
+                else float("nan"),
+                max_violation=result.max_violation,
+                iterations=result.iterations,
+                seconds=result.seconds,
+                phase=phase,
+                rescue=k >= n_starts,
+            )
+        )
     return best_of(results), summaries, results
 
 
 def plan(built: Built, progress: ProgressCallback | None = None) -> PlanOutcome:
     """Solve the problem's NLP as configured (see the module docstring)."""
-    problem = built.problem
-    solver = problem.solver
+    solver = built.solver
     candidates = start_candidates(built)
     started = time.perf_counter()
     timing: dict = {}
     deterministic_result = None
-    starts: list[dict] = []
+    starts: list[StartRecord] = []
     all_runs: list[SolveResult] = []
-    uncertain = problem.is_uncertain
+    uncertain = built.is_uncertain
     if not uncertain or solver.warm_start == "deterministic":
         t0 = time.perf_counter()
         deterministic_result, summaries, runs = _run_starts(
@@ -187,7 +243,7 @@ def plan(built: Built, progress: ProgressCallback | None = None) -> PlanOutcome:
     t0 = time.perf_counter()
     if deterministic_result is not None and deterministic_result.status != "failed":
         warm = deterministic_result.control_points
-        if problem.objective.terminal_variance > 0:
+        if built.objective.terminal_variance > 0:
             warm, runs = _variance_continuation(built, warm)
             all_runs += runs
         uncertain_candidates = [("deterministic-optimum", warm)]
@@ -200,9 +256,9 @@ def plan(built: Built, progress: ProgressCallback | None = None) -> PlanOutcome:
     )
     starts += summaries
     all_runs += runs
-    tightening: list[dict] = []
+    tightening: list[TighteningRound] = []
     margin = 0.0
-    if problem.constraints.mode == "worst-case" and final.status == "converged":
+    if built.constraints.mode == "worst-case" and final.status == "converged":
         final, tightening, margin, runs = _tighten(built, final, progress)
         all_runs += runs
     timing["uncertain_seconds"] = time.perf_counter() - t0
@@ -220,8 +276,8 @@ def _variance_continuation(built: Built, x0: NDArray) -> tuple[NDArray, list[Sol
     effort design's values) for w in VARIANCE_CONTINUATION. Jumping straight from the
     deterministic optimum to a variance objective tends to stall in a poorer local optimum
     (measured on the paper problem: terminal variance 0.184 m^2 instead of 0.127 m^2)."""
-    low, high = torque_bounds(built.problem)
-    solver = built.problem.solver
+    low, high = built.torque_limits
+    solver = built.solver
     runs: list[SolveResult] = []
     scales = None
     x = x0
@@ -253,61 +309,69 @@ def _variance_continuation(built: Built, x0: NDArray) -> tuple[NDArray, list[Sol
 
 def _tighten(
     built: Built, result: SolveResult, progress: ProgressCallback | None
-) -> tuple[SolveResult, list[dict], float, list[SolveResult]]:
-    """Certify-and-tighten rounds for worst-case constraints (module docstring)."""
-    problem = built.problem
-    low, high = torque_bounds(problem)
+) -> tuple[SolveResult, list[TighteningRound], float, list[SolveResult]]:
+    """Certify-and-tighten rounds for worst-case constraints (module docstring).
+
+    Returns the plan, the rounds, the margin [m] the plan was solved with and every extra
+    SLSQP run. The plan's status is `not-certified` whenever it is known to break a
+    constraint on the true dynamics by more than TOLERANCE.
+    """
+    low, high = built.torque_limits
+    solver = built.solver
     margin = 0.0
-    rounds: list[dict] = []
+    rounds: list[TighteningRound] = []
     runs: list[SolveResult] = []
+
+    def not_certified(worst: float, why: str) -> SolveResult:
+        return dataclasses.replace(
+            result,
+            status="not-certified",
+            message=f"{result.message}; not certified: a system breaks a constraint on the "
+            f"true dynamics by {worst:.4g} m (tolerance {TOLERANCE:g} m); {why}",
+        )
+
     for round_index in range(MAX_TIGHTENING + 1):
-        check = certify(
-            built, result.control_points, TIGHTEN_CHECK_SAMPLES, seed=problem.numerics.seed + 1
-        )
-        rounds.append(
-            {
-                "round": round_index,
-                "margin": margin,
-                "worst_violation": check["worst_violation"],
-                "status": result.status,
-            }
-        )
-        if check["worst_violation"] <= TOLERANCE / 2:
+        check = certify(built, result.control_points, TIGHTEN_CHECK_SAMPLES, seed=built.seed + 1)
+        worst = check.worst_violation
+        rounds.append(TighteningRound(round_index, margin, worst, result.status))
+        if worst <= TOLERANCE / 2:
             break
         if round_index == MAX_TIGHTENING:
-            if check["worst_violation"] > TOLERANCE:
-                # Still breaking a constraint on the true dynamics: not a converged plan.
-                result = dataclasses.replace(
-                    result,
-                    status="infeasible",
-                    message=f"{result.message}; not certified: a system breaks a constraint "
-                    f"by {check['worst_violation']:.4g} m after {MAX_TIGHTENING} tightening rounds",
-                )
+            if worst > TOLERANCE:
+                result = not_certified(worst, f"after {MAX_TIGHTENING} tightening rounds")
             break
-        margin += check["worst_violation"] + TOLERANCE / 2
-        tightened = planning_problem(built, margin=margin)
+        tightened_margin = margin + worst + TOLERANCE / 2
         candidate = solve(
-            tightened,
+            planning_problem(built, margin=tightened_margin),
             result.control_points,
             low,
             high,
-            problem.solver.max_iterations,
-            problem.solver.tolerance,
+            solver.max_iterations,
+            solver.tolerance,
             progress=progress,
             label=f"tighten-{round_index + 1}",
         )
         runs.append(candidate)
         if candidate.status != "converged":
             rounds.append(
-                {
-                    "round": round_index + 1,
-                    "margin": margin,
-                    "worst_violation": float("nan"),
-                    "status": candidate.status,
-                }
+                TighteningRound(round_index + 1, tightened_margin, float("nan"), candidate.status)
             )
+            if worst > TOLERANCE:
+                result = not_certified(
+                    worst,
+                    f"the re-solve with a margin of {tightened_margin:.4g} m ended "
+                    f"{candidate.status}",
+                )
             break
-        result = candidate
+        result, margin = candidate, tightened_margin
+    if result.status == "converged":
+        # The final check: the systems `motionuq certify` draws by default.
+        final = certify(built, result.control_points, CERTIFY_SAMPLES, seed=built.seed)
+        if final.worst_violation > TOLERANCE:
+            result = not_certified(
+                final.worst_violation,
+                f"found by the final check on {final.systems} systems",
+            )
     return result, rounds, margin, runs
 
 

@@ -20,6 +20,7 @@ from motionuq.errors import SimulationError
 from motionuq.nlp.assemble import Built, planning_problem, torque_bounds
 from motionuq.nlp.forward import SampleOutputs
 from motionuq.nlp.program import Evaluation, PlanningProblem
+from motionuq.planning.planner import PlanOutcome
 from motionuq.planning.slsqp import max_violation
 from motionuq.records import GpcRecord, PlanRecord
 from motionuq.spec import dump_problem
@@ -117,7 +118,7 @@ def plan_record(
     objective = dict(evaluation.terms)
     objective["total"] = evaluation.total
     problem_yaml = dump_problem(built.problem)
-    attrs = provenance(problem_yaml, built.problem.numerics.seed)
+    attrs = provenance(problem_yaml, built.seed)
     attrs.update(
         {
             "n_b": int(gpc_record.multi_indices.shape[0]),
@@ -126,6 +127,9 @@ def plan_record(
             "integration_method": problem.formulation.integrator.method,
             "integration_steps": int(problem.formulation.integrator.n_steps),
             "max_loo_error": float(np.max(gpc_record.loo_error)) if gpc is not None else 0.0,
+            "max_loo_error_outputs": max_output_loo_error(gpc.fit, outputs)
+            if gpc is not None
+            else 0.0,
             "loo_reliable": bool(gpc.fit.loo_reliable) if gpc is not None else True,
         }
     )
@@ -183,6 +187,18 @@ def pooled_loo_error(fit: LSCMFit, values: np.ndarray) -> np.ndarray:
     denominator = np.sum(weights * centred**2, axis=(0, 1))
     ratio = np.where(denominator > 0, numerator / np.where(denominator > 0, denominator, 1), 0)
     return np.broadcast_to(ratio, values.shape[1:]).copy()
+
+
+def max_output_loo_error(fit: LSCMFit, outputs: SampleOutputs) -> float:
+    """The largest pooled leave-one-out error (`pooled_loo_error`) over every quantity the
+    objective and the constraints are built from: the states (terminal conditions, power),
+    the tip (terminal error and variance) and the wall and obstacle distances."""
+    worst = 0.0
+    for values in (outputs.states, outputs.tip, outputs.wall, outputs.obstacles):
+        if values.size:
+            flat = np.asarray(values).reshape(values.shape[0], values.shape[1], -1)
+            worst = max(worst, float(np.max(pooled_loo_error(fit, flat))))
+    return worst
 
 
 def sobol_section(problem: PlanningProblem, outputs: SampleOutputs) -> dict:
@@ -266,3 +282,41 @@ def solved_record(
     except SimulationError as error:
         reason = message if status == "failed" else f"{message}; {error}"
         return failed_record(built, control_points, reason, timing)
+
+
+def outcome_record(built: Built, outcome: PlanOutcome) -> PlanRecord:
+    """The result-file record of a solve: the plan's statistics, every start, the
+    tightening rounds and the margin, and the final status.
+
+    A converged plan whose statistics rest on a surrogate that its own error estimate
+    rejects is not converged (`judge_accuracy`).
+    """
+    result = outcome.result
+    timing = dict(outcome.timing)
+    timing["iterations_final"] = result.iterations
+    record = solved_record(built, result.control_points, result.status, result.message, timing)
+    record.sections["starts"] = {
+        f"{k:02d}": start.as_section() for k, start in enumerate(outcome.starts)
+    }
+    if outcome.tightening:
+        record.sections["tightening"] = {
+            f"{k:02d}": round_.as_section() for k, round_ in enumerate(outcome.tightening)
+        }
+        record.constraints["margin"] = outcome.margin
+    return judge_accuracy(record, built.max_loo_error)
+
+
+def judge_accuracy(record: PlanRecord, max_loo_error: float) -> PlanRecord:
+    """The record, its status `inaccurate` (in place) when it is `converged` but its
+    surrogate's largest pooled leave-one-out error over the objective and constraint
+    quantities exceeds max_loo_error (and the estimate is reliable, n_cp >= n_b + 2)."""
+    loo = float(record.attrs.get("max_loo_error_outputs", 0.0))
+    reliable = record.attrs.get("loo_reliable", True)
+    if record.status == "converged" and reliable and loo > max_loo_error:
+        record.status = "inaccurate"
+        record.message = (
+            f"{record.message}; inaccurate: the surrogate's largest leave-one-out error is "
+            f"{loo:.3g} (> uncertainty.max_loo_error = {max_loo_error:g}): its statistics "
+            "are not to be trusted; raise uncertainty.order"
+        )
+    return record

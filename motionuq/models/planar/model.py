@@ -165,7 +165,9 @@ class PlanarSystems:
             record,
         )
         if not np.all(np.isfinite(out[-1])):
-            integrator.raise_non_finite(out[..., 0])
+            # A value or a tangent overflowed (the tangents can while the values stay
+            # finite, on an unstable arm): every column of every sample is looked at.
+            integrator.raise_non_finite(out.reshape(*out.shape[:2], -1))
         return out
 
     def state_derivative(self, x: NDArray, tau: NDArray) -> NDArray:
