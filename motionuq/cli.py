@@ -21,8 +21,7 @@ from motionuq.commands import batch, workflows
 from motionuq.errors import EXIT_INTERNAL, EXIT_INTERRUPTED, MotionUQError, SpecError
 from motionuq.output import hdf5, report
 from motionuq.records import ParetoRecord
-from motionuq.spec import dump_problem, load_problem
-from motionuq.spec.model import Problem, propagation_size
+from motionuq.spec import Problem, dump_problem, load_problem, propagation_size
 
 app = typer.Typer(
     name="motionuq",

@@ -8,7 +8,8 @@ from pathlib import Path
 
 import pytest
 
-from motionuq.spec import load, model
+from motionuq.spec import load
+from motionuq.spec import schema as model
 
 DOC = (Path(__file__).resolve().parents[1] / "docs" / "problem-file.md").read_text()
 # Inline code spans, outside fenced blocks.

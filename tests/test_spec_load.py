@@ -17,7 +17,7 @@ from motionuq.spec import (
     load_problem,
     load_problem_text,
 )
-from motionuq.spec.model import Link, System, Task, collocation_size, propagation_size
+from motionuq.spec.schema import Link, System, Task, collocation_size, propagation_size
 
 ROOT = Path(__file__).resolve().parents[1]
 CONFIGS = sorted((ROOT / "configs").glob("*/*.yaml"))

@@ -106,11 +106,10 @@ class ArmFamily:
 
 def _split_path(path: str) -> tuple[str, int]:
     """`links.1.length` -> ("length", 1); `q0.0` -> ("q0", 0); `gravity` -> ("gravity", -1)."""
-    parts = path.split(".")
-    if parts[0] == "links" and len(parts) == 3 and parts[2] in _LINK_FIELDS:
-        return parts[2], int(parts[1])
-    if parts[0] in ("q0", "qd0", "joint_damping") and len(parts) == 2:
-        return parts[0], int(parts[1])
-    if parts[0] in ("payload_mass", "gravity") and len(parts) == 1:
-        return parts[0], -1
-    raise ValueError(f"not an uncertain parameter path: {path!r}")
+    from motionuq.models.planar.paths import parse_path
+
+    try:
+        parsed = parse_path(path)
+    except ValueError as error:
+        raise ValueError(f"not an uncertain parameter path: {path!r}") from error
+    return parsed.key, -1 if parsed.index is None else parsed.index

@@ -5,8 +5,10 @@ Units: lengths [m], masses [kg], inertias [kg m^2] (about the link's centre of m
 gravity [m/s^2] (acting along -y). Joint angles are relative
 (see motionuq.models.planar.kinematics).
 
-Names of choices are tables here (INTEGRATION_METHODS, DISTRIBUTIONS, ...); other modules
-implement them and may extend the tables. ``docs/problem-file.md`` documents every field
+Names of choices are tables here (INTEGRATION_METHODS, SYSTEM_KINDS, ...); other modules
+implement them. Distribution and collocation rule names (and a distribution's parameters)
+are read from the one table of each in motionuq.uq; parameter paths (``links.1.length``)
+are those of motionuq.models.planar.paths. ``docs/problem-file.md`` documents every field
 (a test keeps the two in step).
 """
 
@@ -17,6 +19,10 @@ import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 
+from motionuq.models.planar.paths import parse_path
+from motionuq.uq import distributions
+from motionuq.uq.collocation import COLLOCATION_RULES as COLLOCATION_RULES
+
 DEFAULT_METHOD = "dop853"
 """Default integration method name."""
 INTEGRATION_METHODS = ("rk4", "rk45", "dop853")
@@ -25,17 +31,13 @@ DEFAULT_MAX_STEP: float | None = None
 """Default largest integration step [s]; None = one step per task-grid interval (and knot)."""
 
 DISTRIBUTIONS: dict[str, tuple[str, ...]] = {
-    "uniform": ("low", "high"),
-    "normal": ("mean", "std"),
-    "beta": ("alpha", "beta", "low", "high"),
-    "gamma": ("shape", "scale", "loc"),
+    name: (*kind.required, *(key for key, _ in kind.defaults))
+    for name, kind in distributions.DISTRIBUTIONS.items()
 }
-"""Distribution name -> its parameters, in order (each with an Askey-scheme basis)."""
-DISTRIBUTION_DEFAULTS: dict[str, dict[str, float]] = {"gamma": {"loc": 0.0}}
-"""Optional distribution parameters and their defaults."""
+"""Distribution name -> its parameters, in order (the optional ones, with defaults, last):
+names read off motionuq.uq.distributions.DISTRIBUTIONS, which implements them."""
 
-COLLOCATION_RULES = ("gauss", "qr-gauss", "sobol")
-"""Collocation rule names; the uq module implements them."""
+# COLLOCATION_RULES, imported from motionuq.uq.collocation: rule name -> implementation.
 DEFAULT_COLLOCATION_RULE = "auto"
 """Rule name that lets the uq module choose."""
 
@@ -44,13 +46,6 @@ OBSTACLE_SHAPES = ("circle",)
 CONSTRAINT_MODES = ("sigma", "worst-case")
 TERMINAL_MODES = ("mean", "none")
 WARM_STARTS = ("deterministic", "none")
-
-SCALAR_PARAMETERS = ("payload_mass", "gravity")
-"""Uncertain-parameter paths without an index."""
-LINK_PARAMETERS = ("length", "mass", "com", "inertia")
-"""Fields of ``links.I.FIELD`` that may be uncertain."""
-JOINT_PARAMETERS = ("joint_damping", "q0", "qd0")
-"""Per-joint vectors whose entries ``NAME.I`` may be uncertain."""
 
 MAX_PROPAGATION_ELEMENTS = 200_000_000
 """Largest accepted n_b * n_cp * time_points * (2 * n_joints): the number of floats of one
@@ -261,35 +256,6 @@ class Numerics:
     seed: int = 0
 
 
-def split_parameter_path(path: str) -> tuple[str, int | None, str | None]:
-    """``links.1.length`` -> ("links", 1, "length"); ``q0.0`` -> ("q0", 0, None);
-    ``gravity`` -> ("gravity", None, None). ValueError, with the valid forms, otherwise.
-    Index ranges are not checked here."""
-    parts = path.split(".")
-    head = parts[0]
-    valid = (
-        "valid paths: payload_mass, gravity, links.I.{length|mass|com|inertia}, "
-        "joint_damping.I, q0.I, qd0.I"
-    )
-    if head in SCALAR_PARAMETERS and len(parts) == 1:
-        return head, None, None
-    if head in JOINT_PARAMETERS or head == "links":
-        expected = 3 if head == "links" else 2
-        if len(parts) != expected or not parts[1].isdecimal() or not parts[1].isascii():
-            raise ValueError(f"not a parameter path: {path!r}; {valid}")
-        index = int(parts[1])
-        if str(index) != parts[1]:
-            raise ValueError(f"write the index of {path!r} without leading zeros")
-        if head == "links":
-            if parts[2] not in LINK_PARAMETERS:
-                raise ValueError(
-                    f"links have no parameter {parts[2]!r}; valid: {', '.join(LINK_PARAMETERS)}"
-                )
-            return head, index, parts[2]
-        return head, index, None
-    raise ValueError(f"not a parameter path: {path!r}; {valid}")
-
-
 @dataclass(frozen=True, kw_only=True)
 class Problem:
     """A resolved problem file. ``source`` (file path) and ``overrides`` (``key.path=value``
@@ -324,18 +290,19 @@ class Problem:
         KeyError for a path that is not a parameter of this problem.
         """
         try:
-            head, index, link_field = split_parameter_path(path)
+            parsed = parse_path(path)
         except ValueError as error:
             raise KeyError(str(error)) from None
+        key, index = parsed.key, parsed.index
         if index is None:
-            return float(getattr(self.system, head))
+            return float(getattr(self.system, key))
         if index >= self.n_joints:
             raise KeyError(f"{path!r}: index {index} outside 0..{self.n_joints - 1}")
-        if head == "links":
-            return float(getattr(self.system.links[index], link_field))
-        if head == "joint_damping":
+        if parsed.is_link:
+            return float(getattr(self.system.links[index], key))
+        if key == "joint_damping":
             return float(self.system.joint_damping[index])
-        return float(getattr(self.task, head)[index])
+        return float(getattr(self.task, key)[index])
 
     def with_values(self, values: Mapping[str, float]) -> Problem:
         """A copy with the parameters at the given paths set to the given values (e.g. one
@@ -344,22 +311,23 @@ class Problem:
         system, task = self.system, self.task
         for path, value in values.items():
             self.nominal_value(path)  # checks the path
-            head, index, link_field = split_parameter_path(path)
+            parsed = parse_path(path)
+            key, index = parsed.key, parsed.index
             value = float(value)
             if index is None:
-                system = dataclasses.replace(system, **{head: value})
-            elif head == "links":
+                system = dataclasses.replace(system, **{key: value})
+            elif parsed.is_link:
                 links = list(system.links)
-                links[index] = dataclasses.replace(links[index], **{link_field: value})
+                links[index] = dataclasses.replace(links[index], **{key: value})
                 system = dataclasses.replace(system, links=tuple(links))
-            elif head == "joint_damping":
+            elif key == "joint_damping":
                 damping = list(system.joint_damping)
                 damping[index] = value
                 system = dataclasses.replace(system, joint_damping=tuple(damping))
             else:
-                vector = list(getattr(task, head))
+                vector = list(getattr(task, key))
                 vector[index] = value
-                task = dataclasses.replace(task, **{head: tuple(vector)})
+                task = dataclasses.replace(task, **{key: tuple(vector)})
         return dataclasses.replace(self, system=system, task=task)
 
 

@@ -1,0 +1,106 @@
+"""Checks that span sections, run when the sections they need are valid.
+
+``check_pose``: the start and target poses (task.q0, task.qf with the nominal link
+lengths) must clear every obstacle and keep the base, every joint and the tip inside the
+wall's half-plane, up to POSE_TOLERANCE [m]; the distances are the planar model's own
+(motionuq.models.planar.environment). ``check_size``: the propagation must fit in
+MAX_PROPAGATION_ELEMENTS floats.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from motionuq.models.planar.environment import Environment as Geometry
+from motionuq.models.planar.kinematics import joint_positions
+from motionuq.spec.readers import Reader, fmt
+from motionuq.spec.schema import (
+    MAX_PROPAGATION_ELEMENTS,
+    Environment,
+    System,
+    Task,
+    Uncertainty,
+    collocation_size,
+    total_degree_basis_size,
+)
+from motionuq.spec.yaml_source import KeyPath
+
+POSE_TOLERANCE = 1e-9
+"""Slack [m] of the start/target pose checks (a joint exactly on the wall is inside)."""
+
+
+def _geometry(environment: Environment) -> Geometry:
+    centers = np.array([c.center for c in environment.obstacles], dtype=float).reshape(-1, 2)
+    radii = np.array([c.radius for c in environment.obstacles], dtype=float)
+    wall = environment.wall
+    if wall is None:
+        return Geometry(None, None, centers, radii)
+    return Geometry(np.array(wall.point, float), np.array(wall.normal, float), centers, radii)
+
+
+def check_pose(r: Reader, path: KeyPath, q: tuple[float, ...], system: System,
+               environment: Environment) -> None:
+    """A start or target pose (nominal lengths) must clear the obstacles and the wall."""
+    which = "start" if path[-1] == "q0" else "target"
+    positions = joint_positions(np.asarray(q), np.asarray(system.lengths))  # (n + 1, 2)
+    geometry = _geometry(environment)
+    clearance = geometry.obstacle_distances(positions)  # (n, n_obs): distance - radius
+    for k, circle in enumerate(environment.obstacles):
+        for i in range(system.n_joints):
+            if clearance[i, k] < -POSE_TOLERANCE:
+                distance = float(clearance[i, k]) + circle.radius
+                raise r.error(
+                    path,
+                    f"the {which} pose has link {i} inside obstacle {k} (distance "
+                    f"{fmt(distance)} m from the center < radius {fmt(circle.radius)} m)",
+                )
+    if geometry.has_wall:
+        # wall_distances leaves out the first point (the base, which does not move):
+        # give it twice so that the base is checked too.
+        signed = geometry.wall_distances(np.concatenate([positions[:1], positions]))
+        for i, distance in enumerate(signed):
+            if distance < -POSE_TOLERANCE:
+                joint = ("the tip" if i == system.n_joints
+                         else "joint 0 (the base)" if i == 0 else f"joint {i}")
+                raise r.error(
+                    path,
+                    f"the {which} pose has {joint} outside the wall's half-plane "
+                    f"({fmt(-distance)} m behind the wall)",
+                )
+
+
+def check_size(r: Reader, system: System, task: Task, uncertainty: Uncertainty | None) -> None:
+    """Refuse problems whose propagation would exceed MAX_PROPAGATION_ELEMENTS."""
+    per_sample = task.time_points * 2 * system.n_joints
+    if uncertainty is None:
+        if per_sample > MAX_PROPAGATION_ELEMENTS:
+            raise r.error(("task", "time_points"), "too many time points: "
+                          f"{per_sample:.3g} state values > {MAX_PROPAGATION_ELEMENTS:.3g}")
+        return
+    n_p = uncertainty.n_parameters
+    factor = uncertainty.collocation.factor
+
+    def elements(order: int) -> int:
+        n_b = total_degree_basis_size(n_p, order)
+        return n_b * collocation_size(n_b, factor) * per_sample
+
+    if elements(uncertainty.order) <= MAX_PROPAGATION_ELEMENTS:
+        return
+    n_b = total_degree_basis_size(n_p, uncertainty.order)
+    # elements() grows with the order: bisect for the highest order that fits.
+    low, high = -1, uncertainty.order  # elements(high) is too large
+    while high - low > 1:
+        middle = (low + high) // 2
+        if elements(middle) <= MAX_PROPAGATION_ELEMENTS:
+            low = middle
+        else:
+            high = middle
+    hint = (f"lower uncertainty.order to {low} or less" if low >= 0
+            else "use fewer uncertain parameters, time points or a smaller factor")
+    raise r.error(
+        ("uncertainty", "order"),
+        f"basis too large: n_b = {n_b:.4g} terms x n_cp = "
+        f"{collocation_size(n_b, factor):.4g} points x {task.time_points} time "
+        f"points x {2 * system.n_joints} states = {elements(uncertainty.order):.3g} values "
+        f"> {MAX_PROPAGATION_ELEMENTS:.3g}; {hint}",
+    )

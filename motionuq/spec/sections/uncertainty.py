@@ -1,0 +1,179 @@
+"""``uncertainty``: gPC settings. ``order`` p_o, ``collocation`` (factor n_cp / n_b, rule),
+``truncation`` (q_norm, max_interaction) and ``parameters``: parameter path
+(``payload_mass``, ``links.1.length``, ``q0.0``; motionuq.models.planar.paths) ->
+{distribution, its parameters}. Distribution names and parameters are those of
+motionuq.uq.distributions; a distribution may put at most NONPHYSICAL_PROBABILITY on
+non-physical values of its parameter (a negative mass, a com off the link, ...)."""
+
+from __future__ import annotations
+
+import math
+import warnings
+from typing import Any
+
+import numpy as np
+
+from motionuq.models.planar.paths import ParameterPath, parse_path
+from motionuq.spec.readers import (
+    Failed,
+    Reader,
+    bounds,
+    choice,
+    describe,
+    fmt,
+    integer,
+    mapping,
+    number,
+)
+from motionuq.spec.schema import (
+    COLLOCATION_RULES,
+    DEFAULT_COLLOCATION_RULE,
+    DISTRIBUTIONS,
+    MIN_LINK_LENGTH,
+    NONPHYSICAL_PROBABILITY,
+    Collocation,
+    System,
+    Truncation,
+    UncertainParameter,
+    Uncertainty,
+)
+from motionuq.spec.yaml_source import KeyPath
+from motionuq.uq import distributions
+
+UNCERTAINTY_KEYS = ("order", "collocation", "parameters", "truncation")
+COLLOCATION_KEYS = ("factor", "rule")
+TRUNCATION_KEYS = ("q_norm", "max_interaction")
+_POSITIVE = {"normal": ("std",), "beta": ("alpha", "beta"), "gamma": ("shape", "scale")}
+"""Distribution parameters that must be > 0."""
+
+
+def read_uncertainty(r: Reader, path: KeyPath, raw: Any, system: Any) -> Uncertainty | None:
+    """``system``: the read System, or FAILED (then indices and supports are not checked)."""
+    if raw is None:
+        return None
+    raw = mapping(r, path, raw, UNCERTAINTY_KEYS, ("parameters",), null_is_empty=False)
+    order = r.optional(raw, "order", 5, integer, path, ge=0, what="polynomial order")
+    collocation = r.optional(raw, "collocation", Collocation(), read_collocation, path)
+    truncation = r.optional(raw, "truncation", Truncation(), read_truncation, path)
+    parameters = r.attempt(read_parameters, (*path, "parameters"), raw["parameters"], system)
+    if r.failed(order, collocation, truncation, parameters):
+        raise Failed
+    return Uncertainty(order=order, collocation=collocation, parameters=parameters,
+                       truncation=truncation)
+
+
+def read_collocation(r: Reader, path: KeyPath, raw: Any) -> Collocation:
+    raw = mapping(r, path, raw, COLLOCATION_KEYS)
+    factor = r.optional(raw, "factor", 3.0, number, path, ge=1.0, what="n_cp / n_b")
+    rule = r.optional(raw, "rule", DEFAULT_COLLOCATION_RULE, choice, path,
+                      tuple(COLLOCATION_RULES))
+    if r.failed(factor, rule):
+        raise Failed
+    return Collocation(factor=factor, rule=rule)
+
+
+def read_truncation(r: Reader, path: KeyPath, raw: Any) -> Truncation:
+    raw = mapping(r, path, raw, TRUNCATION_KEYS)
+    q_norm = r.optional(raw, "q_norm", 1.0, number, path, gt=0.0, le=1.0,
+                        what="q-norm of the multi-indices")
+    max_interaction = None
+    if raw.get("max_interaction") is not None:
+        max_interaction = r.optional(raw, "max_interaction", None, integer, path, ge=1,
+                                     what="non-zero entries per multi-index")
+    if r.failed(q_norm, max_interaction):
+        raise Failed
+    return Truncation(q_norm=q_norm, max_interaction=max_interaction)
+
+
+def read_parameters(
+    r: Reader, path: KeyPath, raw: Any, system: Any
+) -> tuple[UncertainParameter, ...]:
+    if not isinstance(raw, dict) or not raw:
+        raise r.error(path, "expected a mapping of parameter paths to distributions "
+                            "(payload_mass: {distribution: uniform, low: 0.5, high: "
+                            f"1.5}}), found {describe(raw)}; leave out 'uncertainty' "
+                            "for a deterministic problem")
+    parameters = [r.attempt(read_parameter, (*path, key), key, value, system)
+                  for key, value in raw.items()]
+    if r.failed(*parameters):
+        raise Failed
+    return tuple(parameters)
+
+
+def read_parameter(r: Reader, path: KeyPath, key: str, raw: Any, system: Any
+                   ) -> UncertainParameter:
+    try:
+        parsed = parse_path(key)
+    except ValueError as error:
+        raise r.error(path, str(error)) from None
+    index = parsed.index
+    if index is not None and not r.failed(system) and index >= system.n_joints:
+        raise r.error(path, f"index {index} out of range: the arm has "
+                            f"{system.n_joints} joints (valid 0..{system.n_joints - 1})")
+    if not isinstance(raw, dict) or "distribution" not in raw:
+        raise r.error(path, "expected a mapping with 'distribution' (one of "
+                            f"{', '.join(DISTRIBUTIONS)}) and its parameters, "
+                            f"found {describe(raw)}")
+    distribution = choice(r, (*path, "distribution"), raw["distribution"],
+                          tuple(DISTRIBUTIONS))
+    kind = distributions.DISTRIBUTIONS[distribution]
+    names = DISTRIBUTIONS[distribution]  # the required ones, then the optional ones
+    defaults = dict(kind.defaults)
+    mapping(r, path, raw, ("distribution", *names), kind.required)
+    params = {name: r.attempt(number, (*path, name), raw[name])
+              if name in raw else float(defaults[name]) for name in names}
+    if r.failed(*params.values()):
+        raise Failed
+    check_distribution(r, path, distribution, params)
+    if not r.failed(system):
+        check_support(r, path, parsed, distribution, params, system)
+    return UncertainParameter(path=key, distribution=distribution, params=params,
+                              line=r.doc.line(path))
+
+
+def check_distribution(r: Reader, path: KeyPath, distribution: str,
+                       params: dict[str, float]) -> None:
+    """Positive scales and shapes, low < high on a finite interval."""
+    for name in _POSITIVE.get(distribution, ()):
+        bounds(r, (*path, name), params[name], gt=0.0, what=f"{distribution} {name}")
+    if "low" in params:
+        low, high = params["low"], params["high"]
+        if not low < high:
+            raise r.error((*path, "low"), f"inverted bounds: low {fmt(low)} must be "
+                                           f"< high {fmt(high)}")
+        if not math.isfinite(high - low):
+            raise r.error((*path, "low"), "the interval [low, high] is too wide")
+
+
+def check_support(
+    r: Reader, path: KeyPath, parsed: ParameterPath, distribution: str,
+    params: dict[str, float], system: System,
+) -> None:
+    """Refuse a distribution with more than NONPHYSICAL_PROBABILITY outside the physical
+    range of its parameter."""
+    name = parsed.key
+    if parsed.is_link:
+        if name == "com" and parsed.index is not None:
+            low, high, text = 0.0, system.links[parsed.index].length, "outside [0, length]"
+        elif name == "length":
+            low, high, text = MIN_LINK_LENGTH, math.inf, f"< {MIN_LINK_LENGTH:g} m"
+        else:
+            low, high, text = 0.0, math.inf, "<= 0"
+    elif name in ("payload_mass", "gravity", "joint_damping"):
+        low, high, text = 0.0, math.inf, "< 0"
+    else:
+        return  # initial angles and velocities may take any value
+    frozen = distributions.make_distribution(distribution, params).scipy_frozen()
+    with warnings.catch_warnings(), np.errstate(all="ignore"):
+        warnings.simplefilter("ignore")
+        outside = float(frozen.cdf(low)) + float(frozen.sf(high))
+    if not math.isfinite(outside):
+        raise r.error(path, f"cannot evaluate the {distribution} distribution")
+    if outside > NONPHYSICAL_PROBABILITY:
+        shown = ", ".join(f"{k}={fmt(v)}" for k, v in params.items())
+        raise r.error(
+            path,
+            f"{distribution}({shown}) puts probability {outside:.3g} on non-physical "
+            f"values ({name.replace('_', ' ')} {text}); at most "
+            f"{NONPHYSICAL_PROBABILITY:g} is allowed",
+        )
