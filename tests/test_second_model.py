@@ -210,7 +210,36 @@ def _pendulum_kind() -> models.ModelKind:
             np.array([o.radius for o in obstacles], dtype=float),
         )
 
-    return models.ModelKind(model=model, environment=environment)
+    def parse_path(path: str) -> PendulumPath:
+        if path != "payload_mass":
+            raise ValueError(f"not a parameter path of the pendulum: {path!r}")
+        return PendulumPath("payload_mass")
+
+    def pose_clearances(system, environment_section, q) -> Clearances:
+        bob = 0.8 * np.array([np.cos(q[0]), np.sin(q[0])])
+        env = BobEnvironment(
+            np.array([o.center for o in environment_section.obstacles], float).reshape(-1, 2),
+            np.array([o.radius for o in environment_section.obstacles], float),
+        )
+        points = np.stack([np.zeros(2), bob])[None, None]  # (1, 1, 2, 2)
+        clear = env.clearances(Dual(points))
+        return Clearances(Dual(np.zeros(0)), Dual(clear.obstacles.value[0, 0]))
+
+    return models.ModelKind(
+        model=model,
+        environment=environment,
+        parse_path=parse_path,
+        pose_clearances=pose_clearances,
+    )
+
+
+@dataclass(frozen=True)
+class PendulumPath:
+    """The pendulum's one uncertain parameter path (its bob's mass)."""
+
+    key: str
+    index: int | None = None
+    is_link: bool = False
 
 
 @pytest.fixture

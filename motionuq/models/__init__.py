@@ -13,37 +13,55 @@ from dataclasses import dataclass
 from typing import Any
 
 from motionuq.models.base import ArmModel, Clearances, Environment, Motion, Systems
-from motionuq.models.planar.from_spec import planar_environment, planar_model
+from motionuq.models.planar import paths as planar_paths
+from motionuq.models.planar.from_spec import (
+    planar_environment,
+    planar_model,
+    planar_pose_clearances,
+)
 
 
 @dataclass(frozen=True)
 class ModelKind:
-    """How a problem of one `system.kind` becomes a model and an environment."""
+    """What a problem of one `system.kind` needs of its implementation.
+
+    model, environment: build them from a problem (read by attribute, `motionuq.spec`
+    records); parse_path: the one parser of the kind's uncertain parameter paths (raises
+    ValueError naming the valid forms); pose_clearances(system, environment, q): signed
+    distances of one pose of the nominal arm, for the problem file's pose checks.
+    """
 
     model: Callable[[Any], ArmModel]
     environment: Callable[[Any], Environment]
+    parse_path: Callable[[str], Any]
+    pose_clearances: Callable[[Any, Any, Any], Clearances]
 
 
 MODEL_KINDS: dict[str, ModelKind] = {
-    "planar-serial": ModelKind(model=planar_model, environment=planar_environment),
+    "planar-serial": ModelKind(
+        model=planar_model,
+        environment=planar_environment,
+        parse_path=planar_paths.parse_path,
+        pose_clearances=planar_pose_clearances,
+    ),
 }
 
 
-def _kind(problem: Any) -> ModelKind:
-    kind = problem.system.kind
-    if kind not in MODEL_KINDS:
-        raise ValueError(f"unknown system kind {kind!r}; valid: {sorted(MODEL_KINDS)}")
-    return MODEL_KINDS[kind]
+def kind(name: str) -> ModelKind:
+    """The implementation of a `system.kind` (ValueError for an unknown one)."""
+    if name not in MODEL_KINDS:
+        raise ValueError(f"unknown system kind {name!r}; valid: {sorted(MODEL_KINDS)}")
+    return MODEL_KINDS[name]
 
 
 def build_model(problem: Any) -> ArmModel:
     """The arm model of a problem (a `motionuq.spec.Problem`)."""
-    return _kind(problem).model(problem)
+    return kind(problem.system.kind).model(problem)
 
 
 def build_environment(problem: Any) -> Environment:
     """The environment of a problem (a `motionuq.spec.Problem`)."""
-    return _kind(problem).environment(problem)
+    return kind(problem.system.kind).environment(problem)
 
 
 __all__ = [

@@ -2,17 +2,15 @@
 
 ``check_pose``: the start and target poses (task.q0, task.qf with the nominal link
 lengths) must clear every obstacle and keep the base, every joint and the tip inside the
-wall's half-plane, up to POSE_TOLERANCE [m]; the distances are the planar model's own
-(motionuq.models.planar.environment). ``check_size``: the propagation must fit in
+wall's half-plane, up to POSE_TOLERANCE [m]; the distances are the model's own
+(`pose_clearances` of the kind in
+motionuq.models.MODEL_KINDS). ``check_size``: the propagation must fit in
 MAX_PROPAGATION_ELEMENTS floats.
 """
 
 from __future__ import annotations
 
-import numpy as np
-
-from motionuq.models.planar.environment import Environment as Geometry
-from motionuq.models.planar.kinematics import joint_positions
+from motionuq import models
 from motionuq.spec.readers import Reader, fmt
 from motionuq.spec.schema import (
     MAX_PROPAGATION_ELEMENTS,
@@ -29,22 +27,12 @@ POSE_TOLERANCE = 1e-9
 """Slack [m] of the start/target pose checks (a joint exactly on the wall is inside)."""
 
 
-def _geometry(environment: Environment) -> Geometry:
-    centers = np.array([c.center for c in environment.obstacles], dtype=float).reshape(-1, 2)
-    radii = np.array([c.radius for c in environment.obstacles], dtype=float)
-    wall = environment.wall
-    if wall is None:
-        return Geometry(None, None, centers, radii)
-    return Geometry(np.array(wall.point, float), np.array(wall.normal, float), centers, radii)
-
-
 def check_pose(r: Reader, path: KeyPath, q: tuple[float, ...], system: System,
                environment: Environment) -> None:
     """A start or target pose (nominal lengths) must clear the obstacles and the wall."""
     which = "start" if path[-1] == "q0" else "target"
-    positions = joint_positions(np.asarray(q), np.asarray(system.lengths))  # (n + 1, 2)
-    geometry = _geometry(environment)
-    clearance = geometry.obstacle_distances(positions)  # (n, n_obs): distance - radius
+    clearances = models.kind(system.kind).pose_clearances(system, environment, q)
+    clearance = clearances.obstacles.value  # (n, n_obs): distance - radius
     for k, circle in enumerate(environment.obstacles):
         for i in range(system.n_joints):
             if clearance[i, k] < -POSE_TOLERANCE:
@@ -54,10 +42,8 @@ def check_pose(r: Reader, path: KeyPath, q: tuple[float, ...], system: System,
                     f"the {which} pose has link {i} inside obstacle {k} (distance "
                     f"{fmt(distance)} m from the center < radius {fmt(circle.radius)} m)",
                 )
-    if geometry.has_wall:
-        # wall_distances leaves out the first point (the base, which does not move):
-        # give it twice so that the base is checked too.
-        signed = geometry.wall_distances(np.concatenate([positions[:1], positions]))
+    if environment.wall is not None:
+        signed = clearances.wall.value  # (n + 1,): the base, the joints, the tip
         for i, distance in enumerate(signed):
             if distance < -POSE_TOLERANCE:
                 joint = ("the tip" if i == system.n_joints

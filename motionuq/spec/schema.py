@@ -19,7 +19,7 @@ import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 
-from motionuq.models.planar.paths import parse_path
+from motionuq import models
 from motionuq.uq import distributions
 from motionuq.uq.collocation import COLLOCATION_RULES as COLLOCATION_RULES
 
@@ -41,7 +41,9 @@ names read off motionuq.uq.distributions.DISTRIBUTIONS, which implements them.""
 DEFAULT_COLLOCATION_RULE = "auto"
 """Rule name that lets the uq module choose."""
 
-SYSTEM_KINDS = ("planar-serial",)
+DEFAULT_SYSTEM_KIND = "planar-serial"
+SYSTEM_KINDS = tuple(models.MODEL_KINDS)
+"""The kinds of `system.kind`: those motionuq.models implements (one table)."""
 OBSTACLE_SHAPES = ("circle",)
 CONSTRAINT_MODES = ("sigma", "worst-case")
 TERMINAL_MODES = ("mean", "none")
@@ -86,7 +88,7 @@ class System:
     """A planar serial arm of revolute joints in a vertical plane, gravity [m/s^2] along -y,
     a point payload [kg] at the tip and viscous joint damping [N m s/rad] (default zeros)."""
 
-    kind: str = "planar-serial"
+    kind: str = DEFAULT_SYSTEM_KIND
     gravity: float = 9.81
     links: tuple[Link, ...]
     payload_mass: float = 0.0
@@ -290,7 +292,7 @@ class Problem:
         KeyError for a path that is not a parameter of this problem.
         """
         try:
-            parsed = parse_path(path)
+            parsed = models.kind(self.system.kind).parse_path(path)
         except ValueError as error:
             raise KeyError(str(error)) from None
         key, index = parsed.key, parsed.index
@@ -311,7 +313,7 @@ class Problem:
         system, task = self.system, self.task
         for path, value in values.items():
             self.nominal_value(path)  # checks the path
-            parsed = parse_path(path)
+            parsed = models.kind(system.kind).parse_path(path)
             key, index = parsed.key, parsed.index
             value = float(value)
             if index is None:

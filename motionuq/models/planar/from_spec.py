@@ -11,8 +11,11 @@ from typing import Any
 
 import numpy as np
 
+from motionuq.dual import Dual
+from motionuq.models.base import Clearances
 from motionuq.models.planar.environment import Environment
 from motionuq.models.planar.family import ArmFamily
+from motionuq.models.planar.kinematics import joint_positions
 from motionuq.models.planar.model import PlanarModel
 from motionuq.uq.distributions import make_distribution
 
@@ -63,7 +66,23 @@ def planar_model(problem: Any) -> PlanarModel:
 
 def planar_environment(problem: Any) -> Environment:
     """The wall (or none) and the circles of the problem's `environment` section."""
-    env = problem.environment
+    return _environment(problem.environment)
+
+
+def planar_pose_clearances(system: Any, environment: Any, q: Any) -> Clearances:
+    """Signed distances [m] of one pose q (n,) of the nominal arm (the `system` and
+    `environment` sections): wall (n+1,) of the base, the joints and the tip (the base
+    too: a pose check wants every point inside), obstacles (n, n_obs) of every link."""
+    positions = joint_positions(np.asarray(q, dtype=float), np.asarray(system.lengths))
+    geometry = _environment(environment)
+    obstacles = geometry.obstacle_distances(positions)
+    # wall_distances leaves out the first point (the base, which does not move): give it
+    # twice so that the base is checked too.
+    wall = geometry.wall_distances(np.concatenate([positions[:1], positions]))
+    return Clearances(Dual(wall), Dual(obstacles))
+
+
+def _environment(env: Any) -> Environment:
     centers = np.array([c.center for c in env.obstacles], dtype=float).reshape(-1, 2)
     radii = np.array([c.radius for c in env.obstacles], dtype=float)
     if env.wall is None:

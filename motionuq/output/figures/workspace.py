@@ -19,7 +19,7 @@ from matplotlib.lines import Line2D
 from matplotlib.patches import Circle, Ellipse, Patch, Polygon
 from numpy.typing import ArrayLike, NDArray
 
-from motionuq.models.planar.kinematics import joint_positions
+from motionuq.models import build_model
 from motionuq.output.figures.style import (
     ARM_COLOR,
     OBSTACLE_COLOR,
@@ -43,12 +43,11 @@ LegendEntries = list[tuple[Any, str]]
 def arm_points(problem: Problem, q: ArrayLike) -> NDArray:
     """Positions [m] of the base, each joint and the tip of `problem`'s arm, (..., n + 1, 2).
 
-    q: relative joint angles [rad], shape (..., n). The planar kinematics of the problem's
-    link lengths; the base sits at the origin. Every arm position a figure draws comes
-    from here.
+    q: joint angles [rad], shape (..., n). The geometry points of the problem's nominal
+    arm (its model's, `motionuq.models`); the base sits at the origin. Every arm
+    position a figure draws comes from here.
     """
-    lengths = np.array([link.length for link in problem.system.links], dtype=float)
-    return joint_positions(q, lengths)
+    return build_model(problem).nominal().points(np.asarray(q, dtype=float)[None])[0]
 
 
 def workspace_figure(record: PlanRecord, problem: Problem, k: float) -> Figure:

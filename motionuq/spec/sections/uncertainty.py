@@ -1,6 +1,6 @@
 """``uncertainty``: gPC settings. ``order`` p_o, ``collocation`` (factor n_cp / n_b, rule),
 ``truncation`` (q_norm, max_interaction) and ``parameters``: parameter path
-(``payload_mass``, ``links.1.length``, ``q0.0``; motionuq.models.planar.paths) ->
+(``payload_mass``, ``links.1.length``, ``q0.0``: the kind's own, motionuq.models) ->
 {distribution, its parameters}. Distribution names and parameters are those of
 motionuq.uq.distributions; a distribution may put at most NONPHYSICAL_PROBABILITY on
 non-physical values of its parameter (a negative mass, a com off the link, ...)."""
@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from motionuq.models.planar.paths import ParameterPath, parse_path
+from motionuq import models
 from motionuq.spec.readers import (
     Failed,
     Reader,
@@ -28,6 +28,7 @@ from motionuq.spec.readers import (
 from motionuq.spec.schema import (
     COLLOCATION_RULES,
     DEFAULT_COLLOCATION_RULE,
+    DEFAULT_SYSTEM_KIND,
     DISTRIBUTIONS,
     MIN_LINK_LENGTH,
     NONPHYSICAL_PROBABILITY,
@@ -103,7 +104,8 @@ def read_parameters(
 def read_parameter(r: Reader, path: KeyPath, key: str, raw: Any, system: Any
                    ) -> UncertainParameter:
     try:
-        parsed = parse_path(key)
+        kind = system.kind if not r.failed(system) else DEFAULT_SYSTEM_KIND
+        parsed = models.kind(kind).parse_path(key)
     except ValueError as error:
         raise r.error(path, str(error)) from None
     index = parsed.index
@@ -146,7 +148,7 @@ def check_distribution(r: Reader, path: KeyPath, distribution: str,
 
 
 def check_support(
-    r: Reader, path: KeyPath, parsed: ParameterPath, distribution: str,
+    r: Reader, path: KeyPath, parsed: Any, distribution: str,
     params: dict[str, float], system: System,
 ) -> None:
     """Refuse a distribution with more than NONPHYSICAL_PROBABILITY outside the physical
