@@ -137,7 +137,7 @@ def test_defaults_filled() -> None:
     assert problem.controls.initial is None
     assert problem.environment.wall is None and problem.environment.obstacles == ()
     assert dataclasses.astuple(problem.objective) == (1.0, 0.0, 0.0, 0.0)
-    assert dataclasses.astuple(problem.constraints) == (1.0, "sigma", 0.999, "mean")
+    assert dataclasses.astuple(problem.constraints) == (1.0, "sigma", 0.999, "mean", 0.99)
     assert dataclasses.astuple(problem.solver) == (300, 1e-8, "deterministic", 1)
     assert problem.numerics.method == DEFAULT_METHOD
     assert problem.numerics.max_step == DEFAULT_MAX_STEP

@@ -18,6 +18,7 @@ from motionuq.nlp.forward import ForwardFormulation
 from motionuq.nlp.program import ConstraintSettings, GpcSetup, PlanningProblem
 from motionuq.nlp.splines import ClampedSpline, rest_to_rest_path
 from motionuq.spec import (
+    DEFAULT_MAX_LOO_ERROR,
     Constraints,
     Objective,
     Problem,
@@ -37,10 +38,6 @@ WORST_CASE_POINTS_ND_LOG2 = 9  # 512 Sobol points
 # Chance constraints: the surrogate is sampled at this many scrambled Sobol points (fixed
 # seed: the problem's), so a probability of 0.99 rests on a tail of 41 systems.
 CHANCE_POINTS = 4096
-# A converged plan's surrogate must have a pooled leave-one-out error at most this (the
-# ratio of the mean squared LOO residual to the output's variance: 0.1 is an RMS error of
-# about 30 % of the spread). Until the spec carries `uncertainty.max_loo_error`.
-DEFAULT_MAX_LOO_ERROR = 0.1
 # The default integration step when the problem gives none: at most duration / this.
 DEFAULT_STEPS_PER_TASK = 200
 
@@ -115,7 +112,7 @@ class Built:
         """Largest accepted leave-one-out error of a converged plan's surrogate
         (`uncertainty.max_loo_error`; see `motionuq.planning.record.outcome_record`)."""
         uncertainty = self.problem.uncertainty
-        return float(getattr(uncertainty, "max_loo_error", DEFAULT_MAX_LOO_ERROR))
+        return DEFAULT_MAX_LOO_ERROR if uncertainty is None else float(uncertainty.max_loo_error)
 
 
 def distribution(parameter: UncertainParameter) -> Distribution:
@@ -236,7 +233,7 @@ def planning_problem(
         worst_case_points=worst_case_points(built)
         if gpc is not None and c.mode == "worst-case"
         else None,
-        probability=float(getattr(c, "probability", 0.99)),
+        probability=float(c.probability),
         chance_points=chance_points(built) if gpc is not None and c.mode == "chance" else None,
     )
     objective = problem.objective

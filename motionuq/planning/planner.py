@@ -218,8 +218,14 @@ def _run_starts(
     return best_of(results), summaries, results
 
 
-def plan(built: Built, progress: ProgressCallback | None = None) -> PlanOutcome:
-    """Solve the problem's NLP as configured (see the module docstring)."""
+def plan(
+    built: Built, progress: ProgressCallback | None = None, warm_start: NDArray | None = None
+) -> PlanOutcome:
+    """Solve the problem's NLP as configured (see the module docstring).
+
+    warm_start: control points (n_ctrl, n) to start the uncertain problem from instead of
+    the deterministic warm start (the plan of a lower order, `motionuq.planning.order`).
+    """
     solver = built.solver
     candidates = start_candidates(built)
     started = time.perf_counter()
@@ -228,7 +234,7 @@ def plan(built: Built, progress: ProgressCallback | None = None) -> PlanOutcome:
     starts: list[StartRecord] = []
     all_runs: list[SolveResult] = []
     uncertain = built.is_uncertain
-    if not uncertain or solver.warm_start == "deterministic":
+    if not uncertain or (warm_start is None and solver.warm_start == "deterministic"):
         t0 = time.perf_counter()
         deterministic_result, summaries, runs = _run_starts(
             built, True, candidates, solver.starts, progress, "deterministic"
@@ -241,7 +247,11 @@ def plan(built: Built, progress: ProgressCallback | None = None) -> PlanOutcome:
             _add_counters(timing, all_runs)
             return PlanOutcome(deterministic_result, None, starts, [], timing)
     t0 = time.perf_counter()
-    if deterministic_result is not None and deterministic_result.status != "failed":
+    if warm_start is not None:
+        uncertain_candidates = [("previous-order", np.asarray(warm_start, dtype=float))]
+        uncertain_candidates += candidates
+        n_first = 1
+    elif deterministic_result is not None and deterministic_result.status != "failed":
         warm = deterministic_result.control_points
         if built.objective.terminal_variance > 0:
             warm, runs = _variance_continuation(built, warm)

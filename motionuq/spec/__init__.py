@@ -12,28 +12,36 @@ arithmetic), ``yaml_source`` (YAML with lines), ``readers`` (typed readers), ``s
 from motionuq.spec.dump import dump_problem
 from motionuq.spec.load import load_problem, load_problem_text
 from motionuq.spec.schema import (
+    AUTO_START_ORDER,
+    DEFAULT_MAX_LOO_ERROR,
     DEFAULT_MAX_STEP,
     DEFAULT_METHOD,
+    MAX_AUTO_ORDER,
     Constraints,
     Environment,
     Objective,
     Problem,
     Solver,
     UncertainParameter,
+    Uncertainty,
     Wall,
     collocation_size,
     propagation_size,
 )
 
 __all__ = [
+    "AUTO_START_ORDER",
+    "DEFAULT_MAX_LOO_ERROR",
     "DEFAULT_MAX_STEP",
     "DEFAULT_METHOD",
+    "MAX_AUTO_ORDER",
     "Constraints",
     "Environment",
     "Objective",
     "Problem",
     "Solver",
     "UncertainParameter",
+    "Uncertainty",
     "Wall",
     "collocation_size",
     "dump_problem",

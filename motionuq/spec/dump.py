@@ -45,7 +45,9 @@ def problem_to_data(problem: Problem) -> dict[str, Any]:
     if problem.uncertainty is not None:
         uncertainty = problem.uncertainty
         data["uncertainty"] = {
-            "order": uncertainty.order,
+            "order": "auto" if uncertainty.auto_order else uncertainty.order,
+            **({"tolerance": uncertainty.tolerance} if uncertainty.auto_order else {}),
+            "max_loo_error": uncertainty.max_loo_error,
             "collocation": {"factor": uncertainty.collocation.factor,
                             "rule": uncertainty.collocation.rule},
             "parameters": {

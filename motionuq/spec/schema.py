@@ -41,11 +41,20 @@ names read off motionuq.uq.distributions.DISTRIBUTIONS, which implements them.""
 DEFAULT_COLLOCATION_RULE = "auto"
 """Rule name that lets the uq module choose."""
 
+AUTO_START_ORDER = 2
+"""``order: auto`` starts here."""
+MAX_AUTO_ORDER = 12
+"""``order: auto`` goes no higher (nor past the propagation size limit)."""
+DEFAULT_TOLERANCE = 1e-3
+"""``order: auto`` without ``tolerance``: statistics within 0.1 % of their spread."""
+DEFAULT_MAX_LOO_ERROR = 0.1
+"""The pooled leave-one-out error (mean squared LOO residual / variance) above which a
+surrogate is rejected: 0.1 is an RMS error of about 30 % of the output's spread."""
 DEFAULT_SYSTEM_KIND = "planar-serial"
 SYSTEM_KINDS = tuple(models.MODEL_KINDS)
 """The kinds of `system.kind`: those motionuq.models implements (one table)."""
 OBSTACLE_SHAPES = ("circle",)
-CONSTRAINT_MODES = ("sigma", "worst-case")
+CONSTRAINT_MODES = ("sigma", "worst-case", "chance")
 TERMINAL_MODES = ("mean", "none")
 WARM_STARTS = ("deterministic", "none")
 
@@ -147,6 +156,13 @@ class Uncertainty:
     collocation: Collocation = field(default_factory=Collocation)
     parameters: tuple[UncertainParameter, ...]
     truncation: Truncation = field(default_factory=Truncation)
+    auto_order: bool = False
+    """``order: auto``: the planner raises the order from AUTO_START_ORDER (``order`` holds
+    the order to build) until the error estimate is below ``tolerance``."""
+    tolerance: float | None = None
+    """Requested accuracy of every statistic relative to its spread (``order: auto`` only)."""
+    max_loo_error: float = DEFAULT_MAX_LOO_ERROR
+    """Largest pooled leave-one-out error of a converged plan's surrogate."""
 
     @property
     def n_parameters(self) -> int:
@@ -228,14 +244,17 @@ class Objective:
 
 @dataclass(frozen=True)
 class Constraints:
-    """How statistical constraints are imposed: mean - sigma_factor*std (mode "sigma") or the
+    """How statistical constraints are imposed: mean - sigma_factor*std (mode "sigma"), the
     minimum over the support ("worst-case"; unbounded inputs are cut to the central box
-    holding ``coverage`` probability); terminal conditions on the mean or none."""
+    holding ``coverage`` probability) or the share of systems keeping every constraint at
+    least ``probability`` ("chance"); terminal conditions on the mean or none."""
 
     sigma_factor: float = 1.0
     mode: str = "sigma"
     coverage: float = 0.999
     terminal: str = "mean"
+    probability: float = 0.99
+    """Mode "chance": the share of realisable systems that must keep every constraint."""
 
 
 @dataclass(frozen=True)

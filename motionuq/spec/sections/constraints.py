@@ -1,6 +1,8 @@
-"""``constraints``: sigma_factor k of mean - k std (mode ``sigma``) or ``worst-case`` over
-the support (unbounded inputs cut to the central box of probability ``coverage``);
-``terminal`` conditions on the mean or none."""
+"""``constraints``: sigma_factor k of mean - k std (mode ``sigma``), ``worst-case`` over
+the support (unbounded inputs cut to the central box of probability ``coverage``) or
+``chance`` (the share of systems keeping every constraint at least ``probability``, in
+(0, 1); read in every mode, used in ``chance``); ``terminal`` conditions on the mean or
+none."""
 
 from __future__ import annotations
 
@@ -10,7 +12,7 @@ from motionuq.spec.readers import Failed, Reader, choice, mapping, number
 from motionuq.spec.schema import CONSTRAINT_MODES, TERMINAL_MODES, Constraints
 from motionuq.spec.yaml_source import KeyPath
 
-CONSTRAINTS_KEYS = ("sigma_factor", "mode", "coverage", "terminal")
+CONSTRAINTS_KEYS = ("sigma_factor", "mode", "coverage", "terminal", "probability")
 
 
 def read_constraints(r: Reader, path: KeyPath, raw: Any) -> Constraints:
@@ -22,6 +24,9 @@ def read_constraints(r: Reader, path: KeyPath, raw: Any) -> Constraints:
     coverage = r.optional(raw, "coverage", defaults.coverage, number, path, gt=0.0, lt=1.0,
                           what="a probability")
     terminal = r.optional(raw, "terminal", defaults.terminal, choice, path, TERMINAL_MODES)
-    if r.failed(sigma, mode, coverage, terminal):
+    probability = r.optional(raw, "probability", defaults.probability, number, path, gt=0.0,
+                             lt=1.0, what="a probability")
+    if r.failed(sigma, mode, coverage, terminal, probability):
         raise Failed
-    return Constraints(sigma_factor=sigma, mode=mode, coverage=coverage, terminal=terminal)
+    return Constraints(sigma_factor=sigma, mode=mode, coverage=coverage, terminal=terminal,
+                       probability=probability)

@@ -26,9 +26,12 @@ from motionuq.spec.readers import (
     number,
 )
 from motionuq.spec.schema import (
+    AUTO_START_ORDER,
     COLLOCATION_RULES,
     DEFAULT_COLLOCATION_RULE,
+    DEFAULT_MAX_LOO_ERROR,
     DEFAULT_SYSTEM_KIND,
+    DEFAULT_TOLERANCE,
     DISTRIBUTIONS,
     MIN_LINK_LENGTH,
     NONPHYSICAL_PROBABILITY,
@@ -41,7 +44,9 @@ from motionuq.spec.schema import (
 from motionuq.spec.yaml_source import KeyPath
 from motionuq.uq import distributions
 
-UNCERTAINTY_KEYS = ("order", "collocation", "parameters", "truncation")
+UNCERTAINTY_KEYS = (
+    "order", "collocation", "parameters", "truncation", "tolerance", "max_loo_error",
+)
 COLLOCATION_KEYS = ("factor", "rule")
 TRUNCATION_KEYS = ("q_norm", "max_interaction")
 _POSITIVE = {"normal": ("std",), "beta": ("alpha", "beta"), "gamma": ("shape", "scale")}
@@ -53,14 +58,33 @@ def read_uncertainty(r: Reader, path: KeyPath, raw: Any, system: Any) -> Uncerta
     if raw is None:
         return None
     raw = mapping(r, path, raw, UNCERTAINTY_KEYS, ("parameters",), null_is_empty=False)
-    order = r.optional(raw, "order", 5, integer, path, ge=0, what="polynomial order")
+    auto = raw.get("order") == "auto"
+    if auto:
+        order = AUTO_START_ORDER
+    else:
+        order = r.optional(raw, "order", 5, integer, path, ge=0,
+                           what="polynomial order")
+    tolerance = None
+    if "tolerance" in raw and not auto:
+        tolerance = r.attempt(_tolerance_without_auto, (*path, "tolerance"))
+    elif auto:
+        tolerance = r.optional(raw, "tolerance", DEFAULT_TOLERANCE, number, path, gt=0.0,
+                               what="accuracy relative to the spread")
+    max_loo = r.optional(raw, "max_loo_error", DEFAULT_MAX_LOO_ERROR, number, path, gt=0.0,
+                         what="pooled leave-one-out error")
     collocation = r.optional(raw, "collocation", Collocation(), read_collocation, path)
     truncation = r.optional(raw, "truncation", Truncation(), read_truncation, path)
     parameters = r.attempt(read_parameters, (*path, "parameters"), raw["parameters"], system)
-    if r.failed(order, collocation, truncation, parameters):
+    if r.failed(order, tolerance, max_loo, collocation, truncation, parameters):
         raise Failed
     return Uncertainty(order=order, collocation=collocation, parameters=parameters,
-                       truncation=truncation)
+                       truncation=truncation, auto_order=auto, tolerance=tolerance,
+                       max_loo_error=max_loo)
+
+
+def _tolerance_without_auto(r: Reader, path: KeyPath) -> None:
+    raise r.error(path, "tolerance is the accuracy that order: auto aims for; set "
+                        "uncertainty.order: auto, or leave tolerance out")
 
 
 def read_collocation(r: Reader, path: KeyPath, raw: Any) -> Collocation:
