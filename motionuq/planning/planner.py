@@ -32,11 +32,19 @@ breaking nothing by more than its tolerance. Whenever the returned plan is known
 a constraint by more than that tolerance (a tightened re-solve failed, the rounds ran out,
 or the final check found a violation) its status is `not-certified`, with the worst
 violation in the message; the margin reported is the one the returned plan was solved with.
+
+Chance (`constraints.mode: chance`): the same rounds, with the verdict on the share of
+random systems that break a constraint (CERTIFY_SAMPLES a round, `chance_samples(p)` in
+the final check: 10,000 at p = 0.99): certified when the upper end of its 95 %
+Clopper-Pearson interval is at most 1 - p; otherwise a margin of half the worst
+violation (at least the tolerance) is added to the chance row and the
+solve repeated; a plan whose interval still exceeds 1 - p is `not-certified`.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import math
 import time
 from dataclasses import dataclass, field
 
@@ -44,7 +52,8 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.interpolate import BPoly
 
-from motionuq.checks.certify import TOLERANCE, certify
+from motionuq.checks.binomial import clopper_pearson
+from motionuq.checks.certify import TOLERANCE, CertifyResult, certify
 from motionuq.nlp.assemble import (
     Built,
     initial_plan,
@@ -58,6 +67,18 @@ RESCUE_STARTS = 4
 MAX_TIGHTENING = 4
 TIGHTEN_CHECK_SAMPLES = 200
 CERTIFY_SAMPLES = 2000  # the default of `motionuq certify`: the final check of a worst-case plan
+CHANCE_SYSTEMS_PER_TAIL = 100  # chance mode certifies on 100 / (1 - p) random systems ...
+MAX_CHANCE_SAMPLES = 20_000  # ... at most this many
+
+
+def chance_samples(probability: float) -> int:
+    """Random systems a chance design is certified on: CHANCE_SYSTEMS_PER_TAIL / (1 - p)
+    (10,000 at p = 0.99, where a true share of 0.5 % then shows p with 95 % confidence:
+    the Clopper-Pearson upper end is about 0.65 %), at least CERTIFY_SAMPLES, at most
+    MAX_CHANCE_SAMPLES."""
+    wanted = math.ceil(CHANCE_SYSTEMS_PER_TAIL / (1.0 - probability) - 1e-9)
+    return int(min(MAX_CHANCE_SAMPLES, max(CERTIFY_SAMPLES, wanted)))
+
 VIA_FLEX = 0.6  # [rad] flexion of the elbow joints at the via point
 
 
@@ -89,16 +110,63 @@ class StartRecord:
 class TighteningRound:
     """One certify-and-tighten round: the margin [m] the plan was solved with, the worst
     violation [m] certify found on the true dynamics (NaN: the re-solve did not converge,
-    so nothing was certified) and the status of that plan's solve."""
+    so nothing was certified), the status of that plan's solve and, in chance mode, the
+    share of random systems breaking a constraint with the upper end of its 95 %
+    Clopper-Pearson interval (NaN in worst-case mode)."""
 
     round: int
     margin: float
     worst_violation: float
     status: str
+    share_violating: float = float("nan")
+    share_upper: float = float("nan")
 
     def as_section(self) -> dict:
         """The result file's `tightening/NN` attributes."""
         return dataclasses.asdict(self)
+
+
+@dataclass(frozen=True)
+class _Verdict:
+    """What certify says of a plan: certified (stop), broken (known to break what the mode
+    promises), the margin increment [m] for the next round and the reason in words."""
+
+    certified: bool
+    broken: bool
+    increment: float
+    reason: str
+    share: float = float("nan")
+    upper: float = float("nan")
+
+
+def _verdict(built: Built, check: CertifyResult) -> _Verdict:
+    """Worst-case mode: certified when no system breaks a constraint by more than half the
+    tolerance, broken beyond the tolerance. Chance mode: certified when the upper end of
+    the 95 % Clopper-Pearson interval of the violating share is at most 1 - p, broken
+    otherwise (p is not shown to hold); the next margin adds half the worst violation."""
+    worst = check.worst_violation
+    if built.constraints.mode != "chance":
+        return _Verdict(
+            certified=worst <= TOLERANCE / 2,
+            broken=worst > TOLERANCE,
+            increment=worst + TOLERANCE / 2,
+            reason=f"a system breaks a constraint on the true dynamics by {worst:.4g} m "
+            f"(tolerance {TOLERANCE:g} m)",
+        )
+    allowed = 1.0 - built.constraints.probability
+    n = check.random_systems
+    k = round(check.share_violating_random * n)
+    _, upper = clopper_pearson(k, n)
+    return _Verdict(
+        certified=upper <= allowed,
+        broken=upper > allowed,
+        increment=max(worst / 2, TOLERANCE),
+        reason=f"{k} of {n} random systems break a constraint on the true dynamics (95 % "
+        f"Clopper-Pearson upper bound {upper:.4g} > 1 - p = {allowed:g}; worst by "
+        f"{worst:.4g} m)",
+        share=k / n,
+        upper=upper,
+    )
 
 
 @dataclass
@@ -268,7 +336,7 @@ def plan(
     all_runs += runs
     tightening: list[TighteningRound] = []
     margin = 0.0
-    if built.constraints.mode == "worst-case" and final.status == "converged":
+    if built.constraints.mode in ("worst-case", "chance") and final.status == "converged":
         final, tightening, margin, runs = _tighten(built, final, progress)
         all_runs += runs
     timing["uncertain_seconds"] = time.perf_counter() - t0
@@ -320,37 +388,47 @@ def _variance_continuation(built: Built, x0: NDArray) -> tuple[NDArray, list[Sol
 def _tighten(
     built: Built, result: SolveResult, progress: ProgressCallback | None
 ) -> tuple[SolveResult, list[TighteningRound], float, list[SolveResult]]:
-    """Certify-and-tighten rounds for worst-case constraints (module docstring).
+    """Certify-and-tighten rounds for worst-case and chance constraints (module docstring).
 
     Returns the plan, the rounds, the margin [m] the plan was solved with and every extra
-    SLSQP run. The plan's status is `not-certified` whenever it is known to break a
-    constraint on the true dynamics by more than TOLERANCE.
+    SLSQP run. The plan's status is `not-certified` whenever certify finds it breaking
+    what its mode promises (`_verdict`).
     """
     low, high = built.torque_limits
     solver = built.solver
     margin = 0.0
     rounds: list[TighteningRound] = []
     runs: list[SolveResult] = []
+    # Chance mode needs enough systems for its interval (200 with none violating still
+    # leave an upper bound of 1.8 %): its rounds check CERTIFY_SAMPLES systems, its final
+    # check `chance_samples`.
+    chance = built.constraints.mode == "chance"
+    n_check = CERTIFY_SAMPLES if chance else TIGHTEN_CHECK_SAMPLES
+    n_final = chance_samples(built.constraints.probability) if chance else CERTIFY_SAMPLES
 
-    def not_certified(worst: float, why: str) -> SolveResult:
+    def not_certified(verdict: _Verdict, why: str) -> SolveResult:
         return dataclasses.replace(
             result,
             status="not-certified",
-            message=f"{result.message}; not certified: a system breaks a constraint on the "
-            f"true dynamics by {worst:.4g} m (tolerance {TOLERANCE:g} m); {why}",
+            message=f"{result.message}; not certified: {verdict.reason}; {why}",
         )
 
     for round_index in range(MAX_TIGHTENING + 1):
-        check = certify(built, result.control_points, TIGHTEN_CHECK_SAMPLES, seed=built.seed + 1)
-        worst = check.worst_violation
-        rounds.append(TighteningRound(round_index, margin, worst, result.status))
-        if worst <= TOLERANCE / 2:
+        check = certify(built, result.control_points, n_check, seed=built.seed + 1)
+        verdict = _verdict(built, check)
+        rounds.append(
+            TighteningRound(
+                round_index, margin, check.worst_violation, result.status,
+                verdict.share, verdict.upper,
+            )
+        )
+        if verdict.certified:
             break
         if round_index == MAX_TIGHTENING:
-            if worst > TOLERANCE:
-                result = not_certified(worst, f"after {MAX_TIGHTENING} tightening rounds")
+            if verdict.broken:
+                result = not_certified(verdict, f"after {MAX_TIGHTENING} tightening rounds")
             break
-        tightened_margin = margin + worst + TOLERANCE / 2
+        tightened_margin = margin + verdict.increment
         candidate = solve(
             planning_problem(built, margin=tightened_margin),
             result.control_points,
@@ -366,9 +444,9 @@ def _tighten(
             rounds.append(
                 TighteningRound(round_index + 1, tightened_margin, float("nan"), candidate.status)
             )
-            if worst > TOLERANCE:
+            if verdict.broken:
                 result = not_certified(
-                    worst,
+                    verdict,
                     f"the re-solve with a margin of {tightened_margin:.4g} m ended "
                     f"{candidate.status}",
                 )
@@ -376,12 +454,9 @@ def _tighten(
         result, margin = candidate, tightened_margin
     if result.status == "converged":
         # The final check: the systems `motionuq certify` draws by default.
-        final = certify(built, result.control_points, CERTIFY_SAMPLES, seed=built.seed)
-        if final.worst_violation > TOLERANCE:
-            result = not_certified(
-                final.worst_violation,
-                f"found by the final check on {final.systems} systems",
-            )
+        final = _verdict(built, certify(built, result.control_points, n_final, seed=built.seed))
+        if final.broken:
+            result = not_certified(final, "found by the final check on the default systems")
     return result, rounds, margin, runs
 
 
