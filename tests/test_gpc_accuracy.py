@@ -32,7 +32,7 @@ from numpy.polynomial.hermite_e import hermegauss
 from numpy.polynomial.legendre import leggauss
 
 from motionuq.checks.montecarlo import monte_carlo, sample_parameters, true_trajectories
-from motionuq.commands.convergence import convergence, with_order
+from motionuq.commands.convergence import convergence
 from motionuq.nlp.assemble import build, initial_plan
 from motionuq.planning.record import plan_record
 from motionuq.spec import Problem, UncertainParameter, load_problem
@@ -60,6 +60,23 @@ SE_FACTOR = 4.0
 
 # Largest tip-std error relative to the largest reference std (the acceptance).
 STD_LIMITS = {5: 5e-3, 9: 2e-4}
+# Measured relative errors (mean, std) per (n_p, order) when the tolerances were last set;
+# each is held to 3x its measurement (the std also to the acceptance above). The mean is
+# far more accurate than the std at one parameter (2e-5 against 7e-4 at order 5).
+MEASURED_ERRORS = {
+    (1, 5): (2.08e-5, 7.31e-4),
+    (1, 9): (2.98e-7, 4.75e-5),
+    (2, 5): (2.86e-4, 1.21e-3),
+    (2, 9): (3.19e-6, 8.85e-5),
+    (3, 5): (1.56e-3, 3.37e-3),
+    (3, 9): (9.37e-5, 1.47e-4),
+}
+
+
+def with_order(problem: Problem, order: int) -> Problem:
+    """The problem at another gPC order (as `--set uncertainty.order=N` would give)."""
+    uncertainty = dataclasses.replace(problem.uncertainty, order=order)
+    return dataclasses.replace(problem, uncertainty=uncertainty)
 
 
 def _with_parameters(problem: Problem, *extra: UncertainParameter) -> Problem:
@@ -180,9 +197,11 @@ def test_gpc_statistics_converge_to_quadrature_reference(n_p, order):
     assert built.gpc.fit.n_cp == 3 * built.gpc.basis.n_b
     mean_error, std_error = relative_errors(record, *reference(n_p))
     limit = STD_LIMITS[order]
+    measured_mean, measured_std = MEASURED_ERRORS[(n_p, order)]
     assert std_error < limit, f"order {order}, {n_p} parameters: tip std error {std_error:.2e}"
+    assert std_error <= 3 * measured_std, f"tip std error {std_error:.2e}"
     # The mean converges faster than the std (it needs no squares of coefficients).
-    assert mean_error < limit, f"order {order}, {n_p} parameters: tip mean error {mean_error:.2e}"
+    assert mean_error <= 3 * measured_mean, f"tip mean error {mean_error:.2e}"
 
 
 def test_convergence_study_rows_meet_the_acceptance():
@@ -192,8 +211,10 @@ def test_convergence_study_rows_meet_the_acceptance():
     by_order = {row["order"]: row for row in rows}
     assert [row["n_cp"] for row in rows] == [12, 18, 24, 30]
     for order, limit in STD_LIMITS.items():
+        measured_mean, measured_std = MEASURED_ERRORS[(1, order)]
         assert by_order[order]["std_error"] < limit, by_order[order]
-        assert by_order[order]["mean_error"] < limit, by_order[order]
+        assert by_order[order]["std_error"] <= 3 * measured_std, by_order[order]
+        assert by_order[order]["mean_error"] <= 3 * measured_mean, by_order[order]
     std_errors = [row["std_error"] for row in rows]
     assert all(b < a for a, b in itertools.pairwise(std_errors)), std_errors
     # It agrees with the independent reference of this file.

@@ -11,12 +11,15 @@ import functools
 
 import numpy as np
 import pytest
+from tests_support import PAPER
 
 from motionuq.errors import SimulationError
 from motionuq.models.integrate import TABLEAUS, FixedStepIntegrator, step_nodes
 from motionuq.models.planar.dynamics import ArmParameters, PlanarArm
 from motionuq.models.reference import reference_trajectory
+from motionuq.nlp import assemble
 from motionuq.nlp.splines import ClampedSpline
+from motionuq.spec import load_problem
 
 DURATION = 1.5
 GRID = np.linspace(0.0, DURATION, 101)
@@ -40,9 +43,11 @@ def paper_case(seed: int):
     return arm, x0, control_points, reference, tight
 
 
-def fixed_step(seed: int, method: str, max_step: float | None) -> np.ndarray:
+def fixed_step(
+    seed: int, method: str, step: float | None, knots: np.ndarray = INTERIOR_KNOTS
+) -> np.ndarray:
     arm, x0, control_points, _, _ = paper_case(seed)
-    integrator = FixedStepIntegrator(GRID, INTERIOR_KNOTS, method, max_step)
+    integrator = FixedStepIntegrator(GRID, knots, method, step)
     torques = SPLINE.design_matrix(integrator.stage_times) @ control_points
     return integrator.integrate(arm.state_derivative, x0, torques)
 
@@ -127,43 +132,51 @@ def test_outputs_land_on_grid_times(method):
 # ---------------------------------------------------------------------------- accuracy
 
 
-RK45_REQUIREMENT_REASON = (
-    "known gap: rk45 with max_step None (one step per grid interval and knot, h <= 15 ms) "
-    "misses the product's 1e-6 agreement for this torque: max |error| 5.5e-5 on qd2 of "
-    "sample 4 at t = 1.455 s (63 entries > 1e-6, samples 0-6, states up to 14 rad/s); "
-    "max_step = 0.01 meets it (5.5e-7). The default step is too long; the tableau is "
-    "right (order 5 observed in test_convergence_order)"
-)
+# The product's step: numerics.max_step null -> duration / 200 (nlp.assemble.max_step), with
+# the spline's breakpoints as step ends (nlp.forward passes spline.breakpoints): 208 steps
+# on this grid. max_step None (one step per grid interval) is never used by the product.
+DEFAULT_STEP = DURATION / assemble.DEFAULT_STEPS_PER_TASK
+SEEDS = (0, 1, 2, 34)
+# Max |state error| against the rtol-1e-13 reference at the default step, measured per
+# method and seed when this test was written (seed 34 is the most demanding torque, rates
+# up to 14 rad/s); each is held to 3x its measurement.
+MEASURED_DEFAULT_STEP_ERROR = {
+    "rk4": {0: 4.68e-7, 1: 3.00e-7, 2: 3.12e-7, 34: 5.29e-5},
+    "rk45": {0: 9.37e-11, 1: 8.10e-11, 2: 2.12e-10, 34: 5.46e-7},
+    "dop853": {0: 3.89e-12, 1: 6.77e-12, 2: 2.13e-12, 34: 1.52e-10},
+}
 
 
-@pytest.mark.parametrize(
-    "seed",
-    [
-        0,
-        1,
-        2,
-        pytest.param(34, marks=pytest.mark.xfail(strict=True, reason=RK45_REQUIREMENT_REASON)),
-    ],
-)
-def test_rk45_default_step_meets_reference_requirement(seed):
-    """Product requirement: rk45 at max_step None agrees with a solve_ivp DOP853 reference
-    at rtol 1e-10 to within 1e-6 on the grid, every state of every sample."""
-    _, _, _, reference, _ = paper_case(seed)
-    states = fixed_step(seed, "rk45", None)
-    # The requirement is an absolute 1e-6 on every state (angles in rad, rates in rad/s);
-    # rtol 0 so that large rates get no extra allowance. The reference's own error
-    # (~5e-9, see test_reference_accuracy) is negligible against it.
-    np.testing.assert_allclose(states, reference, rtol=0, atol=1e-6)
+def test_the_default_step_is_the_products():
+    problem = load_problem(PAPER)
+    assert (problem.task.duration, problem.task.time_points) == (DURATION, len(GRID))
+    assert problem.controls.control_points == SPLINE.n_ctrl
+    assert assemble.max_step(problem) == DEFAULT_STEP
+    product = assemble.planning_problem(assemble.build(problem)).formulation.integrator
+    ours = FixedStepIntegrator(GRID, SPLINE.breakpoints, product.method, DEFAULT_STEP)
+    np.testing.assert_array_equal(ours.nodes, product.nodes)
+    assert product.n_steps == 208
 
 
-@pytest.mark.parametrize("seed", [0, 1, 2])
-def test_dop853_matches_tight_reference(seed):
-    _, _, _, _, tight = paper_case(seed)
-    states = fixed_step(seed, "dop853", None)
-    # Compared with a rtol-1e-13 reference, because the rtol-1e-10 one is itself only
-    # ~5e-9 accurate on these states (test_reference_accuracy). Observed error of the
-    # 8th-order method here: ~1e-11; 1e-9 is the asked bound.
-    np.testing.assert_allclose(states, tight, rtol=0, atol=1e-9)
+@pytest.mark.parametrize("seed", SEEDS)
+@pytest.mark.parametrize("method", sorted(TABLEAUS))
+def test_every_method_at_the_default_step_matches_the_reference(method, seed):
+    """Every selectable method (numerics.method) at the product's default step against a
+    solve_ivp DOP853 reference at rtol 1e-13 (its own error ~1e-12, far below these)."""
+    _, _, _, reference, tight = paper_case(seed)
+    states = fixed_step(seed, method, DEFAULT_STEP, SPLINE.breakpoints)
+    error = float(np.max(np.abs(states - tight)))
+    assert error <= 3 * MEASURED_DEFAULT_STEP_ERROR[method][seed], error
+    if method == "dop853":
+        # docs/method.md: the planner's integrator agrees with scipy's adaptive DOP853 at
+        # rtol 1e-10 (the product's reference) to ~1e-8; measured <= 4.1e-9 (seed 34),
+        # most of it the rtol-1e-10 reference's own error (test_reference_accuracy).
+        assert float(np.max(np.abs(states - reference))) <= 1e-8
+    if method == "rk45":
+        # The product requirement the old xfail (at max_step None) missed: rk45 within
+        # an absolute 1e-6 of the rtol-1e-10 reference on every state; met at the
+        # default step (measured 5.5e-7 at seed 34).
+        np.testing.assert_allclose(states, reference, rtol=0, atol=1e-6)
 
 
 def test_reference_accuracy():

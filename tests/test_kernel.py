@@ -11,10 +11,11 @@ product's default integration against the adaptive reference.
    numpy path is selected and a whole propagation with sensitivities is the same.
 2. The default integration (`numerics.method` dop853, steps <= duration / 200, see
    `pipeline.max_step`) agrees with `reference_trajectory` (scipy DOP853, rtol 1e-10,
-   restarted at knots) to 1e-6 on the grid, every state of every collocation sample of
-   the paper problem, for its default (torque-saturated) plan and for random plans.
-   (tests/test_integrate.py holds an xfail about rk45 at max_step None, which is no
-   longer the product default; this is the default path's test.)
+   restarted at knots) on the grid, every state of every collocation sample of the paper
+   problem, for its default (torque-saturated) plan and for random plans: the product
+   requirement is 1e-6, docs/method.md states ~1e-8, and the test holds 3e-8 (3x the
+   largest measured error). tests/test_integrate.py compares every selectable method at
+   this step with a tighter reference.
 """
 
 from __future__ import annotations
@@ -41,7 +42,11 @@ ROOT = Path(__file__).resolve().parents[1]
 PAPER = ROOT / "configs" / "paper" / "uncertain-effort.yaml"
 
 KERNEL_RTOL = 1e-12
-REFERENCE_ATOL = 1e-6  # [rad, rad/s] the product requirement on the grid
+# [rad, rad/s] on the grid. The product requirement is 1e-6; measured max |fixed step -
+# reference|: 9.1e-9 (default plan, states up to 21 rad/s), 1.4e-10 .. 4.3e-9 (random
+# plans), 3.8e-9 (nominal arm), most of it the rtol-1e-10 reference's own error
+# (test_integrate.test_reference_accuracy). 3e-8 is 3x the largest.
+REFERENCE_ATOL = 3e-8
 
 
 def test_numba_kernel_is_in_use():

@@ -103,10 +103,16 @@ def test_killed_sweep_resumes_and_keeps_finished_points(tmp_path):
 
 @pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])
 def test_interrupted_solve_exits_130_with_one_line(tmp_path, signum):
-    args = ["pareto", "sweep", str(PAPER), "--points", "5", "-o", str(tmp_path), "--no-figures"]
+    out = tmp_path / "sweep"
+    args = ["pareto", "sweep", str(PAPER), "--points", "5", "-o", str(out), "--no-figures"]
     process = subprocess.Popen(_motionuq(*args), stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                                text=True, env={**os.environ, "PYTHONUNBUFFERED": "1"})
-    time.sleep(4.0)  # past start-up, inside the first solve
+    # Past start-up: the sweep creates its output folder once the problem is loaded, inside
+    # the command's error handling, just before the first solve (seconds at full size).
+    deadline = time.monotonic() + 60
+    while not out.is_dir() and time.monotonic() < deadline and process.poll() is None:
+        time.sleep(0.01)
+    assert out.is_dir() and process.poll() is None, "the sweep should be running"
     process.send_signal(signum)
     _, stderr = process.communicate(timeout=60)
     assert process.returncode == 130

@@ -32,10 +32,11 @@ def test_ishigami_indices_match_the_closed_form() -> None:
     v2 = a**2 / 8
     v13 = b**2 * np.pi**8 * (1 / 18 - 1 / 50)
     v = v1 + v2 + v13
-    # qr-gauss at order 10 (286 terms, 858 points) measures errors of 3e-5 (order 12: 3e-7
-    # at 4x the run time, order 8: 2e-3); 1e-3 is the brief's tolerance.
-    np.testing.assert_allclose(first, [v1 / v, v2 / v, 0.0], rtol=0, atol=1e-3)
-    np.testing.assert_allclose(total, [(v1 + v13) / v, v2 / v, v13 / v], rtol=0, atol=1e-3)
+    # qr-gauss at order 10 (286 terms, 858 points) measures errors of at most 2.8e-5
+    # (first: 1.8e-5, 2.8e-5, 6e-10; total: 2.8e-5, 2.8e-5, 9.9e-6; order 12: 3e-7 at 4x
+    # the run time, order 8: 2e-3); held to 9e-5, about 3x.
+    np.testing.assert_allclose(first, [v1 / v, v2 / v, 0.0], rtol=0, atol=9e-5)
+    np.testing.assert_allclose(total, [(v1 + v13) / v, v2 / v, v13 / v], rtol=0, atol=9e-5)
 
 
 def test_additive_function_has_total_equal_to_first_order() -> None:

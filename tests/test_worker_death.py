@@ -20,6 +20,7 @@ import signal
 import subprocess
 import sys
 import time
+from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 
 import numpy as np
@@ -222,6 +223,7 @@ def test_a_broken_pool_that_is_no_worker_death_is_an_internal_error() -> None:
     """A result that cannot be pickled breaks loky's pool too, but a rerun would fail the
     same way: it must not be reported as 'broke off, rerun' (BrokenRunError, exit 4)."""
     with Runner(2, "loky") as runner:
-        with pytest.raises(Exception) as caught:
+        # loky's own BrokenProcessPool (a subclass of concurrent.futures'), passed through.
+        with pytest.raises(BrokenProcessPool, match="failed to un-serialize") as caught:
             list(runner.imap_unordered(_unpicklable_result, [0, 1]))
     assert not isinstance(caught.value, BrokenRunError)
