@@ -7,16 +7,16 @@ motionuq errors -> their ``exit_code`` (2 for bad input), anything else -> 3, Ct
 from __future__ import annotations
 
 import contextlib
+import inspect
 import json
 import signal
-import sys
-import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Annotated
 
 import typer
 
+from motionuq import progress as progress_display
 from motionuq.commands import batch, workflows
 from motionuq.errors import EXIT_INTERNAL, EXIT_INTERRUPTED, MotionUQError, SpecError
 from motionuq.output import hdf5, report
@@ -101,34 +101,9 @@ def validate(
 # ---------------------------------------------------------------------------- output
 
 
-class _Progress:
-    """One self-overwriting stderr line while work runs; silent when stderr is no terminal
-    or --quiet is given."""
-
-    def __init__(self, quiet: bool) -> None:
-        self.enabled = not quiet and sys.stderr.isatty()
-        self._last = 0.0
-
-    def solver(self, info: dict) -> None:
-        if not self.enabled or time.monotonic() - self._last < 0.1:
-            return
-        self._last = time.monotonic()
-        line = (
-            f"{info.get('label', '')} iteration {info['iteration']}: "
-            f"objective {info['objective']:.6g}, violation {info['violation']:.3g}"
-        )
-        sys.stderr.write("\r\033[K" + line[:150])
-        sys.stderr.flush()
-
-    def count(self, done: int, total: int, what: str = "samples") -> None:
-        if self.enabled:
-            sys.stderr.write(f"\r\033[K{what} {done}/{total}")
-            sys.stderr.flush()
-
-    def done(self) -> None:
-        if self.enabled:
-            sys.stderr.write("\r\033[K")
-            sys.stderr.flush()
+def _accepts(function: Callable, parameter: str) -> bool:
+    """Whether `function` takes a keyword `parameter` (wiring for a callback it may lack)."""
+    return parameter in inspect.signature(function).parameters
 
 
 def _echo_json(value: object) -> None:
@@ -180,20 +155,19 @@ def simulate(
 ) -> None:
     """Propagate one torque plan through the uncertain dynamics (gPC), optionally against MC."""
     with _exit_codes():
-        progress = _Progress(quiet)
-        output = workflows.simulate(
-            file,
-            out,
-            plan,
-            monte_carlo,
-            tuple(override or ()),
-            figures=not no_figures,
-            progress=lambda d, t: progress.count(d, t, "Monte Carlo samples"),
-            workers=workers,
-            backend=backend,
-            scheduler=scheduler,
-        )
-        progress.done()
+        with progress_display.for_command(quiet) as progress:
+            output = workflows.simulate(
+                file,
+                out,
+                plan,
+                monte_carlo,
+                tuple(override or ()),
+                figures=not no_figures,
+                progress=progress.counter("Monte Carlo samples"),
+                workers=workers,
+                backend=backend,
+                scheduler=scheduler,
+            )
         record = output.record
         if as_json:
             _echo_json(report.plan_summary_dict(record, str(output.result_path)))
@@ -221,16 +195,15 @@ def solve(
 ) -> None:
     """Solve one or more problems; write NAME.h5, figures and print a summary each."""
     with _exit_codes():
-        progress = _Progress(quiet or len(files) > 1)
         overrides = tuple(override or ())
         if not quiet and not as_json:
             for file in files:
                 typer.echo(f"{file}: {summary_line(load_problem(file, overrides))[2:]}", err=True)
         if len(files) == 1:
-            output = workflows.solve(
-                files[0], out, overrides, figures=not no_figures, progress=progress.solver
-            )
-            progress.done()
+            with progress_display.for_command(quiet) as progress:
+                output = workflows.solve(
+                    files[0], out, overrides, figures=not no_figures, progress=progress.solver
+                )
             record = output.record
             if as_json:
                 _echo_json(report.plan_summary_dict(record, str(output.result_path)))
@@ -260,11 +233,20 @@ def certify(
     workers: Workers = 1,
     backend: Backend = "loky",
     scheduler: Scheduler = None,
+    quiet: Quiet = False,
     as_json: AsJson = False,
 ) -> None:
     """Replay a solved plan through the true dynamics over the whole input support."""
     with _exit_codes():
-        summary = workflows.certify_result(result, samples, seed, workers, backend, scheduler)
+        with progress_display.for_command(quiet) as progress:
+            if _accepts(workflows.certify_result, "progress"):
+                more = {"progress": progress.counter("certified systems")}
+            else:  # no count from the library yet: an open-ended spinner
+                progress.spinner(f"certifying {samples} random systems and the support grid")
+                more = {}
+            summary = workflows.certify_result(
+                result, samples, seed, workers, backend, scheduler, **more
+            )
         if as_json:
             _echo_json(summary)
         else:
@@ -321,17 +303,16 @@ def pareto_sweep(
         from motionuq.commands import pareto
 
         problem = load_problem(file, overrides=override or ())
-        progress = _Progress(quiet)
-        path, record = pareto.sweep(
-            problem,
-            out,
-            points,
-            workers,
-            backend,
-            scheduler,
-            progress=lambda d, t: progress.count(d, t, "Pareto points"),
-        )
-        progress.done()
+        with progress_display.for_command(quiet) as progress:
+            path, record = pareto.sweep(
+                problem,
+                out,
+                points,
+                workers,
+                backend,
+                scheduler,
+                progress=progress.counter("Pareto points"),
+            )
         figure = None
         if not no_figures:
             figure = workflows.pareto_figure(record, path.with_suffix(".png"))
