@@ -248,10 +248,10 @@ def certify(
                 result, samples, seed, workers, backend, scheduler, **more
             )
         if as_json:
-            _echo_json(summary)
+            _echo_json(summary.as_section())
         else:
             typer.echo(f"{result}: certification on the true dynamics (written into the file)")
-            typer.echo(report.certify_table(summary))
+            typer.echo(report.certify_table(summary.as_section()))
 
 
 @app.command()

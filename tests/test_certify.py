@@ -9,6 +9,7 @@ the box and 2,000 of them test the share within 4 binomial standard errors.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import shutil
 from pathlib import Path
@@ -19,12 +20,13 @@ from tests_support import PAPER, SMALL
 from typer.testing import CliRunner
 
 from motionuq import cli
-from motionuq.checks.certify import certify
+from motionuq.checks.certify import CertifyResult, certify
 from motionuq.commands import workflows
 from motionuq.errors import EXIT_OK
 from motionuq.nlp.assemble import build
 from motionuq.output import hdf5
 from motionuq.output.report import certify_table
+from motionuq.parallel import Runner
 from motionuq.planning.planner import plan
 from motionuq.spec import load_problem
 
@@ -32,6 +34,33 @@ NORMAL_PAYLOAD = "uncertainty.parameters.payload_mass={distribution: normal, mea
 NORMAL_LINK = "uncertainty.parameters.links.0.length={distribution: normal, mean: 1.0, std: 0.01}"
 COVERAGE = "constraints.coverage=0.9"
 SAMPLES = 2000
+# The `certify` group of a result file, in order (CertifyResult's fields).
+SECTION_KEYS = (
+    "systems",
+    "random_systems",
+    "support_grid_systems",
+    "seed",
+    "fine_grid_points",
+    "share_violating",
+    "share_violating_random",
+    "share_violating_beyond_tolerance",
+    "tolerance",
+    "worst_violation",
+    "worst_parameters",
+    "torque_violation",
+    "terminal_error_mean",
+    "terminal_error_std",
+    "terminal_error_max_norm",
+    "terminal_error_p95_norm",
+    "constraints_mode",
+    "coverage",
+    "unbounded_inputs",
+    "random_systems_outside",
+    "share_random_outside",
+    "expected_share_random_outside",
+    "share_violating_random_inside",
+    "share_violating_random_outside",
+)
 NEW_KEYS = (
     "coverage",
     "unbounded_inputs",
@@ -51,61 +80,82 @@ def control_points() -> np.ndarray:
     return outcome.result.control_points
 
 
-def _certify(control_points: np.ndarray, *overrides: str, samples: int = SAMPLES) -> dict:
+def _certify(control_points: np.ndarray, *overrides: str, samples: int = SAMPLES) -> CertifyResult:
     return certify(build(load_problem(PAPER, overrides=SMALL + overrides)), control_points,
                    samples, seed=7)  # fmt: skip
 
 
-def _assert_split_adds_up(result: dict) -> None:
+def _assert_split_adds_up(result: CertifyResult) -> None:
     """Inside and outside violation shares, weighted by the systems there, give the
     share of violating random systems: exactly in counts, to rounding in shares."""
-    n = result["random_systems"]
-    n_out = result["random_systems_outside"]
+    n = result.random_systems
+    n_out = result.random_systems_outside
     n_in = n - n_out
-    assert result["share_random_outside"] == n_out / n
+    assert result.share_random_outside == n_out / n
     counts = [0, 0]
     for k, (count, key) in enumerate(((n_in, "inside"), (n_out, "outside"))):
-        share = result[f"share_violating_random_{key}"]
+        share = getattr(result, f"share_violating_random_{key}")
         if count:
             counts[k] = share * count
             assert counts[k] == pytest.approx(round(counts[k]), abs=1e-9)
         else:
             assert math.isnan(share)
-    assert round(counts[0]) + round(counts[1]) == round(result["share_violating_random"] * n)
+    assert round(counts[0]) + round(counts[1]) == round(result.share_violating_random * n)
     weighted = sum(c / n for c in counts)
-    assert weighted == pytest.approx(result["share_violating_random"], rel=1e-12, abs=1e-15)
+    assert weighted == pytest.approx(result.share_violating_random, rel=1e-12, abs=1e-15)
+
+
+def test_the_section_is_the_certify_group_format(control_points):
+    """`as_section` gives the stored `certify` group: these keys in this order, numbers as
+    Python ints / floats, the worst system as a dict, the terminal error as (2,) arrays;
+    the dict it gives is the caller's (the record stays as it was)."""
+    result = _certify(control_points, samples=50)
+    section = result.as_section()
+    assert tuple(section) == SECTION_KEYS
+    for key in ("systems", "random_systems", "support_grid_systems", "seed",
+                "fine_grid_points", "unbounded_inputs", "random_systems_outside"):  # fmt: skip
+        assert type(section[key]) is int, key
+    assert type(section["worst_violation"]) is float
+    assert section["worst_parameters"] == {"payload_mass": result.worst_parameters["payload_mass"]}
+    assert section["constraints_mode"] == "sigma"
+    for key in ("terminal_error_mean", "terminal_error_std"):
+        assert section[key].shape == (2,)
+    section["worst_parameters"]["payload_mass"] = -1.0
+    assert result.worst_parameters["payload_mass"] > 0
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        result.systems = 0  # type: ignore[misc]
 
 
 def test_bounded_inputs_have_no_system_outside(control_points):
     result = _certify(control_points, COVERAGE, samples=300)
-    assert result["unbounded_inputs"] == 0
-    assert result["random_systems_outside"] == 0
-    assert result["share_random_outside"] == 0.0
-    assert result["expected_share_random_outside"] == 0.0
-    assert result["coverage"] == 0.9
-    assert result["share_violating_random_inside"] == result["share_violating_random"]
-    assert math.isnan(result["share_violating_random_outside"])
+    assert result.unbounded_inputs == 0
+    assert result.random_systems_outside == 0
+    assert result.share_random_outside == 0.0
+    assert result.expected_share_random_outside == 0.0
+    assert result.coverage == 0.9
+    assert result.share_violating_random_inside == result.share_violating_random
+    assert math.isnan(result.share_violating_random_outside)
     _assert_split_adds_up(result)
-    text = certify_table(result)
+    text = certify_table(result.as_section())
     assert "the whole support (every input bounded)" in text
     assert "- (none outside)" in text
 
 
-def _binomial_check(result: dict, expected: float) -> None:
-    assert result["expected_share_random_outside"] == pytest.approx(expected, rel=1e-12)
-    se = math.sqrt(expected * (1.0 - expected) / result["random_systems"])
-    assert abs(result["share_random_outside"] - expected) <= 4.0 * se
+def _binomial_check(result: CertifyResult, expected: float) -> None:
+    assert result.expected_share_random_outside == pytest.approx(expected, rel=1e-12)
+    se = math.sqrt(expected * (1.0 - expected) / result.random_systems)
+    assert abs(result.share_random_outside - expected) <= 4.0 * se
 
 
 def test_normal_input_share_outside_matches_coverage(control_points):
     result = _certify(control_points, NORMAL_PAYLOAD, COVERAGE)
-    assert result["unbounded_inputs"] == 1
+    assert result.unbounded_inputs == 1
     _binomial_check(result, 1.0 - 0.9**1)
     # The design was made for payloads in [0.5, 1.5] kg: some systems collide, so the split
     # is not trivial.
-    assert 0.0 < result["share_violating_random"] < 1.0
+    assert 0.0 < result.share_violating_random < 1.0
     _assert_split_adds_up(result)
-    text = certify_table(result)
+    text = certify_table(result.as_section())
     assert "holds probability 0.9 of the 1 unbounded input(s)" in text
     assert "share of random systems outside that box" in text
 
@@ -114,7 +164,7 @@ def test_two_normal_inputs_share_the_coverage(control_points):
     """The box holds `coverage` as a whole (each of the k inputs coverage**(1/k)), so the
     expected share outside is 1 - coverage, not 1 - coverage**k (0.19 here)."""
     result = _certify(control_points, NORMAL_PAYLOAD, NORMAL_LINK, COVERAGE)
-    assert result["unbounded_inputs"] == 2
+    assert result.unbounded_inputs == 2
     _binomial_check(result, 1.0 - 0.9)
     _assert_split_adds_up(result)
 
@@ -126,14 +176,14 @@ def test_stored_read_back_and_old_files_still_shown(control_points, tmp_path):
     section = hdf5.read_plan(path).sections["certify"]
     for key in NEW_KEYS:
         assert key in section, key
-        np.testing.assert_equal(section[key], result[key])
+        np.testing.assert_equal(section[key], getattr(result, key))
     runner = CliRunner()
     shown = runner.invoke(cli.app, ["show", str(path)])
     assert shown.exit_code == EXIT_OK, shown.output
     assert "share breaking, among those outside" in shown.stdout
     # A file certified before these keys existed: read and shown, the rows say so.
     old = Path(shutil.copy(path, tmp_path / "old.h5"))
-    hdf5.update_sections(old, {"certify": {k: v for k, v in result.items()
+    hdf5.update_sections(old, {"certify": {k: v for k, v in result.as_section().items()
                                               if k not in NEW_KEYS}})  # fmt: skip
     assert not set(NEW_KEYS) & set(hdf5.read_plan(old).sections["certify"])
     for args in (["show", str(old)], ["show", str(old), "--json"]):
@@ -147,13 +197,13 @@ def test_certify_on_two_workers_gives_the_same_numbers(control_points):
     """Chunks of CHUNK systems are cut before dispatch and put back in order, so two loky
     workers (and any backend) give the numbers of one process, bit for bit."""
     from motionuq.checks.certify import CHUNK
-    from motionuq.parallel import Runner
 
     built = build(load_problem(PAPER, overrides=(*SMALL, NORMAL_PAYLOAD)))
     assert SAMPLES > 2 * CHUNK  # several chunks, so the two workers share the work
     serial = certify(built, control_points, SAMPLES, seed=7)
     with Runner(2, "loky") as runner:
         parallel = certify(built, control_points, SAMPLES, seed=7, runner=runner)
+    serial, parallel = serial.as_section(), parallel.as_section()
     assert serial.keys() == parallel.keys()
     for key, value in serial.items():
         np.testing.assert_array_equal(np.asarray(parallel[key]), np.asarray(value), err_msg=key)
@@ -176,8 +226,8 @@ def test_torque_rounding_is_not_a_broken_constraint():
         bumped = optimum.copy()
         bumped[-1, 1] += overshoot
         result = certify(built, bumped, 10, seed=0)
-        assert result["torque_violation"] > 0
-        assert result["share_violating"] == broken, overshoot
+        assert result.torque_violation > 0
+        assert result.share_violating == broken, overshoot
 
 
 def test_the_box_is_named_for_what_the_design_used(control_points):
@@ -185,8 +235,9 @@ def test_the_box_is_named_for_what_the_design_used(control_points):
     mode would cover'; a worst-case certificate (and an older file without the key) names
     it the worst case's coverage box."""
     result = _certify(control_points, samples=50)
-    assert result["constraints_mode"] == "sigma"
-    assert "central box (what worst-case mode would cover)" in certify_table(result)
-    for worst_case in ({**result, "constraints_mode": "worst-case"},
-                       {k: v for k, v in result.items() if k != "constraints_mode"}):
+    section = result.as_section()
+    assert result.constraints_mode == "sigma"
+    assert "central box (what worst-case mode would cover)" in certify_table(section)
+    for worst_case in ({**section, "constraints_mode": "worst-case"},
+                       {k: v for k, v in section.items() if k != "constraints_mode"}):
         assert "coverage box of the worst case" in certify_table(worst_case)

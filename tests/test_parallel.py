@@ -52,6 +52,7 @@ def test_certify_on_a_local_dask_cluster_matches_one_process():
     serial = certify(built, plan, samples, seed=3)
     with Runner(2, "dask") as runner:
         distributed = certify(built, plan, samples, seed=3, runner=runner)
+    serial, distributed = serial.as_section(), distributed.as_section()
     assert serial.keys() == distributed.keys()
     for key, value in serial.items():
         np.testing.assert_array_equal(np.asarray(distributed[key]), np.asarray(value), key)

@@ -23,20 +23,116 @@ share_violating_random (a term of weight 0 dropped).
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
+from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
 
 from motionuq.checks.montecarlo import sample_parameters, true_trajectories
 from motionuq.dual import Dual
-from motionuq.nlp.assemble import Built, joint_distribution, torque_bounds
+from motionuq.nlp.assemble import Built
 from motionuq.parallel import Runner
 
 FINE_FACTOR = 10
 TOLERANCE = 1e-4  # [m] a violation beyond this counts as "broken by more than 0.1 mm"
 SUPPORT_GRID_TOTAL = 400  # about this many support-grid systems in all
 CHUNK = 250  # systems integrated together; fixed, so results do not depend on workers
+
+
+@dataclass(frozen=True, eq=False)
+class CertifyResult:
+    """What `certify` found (see the module docstring), one field per number.
+
+    n_r random systems, n_g support-grid systems, n_s = n_r + n_g; a deterministic problem
+    has the nominal system only (n_r = 1, n_g = 0). Shares are fractions in [0, 1];
+    violations are > 0 where a constraint is broken. In field order:
+
+    systems, random_systems, support_grid_systems : int
+        n_s, n_r, n_g.
+    seed : int
+        Seed of the random draw.
+    fine_grid_points : int
+        Times of the check grid, FINE_FACTOR * (n_t - 1) + 1.
+    share_violating, share_violating_random : float
+        Share of all systems, and of the random ones (0 if none), breaking any constraint.
+    share_violating_beyond_tolerance : float
+        Share of all systems breaking one by more than `tolerance`.
+    tolerance : float
+        TOLERANCE [m].
+    worst_violation : float
+        The largest violation over all systems and times [m, or N m for the torque]; 0
+        when nothing is constrained.
+    worst_parameters : dict[str, float]
+        Parameter path -> physical value of the system with the worst violation ({} for a
+        deterministic problem).
+    torque_violation : float
+        Largest excess of the plan's torque over its limits [N m] (<= 0: within).
+    terminal_error_mean, terminal_error_std : ndarray (2,)
+        Mean and std (ddof 1; zeros for fewer than two) of e = tip_ref - tip(t_f) [m] over
+        the random systems.
+    terminal_error_max_norm, terminal_error_p95_norm : float
+        Largest |e| over all systems and 95th percentile of |e| over the random ones [m].
+    constraints_mode : str
+        The design's `constraints.mode` ("none" for a deterministic problem).
+    coverage : float
+        `constraints.coverage`, the probability the central box holds.
+    unbounded_inputs : int
+        k, the uncertain inputs with an unbounded support.
+    random_systems_outside : int
+        Random systems outside the coverage box.
+    share_random_outside, expected_share_random_outside : float
+        Their share (0 if no random system), and its expectation 1 - P(box).
+    share_violating_random_inside, share_violating_random_outside : float
+        Share breaking a constraint among the random systems inside / outside the box (NaN
+        when none is there).
+
+    `as_section()` is the flat dict stored in a result file's `certify` group (the field
+    names, in this order, as keys): what `motionuq show` reads back.
+    """
+
+    systems: int
+    random_systems: int
+    support_grid_systems: int
+    seed: int
+    fine_grid_points: int
+    share_violating: float
+    share_violating_random: float
+    share_violating_beyond_tolerance: float
+    tolerance: float
+    worst_violation: float
+    worst_parameters: dict[str, float]
+    torque_violation: float
+    terminal_error_mean: NDArray
+    terminal_error_std: NDArray
+    terminal_error_max_norm: float
+    terminal_error_p95_norm: float
+    constraints_mode: str
+    coverage: float
+    unbounded_inputs: int
+    random_systems_outside: int
+    share_random_outside: float
+    expected_share_random_outside: float
+    share_violating_random_inside: float
+    share_violating_random_outside: float
+
+    def as_section(self) -> dict:
+        """The result as a result file's `certify` group: field name -> value, in order."""
+        section = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+        section["worst_parameters"] = dict(self.worst_parameters)
+        return section
+
+
+@dataclass(frozen=True, eq=False)
+class CertifyChunk:
+    """One chunk of systems to check (a picklable task): the plan's control points
+    (n_ctrl, n) [N m], the physical parameters theta (m, n_p) and the check grid (n_f,) [s]."""
+
+    built: Built
+    control_points: NDArray
+    theta: NDArray
+    fine: NDArray
 
 
 def torque_rounding(low: NDArray, high: NDArray) -> float:
@@ -51,8 +147,8 @@ def torque_rounding(low: NDArray, high: NDArray) -> float:
 
 def support_grid(built: Built) -> NDArray:
     """Physical parameter samples (m, n_p): an even grid over the support (corners included)."""
-    joint = joint_distribution(built.problem)
-    low, high = joint.standard_box(built.problem.constraints.coverage)
+    joint = built.joint
+    low, high = joint.standard_box(built.constraints.coverage)
     n_p = joint.n_p
     per_dim = max(2, round(SUPPORT_GRID_TOTAL ** (1.0 / n_p)))
     axes = [np.linspace(lo, hi, per_dim) for lo, hi in zip(low, high, strict=True)]
@@ -63,10 +159,10 @@ def support_grid(built: Built) -> NDArray:
 def outside_coverage(built: Built, theta: NDArray) -> NDArray:
     """Mask (n_s,) of the physical samples theta (n_s, n_p) outside the central coverage box
     (only unbounded inputs can be outside; all False for a deterministic problem)."""
-    if not built.problem.is_uncertain or theta.shape[1] == 0:
+    if not built.is_uncertain or theta.shape[1] == 0:
         return np.zeros(len(theta), dtype=bool)
-    joint = joint_distribution(built.problem)
-    low, high = joint.standard_box(built.problem.constraints.coverage)
+    joint = built.joint
+    low, high = joint.standard_box(built.constraints.coverage)
     xi = joint.to_standard(theta)
     unbounded = np.array([not d.is_bounded for d in joint.marginals])
     out = (xi < low) | (xi > high)
@@ -75,18 +171,18 @@ def outside_coverage(built: Built, theta: NDArray) -> NDArray:
 
 def unbounded_inputs(built: Built) -> int:
     """Number of uncertain inputs with an unbounded (or half-bounded) support."""
-    if not built.problem.is_uncertain:
+    if not built.is_uncertain:
         return 0
-    return sum(not d.is_bounded for d in joint_distribution(built.problem).marginals)
+    return sum(not d.is_bounded for d in built.joint.marginals)
 
 
 def expected_share_outside(built: Built) -> float:
     """Probability [-] that a random system falls outside the central coverage box:
     1 - prod over unbounded inputs of P(box side) (= 1 - coverage if any is unbounded)."""
-    if not built.problem.is_uncertain:
+    if not built.is_uncertain:
         return 0.0
-    joint = joint_distribution(built.problem)
-    low, high = joint.standard_box(built.problem.constraints.coverage)
+    joint = built.joint
+    low, high = joint.standard_box(built.constraints.coverage)
     inside = 1.0
     for d, lo, hi in zip(joint.marginals, low, high, strict=True):
         if not d.is_bounded:
@@ -99,12 +195,12 @@ def _share(mask: NDArray) -> float:
     return float(np.mean(mask)) if mask.size else float("nan")
 
 
-def _check_chunk(task: tuple) -> tuple[NDArray, NDArray]:
+def _check_chunk(task: CertifyChunk) -> tuple[NDArray, NDArray]:
     """Largest constraint violation [m] (m,) (-inf: no geometric constraint) and terminal
-    tip (m, 2) [m] of the systems theta (m, n_p) of one chunk (a picklable task)."""
-    built, control_points, theta, fine = task
-    env = built.environment
-    motion = true_trajectories(built, control_points, theta, fine)
+    tip (m, 2) [m] of the m systems of one chunk."""
+    theta = task.theta
+    env = task.built.environment
+    motion = true_trajectories(task.built, task.control_points, theta, task.fine)
     clearances = env.clearances(Dual(motion.points))
     violations = []
     if env.has_wall:
@@ -125,13 +221,13 @@ def certify(
     n_samples: int = 2000,
     seed: int = 0,
     runner: Runner | None = None,
-) -> dict:
-    """Certification summary (see the module docstring) as a flat dict of numbers; the
-    chunks of CHUNK systems run on `runner`'s workers (default: in this process)."""
+) -> CertifyResult:
+    """Certify the plan `control_points` (n_ctrl, n) [N m] on n_samples random systems
+    (drawn with `seed`) and the support grid (see the module docstring); the chunks of
+    CHUNK systems run on `runner`'s workers (default: in this process)."""
     control_points = np.asarray(control_points, dtype=float)
-    problem = built.problem
-    fine = np.linspace(0.0, problem.task.duration, FINE_FACTOR * (problem.task.time_points - 1) + 1)
-    if problem.is_uncertain:
+    fine = np.linspace(0.0, built.duration, FINE_FACTOR * (len(built.grid) - 1) + 1)
+    if built.is_uncertain:
         rng = np.random.default_rng(seed)
         random_theta = sample_parameters(built, n_samples, rng)
         grid_theta = support_grid(built)
@@ -143,17 +239,17 @@ def certify(
     # Chunks are cut before dispatch, of a fixed size, and put back in order: the numbers
     # do not depend on the number of workers or the backend.
     chunks = [theta[start : start + CHUNK] for start in range(0, len(theta), CHUNK)]
-    tasks = [(built, control_points, chunk, fine) for chunk in chunks]
+    tasks = [CertifyChunk(built, control_points, chunk, fine) for chunk in chunks]
     parts = (runner or Runner(1)).map(_check_chunk, tasks)
     worst = np.concatenate([part[0] for part in parts])
     tip_final = np.concatenate([part[1] for part in parts])
     spline = built.spline.spline(control_points)
     torque = spline(fine)
-    low, high = torque_bounds(problem)
+    low, high = built.torque_limits
     torque_violation = float(np.max(np.maximum(torque - high, low - torque)))
     if torque_violation > torque_rounding(low, high):
         worst = np.maximum(worst, torque_violation)
-    tip_target = built.model.tip_at(np.array(problem.task.qf, dtype=float))
+    tip_target = built.model.tip_at(built.q_target)
     error = tip_target - tip_final
     error_norm = np.sqrt(np.sum(error**2, axis=1))
     n_random = len(random_theta)
@@ -161,32 +257,32 @@ def certify(
     broken_tol = worst > TOLERANCE
     index = int(np.argmax(worst))
     worst_theta = theta[index] if theta.shape[1] else np.empty(0)
-    paths = problem.uncertainty.paths if problem.is_uncertain else ()
+    paths = built.paths
     outside = outside_coverage(built, random_theta)
     broken_random = broken[:n_random]
-    return {
-        "systems": len(theta),
-        "random_systems": int(n_random),
-        "support_grid_systems": len(grid_theta),
-        "seed": int(seed),
-        "fine_grid_points": len(fine),
-        "share_violating": float(np.mean(broken)),
-        "share_violating_random": float(np.mean(broken[:n_random])) if n_random else 0.0,
-        "share_violating_beyond_tolerance": float(np.mean(broken_tol)),
-        "tolerance": TOLERANCE,
-        "worst_violation": float(np.max(worst)) if np.isfinite(np.max(worst)) else 0.0,
-        "worst_parameters": {p: float(v) for p, v in zip(paths, worst_theta, strict=True)},
-        "torque_violation": torque_violation,
-        "terminal_error_mean": error[:n_random].mean(axis=0) if n_random else error.mean(0),
-        "terminal_error_std": error[:n_random].std(axis=0, ddof=1) if n_random > 1 else np.zeros(2),
-        "terminal_error_max_norm": float(np.max(error_norm)),
-        "terminal_error_p95_norm": float(np.quantile(error_norm[:n_random], 0.95)),
-        "constraints_mode": problem.constraints.mode if problem.is_uncertain else "none",
-        "coverage": float(problem.constraints.coverage),
-        "unbounded_inputs": unbounded_inputs(built),
-        "random_systems_outside": int(np.sum(outside)),
-        "share_random_outside": _share(outside) if n_random else 0.0,
-        "expected_share_random_outside": expected_share_outside(built),
-        "share_violating_random_inside": _share(broken_random[~outside]),
-        "share_violating_random_outside": _share(broken_random[outside]),
-    }
+    return CertifyResult(
+        systems=len(theta),
+        random_systems=int(n_random),
+        support_grid_systems=len(grid_theta),
+        seed=int(seed),
+        fine_grid_points=len(fine),
+        share_violating=float(np.mean(broken)),
+        share_violating_random=float(np.mean(broken[:n_random])) if n_random else 0.0,
+        share_violating_beyond_tolerance=float(np.mean(broken_tol)),
+        tolerance=TOLERANCE,
+        worst_violation=float(np.max(worst)) if np.isfinite(np.max(worst)) else 0.0,
+        worst_parameters={p: float(v) for p, v in zip(paths, worst_theta, strict=True)},
+        torque_violation=torque_violation,
+        terminal_error_mean=error[:n_random].mean(axis=0) if n_random else error.mean(0),
+        terminal_error_std=error[:n_random].std(axis=0, ddof=1) if n_random > 1 else np.zeros(2),
+        terminal_error_max_norm=float(np.max(error_norm)),
+        terminal_error_p95_norm=float(np.quantile(error_norm[:n_random], 0.95)),
+        constraints_mode=built.constraints.mode if built.is_uncertain else "none",
+        coverage=float(built.constraints.coverage),
+        unbounded_inputs=unbounded_inputs(built),
+        random_systems_outside=int(np.sum(outside)),
+        share_random_outside=_share(outside) if n_random else 0.0,
+        expected_share_random_outside=expected_share_outside(built),
+        share_violating_random_inside=_share(broken_random[~outside]),
+        share_violating_random_outside=_share(broken_random[outside]),
+    )

@@ -13,6 +13,7 @@ normality assumed).
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -20,7 +21,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from motionuq.models.reference import reference_trajectory
-from motionuq.nlp.assemble import Built, joint_distribution
+from motionuq.nlp.assemble import Built
 from motionuq.parallel import Runner
 from motionuq.records import PlanRecord
 
@@ -45,7 +46,7 @@ class MonteCarloStatistics:
 
 def sample_parameters(built: Built, n_samples: int, rng: np.random.Generator) -> NDArray:
     """Physical parameter samples theta (n_samples, n_p) from the input distribution."""
-    joint = joint_distribution(built.problem)
+    joint = built.joint
     return joint.to_physical(joint.sample_standard(rng, n_samples))
 
 
@@ -96,13 +97,25 @@ def _finish(sums: NDArray, n: int, shift: NDArray) -> tuple[NDArray, NDArray, ND
     return mean, std, mean_se, std_se
 
 
-def _chunk_moments(task: tuple) -> tuple[NDArray, NDArray]:
-    """Shifted power sums of q and tip over one chunk of samples (a picklable task)."""
-    built, control_points, theta, grid, q_shift, tip_shift = task
-    motion = true_trajectories(built, control_points, theta, grid)
-    states = motion.states
-    n = built.model.n_joints
-    return _moments(states[..., :n], q_shift), _moments(motion.tip, tip_shift)
+@dataclass(frozen=True, eq=False)
+class MomentsChunk:
+    """One chunk of samples (a picklable task): the plan's control points (n_ctrl, n)
+    [N m], the physical parameters theta (m, n_p), the grid (n_t,) [s] and the shifts of
+    the power sums, q_shift (n_t, n) and tip_shift (n_t, 2) (the first chunk's means)."""
+
+    built: Built
+    control_points: NDArray
+    theta: NDArray
+    grid: NDArray
+    q_shift: NDArray
+    tip_shift: NDArray
+
+
+def _chunk_moments(task: MomentsChunk) -> tuple[NDArray, NDArray]:
+    """Shifted power sums of q and tip over one chunk of samples."""
+    motion = true_trajectories(task.built, task.control_points, task.theta, task.grid)
+    n = task.built.model.n_joints
+    return _moments(motion.states[..., :n], task.q_shift), _moments(motion.tip, task.tip_shift)
 
 
 def monte_carlo(
@@ -135,7 +148,7 @@ def monte_carlo(
     if progress is not None:
         progress(done, n_samples)
     runner = runner or Runner(1)
-    tasks = [(built, control_points, c, grid, q_shift, tip_shift) for c in chunks[1:]]
+    tasks = [MomentsChunk(built, control_points, c, grid, q_shift, tip_shift) for c in chunks[1:]]
     for (q_part, tip_part), c in zip(runner.imap(_chunk_moments, tasks), chunks[1:], strict=True):
         q_sums += q_part
         tip_sums += tip_part
@@ -158,7 +171,39 @@ def monte_carlo(
     )
 
 
-def compare(record: PlanRecord, mc: MonteCarloStatistics) -> dict:
+@dataclass(frozen=True)
+class MonteCarloComparison:
+    """The plan's gPC tip statistics against a Monte Carlo of the true dynamics, as the
+    largest values over the grid times and both tip coordinates. In field order:
+
+    n_samples, seed : int
+        Monte Carlo samples and the seed of their draw.
+    tip_mean_max_error, tip_std_max_error : float
+        max |gPC - MC| of the tip's mean and std [m].
+    tip_mean_max_se, tip_std_max_se : float
+        Largest MC standard error of the tip's mean and std [m].
+    tip_mean_max_error_in_se, tip_std_max_error_in_se : float
+        max |gPC - MC| / SE [-], taken where SE > 0 (0 if nowhere).
+
+    `as_section()` is the flat dict stored in a result file's `monte_carlo` group (the
+    field names, in this order, as keys).
+    """
+
+    n_samples: int
+    seed: int
+    tip_mean_max_error: float
+    tip_std_max_error: float
+    tip_mean_max_se: float
+    tip_std_max_se: float
+    tip_mean_max_error_in_se: float
+    tip_std_max_error_in_se: float
+
+    def as_section(self) -> dict:
+        """The comparison as a result file's `monte_carlo` group: field name -> value."""
+        return {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+
+
+def compare(record: PlanRecord, mc: MonteCarloStatistics) -> MonteCarloComparison:
     """Largest gPC-vs-MC errors of the tip's mean and std, and in units of the MC standard
     error (|gPC - MC| / SE, taken where SE > 0)."""
 
@@ -168,13 +213,13 @@ def compare(record: PlanRecord, mc: MonteCarloStatistics) -> dict:
 
     mean_error = np.abs(record.tip_mean - mc.tip_mean)
     std_error = np.abs(record.tip_std - mc.tip_std)
-    return {
-        "n_samples": mc.n_samples,
-        "seed": mc.seed,
-        "tip_mean_max_error": float(np.max(mean_error)),
-        "tip_std_max_error": float(np.max(std_error)),
-        "tip_mean_max_se": float(np.max(mc.tip_mean_se)),
-        "tip_std_max_se": float(np.max(mc.tip_std_se)),
-        "tip_mean_max_error_in_se": ratio(mean_error, mc.tip_mean_se),
-        "tip_std_max_error_in_se": ratio(std_error, mc.tip_std_se),
-    }
+    return MonteCarloComparison(
+        n_samples=mc.n_samples,
+        seed=mc.seed,
+        tip_mean_max_error=float(np.max(mean_error)),
+        tip_std_max_error=float(np.max(std_error)),
+        tip_mean_max_se=float(np.max(mc.tip_mean_se)),
+        tip_std_max_se=float(np.max(mc.tip_std_se)),
+        tip_mean_max_error_in_se=ratio(mean_error, mc.tip_mean_se),
+        tip_std_max_error_in_se=ratio(std_error, mc.tip_std_se),
+    )

@@ -17,13 +17,14 @@ import os
 import platform
 import sys
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from motionuq import __version__
-from motionuq.checks.certify import certify
-from motionuq.checks.montecarlo import compare, monte_carlo
+from motionuq.checks.certify import CertifyResult, certify
+from motionuq.checks.montecarlo import MonteCarloComparison, compare, monte_carlo
 from motionuq.commands.pareto import sweep
 from motionuq.commands.workflows import pareto_arrays, pareto_figure, solve
 from motionuq.nlp.assemble import build, planning_problem
@@ -32,7 +33,7 @@ from motionuq.output.atomic import write_text
 from motionuq.output.report import number
 from motionuq.parallel import Runner
 from motionuq.planning.pareto import nondominated
-from motionuq.records import ParetoRecord
+from motionuq.records import ParetoRecord, PlanRecord
 from motionuq.spec import load_problem
 
 CONFIGS = Path(__file__).resolve().parent.parent / "configs" / "paper"
@@ -109,7 +110,7 @@ def run(out_dir: Path, workers: int = 2, setup_seconds: float | None = None) -> 
     _say("solving uncertain-effort with worst-case constraints ...")
     output = solve(CONFIGS / "uncertain-effort.yaml", out_dir, WORST_CASE_OVERRIDES)
     records[WORST_CASE] = output.record
-    checks = {}
+    checks: dict[str, Checks] = {}
     for design in (*DESIGNS, WORST_CASE):
         overrides = WORST_CASE_OVERRIDES if design == WORST_CASE else ()
         file = CONFIGS / ("uncertain-effort.yaml" if design == WORST_CASE else f"{design}.yaml")
@@ -117,21 +118,19 @@ def run(out_dir: Path, workers: int = 2, setup_seconds: float | None = None) -> 
         built = build(problem)
         record = records[design]
         path = out_dir / f"{problem.name}.h5"
-        sections = {}
+        comparison = None
         if problem.is_uncertain and design != WORST_CASE:
             _say(f"Monte Carlo check of {design} ({MONTE_CARLO_SAMPLES} samples) ...")
             with Runner(workers) as runner:
                 mc = monte_carlo(
                     built, record.control_points, MONTE_CARLO_SAMPLES, seed=1, runner=runner
                 )
-            sections["monte_carlo"] = compare(record, mc)
+            comparison = compare(record, mc)
         _say(f"certifying {design} ...")
         with Runner(workers) as runner:
-            sections["certify"] = certify(
-                built, record.control_points, CERTIFY_SAMPLES, seed=2, runner=runner
-            )
-        hdf5.update_sections(path, sections)
-        checks[design] = sections
+            result = certify(built, record.control_points, CERTIFY_SAMPLES, seed=2, runner=runner)
+        checks[design] = Checks(result, comparison)
+        hdf5.update_sections(path, checks[design].sections())
     _say(f"Pareto sweep ({SWEEP_POINTS} points, {workers} workers) ...")
     sweep_started = time.perf_counter()
     problem = load_problem(CONFIGS / "uncertain-effort.yaml")
@@ -153,6 +152,23 @@ def run(out_dir: Path, workers: int = 2, setup_seconds: float | None = None) -> 
         f"(compute {compute_seconds:.0f} s)"
     )
     return summary
+
+
+@dataclass(frozen=True)
+class Checks:
+    """The true-dynamics checks of one design: its certification and, for the uncertain
+    paper designs, the gPC-vs-Monte Carlo comparison (None otherwise)."""
+
+    certify: CertifyResult
+    monte_carlo: MonteCarloComparison | None = None
+
+    def sections(self) -> dict[str, dict]:
+        """The result file's `monte_carlo` (if any) and `certify` groups."""
+        sections = {}
+        if self.monte_carlo is not None:
+            sections["monte_carlo"] = self.monte_carlo.as_section()
+        sections["certify"] = self.certify.as_section()
+        return sections
 
 
 def _pareto_figure(pareto: ParetoRecord, path: Path) -> Path:
@@ -182,8 +198,8 @@ def _f(x: float, digits: int = 4) -> str:
 
 
 def summary_markdown(
-    records,
-    checks,
+    records: dict[str, PlanRecord],
+    checks: dict[str, Checks],
     pareto,
     evaluation,
     sweep_seconds,
@@ -267,10 +283,10 @@ def summary_markdown(
         "|---|---:|---:|---:|---:|",
     ]
     for design in DESIGNS[1:]:
-        mc = checks[design]["monte_carlo"]
+        mc = checks[design].monte_carlo
         lines.append(
-            f"| {design} | {_f(mc['tip_mean_max_error'], 3)} | {_f(mc['tip_mean_max_error_in_se'], 3)} | "
-            f"{_f(mc['tip_std_max_error'], 3)} | {_f(mc['tip_std_max_error_in_se'], 3)} |"
+            f"| {design} | {_f(mc.tip_mean_max_error, 3)} | {_f(mc.tip_mean_max_error_in_se, 3)} | "
+            f"{_f(mc.tip_std_max_error, 3)} | {_f(mc.tip_std_max_error_in_se, 3)} |"
         )
     lines += [
         "",
@@ -291,14 +307,11 @@ def summary_markdown(
         "|---|---:|---:|---:|---:|---:|",
     ]
     for design in (*DESIGNS, WORST_CASE):
-        c = checks[design]["certify"]
-        worst = c.get("worst_parameters") or {}
-        payload = (
-            worst.get("payload_mass", float("nan")) if isinstance(worst, dict) else float("nan")
-        )
+        c = checks[design].certify
+        payload = c.worst_parameters.get("payload_mass", float("nan"))
         lines.append(
-            f"| {design} | {c['systems']} | {_f(c['share_violating'], 3)} | "
-            f"{_f(c['share_violating_beyond_tolerance'], 3)} | {_f(c['worst_violation'], 3)} | "
+            f"| {design} | {c.systems} | {_f(c.share_violating, 3)} | "
+            f"{_f(c.share_violating_beyond_tolerance, 3)} | {_f(c.worst_violation, 3)} | "
             f"{_f(payload, 3) if np.isfinite(payload) else '-'} |"
         )
     arrays = pareto_arrays(pareto)

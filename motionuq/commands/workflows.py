@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from motionuq.checks.certify import certify
+from motionuq.checks.certify import CertifyResult, certify
 from motionuq.checks.montecarlo import compare, monte_carlo
 from motionuq.errors import ResultFileError, SpecError
 from motionuq.nlp.assemble import Built, build, initial_plan
@@ -98,7 +98,7 @@ def simulate(
                 progress=progress,
                 runner=runner,
             )
-        record.sections["monte_carlo"] = compare(record, mc)
+        record.sections["monte_carlo"] = compare(record, mc).as_section()
     out_dir.mkdir(parents=True, exist_ok=True)
     path = hdf5.write_plan(out_dir / f"{problem.name}-simulation.h5", record)
     written = _write_figures(record, out_dir, f"{problem.name}-simulation") if figures else []
@@ -143,9 +143,10 @@ def certify_result(
     workers: int = 1,
     backend: str = "loky",
     scheduler: str | None = None,
-) -> dict:
+) -> CertifyResult:
     """Certify a solved plan on the true dynamics (chunks of systems on `workers` of
-    `backend`: the same numbers for any choice) and store the result in the file."""
+    `backend`: the same numbers for any choice) and store it in the file's `certify`
+    section."""
     record = hdf5.read_plan(result_path)
     try:
         problem = load_problem_text(record.problem_yaml, source=f"{result_path}:problem_yaml")
@@ -160,7 +161,7 @@ def certify_result(
             seed=problem.numerics.seed if seed is None else seed,
             runner=runner,
         )
-    hdf5.update_sections(result_path, {"certify": result})
+    hdf5.update_sections(result_path, {"certify": result.as_section()})
     return result
 
 

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import json
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -194,7 +194,8 @@ def tip_table(record: PlanRecord, n_rows: int = 6) -> str:
     return table(rows, ["t [s]", "tip x mean [m]", "x std [m]", "tip y mean [m]", "y std [m]"])
 
 
-def monte_carlo_table(comparison: dict) -> str:
+def monte_carlo_table(comparison: Mapping[str, Any]) -> str:
+    """A `monte_carlo` section: `MonteCarloComparison.as_section()` or as read from a file."""
     rows = [
         ("samples (seed)", f"{comparison['n_samples']} ({comparison['seed']})"),
         ("tip mean: max |gPC - MC| [m]", comparison["tip_mean_max_error"]),
@@ -207,7 +208,9 @@ def monte_carlo_table(comparison: dict) -> str:
     return table(rows)
 
 
-def certify_table(result: dict) -> str:
+def certify_table(result: Mapping[str, Any]) -> str:
+    """A `certify` section: `CertifyResult.as_section()` or as read from a file (an older
+    file may lack the coverage keys: see `coverage_rows`)."""
     rows = [
         (
             "systems (random + support grid)",
@@ -239,7 +242,7 @@ def _share_text(value: object, empty: str) -> str:
     return _cell(value)
 
 
-def coverage_rows(result: dict) -> list[tuple[str, str]]:
+def coverage_rows(result: Mapping[str, Any]) -> list[tuple[str, str]]:
     """Rows on the random systems inside / outside the worst case's coverage box (a
     certify summary without those keys, from an older motionuq, says so in one row)."""
     rows = []
