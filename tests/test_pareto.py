@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from tests_support import SMALL
 
 from motionuq.commands.pareto import sweep
 from motionuq.output import hdf5
@@ -18,9 +19,6 @@ from motionuq.planning.pareto import chains, nondominated, sweep_weights
 from motionuq.spec import load_problem
 
 PAPER = Path(__file__).resolve().parent.parent / "configs" / "paper" / "uncertain-effort.yaml"
-# A smaller version of the paper problem so that a sweep takes seconds: fewer grid points,
-# control points and a lower order change the numbers, not the machinery under test.
-SMALL = ("uncertainty.order=2", "task.time_points=41", "controls.control_points=8")
 
 
 def small_problem():

@@ -9,8 +9,17 @@ from motionuq.spec import Problem, load_problem
 ROOT = Path(__file__).resolve().parent.parent
 PAPER = ROOT / "configs" / "paper" / "uncertain-effort.yaml"
 # A smaller version of the paper problem so that a sweep takes seconds: fewer grid points,
-# control points and a lower order change the numbers, not the machinery under test.
-SMALL = ("uncertainty.order=2", "task.time_points=41", "controls.control_points=8")
+# control points and a lower order change the numbers, not the machinery under test. Its
+# order-2 surrogate has a pooled LOO error of about 0.21, above the default
+# uncertainty.max_loo_error (0.1), which would make every solve `inaccurate`: the
+# threshold is raised for these machinery tests (tests/test_status_guarantees.py holds
+# the default's verdict).
+SMALL = (
+    "uncertainty.order=2",
+    "task.time_points=41",
+    "controls.control_points=8",
+    "uncertainty.max_loo_error=0.5",
+)
 
 
 def small_paper_problem() -> Problem:
