@@ -23,6 +23,7 @@ from __future__ import annotations
 import dataclasses
 import time
 from collections.abc import Callable
+from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
@@ -59,9 +60,23 @@ def point_problem(problem: Problem) -> Problem:
     return dataclasses.replace(problem, objective=objective)
 
 
-def solve_point(task: tuple) -> PlanRecord:
-    """One scalarised solve from a warm start: task = (problem, weight, E0, V0, x0)."""
-    problem, weight, effort_scale, variance_scale, x0 = task
+@dataclass(frozen=True, eq=False)
+class PointTask:
+    """One point's solve (a picklable task): the sweep's problem, the weight w on effort,
+    the normalisations E0 [N^2 m^2] and V0 [m^2] of effort and terminal variance, and
+    the warm start x0 (n_ctrl, n) [N m]."""
+
+    problem: Problem
+    weight: float
+    effort_scale: float
+    variance_scale: float
+    x0: NDArray
+
+
+def solve_point(task: PointTask) -> PlanRecord:
+    """One scalarised solve from the warm start `task.x0`."""
+    problem, weight = task.problem, task.weight
+    effort_scale, variance_scale, x0 = task.effort_scale, task.variance_scale, task.x0
     built = build(problem)
     weights = {
         "effort": weight / effort_scale,
@@ -111,7 +126,7 @@ def _anchor_variance(problem: Problem, effort_anchor: ParetoPoint) -> PlanRecord
     x = effort_anchor.plan.control_points
     record = None
     for weight in ANCHOR_CONTINUATION:
-        record = solve_point((problem, weight, effort0, variance_scale, x))
+        record = solve_point(PointTask(problem, weight, effort0, variance_scale, x))
         if record.status == "converged":
             x = record.control_points
     return record
@@ -148,7 +163,7 @@ def run_sweep(
     up, down = chains(n_points)
     lanes = [(up, 0), (down, last)]
 
-    def next_tasks() -> tuple[list[tuple], list[int]]:
+    def next_tasks() -> tuple[list[PointTask], list[int]]:
         """The next unsolved point of each chain, warm-started from its solved neighbour."""
         tasks, targets = [], []
         for chain, anchor in lanes:
@@ -156,7 +171,7 @@ def run_sweep(
             for index in chain:
                 if index not in done:
                     x0 = done[previous].plan.control_points
-                    tasks.append((problem, float(weights[index]), effort0, variance0, x0))
+                    tasks.append(PointTask(problem, float(weights[index]), effort0, variance0, x0))
                     targets.append(index)
                     break
                 previous = index

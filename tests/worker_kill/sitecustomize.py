@@ -67,7 +67,7 @@ def _install(spec: str) -> None:
         from motionuq.planning import pareto
 
         pareto.solve_point = _wrap(
-            pareto.solve_point, lambda task: abs(float(task[1]) - float(value)) < 1e-12
+            pareto.solve_point, lambda task: abs(float(task.weight) - float(value)) < 1e-12
         )
     else:
         raise ValueError(f"MOTIONUQ_TEST_KILL: unknown kind {kind!r} (problem:NAME, weight:W)")
