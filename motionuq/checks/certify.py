@@ -30,6 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from motionuq.checks.binomial import clopper_pearson
 from motionuq.checks.montecarlo import sample_parameters, true_trajectories
 from motionuq.dual import Dual
 from motionuq.nlp.assemble import Built
@@ -87,6 +88,13 @@ class CertifyResult:
     share_violating_random_inside, share_violating_random_outside : float
         Share breaking a constraint among the random systems inside / outside the box (NaN
         when none is there).
+    share_violating_random_low, share_violating_random_high : float
+        The 95 % Clopper-Pearson interval of the share of random systems breaking a
+        constraint (`motionuq.checks.binomial`).
+    probability, probability_holds : float, bool
+        Chance mode: `constraints.probability` p, and whether the interval's upper end is at
+        most 1 - p (the true share of systems keeping every constraint is at least p with
+        95 % confidence). NaN and False in the other modes.
 
     `as_section()` is the flat dict stored in a result file's `certify` group (the field
     names, in this order, as keys): what `motionuq show` reads back.
@@ -116,6 +124,10 @@ class CertifyResult:
     expected_share_random_outside: float
     share_violating_random_inside: float
     share_violating_random_outside: float
+    share_violating_random_low: float = float("nan")
+    share_violating_random_high: float = float("nan")
+    probability: float = float("nan")
+    probability_holds: bool = False
 
     def as_section(self) -> dict:
         """The result as a result file's `certify` group: field name -> value, in order."""
@@ -260,6 +272,9 @@ def certify(
     paths = built.paths
     outside = outside_coverage(built, random_theta)
     broken_random = broken[:n_random]
+    interval = clopper_pearson(int(np.sum(broken_random)), n_random) if n_random else (0.0, 1.0)
+    chance = built.is_uncertain and built.constraints.mode == "chance"
+    probability = float(built.constraints.probability) if chance else float("nan")
     return CertifyResult(
         systems=len(theta),
         random_systems=int(n_random),
@@ -285,4 +300,8 @@ def certify(
         expected_share_random_outside=expected_share_outside(built),
         share_violating_random_inside=_share(broken_random[~outside]),
         share_violating_random_outside=_share(broken_random[outside]),
+        share_violating_random_low=interval[0],
+        share_violating_random_high=interval[1],
+        probability=probability,
+        probability_holds=bool(chance and interval[1] <= 1.0 - probability),
     )

@@ -232,6 +232,13 @@ def certify_table(result: Mapping[str, Any]) -> str:
         ("terminal tip error std [m]", np.asarray(result["terminal_error_std"])),
         ("terminal tip error max |e| [m]", result["terminal_error_max_norm"]),
     ]
+    if "share_violating_random_high" in result:  # older files lack the interval
+        low, high = result["share_violating_random_low"], result["share_violating_random_high"]
+        rows.append(("random share breaking, 95 % CI", f"[{number(low)}, {number(high)}]"))
+    probability = result.get("probability")
+    if probability is not None and math.isfinite(float(probability)):
+        holds = "holds" if result.get("probability_holds") else "not shown"
+        rows.append((f"probability >= {float(probability):g}", holds))
     return table(rows + coverage_rows(result))
 
 
