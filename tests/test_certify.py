@@ -169,11 +169,33 @@ def test_two_normal_inputs_share_the_coverage(control_points):
     _assert_split_adds_up(result)
 
 
+class _CountingRunner(Runner):
+    """A one-process runner that counts its maps and whether it was closed."""
+
+    def __init__(self) -> None:
+        super().__init__(1)
+        self.maps, self.closed = 0, False
+
+    def map(self, function, items):
+        self.maps += 1
+        return super().map(function, items)
+
+    def close(self) -> None:
+        self.closed = True
+        super().close()
+
+
 def test_stored_read_back_and_old_files_still_shown(control_points, tmp_path):
     problem = load_problem(PAPER, overrides=(*SMALL, NORMAL_PAYLOAD, COVERAGE))
     path = workflows.solve(None, tmp_path, figures=False, problem=problem).result_path
     result = workflows.certify_result(path, samples=200, seed=3)
     section = hdf5.read_plan(path).sections["certify"]
+    # A runner passed in is the one used, and it is left open (the caller owns it).
+    runner = _CountingRunner()
+    again = workflows.certify_result(path, samples=200, seed=3, runner=runner)
+    assert runner.maps == 1 and not runner.closed
+    for key, value in result.as_section().items():
+        np.testing.assert_equal(getattr(again, key), value, err_msg=key)
     for key in NEW_KEYS:
         assert key in section, key
         np.testing.assert_equal(section[key], getattr(result, key))

@@ -18,6 +18,7 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
+from motionuq.commands.workflows import command_runner
 from motionuq.errors import MotionUQError, ResultFileError
 from motionuq.nlp.assemble import build
 from motionuq.output import hdf5
@@ -99,8 +100,12 @@ def solve_batch(
     backend: str = "loky",
     scheduler: str | None = None,
     figures: bool = True,
+    runner: Runner | None = None,
 ) -> dict:
-    """Solve every file (see the module docstring); returns the batch summary."""
+    """Solve every file (see the module docstring); returns the batch summary. The
+    problems run on `runner` (the caller's, left open), else on a new
+    `Runner(workers, backend, scheduler)` closed at the end; `workers` and `backend` are
+    also what the summary records."""
     started = time.perf_counter()
     problems = [load_problem(f, overrides) for f in files]  # all input errors first
     names = [p.name for p in problems]
@@ -124,8 +129,8 @@ def solve_batch(
             todo.append(index)
     broken = None
     try:
-        with Runner(workers, backend, scheduler) as runner:
-            results = runner.imap_unordered(_solve_safely, [problems[i] for i in todo])
+        with command_runner(runner, workers, backend, scheduler) as active:
+            results = active.imap_unordered(_solve_safely, [problems[i] for i in todo])
             for slot, (kind, value) in results:
                 index = todo[slot]
                 problem = problems[index]

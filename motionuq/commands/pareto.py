@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
+from motionuq.commands.workflows import command_runner
 from motionuq.errors import SpecError
 from motionuq.output import hdf5
 from motionuq.parallel import BrokenRunError, Runner
@@ -32,8 +33,12 @@ def sweep(
     backend: str = "loky",
     scheduler: str | None = None,
     progress: Progress | None = None,
+    runner: Runner | None = None,
 ) -> tuple[Path, ParetoRecord]:
-    """Run (or finish) the sweep of the problem; returns the sweep file and its record."""
+    """Run (or finish) the sweep of the problem; returns the sweep file and its record.
+    The two chains' points run on `runner` (the caller's, left open), else on a new
+    `Runner(min(workers, 2), backend, scheduler)` closed at the end (at most two points
+    run at a time)."""
     if not problem.is_uncertain:
         raise SpecError(
             "a Pareto sweep needs an uncertain problem (terminal variance is 0 "
@@ -65,8 +70,8 @@ def sweep(
     if progress is not None:
         progress(len(done), n_points)
     try:
-        with Runner(min(workers, 2), backend, scheduler) as runner:
-            run_sweep(problem, weights, done, save, runner)
+        with command_runner(runner, min(workers, 2), backend, scheduler) as active:
+            run_sweep(problem, weights, done, save, active)
     except BrokenRunError as error:  # a worker died (the Runner says so); bugs propagate
         raise BrokenRunError(
             f"the sweep broke off: {error}; {len(done)} of {n_points} "

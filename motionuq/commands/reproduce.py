@@ -26,7 +26,7 @@ from motionuq import __version__
 from motionuq.checks.certify import CertifyResult, certify
 from motionuq.checks.montecarlo import MonteCarloComparison, compare, monte_carlo
 from motionuq.commands.pareto import sweep
-from motionuq.commands.workflows import pareto_arrays, pareto_figure, solve
+from motionuq.commands.workflows import command_runner, pareto_arrays, pareto_figure, solve
 from motionuq.nlp.assemble import build, planning_problem
 from motionuq.output import hdf5
 from motionuq.output.atomic import write_text
@@ -93,7 +93,16 @@ def _warm_kernel() -> float:
     return time.perf_counter() - start
 
 
-def run(out_dir: Path, workers: int = 2, setup_seconds: float | None = None) -> Path:
+def run(
+    out_dir: Path,
+    workers: int = 2,
+    setup_seconds: float | None = None,
+    runner: Runner | None = None,
+) -> Path:
+    """The reproduction of the module docstring into `out_dir`; returns summary.md's path.
+    The Monte Carlo checks, the certifications and the sweep run on `runner` (the
+    caller's, left open), else the checks on a new `Runner(workers)` and the sweep on the
+    runner `commands.pareto.sweep` builds."""
     started = time.perf_counter()
     out_dir.mkdir(parents=True, exist_ok=True)
     _say("compiling the kernel (or loading it from the cache) ...")
@@ -111,32 +120,15 @@ def run(out_dir: Path, workers: int = 2, setup_seconds: float | None = None) -> 
     output = solve(CONFIGS / "uncertain-effort.yaml", out_dir, WORST_CASE_OVERRIDES)
     records[WORST_CASE] = output.record
     checks: dict[str, Checks] = {}
-    for design in (*DESIGNS, WORST_CASE):
-        overrides = WORST_CASE_OVERRIDES if design == WORST_CASE else ()
-        file = CONFIGS / ("uncertain-effort.yaml" if design == WORST_CASE else f"{design}.yaml")
-        problem = load_problem(file, overrides)
-        built = build(problem)
-        record = records[design]
-        path = out_dir / f"{problem.name}.h5"
-        comparison = None
-        if problem.is_uncertain and design != WORST_CASE:
-            _say(f"Monte Carlo check of {design} ({MONTE_CARLO_SAMPLES} samples) ...")
-            with Runner(workers) as runner:
-                mc = monte_carlo(
-                    built, record.control_points, MONTE_CARLO_SAMPLES, seed=1, runner=runner
-                )
-            comparison = compare(record, mc)
-        _say(f"certifying {design} ...")
-        with Runner(workers) as runner:
-            result = certify(built, record.control_points, CERTIFY_SAMPLES, seed=2, runner=runner)
-        checks[design] = Checks(result, comparison)
-        hdf5.update_sections(path, checks[design].sections())
+    with command_runner(runner, workers) as active:
+        for design in (*DESIGNS, WORST_CASE):
+            checks[design] = _check(design, records[design], out_dir, active)
     _say(f"Pareto sweep ({SWEEP_POINTS} points, {workers} workers) ...")
     sweep_started = time.perf_counter()
     problem = load_problem(CONFIGS / "uncertain-effort.yaml")
     # A reproduction recomputes everything: an earlier sweep file would be resumed.
     (out_dir / f"{problem.name}-pareto.h5").unlink(missing_ok=True)
-    sweep_path, pareto = sweep(problem, out_dir, SWEEP_POINTS, workers=workers)
+    sweep_path, pareto = sweep(problem, out_dir, SWEEP_POINTS, workers=workers, runner=runner)
     sweep_seconds = time.perf_counter() - sweep_started
     pareto_figure = _pareto_figure(pareto, out_dir / f"{problem.name}-pareto.png")
     _say("timing one function evaluation ...")
@@ -169,6 +161,25 @@ class Checks:
             sections["monte_carlo"] = self.monte_carlo.as_section()
         sections["certify"] = self.certify.as_section()
         return sections
+
+
+def _check(design: str, record: PlanRecord, out_dir: Path, runner: Runner) -> Checks:
+    """Monte Carlo (uncertain paper designs) and certification of one design on the true
+    dynamics, stored into its result file."""
+    overrides = WORST_CASE_OVERRIDES if design == WORST_CASE else ()
+    file = CONFIGS / ("uncertain-effort.yaml" if design == WORST_CASE else f"{design}.yaml")
+    problem = load_problem(file, overrides)
+    built = build(problem)
+    comparison = None
+    if problem.is_uncertain and design != WORST_CASE:
+        _say(f"Monte Carlo check of {design} ({MONTE_CARLO_SAMPLES} samples) ...")
+        mc = monte_carlo(built, record.control_points, MONTE_CARLO_SAMPLES, seed=1, runner=runner)
+        comparison = compare(record, mc)
+    _say(f"certifying {design} ...")
+    result = certify(built, record.control_points, CERTIFY_SAMPLES, seed=2, runner=runner)
+    checks = Checks(result, comparison)
+    hdf5.update_sections(out_dir / f"{problem.name}.h5", checks.sections())
+    return checks
 
 
 def _pareto_figure(pareto: ParetoRecord, path: Path) -> Path:

@@ -2,11 +2,16 @@
 
 problem file -> spec -> built objects -> propagation / optimisation -> records -> storage,
 plots, report. Nothing here prints; progress goes through an optional callback.
+
+A command that runs work in parallel takes `runner`, a `motionuq.parallel.Runner` its
+caller owns (and closes); without one it builds `Runner(workers, backend, scheduler)` for
+the call and closes it after. The numbers do not depend on the runner.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
+from contextlib import AbstractContextManager, nullcontext
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -34,6 +39,15 @@ class CommandOutput:
     result_path: Path | None
     figures: list[Path] = field(default_factory=list)
     ok: bool = True
+
+
+def command_runner(
+    runner: Runner | None, workers: int = 1, backend: str = "loky", scheduler: str | None = None
+) -> AbstractContextManager[Runner]:
+    """`with command_runner(...) as active:` the caller's runner (left open), else a new
+    `Runner(workers, backend, scheduler)` that the block closes: how every command gets
+    its runner (simulate, certify_result, batch.solve_batch, pareto.sweep)."""
+    return nullcontext(runner) if runner is not None else Runner(workers, backend, scheduler)
 
 
 def _write_figures(record: PlanRecord, out_dir: Path, stem: str) -> list[Path]:
@@ -73,8 +87,11 @@ def simulate(
     workers: int = 1,
     backend: str = "loky",
     scheduler: str | None = None,
+    runner: Runner | None = None,
 ) -> CommandOutput:
-    """Propagate one plan (`plan_path`, else `controls.initial`, else the default guess)."""
+    """Propagate one plan (`plan_path`, else `controls.initial`, else the default guess);
+    with `monte_carlo_samples`, also sample the true dynamics (chunks on `runner`, see the
+    module docstring) and store the comparison in the `monte_carlo` section."""
     problem = load_problem(problem_path, overrides)
     built = build(problem)
     control_points = (
@@ -89,14 +106,14 @@ def simulate(
     )
     record = plan_record(built, control_points, "simulated", f"propagated plan: {source}")
     if monte_carlo_samples:
-        with Runner(workers, backend, scheduler) as runner:
+        with command_runner(runner, workers, backend, scheduler) as active:
             mc = monte_carlo(
                 built,
                 control_points,
                 monte_carlo_samples,
                 seed=problem.numerics.seed,
                 progress=progress,
-                runner=runner,
+                runner=active,
             )
         record.sections["monte_carlo"] = compare(record, mc).as_section()
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -143,23 +160,24 @@ def certify_result(
     workers: int = 1,
     backend: str = "loky",
     scheduler: str | None = None,
+    runner: Runner | None = None,
 ) -> CertifyResult:
-    """Certify a solved plan on the true dynamics (chunks of systems on `workers` of
-    `backend`: the same numbers for any choice) and store it in the file's `certify`
-    section."""
+    """Certify a solved plan on the true dynamics (chunks of systems on `runner`, see the
+    module docstring: the same numbers for any choice) and store the result in the file's
+    `certify` section."""
     record = hdf5.read_plan(result_path)
     try:
         problem = load_problem_text(record.problem_yaml, source=f"{result_path}:problem_yaml")
     except SpecError as error:
         raise ResultFileError(f"{result_path}: its stored problem is not valid: {error}") from None
     built = build(problem)
-    with Runner(workers, backend, scheduler) as runner:
+    with command_runner(runner, workers, backend, scheduler) as active:
         result = certify(
             built,
             record.control_points,
             samples,
             seed=problem.numerics.seed if seed is None else seed,
-            runner=runner,
+            runner=active,
         )
     hdf5.update_sections(result_path, {"certify": result.as_section()})
     return result
