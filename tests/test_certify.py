@@ -60,6 +60,10 @@ SECTION_KEYS = (
     "expected_share_random_outside",
     "share_violating_random_inside",
     "share_violating_random_outside",
+    "share_violating_random_low",
+    "share_violating_random_high",
+    "probability",
+    "probability_holds",
 )
 NEW_KEYS = (
     "coverage",

@@ -20,29 +20,17 @@ from pathlib import Path
 
 from motionuq.commands.workflows import command_runner
 from motionuq.errors import MotionUQError, ResultFileError
-from motionuq.nlp.assemble import build
 from motionuq.output import hdf5
 from motionuq.parallel import BrokenRunError, Runner
-from motionuq.planning.planner import plan
-from motionuq.planning.record import problem_hash, solved_record
+from motionuq.planning.order import solve_record
+from motionuq.planning.record import problem_hash
 from motionuq.records import PlanRecord
 from motionuq.spec import Problem, dump_problem, load_problem
 
 
 def solve_problem(problem: Problem) -> PlanRecord:
     """Solve one resolved problem and return its record (no file written)."""
-    built = build(problem)
-    outcome = plan(built)
-    result = outcome.result
-    record = solved_record(
-        built, result.control_points, result.status, result.message, dict(outcome.timing)
-    )
-    record.sections["starts"] = {f"{k:02d}": dict(s) for k, s in enumerate(outcome.starts)}
-    if outcome.tightening:
-        record.sections["tightening"] = {
-            f"{k:02d}": dict(r) for k, r in enumerate(outcome.tightening)
-        }
-        record.constraints["margin"] = outcome.margin
+    record = solve_record(problem)
     if problem.overrides:
         record.attrs["overrides"] = list(problem.overrides)
     return record

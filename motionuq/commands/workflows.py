@@ -23,8 +23,8 @@ from motionuq.errors import ResultFileError, SpecError
 from motionuq.nlp.assemble import Built, build, initial_plan
 from motionuq.output import hdf5
 from motionuq.parallel import Runner
-from motionuq.planning.planner import plan
-from motionuq.planning.record import plan_record, solved_record
+from motionuq.planning.order import solve_record
+from motionuq.planning.record import plan_record
 from motionuq.records import ParetoRecord, PlanRecord
 from motionuq.spec import Problem, load_problem, load_problem_text
 
@@ -132,25 +132,11 @@ def solve(
 ) -> CommandOutput:
     """One optimisation; writes DIR/NAME.h5 (whatever the status) and figures."""
     problem = problem or load_problem(problem_path, overrides)
-    built = build(problem)
-    outcome = plan(built, progress=progress)
-    result = outcome.result
-    timing = dict(outcome.timing)
-    timing["iterations_final"] = result.iterations
-    record = solved_record(built, result.control_points, result.status, result.message, timing)
-    record.sections["starts"] = {
-        f"{k:02d}": {key: value for key, value in start.items()}
-        for k, start in enumerate(outcome.starts)
-    }
-    if outcome.tightening:
-        record.sections["tightening"] = {
-            f"{k:02d}": dict(round_) for k, round_ in enumerate(outcome.tightening)
-        }
-        record.constraints["margin"] = outcome.margin
+    record = solve_record(problem, progress)
     out_dir.mkdir(parents=True, exist_ok=True)
     path = hdf5.write_plan(out_dir / f"{problem.name}.h5", record)
     written = _write_figures(record, out_dir, problem.name) if figures else []
-    return CommandOutput(record, path, written, ok=result.status == "converged")
+    return CommandOutput(record, path, written, ok=record.status == "converged")
 
 
 def certify_result(

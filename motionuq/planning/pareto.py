@@ -32,7 +32,7 @@ from motionuq.errors import SpecError
 from motionuq.nlp.assemble import build, planning_problem, torque_bounds
 from motionuq.parallel import Runner
 from motionuq.planning.planner import plan
-from motionuq.planning.record import plan_record
+from motionuq.planning.record import judge_accuracy, plan_record
 from motionuq.planning.slsqp import solve
 from motionuq.records import ParetoPoint, PlanRecord
 from motionuq.spec import Problem
@@ -96,12 +96,11 @@ def solve_point(task: PointTask) -> PlanRecord:
         built, result.control_points, result.status, result.message, timing, problem=nlp
     )
     record.objective["weight"] = float(weight)
-    return record
+    return judge_accuracy(record, built.max_loo_error)
 
 
 def _anchor_effort(problem: Problem) -> PlanRecord:
     """The pure-effort design, solved as `motionuq solve` does (warm start, starts)."""
-    built = build(problem)
     objective = dataclasses.replace(problem.objective, effort=1.0, terminal_variance=0.0)
     built = build(dataclasses.replace(problem, objective=objective))
     outcome = plan(built)
@@ -110,7 +109,7 @@ def _anchor_effort(problem: Problem) -> PlanRecord:
         built, result.control_points, result.status, result.message, dict(outcome.timing)
     )
     record.objective["weight"] = 1.0
-    return record
+    return judge_accuracy(record, built.max_loo_error)
 
 
 ANCHOR_CONTINUATION = (0.5, 0.2, 0.0)
