@@ -12,12 +12,12 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
+from tests_support import PAPER, SMALL
 
 from motionuq.checks.certify import certify
 from motionuq.nlp.assemble import build, planning_problem
 from motionuq.planning.order import solve_record
 from motionuq.spec import load_problem
-from tests_support import PAPER, SMALL
 
 P = 0.95
 
