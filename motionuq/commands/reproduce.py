@@ -33,14 +33,24 @@ from motionuq.output.atomic import write_text
 from motionuq.output.report import number
 from motionuq.parallel import Runner
 from motionuq.planning.pareto import nondominated
+from motionuq.planning.planner import chance_samples
 from motionuq.records import ParetoRecord, PlanRecord
 from motionuq.spec import load_problem
 
-CONFIGS = Path(__file__).resolve().parent.parent / "configs" / "paper"
+CONFIGS = Path(__file__).resolve().parents[2] / "configs" / "paper"
 DESIGNS = ("deterministic", "uncertain-effort", "terminal-variance")
 # Our addition: the uncertain effort design with worst-case instead of mean - std constraints.
 WORST_CASE = "worst-case"
 WORST_CASE_OVERRIDES = ("constraints.mode=worst-case", "name=paper-uncertain-worst-case")
+# And with a chance constraint: at least 99 % of the realisable systems keep every constraint.
+CHANCE = "chance"
+CHANCE_PROBABILITY = 0.99
+CHANCE_OVERRIDES = (
+    "constraints.mode=chance",
+    f"constraints.probability={CHANCE_PROBABILITY}",
+    "name=paper-uncertain-chance",
+)
+ADDED = {WORST_CASE: WORST_CASE_OVERRIDES, CHANCE: CHANCE_OVERRIDES}
 
 # The paper's numbers (section 6, Tables 6.1-6.2).
 PAPER_EFFORT = {"deterministic": 2770.0, "uncertain-effort": 3530.0, "terminal-variance": 5910.0}
@@ -108,20 +118,22 @@ def run(
     _say("compiling the kernel (or loading it from the cache) ...")
     kernel_seconds = _warm_kernel()
     records = {}
-    for design in DESIGNS:
-        _say(f"solving {design} ...")
-        output = solve(CONFIGS / f"{design}.yaml", out_dir)
-        records[design] = output.record
-        _say(
-            f"  {output.record.status}, effort {output.record.objective['effort']:.6g}, "
-            f"{output.record.timing['wall_seconds']:.3g} s"
-        )
-    _say("solving uncertain-effort with worst-case constraints ...")
-    output = solve(CONFIGS / "uncertain-effort.yaml", out_dir, WORST_CASE_OVERRIDES)
-    records[WORST_CASE] = output.record
     checks: dict[str, Checks] = {}
     with command_runner(runner, workers) as active:
-        for design in (*DESIGNS, WORST_CASE):
+        for design in (*DESIGNS, *ADDED):
+            if design in ADDED:
+                _say(f"solving uncertain-effort with {design} constraints ...")
+                output = solve(CONFIGS / "uncertain-effort.yaml", out_dir, ADDED[design],
+                               runner=active)
+            else:
+                _say(f"solving {design} ...")
+                output = solve(CONFIGS / f"{design}.yaml", out_dir)
+            records[design] = output.record
+            _say(
+                f"  {output.record.status}, effort {output.record.objective['effort']:.6g}, "
+                f"{output.record.timing['wall_seconds']:.3g} s"
+            )
+        for design in (*DESIGNS, *ADDED):
             checks[design] = _check(design, records[design], out_dir, active)
     _say(f"Pareto sweep ({SWEEP_POINTS} points, {workers} workers) ...")
     sweep_started = time.perf_counter()
@@ -166,17 +178,19 @@ class Checks:
 def _check(design: str, record: PlanRecord, out_dir: Path, runner: Runner) -> Checks:
     """Monte Carlo (uncertain paper designs) and certification of one design on the true
     dynamics, stored into its result file."""
-    overrides = WORST_CASE_OVERRIDES if design == WORST_CASE else ()
-    file = CONFIGS / ("uncertain-effort.yaml" if design == WORST_CASE else f"{design}.yaml")
+    overrides = ADDED.get(design, ())
+    file = CONFIGS / ("uncertain-effort.yaml" if design in ADDED else f"{design}.yaml")
     problem = load_problem(file, overrides)
     built = build(problem)
     comparison = None
-    if problem.is_uncertain and design != WORST_CASE:
+    if problem.is_uncertain and design not in ADDED:
         _say(f"Monte Carlo check of {design} ({MONTE_CARLO_SAMPLES} samples) ...")
         mc = monte_carlo(built, record.control_points, MONTE_CARLO_SAMPLES, seed=1, runner=runner)
         comparison = compare(record, mc)
-    _say(f"certifying {design} ...")
-    result = certify(built, record.control_points, CERTIFY_SAMPLES, seed=2, runner=runner)
+    # A chance design needs enough systems to show its probability (planning.planner).
+    samples = chance_samples(CHANCE_PROBABILITY) if design == CHANCE else CERTIFY_SAMPLES
+    _say(f"certifying {design} ({samples} random systems) ...")
+    result = certify(built, record.control_points, samples, seed=2, runner=runner)
     checks = Checks(result, comparison)
     hdf5.update_sections(out_dir / f"{problem.name}.h5", checks.sections())
     return checks
@@ -309,21 +323,31 @@ def summary_markdown(
         "the realisable systems in collision: that share is the price of the shortcut",
         "(`constraints.mode: worst-case` removes it).",
         "",
-        f"The last row is the uncertain effort design solved with `constraints.mode: worst-case` "
+        f"The last rows are the uncertain effort design solved with `constraints.mode: worst-case` "
         f"(effort {_f(records[WORST_CASE].objective['effort'], 6)}, "
         f"{_f(records[WORST_CASE].objective['effort'] / effort['uncertain-effort'])} times the "
-        "mean - std design's).",
+        "mean - std design's) and with `constraints.mode: chance` at probability "
+        f"{CHANCE_PROBABILITY:g} (effort {_f(records[CHANCE].objective['effort'], 6)}, "
+        f"{_f(records[CHANCE].objective['effort'] / effort['uncertain-effort'])} times; "
+        f"certified on {chance_samples(CHANCE_PROBABILITY)} random systems, enough for the 95 % "
+        "Clopper-Pearson interval of its share to show the probability). The interval is that "
+        "of the share of random systems breaking a constraint.",
         "",
-        "| design | systems | share breaking a constraint | share by > 0.1 mm | worst violation [m] | worst payload [kg] |",
-        "|---|---:|---:|---:|---:|---:|",
+        "| design | status | systems | share breaking a constraint | 95 % interval (random) | share by > 0.1 mm | worst violation [m] | worst payload [kg] |",
+        "|---|---|---:|---:|---|---:|---:|---:|",
     ]
-    for design in (*DESIGNS, WORST_CASE):
+    for design in (*DESIGNS, *ADDED):
         c = checks[design].certify
         payload = c.worst_parameters.get("payload_mass", float("nan"))
+        interval = (
+            f"[{_f(c.share_violating_random_low, 3)}, {_f(c.share_violating_random_high, 3)}]"
+            if c.constraints_mode != "none"
+            else "-"  # one nominal system: no share to estimate
+        )
         lines.append(
-            f"| {design} | {c.systems} | {_f(c.share_violating, 3)} | "
-            f"{_f(c.share_violating_beyond_tolerance, 3)} | {_f(c.worst_violation, 3)} | "
-            f"{_f(payload, 3) if np.isfinite(payload) else '-'} |"
+            f"| {design} | {records[design].status} | {c.systems} | {_f(c.share_violating, 3)} | "
+            f"{interval} | {_f(c.share_violating_beyond_tolerance, 3)} | "
+            f"{_f(c.worst_violation, 3)} | {_f(payload, 3) if np.isfinite(payload) else '-'} |"
         )
     arrays = pareto_arrays(pareto)
     indices, weights, statuses = arrays["index"], arrays["weight"], arrays["status"]

@@ -129,10 +129,12 @@ def solve(
     figures: bool = True,
     progress: Progress | None = None,
     problem: Problem | None = None,
+    runner: Runner | None = None,
 ) -> CommandOutput:
-    """One optimisation; writes DIR/NAME.h5 (whatever the status) and figures."""
+    """One optimisation; writes DIR/NAME.h5 (whatever the status) and figures. `runner`:
+    where a worst-case or chance design's certification runs (default: this process)."""
     problem = problem or load_problem(problem_path, overrides)
-    record = solve_record(problem, progress)
+    record = solve_record(problem, progress, runner)
     out_dir.mkdir(parents=True, exist_ok=True)
     path = hdf5.write_plan(out_dir / f"{problem.name}.h5", record)
     written = _write_figures(record, out_dir, problem.name) if figures else []
@@ -184,24 +186,52 @@ def pareto_arrays(record: ParetoRecord) -> dict[str, np.ndarray]:
     }
 
 
+SWEEP_METHOD_NAMES = {"weighted": "weighted sum", "epsilon": "ε-constraint"}
+
+
+def _std_norms(record: ParetoRecord) -> np.ndarray:
+    """||terminal tip-error std|| [m] of every solved point, in index order."""
+    return np.array(
+        [np.linalg.norm(record.points[i].plan.terminal_error_std) for i in sorted(record.points)],
+        dtype=float,
+    )
+
+
 def pareto_figure(
     record: ParetoRecord,
     path: Path,
     reference_points: list[tuple[str, float, float]] | None = None,
     title: str = "Effort vs terminal tip-error std",
+    companion: ParetoRecord | None = None,
 ) -> Path:
-    """The Pareto-front figure of a sweep record (effort vs terminal tip-error std)."""
+    """The Pareto-front figure of a sweep record (effort vs terminal tip-error std).
+
+    Weighted points are labelled with their weight w, epsilon points with their bound ε
+    [m] (the anchors with their own std norm, the ε of lambda = 1 and 0). companion: the
+    other method's sweep of the same problem, drawn beside it with its own markers."""
     from motionuq.output.figures import plot_pareto
     from motionuq.planning.pareto import nondominated
 
     a = pareto_arrays(record)
+    extra: dict = {}
+    labels = a["weight"]
+    if record.method == "epsilon":
+        epsilon = np.array([record.points[i].epsilon for i in a["index"]], dtype=float)
+        labels = np.where(np.isnan(epsilon), _std_norms(record), epsilon)
+        extra["label_name"] = "ε"
+    if companion is not None:
+        other = pareto_arrays(companion)
+        extra["series_name"] = SWEEP_METHOD_NAMES.get(record.method, record.method)
+        name = SWEEP_METHOD_NAMES.get(companion.method, companion.method)
+        extra["companions"] = [(f"{name} sweep", other["effort"], _std_norms(companion))]
     plot_pareto(
         a["effort"],
         a["terminal_error_std"],
-        a["weight"],
+        labels,
         nondominated(a["effort"], a["terminal_variance"]),
         path,
         reference_points=reference_points,
         title=title,
+        **extra,
     )
     return path

@@ -31,6 +31,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from motionuq.nlp.assemble import Built, build, planning_problem
+from motionuq.parallel import Runner
 from motionuq.planning.planner import PlanOutcome, plan
 from motionuq.planning.record import max_output_loo_error, outcome_record
 from motionuq.planning.slsqp import ProgressCallback
@@ -169,6 +170,7 @@ def plan_auto_order(
     problem: Problem,
     progress: ProgressCallback | None = None,
     say: Callable[[str], None] | None = None,
+    runner: Runner | None = None,
 ) -> tuple[Built, PlanOutcome, OrderSelection]:
     """Solve at the lowest order that meets `uncertainty.tolerance` (module docstring).
 
@@ -180,7 +182,7 @@ def plan_auto_order(
     warm: NDArray | None = None
     while True:
         built = build(at_order(problem, order))
-        outcome = plan(built, progress=progress, warm_start=warm)
+        outcome = plan(built, progress=progress, warm_start=warm, runner=runner)
         result = outcome.result
         last = order >= MAX_AUTO_ORDER or not _fits(problem, order + 1)
         if result.status != "converged":
@@ -199,14 +201,16 @@ def plan_auto_order(
         order += 1
 
 
-def solve_record(problem: Problem, progress: ProgressCallback | None = None) -> PlanRecord:
+def solve_record(
+    problem: Problem, progress: ProgressCallback | None = None, runner: Runner | None = None
+) -> PlanRecord:
     """The result record of `motionuq solve`: the problem planned at its own order, or at
     the order chosen for its tolerance (`order: auto`; the `order_selection` section
     records every order tried, and a tolerance not met is `inaccurate`)."""
     if problem.uncertainty is None or not problem.uncertainty.auto_order:
         built = build(problem)
-        return outcome_record(built, plan(built, progress=progress))
-    built, outcome, selection = plan_auto_order(problem, progress)
+        return outcome_record(built, plan(built, progress=progress, runner=runner))
+    built, outcome, selection = plan_auto_order(problem, progress, runner=runner)
     record = outcome_record(built, outcome)
     record.sections["order_selection"] = selection.as_section()
     if record.status in ("converged", "inaccurate") and not selection.met:

@@ -61,6 +61,7 @@ from motionuq.nlp.assemble import (
     path_torque,
     planning_problem,
 )
+from motionuq.parallel import Runner
 from motionuq.planning.slsqp import ProgressCallback, SolveResult, best_of, solve
 
 RESCUE_STARTS = 4
@@ -173,7 +174,9 @@ def _verdict(built: Built, check: CertifyResult) -> _Verdict:
 class PlanOutcome:
     """The final solve, the deterministic warm start (if any), every start and timings [s].
 
-    margin [m]: the margin on every geometric constraint that `result` was solved with.
+    margin [m]: the margin on every geometric constraint that `result` was solved with;
+    certification: the final check of a worst-case or chance plan on the systems the
+    default `motionuq certify` draws (None in sigma mode or when it was not reached).
     """
 
     result: SolveResult
@@ -182,6 +185,7 @@ class PlanOutcome:
     tightening: list[TighteningRound] = field(default_factory=list)
     timing: dict = field(default_factory=dict)
     margin: float = 0.0
+    certification: CertifyResult | None = None
 
 
 def start_candidates(built: Built) -> list[tuple[str, NDArray]]:
@@ -287,12 +291,17 @@ def _run_starts(
 
 
 def plan(
-    built: Built, progress: ProgressCallback | None = None, warm_start: NDArray | None = None
+    built: Built,
+    progress: ProgressCallback | None = None,
+    warm_start: NDArray | None = None,
+    runner: Runner | None = None,
 ) -> PlanOutcome:
     """Solve the problem's NLP as configured (see the module docstring).
 
     warm_start: control points (n_ctrl, n) to start the uncertain problem from instead of
-    the deterministic warm start (the plan of a lower order, `motionuq.planning.order`).
+    the deterministic warm start (the plan of a lower order, `motionuq.planning.order`);
+    runner: where certify-and-tighten integrates its true-dynamics systems (default: this
+    process; the numbers do not depend on it).
     """
     solver = built.solver
     candidates = start_candidates(built)
@@ -336,13 +345,16 @@ def plan(
     all_runs += runs
     tightening: list[TighteningRound] = []
     margin = 0.0
+    certification = None
     if built.constraints.mode in ("worst-case", "chance") and final.status == "converged":
-        final, tightening, margin, runs = _tighten(built, final, progress)
+        final, tightening, margin, runs, certification = _tighten(built, final, progress, runner)
         all_runs += runs
     timing["uncertain_seconds"] = time.perf_counter() - t0
     timing["wall_seconds"] = time.perf_counter() - started
     _add_counters(timing, all_runs)
-    return PlanOutcome(final, deterministic_result, starts, tightening, timing, margin)
+    return PlanOutcome(
+        final, deterministic_result, starts, tightening, timing, margin, certification
+    )
 
 
 VARIANCE_CONTINUATION = (1.0, 0.5, 0.2)
@@ -386,13 +398,14 @@ def _variance_continuation(built: Built, x0: NDArray) -> tuple[NDArray, list[Sol
 
 
 def _tighten(
-    built: Built, result: SolveResult, progress: ProgressCallback | None
-) -> tuple[SolveResult, list[TighteningRound], float, list[SolveResult]]:
+    built: Built, result: SolveResult, progress: ProgressCallback | None, runner: Runner | None
+) -> tuple[SolveResult, list[TighteningRound], float, list[SolveResult], CertifyResult | None]:
     """Certify-and-tighten rounds for worst-case and chance constraints (module docstring).
 
-    Returns the plan, the rounds, the margin [m] the plan was solved with and every extra
-    SLSQP run. The plan's status is `not-certified` whenever certify finds it breaking
-    what its mode promises (`_verdict`).
+    Returns the plan, the rounds, the margin [m] the plan was solved with, every extra
+    SLSQP run and the final check (None when the plan did not reach it). The plan's status
+    is `not-certified` whenever certify finds it breaking what its mode promises
+    (`_verdict`).
     """
     low, high = built.torque_limits
     solver = built.solver
@@ -414,7 +427,7 @@ def _tighten(
         )
 
     for round_index in range(MAX_TIGHTENING + 1):
-        check = certify(built, result.control_points, n_check, seed=built.seed + 1)
+        check = certify(built, result.control_points, n_check, seed=built.seed + 1, runner=runner)
         verdict = _verdict(built, check)
         rounds.append(
             TighteningRound(
@@ -452,12 +465,14 @@ def _tighten(
                 )
             break
         result, margin = candidate, tightened_margin
+    certification = None
     if result.status == "converged":
         # The final check: the systems `motionuq certify` draws by default.
-        final = _verdict(built, certify(built, result.control_points, n_final, seed=built.seed))
+        certification = certify(built, result.control_points, n_final, built.seed, runner)
+        final = _verdict(built, certification)
         if final.broken:
             result = not_certified(final, "found by the final check on the default systems")
-    return result, rounds, margin, runs
+    return result, rounds, margin, runs, certification
 
 
 def _add_counters(timing: dict, results: list[SolveResult]) -> None:

@@ -103,11 +103,13 @@ def plan_record(
     # initial pose is the problem's, checked at load, and may be uncertain).
     clearance = [np.min(problem.statistic(outputs.obstacles)[1:])] if obstacle_mean.size else []
     wall_clear = [np.min(problem.statistic(outputs.wall)[1:])] if wall_mean.size else []
+    # The terminal std bound (the epsilon sweep's), when set, is the last inequality row
+    # and no geometric constraint.
+    std_bound = problem.settings.max_terminal_std
+    geometric = evaluation.inequality[:-1] if std_bound is not None else evaluation.inequality
     constraints = {
         "max_violation": max(max_violation(evaluation), torque_violation),
-        "geometric_violation": float(-np.min(evaluation.inequality))
-        if evaluation.inequality.size
-        else float("-inf"),
+        "geometric_violation": float(-np.min(geometric)) if geometric.size else float("-inf"),
         "torque_violation": torque_violation,
         "terminal_residual": terminal_residual,
         "min_obstacle_statistic": float(clearance[0]) if clearance else float("inf"),
@@ -115,6 +117,9 @@ def plan_record(
         "mode": problem.settings.mode,
         "sigma_factor": float(problem.settings.sigma_factor),
     }
+    if std_bound is not None:
+        constraints["max_terminal_std"] = float(std_bound)  # [m]
+        constraints["terminal_std_slack"] = float(evaluation.inequality[-1])  # [m], >= 0 kept
     objective = dict(evaluation.terms)
     objective["total"] = evaluation.total
     problem_yaml = dump_problem(built.problem)
@@ -303,6 +308,8 @@ def outcome_record(built: Built, outcome: PlanOutcome) -> PlanRecord:
             f"{k:02d}": round_.as_section() for k, round_ in enumerate(outcome.tightening)
         }
         record.constraints["margin"] = outcome.margin
+    if outcome.certification is not None:
+        record.sections["certify"] = outcome.certification.as_section()
     return judge_accuracy(record, built.max_loo_error)
 
 
