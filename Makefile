@@ -14,10 +14,12 @@ $(STAMP): pyproject.toml
 
 test: $(STAMP)
 	$(PY) -m ruff check motionuq tests benchmarks
+	$(VENV)/bin/lint-imports
 	OPENBLAS_NUM_THREADS=1 $(PY) -m pytest -q
 
 lint: $(STAMP)
 	$(PY) -m ruff check motionuq tests benchmarks
+	$(VENV)/bin/lint-imports
 
 fuzz: $(STAMP)
 	MOTIONUQ_FUZZ=1 $(PY) -m pytest -q tests/test_spec_property.py
