@@ -17,7 +17,7 @@ import numpy as np
 import scipy
 
 from motionuq.errors import SimulationError
-from motionuq.nlp.assemble import Built, planning_problem, torque_bounds
+from motionuq.nlp.assemble import Built, planning_problem
 from motionuq.nlp.forward import SampleOutputs
 from motionuq.nlp.program import Evaluation, PlanningProblem
 from motionuq.planning.planner import PlanOutcome
@@ -93,7 +93,7 @@ def plan_record(
             loo_error=np.zeros(state_mean.shape),
         )
     torque = problem.formulation.torque_on_grid(control_points)
-    low, high = torque_bounds(built.problem)
+    low, high = built.torque_limits
     torque_violation = float(np.max(np.maximum(torque - high, low - torque)))
     terminal_residual = (
         float(np.max(np.abs(evaluation.equality))) if evaluation.equality.size else 0.0
@@ -239,7 +239,7 @@ def failed_record(
     gpc = built.gpc
     n_b = gpc.basis.n_b if gpc is not None else 1
     problem_yaml = dump_problem(built.problem)
-    attrs = provenance(problem_yaml, built.problem.numerics.seed)
+    attrs = provenance(problem_yaml, built.seed)
     attrs["deterministic"] = gpc is None
     return PlanRecord(
         problem_yaml=problem_yaml,
