@@ -220,8 +220,10 @@ def planning_problem(
     deterministic: bool = False,
     weights: dict[str, float] | None = None,
     margin: float = 0.0,
+    max_terminal_std: float | None = None,
 ) -> PlanningProblem:
-    """The NLP (4) (deterministic) or (17) of the problem."""
+    """The NLP (4) (deterministic) or (17) of the problem; `max_terminal_std` [m] adds
+    the inequality ||terminal tip-error std|| <= max_terminal_std (the epsilon sweep)."""
     problem = built.problem
     gpc = None if deterministic else built.gpc
     c = problem.constraints
@@ -235,6 +237,7 @@ def planning_problem(
         else None,
         probability=float(c.probability),
         chance_points=chance_points(built) if gpc is not None and c.mode == "chance" else None,
+        max_terminal_std=None if max_terminal_std is None else float(max_terminal_std),
     )
     objective = problem.objective
     if weights is None:

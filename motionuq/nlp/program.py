@@ -33,7 +33,12 @@ not by the plan; it is checked when the problem is loaded):
   tail be feasible, not only its edge). Its gradient is the mean of the tail's gradients,
   each at its own worst constraint and time (Danskin), in adjoint form;
 - terminal (equalities): mean(q(t_f)) = q_f, mean(qd(t_f)) = qd_f (exact in the
-  deterministic problem, where the mean is the value).
+  deterministic problem, where the mean is the value);
+- terminal std (optional, `ConstraintSettings.max_terminal_std` = eps [m]): ONE inequality
+  eps - sqrt(terminal_variance) >= 0, the norm of the terminal tip-error std
+  ||(sigma_x, sigma_y)|| at most eps (the epsilon-constraint Pareto sweep), the last row
+  of the inequalities and without the geometric margin; gradient
+  -d(terminal_variance) / (2 sqrt(terminal_variance)), 0 where the variance is 0.
 Torque limits are bounds on the control points (see `motionuq.nlp.splines`).
 
 Objective terms, each reported alone, weighted and summed:
@@ -88,6 +93,7 @@ class ConstraintSettings:
     probability: float = 0.99  # chance mode: the share of systems that must keep every constraint
     chance_points: NDArray | None = None  # (M, n_p) standard points, chance mode
     margin: float = 0.0  # [m] subtracted from every geometric constraint (surrogate error)
+    max_terminal_std: float | None = None  # [m] eps of the row eps - ||terminal std|| >= 0
 
 
 @dataclass
@@ -361,6 +367,20 @@ class PlanningProblem:
         gradient = np.einsum("ms,smd->d", adjoint, tangents[:, worst[tail], :])
         return Dual(value, gradient[None, :])
 
+    def _terminal_std_row(self, variance: float, d_variance: NDArray | None) -> Dual:
+        """eps - sqrt(terminal_variance) (1,) [m] with its Jacobian (1, n_x) when the
+        variance's gradient d_variance (n_x,) is given (module docstring)."""
+        eps = float(self.settings.max_terminal_std)
+        std = float(np.sqrt(variance)) if variance > _TINY_VARIANCE else 0.0
+        value = np.array([eps - std])
+        if d_variance is None:
+            return Dual(value)
+        if std > 0.0:
+            gradient = -np.asarray(d_variance, dtype=float) / (2.0 * std)
+        else:
+            gradient = np.zeros(self.n_x)
+        return Dual(value, gradient[None, :])
+
     def _terminal_residual(self, final: Dual) -> Dual:
         """mean(x(t_f)) - [q_f, qd_f] (2n,) [rad, rad/s] of the per-sample final states
         (n_cp, 2n), with its Jacobian (2n, n_x) when final has tangents."""
@@ -408,11 +428,17 @@ class PlanningProblem:
         else:
             equalities = []
         inequality = np.concatenate([r.value for r in rows]) if rows else np.zeros(0)
+        inequality = inequality - self.settings.margin
+        if self.settings.max_terminal_std is not None:
+            # After the margin: the terminal std bound is not a geometric constraint.
+            row = self._terminal_std_row(terms["terminal_variance"], grads["terminal_variance"])
+            rows.append(row)
+            inequality = np.concatenate([inequality, row.value])
         equality = np.concatenate([e.value for e in equalities]) if equalities else np.zeros(0)
         evaluation = Evaluation(
             terms=terms,
             total=total,
-            inequality=inequality - self.settings.margin,
+            inequality=inequality,
             equality=equality,
             outputs=outputs,
         )
