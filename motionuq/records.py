@@ -106,11 +106,14 @@ class PlanRecord:
 
 @dataclass
 class ParetoPoint:
-    """One solved point of a sweep: its weight w on effort (1 - w on terminal variance)."""
+    """One solved point of a sweep: its weight w on effort (1 - w on terminal variance),
+    or in an epsilon sweep lambda_k and the bound epsilon [m] on its terminal tip-error
+    std norm (NaN for weighted points and for the two anchors, which have no bound)."""
 
     index: int
     weight: float
     plan: PlanRecord
+    epsilon: float = float("nan")
 
     @property
     def effort(self) -> float:
@@ -123,9 +126,11 @@ class ParetoPoint:
 
 @dataclass
 class ParetoRecord:
-    """A Pareto sweep: the resolved problem, the planned weights and the points solved so far."""
+    """A Pareto sweep: the resolved problem, the planned weights (lambda_k of an epsilon
+    sweep), the points solved so far and the method (`weighted` or `epsilon`)."""
 
     problem_yaml: str
     weights: NDArray
     points: dict[int, ParetoPoint] = field(default_factory=dict)
     attrs: dict[str, Any] = field(default_factory=dict)
+    method: str = "weighted"

@@ -20,10 +20,13 @@ Layout of a plan file (``kind = "plan"``)::
     /objective, /constraints, /timing      attrs only, one a dict entry
     /NAME             one group a entry of ``record.sections``
 
-A Pareto sweep file (``kind = "pareto"``) has the root attrs (with ``weights`` instead of
-status and message) and one group a solved point, ``/points/000``, ``/points/001``, ...,
-with attrs weight, effort, terminal_variance, terminal_error_std (2,), status, message and
-that point's plan in the plan layout above (without the file-level attrs).
+A Pareto sweep file (``kind = "pareto"``) has the root attrs (with ``weights`` and
+``method``, ``weighted`` or ``epsilon``, instead of status and message; a file without
+``method`` is a weighted sweep) and one group a solved point, ``/points/000``,
+``/points/001``, ..., with attrs weight, epsilon (the bound [m] on the terminal std norm
+of an epsilon point, NaN otherwise; NaN when absent), effort, terminal_variance,
+terminal_error_std (2,), status, message and that point's plan in the plan layout above
+(without the file-level attrs).
 
 Values of attribute dicts (``attrs``, ``objective``, ``constraints``, ``timing`` and the
 non-array entries of sections) are stored natively when they are str, bool, int, float
@@ -81,9 +84,10 @@ JSON_PREFIX = "json:"
 # Root attributes every result file carries; the plan attrs that the layout itself sets.
 _FILE_ATTRS = ("format_version", "motionuq_version", "kind")
 _PLAN_ATTRS = ("problem_yaml", "status", "message", "created")
-_POINT_ATTRS = ("weight", "effort", "terminal_variance", "terminal_error_std")
+_POINT_ATTRS = ("weight", "epsilon", "effort", "terminal_variance", "terminal_error_std")
 _RESERVED_PLAN_ATTRS = frozenset(_FILE_ATTRS + _PLAN_ATTRS + _POINT_ATTRS)
-_RESERVED_PARETO_ATTRS = frozenset((*_FILE_ATTRS, "problem_yaml", "weights"))
+_RESERVED_PARETO_ATTRS = frozenset((*_FILE_ATTRS, "problem_yaml", "weights", "method"))
+DEFAULT_SWEEP_METHOD = "weighted"  # the method of a sweep file without a `method` attr
 
 _STATS = (
     "q_mean",
@@ -463,13 +467,19 @@ def _read_pareto_file(h5: h5py.File, reader: _Reader) -> ParetoRecord:
             index=index,
             weight=float(reader.attr(node, "weight")),
             plan=_read_plan_layout(reader, node),
+            epsilon=float(_decode_attr(node.attrs.get("epsilon", np.nan))),
         )
     return ParetoRecord(
         problem_yaml=reader.attr(h5, "problem_yaml"),
         weights=np.asarray(h5.attrs["weights"], dtype=float),
         points=dict(sorted(points.items())),
         attrs=_read_attrs(h5, _RESERVED_PARETO_ATTRS),
+        method=_sweep_method(h5),
     )
+
+
+def _sweep_method(h5: h5py.File) -> str:
+    return str(_decode_attr(h5.attrs.get("method", DEFAULT_SWEEP_METHOD)))
 
 
 # --------------------------------------------------------------------------- writing files
@@ -516,7 +526,7 @@ def write_pareto(path: str | os.PathLike[str], record: ParetoRecord) -> Path:
         if point.index != index:
             raise ValueError(f"points[{index}] has index {point.index}")
     with _atomic_file(path) as h5:
-        _write_pareto_root(h5, record.problem_yaml, record.weights, record.attrs)
+        _write_pareto_root(h5, record.problem_yaml, record.weights, record.attrs, record.method)
         points = h5.create_group("points", track_order=True)
         for index in sorted(record.points):
             _write_point(points, record.points[index])
@@ -528,20 +538,22 @@ def write_pareto_point(
     point: ParetoPoint,
     problem_yaml: str,
     weights: NDArray | list[float] | tuple[float, ...],
+    method: str = DEFAULT_SWEEP_METHOD,
 ) -> Path:
     """Add (or replace) one solved point of a sweep file, atomically.
 
     Creates the file if it does not exist. Otherwise the file is rebuilt under a temporary
     name with its earlier points and the new one and then renamed over `path`, so an
     interruption leaves the earlier points intact. A file that holds a sweep of another
-    problem or other weights is a ResultFileError (it is not overwritten). Meant for one
-    writing process: two processes adding points at once could each miss the other's.
+    problem, other weights or another method is a ResultFileError (it is not overwritten).
+    Meant for one writing process: two processes adding points at once could each miss
+    the other's.
     """
     path = Path(path)
     weights = np.asarray(weights, dtype=float)
     if not path.exists():
         with _atomic_file(path) as h5:
-            _write_pareto_root(h5, problem_yaml, weights, {})
+            _write_pareto_root(h5, problem_yaml, weights, {}, method)
             _write_point(h5.create_group("points", track_order=True), point)
         return path
     with _open_result(path, KIND_PARETO) as (src, reader), _atomic_file(path) as dst:
@@ -552,6 +564,11 @@ def write_pareto_point(
             if old_weights.shape != weights.shape or not np.array_equal(old_weights, weights):
                 raise reader.fail(
                     f"holds a sweep with weights {old_weights.tolist()}, not {weights.tolist()}"
+                )
+            if _sweep_method(src) != method:
+                raise reader.fail(
+                    f"holds a {_sweep_method(src)} sweep, not a {method} one; remove it or "
+                    "write elsewhere"
                 )
             _copy_attrs(src, dst)
             for name, node in src.items():
@@ -588,7 +605,7 @@ def _copy_attrs(src: h5py.Group, dst: h5py.Group) -> None:
 
 
 def _write_pareto_root(
-    h5: h5py.File, problem_yaml: str, weights: Any, attrs: Mapping[str, Any]
+    h5: h5py.File, problem_yaml: str, weights: Any, attrs: Mapping[str, Any], method: str
 ) -> None:
     clash = sorted(_RESERVED_PARETO_ATTRS.intersection(attrs))
     if clash:
@@ -596,6 +613,7 @@ def _write_pareto_root(
     _write_file_attrs(h5, KIND_PARETO)
     h5.attrs["problem_yaml"] = str(problem_yaml)
     h5.attrs["weights"] = np.asarray(weights, dtype=float)
+    h5.attrs["method"] = str(method)
     h5.attrs["created"] = _now()  # replaced below when attrs carries its own
     _write_attrs(h5, attrs, "attrs")
 
@@ -604,6 +622,7 @@ def _write_point(points: h5py.Group, point: ParetoPoint) -> None:
     node = points.create_group(_point_name(point.index), track_order=True)
     _write_plan_layout(node, point.plan)
     node.attrs["weight"] = float(point.weight)
+    node.attrs["epsilon"] = float(point.epsilon)
     node.attrs["effort"] = point.effort
     node.attrs["terminal_variance"] = point.terminal_variance
     node.attrs["terminal_error_std"] = np.asarray(point.plan.terminal_error_std, dtype=float)
