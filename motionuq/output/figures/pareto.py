@@ -2,8 +2,10 @@
 
 x: effort J [(N m)²], y: the norm of the terminal tip-error std ||σ_e(t_f)|| [m]. The
 non-dominated points are joined in order of effort, dominated ones grey, each point (or
-cluster of close points) labelled with its effort weight w; optional reference points
-(e.g. the paper's designs) get distinct markers and a note that they are for reference.
+cluster of close points) labelled with its effort weight w (or, for an epsilon sweep,
+its bound ε); optional reference points (e.g. the paper's designs) get distinct markers
+and a note that they are for reference; optional companion sweeps (the other method's
+points) are drawn with their own markers and a legend entry.
 """
 
 from __future__ import annotations
@@ -22,6 +24,8 @@ PARETO_NOTE = (
     "(grid and obstacle are our choices)"
 )
 LABEL_CLUSTER = 0.1  # points closer than this (axis-normalised) share one weight label
+# Markers and colours of companion sweeps (the other method's points), in order.
+COMPANION_STYLES = (("s", "tab:orange"), ("^", "tab:green"), ("v", "tab:purple"))
 
 
 def _label_groups(
@@ -48,6 +52,14 @@ def _label_groups(
     return groups
 
 
+def _std_norm(terminal_stds: ArrayLike) -> NDArray:
+    """(n,) norms ||σ_e(t_f)|| [m] of (n,) norms or (n, 2) stds (σ_x, σ_y)."""
+    std = np.asarray(terminal_stds, dtype=float)
+    if std.ndim == 2:
+        std = np.hypot(std[:, 0], std[:, 1]) if std.shape[1] == 2 else std.reshape(-1)
+    return std.reshape(-1)
+
+
 def plot_pareto(
     efforts: ArrayLike,
     terminal_stds: ArrayLike,
@@ -56,21 +68,26 @@ def plot_pareto(
     out_path: str | os.PathLike[str],
     reference_points: Sequence[tuple[str, float, float]] | None = None,
     title: str = "",
+    *,
+    label_name: str = "w",
+    series_name: str | None = None,
+    companions: Sequence[tuple[str, ArrayLike, ArrayLike]] | None = None,
 ) -> list[Path]:
     """The effort / terminal-variance trade-off of a sweep; returns [out_path].
 
     efforts (n,) [(N m)²]; terminal_stds (n,) the norm ||σ_e(t_f)|| [m], or (n, 2) the std
-    (σ_x, σ_y) whose norm sqrt(σ_x² + σ_y²) is plotted; weights (n,) the effort weight w of
-    each point (its label); nondominated_mask (n,) bool. Non-dominated points are joined
-    in order of effort; dominated ones are grey; points with a non-finite effort or std
-    (not solved) are left out. reference_points: (label, effort, std norm) triples drawn
-    as distinct markers, with a note under the axes that they are for reference only.
+    (σ_x, σ_y) whose norm sqrt(σ_x² + σ_y²) is plotted; weights (n,) each point's label
+    value, shown as "{label_name}=value" (the effort weight w, or the bound ε [m] of an
+    epsilon sweep); nondominated_mask (n,) bool. Non-dominated points are joined in order
+    of effort; dominated ones are grey; points with a non-finite effort or std (not
+    solved) are left out. reference_points: (label, effort, std norm) triples drawn as
+    distinct markers, with a note under the axes that they are for reference only.
+    series_name: prefixed to the sweep's legend entries (when companions are drawn);
+    companions: (label, efforts (m,), stds (m,) or (m, 2)) of other sweeps of the same
+    problem, drawn as hollow markers of their own (`COMPANION_STYLES`), unlabelled.
     """
     effort = np.asarray(efforts, dtype=float).reshape(-1)
-    std = np.asarray(terminal_stds, dtype=float)
-    if std.ndim == 2:
-        std = np.hypot(std[:, 0], std[:, 1]) if std.shape[1] == 2 else std.reshape(-1)
-    std = std.reshape(-1)
+    std = _std_norm(terminal_stds)
     weight = np.asarray(weights, dtype=float).reshape(-1)
     front = np.asarray(nondominated_mask, dtype=bool).reshape(-1)
     if not effort.shape == std.shape == weight.shape == front.shape:
@@ -80,12 +97,18 @@ def plot_pareto(
         )
     solved = np.isfinite(effort) & np.isfinite(std)
 
+    prefix = f"{series_name}: " if series_name else ""
     fig = figure(8.5, 5.5)
     ax = fig.add_subplot()
     dominated = solved & ~front
     if np.any(dominated):
         ax.scatter(
-            effort[dominated], std[dominated], s=36, color="0.65", zorder=3, label="dominated"
+            effort[dominated],
+            std[dominated],
+            s=36,
+            color="0.65",
+            zorder=3,
+            label=f"{prefix}dominated",
         )
     on_front = np.flatnonzero(solved & front)
     on_front = on_front[np.argsort(effort[on_front], kind="stable")]
@@ -98,7 +121,23 @@ def plot_pareto(
             lw=1.8,
             ms=7,
             zorder=4,
-            label="non-dominated (Pareto front)",
+            label=f"{prefix}non-dominated (Pareto front)",
+        )
+    for j, (label, other_efforts, other_stds) in enumerate(companions or ()):
+        other_effort = np.asarray(other_efforts, dtype=float).reshape(-1)
+        other_std = _std_norm(other_stds)
+        shown = np.isfinite(other_effort) & np.isfinite(other_std)
+        marker, color = COMPANION_STYLES[j % len(COMPANION_STYLES)]
+        ax.scatter(
+            other_effort[shown],
+            other_std[shown],
+            marker=marker,
+            s=54,
+            facecolors="none",
+            edgecolors=color,
+            linewidths=1.5,
+            zorder=5,
+            label=str(label),
         )
     # Nothing lies below-left of the non-dominated points (that is what non-dominated
     # means), so their labels go there; dominated points are labelled above-right, away
@@ -107,9 +146,9 @@ def plot_pareto(
     for group in _label_groups(effort, std, solved, front):
         first = group[0]
         text = (
-            f"w={weight[first]:.3g}"
+            f"{label_name}={weight[first]:.3g}"
             if len(group) == 1
-            else f"w={weight[group[0]]:.3g}…{weight[group[-1]]:.3g}"
+            else f"{label_name}={weight[group[0]]:.3g}…{weight[group[-1]]:.3g}"
         )
         dx, dy, ha, va = (-6, -6, "right", "top") if front[first] else (6, 6, "left", "bottom")
         ax.annotate(
