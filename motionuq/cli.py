@@ -263,15 +263,17 @@ def show(
     with _exit_codes():
         record = hdf5.read_any(result)
         if isinstance(record, ParetoRecord):
-            rows = hdf5.pareto_summary_rows(record)
+            rows = report.pareto_summary_rows(record)
             if as_json:
-                _echo_json({"file": str(result), "points": [list(r) for r in rows]})
+                points = [list(r) for r in rows]
+                _echo_json({"file": str(result), "method": record.method, "points": points})
             else:
+                method = "" if record.method == "weighted" else f" ({record.method})"
                 typer.echo(
-                    f"{result}: Pareto sweep, {len(record.points)} of "
+                    f"{result}: Pareto sweep{method}, {len(record.points)} of "
                     f"{len(record.weights)} points solved"
                 )
-                typer.echo(report.table(rows, hdf5.PARETO_SUMMARY_COLUMNS))
+                typer.echo(report.table(rows, report.pareto_summary_columns(record)))
         elif as_json:
             _echo_json(report.plan_summary_dict(record, str(result)))
         else:
@@ -289,6 +291,15 @@ app.add_typer(pareto_app, name="pareto")
 def pareto_sweep(
     file: Annotated[Path, typer.Argument(help="Problem file (YAML).", show_default=False)],
     points: Annotated[int, typer.Option("--points", "-k", min=2, help="Number of points.")] = 11,
+    method: Annotated[
+        str,
+        typer.Option(
+            "--method",
+            help="weighted: sum of effort and terminal variance, evenly spaced weights "
+            "(NAME-pareto.h5); epsilon: least effort under terminal std <= eps, evenly "
+            "spaced eps between the anchors (NAME-pareto-epsilon.h5).",
+        ),
+    ] = "weighted",
     workers: Workers = 1,
     backend: Backend = "loky",
     scheduler: Scheduler = None,
@@ -298,7 +309,8 @@ def pareto_sweep(
     quiet: Quiet = False,
     as_json: AsJson = False,
 ) -> None:
-    """Scalarised sweep between effort and terminal variance; resumable (rerun to finish)."""
+    """Sweep between effort and terminal variance (weighted sums, or an epsilon
+    constraint on the terminal std); resumable (rerun to finish)."""
     with _exit_codes():
         from motionuq.commands import pareto
 
@@ -312,11 +324,12 @@ def pareto_sweep(
                 backend,
                 scheduler,
                 progress=progress.counter("Pareto points"),
+                method=method,
             )
         figure = None
         if not no_figures:
-            figure = workflows.pareto_figure(record, path.with_suffix(".png"))
-        rows = hdf5.pareto_summary_rows(record)
+            figure = pareto.sweep_figure(path, record)
+        rows = report.pareto_summary_rows(record)
         if as_json:
             _echo_json(
                 {
@@ -327,7 +340,7 @@ def pareto_sweep(
             )
         else:
             typer.echo(f"wrote {path}" + (f" and {figure}" if figure else ""))
-            typer.echo(report.table(rows, hdf5.PARETO_SUMMARY_COLUMNS))
+            typer.echo(report.table(rows, report.pareto_summary_columns(record)))
         converged = all(p.plan.status == "converged" for p in record.points.values())
         raise typer.Exit(0 if converged else 1)
 

@@ -26,6 +26,25 @@ PARETO_SUMMARY_COLUMNS = (
     "terminal error std [m]",
     "status",
 )
+# An epsilon sweep's table: lambda_k (the file's weights), the bound eps_k on the terminal
+# std norm ("-" at the anchors, which have none) and the norm itself beside it.
+PARETO_EPSILON_SUMMARY_COLUMNS = (
+    "index",
+    "lambda",
+    "eps [m]",
+    "effort",
+    "terminal variance",
+    "terminal error std [m]",
+    "std norm [m]",
+    "status",
+)
+
+
+def pareto_summary_columns(record: ParetoRecord) -> tuple[str, ...]:
+    """The column names of `pareto_summary_rows` for the record's sweep method."""
+    if record.method == "epsilon":
+        return PARETO_EPSILON_SUMMARY_COLUMNS
+    return PARETO_SUMMARY_COLUMNS
 
 
 # --------------------------------------------------------------------------- numbers
@@ -87,8 +106,12 @@ def summary_rows(record: PlanRecord) -> list[tuple[str, str]]:
     return rows
 
 
-def pareto_summary_rows(record: ParetoRecord) -> list[tuple[str, str, str, str, str, str]]:
-    """One row a planned point (columns `PARETO_SUMMARY_COLUMNS`); unsolved ones 'pending'."""
+def pareto_summary_rows(record: ParetoRecord) -> list[tuple[str, ...]]:
+    """One row a planned point (columns `pareto_summary_columns(record)`: those of
+    `PARETO_SUMMARY_COLUMNS`, or of `PARETO_EPSILON_SUMMARY_COLUMNS` for an epsilon
+    sweep); unsolved ones 'pending'."""
+    if record.method == "epsilon":
+        return _pareto_epsilon_rows(record)
     weights = np.asarray(record.weights, dtype=float)
     rows = []
     for index in sorted(set(range(weights.size)) | set(record.points)):
@@ -104,6 +127,31 @@ def pareto_summary_rows(record: ParetoRecord) -> list[tuple[str, str, str, str, 
                 number(point.effort),
                 number(point.terminal_variance),
                 _vector(point.plan.terminal_error_std),
+                point.plan.status,
+            )
+        )
+    return rows
+
+
+def _pareto_epsilon_rows(record: ParetoRecord) -> list[tuple[str, ...]]:
+    weights = np.asarray(record.weights, dtype=float)
+    rows: list[tuple[str, ...]] = []
+    for index in sorted(set(range(weights.size)) | set(record.points)):
+        point = record.points.get(index)
+        if point is None:
+            weight = number(float(weights[index])) if index < weights.size else "-"
+            rows.append((str(index), weight, "-", "-", "-", "-", "-", "pending"))
+            continue
+        std = np.asarray(point.plan.terminal_error_std, dtype=float)
+        rows.append(
+            (
+                str(index),
+                number(point.weight),
+                "-" if math.isnan(point.epsilon) else number(point.epsilon),
+                number(point.effort),
+                number(point.terminal_variance),
+                _vector(std),
+                number(float(np.linalg.norm(std))),
                 point.plan.status,
             )
         )
