@@ -11,10 +11,10 @@ wall time (the record says whether a cap was hit).
 
 Runs, each from the same start for both:
 - `deterministic`: configs/paper/deterministic.yaml from zero torque; ours is
-  `motionuq.planning.slsqp.solve` on `assemble.planning_problem(built, deterministic=True)`;
+  `motionuq.planning.slsqp.run_slsqp` on `assemble.planning_problem(built, deterministic=True)`;
 - `uncertain`: configs/paper/uncertain-effort.yaml from the deterministic optimum of
   our deterministic solve (`planner.plan` on deterministic.yaml); ours is
-  `motionuq.planning.slsqp.solve` on `assemble.planning_problem(built)`. Skipped for the port by
+  `motionuq.planning.slsqp.run_slsqp` on `assemble.planning_problem(built)`. Skipped for the port by
   `--quick` (it takes minutes).
 
 The same port at solve_ivp's default tolerances (rtol 1e-3, atol 1e-6, as Matlab's
@@ -60,10 +60,10 @@ def _judge(problem, control_points: np.ndarray) -> dict:
 
 
 def _ours(name: str, problem, x0, low, high, solver, repeats: int) -> tuple[dict, object]:
-    from motionuq.planning.slsqp import solve
+    from motionuq.planning.slsqp import run_slsqp
 
     def once():
-        return solve(problem, x0, low, high, solver.max_iterations, solver.tolerance)
+        return run_slsqp(problem, x0, low, high, solver.max_iterations, solver.tolerance)
 
     common.log(f"{NAME}: ours {name} x{repeats}")
     seconds, result = common.repeat(once, repeats, warmup=0)

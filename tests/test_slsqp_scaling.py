@@ -34,7 +34,7 @@ def _built(limits: str):
 
 
 def _scaled(limits: str) -> tuple[_Scaled, np.ndarray]:
-    """The scaled problem as `slsqp.solve` sets it up, and a point x (a perturbed default
+    """The scaled problem as `slsqp.run_slsqp` sets it up, and a point x (a perturbed default
     plan, inside the limits) in its variables."""
     built = _built(limits)
     problem = planning_problem(built)

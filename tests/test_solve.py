@@ -29,7 +29,7 @@ from motionuq.nlp.forward import ForwardFormulation
 from motionuq.output import hdf5
 from motionuq.planning.planner import plan
 from motionuq.planning.record import plan_record
-from motionuq.planning.slsqp import solve
+from motionuq.planning.slsqp import run_slsqp
 from motionuq.spec import Problem, load_problem
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -200,7 +200,7 @@ def test_simulation_error_during_the_iterations_gives_failed_status(monkeypatch)
     problem = planning_problem(built, deterministic=True)
     failing = _FailingPropagation(calls_before=3).install(monkeypatch)
     low, high = torque_bounds(built.problem)
-    result = solve(problem, initial_plan(built), low, high, max_iterations=50)
+    result = run_slsqp(problem, initial_plan(built), low, high, max_iterations=50)
     assert failing.calls > 4  # it did fail inside the iterations
     assert result.status == "failed"
     assert "injected divergence; sample 3; t = 0.75 s" in result.message

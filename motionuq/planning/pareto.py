@@ -42,7 +42,7 @@ from motionuq.nlp.assemble import build, planning_problem, torque_bounds
 from motionuq.parallel import Runner
 from motionuq.planning.planner import plan
 from motionuq.planning.record import judge_accuracy, plan_record
-from motionuq.planning.slsqp import solve
+from motionuq.planning.slsqp import run_slsqp
 from motionuq.records import ParetoPoint, PlanRecord
 from motionuq.spec import Problem
 
@@ -113,7 +113,7 @@ def solve_point(task: PointTask) -> PlanRecord:
         nlp = planning_problem(built, weights=weights, max_terminal_std=task.epsilon)
     low, high = torque_bounds(problem)
     started = time.perf_counter()
-    result = solve(nlp, x0, low, high, problem.solver.max_iterations, problem.solver.tolerance)
+    result = run_slsqp(nlp, x0, low, high, problem.solver.max_iterations, problem.solver.tolerance)
     timing = {
         "wall_seconds": time.perf_counter() - started,
         "iterations": result.iterations,

@@ -62,7 +62,7 @@ from motionuq.nlp.assemble import (
     planning_problem,
 )
 from motionuq.parallel import Runner
-from motionuq.planning.slsqp import ProgressCallback, SolveResult, best_of, solve
+from motionuq.planning.slsqp import ProgressCallback, SolveResult, best_of, run_slsqp
 
 RESCUE_STARTS = 4
 MAX_TIGHTENING = 4
@@ -262,7 +262,7 @@ def _run_starts(
     for k, (label, x0) in enumerate(candidates[:limit]):
         if k >= n_starts and any(r.status == "converged" for r in results):
             break
-        result = solve(
+        result = run_slsqp(
             problem,
             x0,
             low,
@@ -376,7 +376,7 @@ def _variance_continuation(built: Built, x0: NDArray) -> tuple[NDArray, list[Sol
             weights = {"effort": 1.0}
         else:
             weights = {"effort": weight / scales[0], "terminal_variance": (1 - weight) / scales[1]}
-        result = solve(
+        result = run_slsqp(
             planning_problem(built, weights=weights),
             x,
             low,
@@ -442,7 +442,7 @@ def _tighten(
                 result = not_certified(verdict, f"after {MAX_TIGHTENING} tightening rounds")
             break
         tightened_margin = margin + verdict.increment
-        candidate = solve(
+        candidate = run_slsqp(
             planning_problem(built, margin=tightened_margin),
             result.control_points,
             low,

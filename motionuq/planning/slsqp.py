@@ -171,7 +171,7 @@ def natural_objective_scale(problem: PlanningProblem, joint_scale: NDArray, reac
     return float(sum(w * typical[k] for k, w in problem.weights.items())) or 1.0
 
 
-def solve(
+def run_slsqp(
     problem: PlanningProblem,
     x0: NDArray,
     lower: NDArray,
