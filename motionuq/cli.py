@@ -7,10 +7,9 @@ motionuq errors -> their ``exit_code`` (2 for bad input), anything else -> 3, Ct
 from __future__ import annotations
 
 import contextlib
-import inspect
 import json
 import signal
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Annotated
 
@@ -99,11 +98,6 @@ def validate(
 
 
 # ---------------------------------------------------------------------------- output
-
-
-def _accepts(function: Callable, parameter: str) -> bool:
-    """Whether `function` takes a keyword `parameter` (wiring for a callback it may lack)."""
-    return parameter in inspect.signature(function).parameters
 
 
 def _echo_json(value: object) -> None:
@@ -226,7 +220,14 @@ def solve(
 @app.command()
 def certify(
     result: Annotated[Path, typer.Argument(help="Result file (HDF5).", show_default=False)],
-    samples: Annotated[int, typer.Option("--samples", "-n", min=1, help="Random systems.")] = 2000,
+    samples: Annotated[
+        int | None,
+        typer.Option(
+            "--samples", "-n", min=1,
+            help="Random systems (default: 2000; a chance design: 100 / (1 - p)).",
+            show_default=False,
+        ),
+    ] = None,
     seed: Annotated[
         int | None, typer.Option("--seed", help="Seed (default: the problem's).")
     ] = None,
@@ -239,13 +240,9 @@ def certify(
     """Replay a solved plan through the true dynamics over the whole input support."""
     with _exit_codes():
         with progress_display.for_command(quiet) as progress:
-            if _accepts(workflows.certify_result, "progress"):
-                more = {"progress": progress.counter("certified systems")}
-            else:  # no count from the library yet: an open-ended spinner
-                progress.spinner(f"certifying {samples} random systems and the support grid")
-                more = {}
             summary = workflows.certify_result(
-                result, samples, seed, workers, backend, scheduler, **more
+                result, samples, seed, workers, backend, scheduler,
+                progress=progress.counter("certified systems"),
             )
         if as_json:
             _echo_json(summary.as_section())

@@ -174,7 +174,8 @@ def test_two_normal_inputs_share_the_coverage(control_points):
 
 
 class _CountingRunner(Runner):
-    """A one-process runner that counts its maps and whether it was closed."""
+    """A one-process runner that counts its runs over items (certify streams its chunks
+    through `imap`, for its progress count) and whether it was closed."""
 
     def __init__(self) -> None:
         super().__init__(1)
@@ -183,6 +184,10 @@ class _CountingRunner(Runner):
     def map(self, function, items):
         self.maps += 1
         return super().map(function, items)
+
+    def imap(self, function, items):
+        self.maps += 1
+        return super().imap(function, items)
 
     def close(self) -> None:
         self.closed = True

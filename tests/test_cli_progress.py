@@ -216,28 +216,20 @@ def fake_certify_table(summary: dict) -> str:
     return f"certified {summary['systems']} systems"
 
 
-@pytest.mark.parametrize("with_callback", [True, False])
-def test_certify_shows_counts_or_a_spinner(drawn, monkeypatch, tmp_path, with_callback):
-    """With a `progress` parameter on workflows.certify_result, a count bar; without
-    one (the library does not count yet), a spinner naming the systems."""
+def test_certify_shows_counts(drawn, monkeypatch, tmp_path):
+    """workflows.certify_result reports the systems checked: a count bar."""
 
     def counting(result, samples, seed, workers, backend, scheduler, progress=None):
         for done in range(0, 61, 20):
             progress(done, 60)
         return FakeSummary(systems=60)
 
-    def silent(result, samples, seed, workers, backend, scheduler):
-        return FakeSummary(systems=60)
-
-    monkeypatch.setattr(workflows, "certify_result", counting if with_callback else silent)
+    monkeypatch.setattr(workflows, "certify_result", counting)
     monkeypatch.setattr(report, "certify_table", fake_certify_table)
     result = invoke("certify", tmp_path / "plan.h5", "--samples", 50)
     assert result.exit_code == 0, result.output
     text = drawn.getvalue()
-    if with_callback:
-        assert "certified systems" in text and "60/60" in text
-    else:
-        assert "certifying 50 random systems and the support grid" in text
+    assert "certified systems" in text and "60/60" in text
     assert text.rstrip().endswith(CLEAR_LINE)
     assert result.stdout.endswith("certified 60 systems\n")
 
@@ -246,6 +238,22 @@ def test_certify_shows_counts_or_a_spinner(drawn, monkeypatch, tmp_path, with_ca
     quiet = invoke("certify", tmp_path / "plan.h5", "--samples", 50, "--quiet")
     assert quiet.exit_code == 0 and drawn.getvalue() == ""
     assert quiet.stdout == result.stdout
+
+
+def test_certify_counts_every_system_of_a_real_certification(tmp_path) -> None:
+    """The library's own count: certify calls progress with the systems checked, in
+    chunk order, ending at the total."""
+    from tests_support import PAPER, SMALL
+
+    from motionuq.checks.certify import certify
+    from motionuq.nlp.assemble import build, initial_plan
+    from motionuq.spec import load_problem
+
+    built = build(load_problem(PAPER, overrides=SMALL))
+    calls: list[tuple[int, int]] = []
+    result = certify(built, initial_plan(built), 300, progress=lambda d, t: calls.append((d, t)))
+    assert calls[-1] == (result.systems, result.systems)
+    assert [d for d, _ in calls] == sorted(d for d, _ in calls)
 
 
 def test_an_error_stops_the_bar_before_the_message(drawn, monkeypatch, tmp_path):

@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import dataclasses
 import itertools
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -233,10 +234,12 @@ def certify(
     n_samples: int = 2000,
     seed: int = 0,
     runner: Runner | None = None,
+    progress: Callable[[int, int], None] | None = None,
 ) -> CertifyResult:
     """Certify the plan `control_points` (n_ctrl, n) [N m] on n_samples random systems
     (drawn with `seed`) and the support grid (see the module docstring); the chunks of
-    CHUNK systems run on `runner`'s workers (default: in this process)."""
+    CHUNK systems run on `runner`'s workers (default: in this process); progress(done,
+    total) is called with the systems checked so far, in chunk order."""
     control_points = np.asarray(control_points, dtype=float)
     fine = np.linspace(0.0, built.duration, FINE_FACTOR * (len(built.grid) - 1) + 1)
     if built.is_uncertain:
@@ -252,7 +255,13 @@ def certify(
     # do not depend on the number of workers or the backend.
     chunks = [theta[start : start + CHUNK] for start in range(0, len(theta), CHUNK)]
     tasks = [CertifyChunk(built, control_points, chunk, fine) for chunk in chunks]
-    parts = (runner or Runner(1)).map(_check_chunk, tasks)
+    parts = []
+    done = 0
+    for part, chunk in zip((runner or Runner(1)).imap(_check_chunk, tasks), chunks, strict=True):
+        parts.append(part)
+        done += len(chunk)
+        if progress is not None:
+            progress(done, len(theta))
     worst = np.concatenate([part[0] for part in parts])
     tip_final = np.concatenate([part[1] for part in parts])
     spline = built.spline.spline(control_points)

@@ -24,6 +24,7 @@ from motionuq.nlp.assemble import Built, build, initial_plan
 from motionuq.output import hdf5
 from motionuq.parallel import Runner
 from motionuq.planning.order import solve_record
+from motionuq.planning.planner import CERTIFY_SAMPLES, chance_samples
 from motionuq.planning.record import plan_record
 from motionuq.records import ParetoRecord, PlanRecord
 from motionuq.spec import Problem, load_problem, load_problem_text
@@ -143,22 +144,28 @@ def solve(
 
 def certify_result(
     result_path: Path,
-    samples: int = 2000,
+    samples: int | None = None,
     seed: int | None = None,
     workers: int = 1,
     backend: str = "loky",
     scheduler: str | None = None,
     runner: Runner | None = None,
+    progress: Callable[[int, int], None] | None = None,
 ) -> CertifyResult:
     """Certify a solved plan on the true dynamics (chunks of systems on `runner`, see the
     module docstring: the same numbers for any choice) and store the result in the file's
-    `certify` section."""
+    `certify` section. samples None: 2,000 random systems, or for a chance design the
+    100 / (1 - p) its probability needs (`planning.planner.chance_samples`); progress(done,
+    total): systems checked so far."""
     record = hdf5.read_plan(result_path)
     try:
         problem = load_problem_text(record.problem_yaml, source=f"{result_path}:problem_yaml")
     except SpecError as error:
         raise ResultFileError(f"{result_path}: its stored problem is not valid: {error}") from None
     built = build(problem)
+    if samples is None:
+        chance = built.is_uncertain and built.constraints.mode == "chance"
+        samples = chance_samples(built.constraints.probability) if chance else CERTIFY_SAMPLES
     with command_runner(runner, workers, backend, scheduler) as active:
         result = certify(
             built,
@@ -166,6 +173,7 @@ def certify_result(
             samples,
             seed=problem.numerics.seed if seed is None else seed,
             runner=active,
+            progress=progress,
         )
     hdf5.update_sections(result_path, {"certify": result.as_section()})
     return result
