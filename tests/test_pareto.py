@@ -66,6 +66,11 @@ def _motionuq(*args: str) -> list[str]:
     return [sys.executable, "-c", "from motionuq.cli import main; main()", *args]
 
 
+def _default_sigint() -> None:
+    """In the child before exec: SIGINT back to its default disposition."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def _solved(path: Path) -> int:
     try:
         return len(hdf5.read_pareto(path).points)
@@ -103,8 +108,12 @@ def test_killed_sweep_resumes_and_keeps_finished_points(tmp_path):
 def test_interrupted_solve_exits_130_with_one_line(tmp_path, signum):
     out = tmp_path / "sweep"
     args = ["pareto", "sweep", str(PAPER), "--points", "5", "-o", str(out), "--no-figures"]
+    # A shell starts background jobs with SIGINT ignored, and Python then installs no
+    # KeyboardInterrupt handler: the child gets the default disposition back, as an
+    # interactive `motionuq` has it (measured: run under `cmd &`, the SIGINT case exited 0).
     process = subprocess.Popen(_motionuq(*args), stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                               text=True, env={**os.environ, "PYTHONUNBUFFERED": "1"})
+                               text=True, env={**os.environ, "PYTHONUNBUFFERED": "1"},
+                               preexec_fn=_default_sigint)
     # Past start-up: the sweep creates its output folder once the problem is loaded, inside
     # the command's error handling, just before the first solve (seconds at full size).
     deadline = time.monotonic() + 60
