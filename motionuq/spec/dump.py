@@ -42,6 +42,8 @@ def problem_to_data(problem: Problem) -> dict[str, Any]:
             "joint_damping": list(system.joint_damping),
         },
     }
+    if problem.formulation != "forward":  # the default: absent, so old dumps stay the same
+        data["formulation"] = problem.formulation
     if problem.uncertainty is not None:
         uncertainty = problem.uncertainty
         data["uncertainty"] = {

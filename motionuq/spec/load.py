@@ -19,8 +19,8 @@ from pathlib import Path
 from motionuq.errors import SpecError
 from motionuq.spec.crosschecks import check_pose, check_size
 from motionuq.spec.overrides import apply_overrides
-from motionuq.spec.readers import Failed, Reader, mapping
-from motionuq.spec.schema import Problem
+from motionuq.spec.readers import Failed, Reader, choice, mapping
+from motionuq.spec.schema import FORMULATIONS, INVERSE_MIN_CONTROL_POINTS, Controls, Problem
 from motionuq.spec.sections.constraints import CONSTRAINTS_KEYS, read_constraints
 from motionuq.spec.sections.controls import CONTROLS_KEYS, read_controls
 from motionuq.spec.sections.environment import (
@@ -45,7 +45,7 @@ from motionuq.spec.yaml_source import load_yaml
 
 TOP_KEYS = (
     "name", "system", "task", "controls", "environment", "objective",
-    "constraints", "solver", "numerics", "uncertainty",
+    "constraints", "solver", "numerics", "uncertainty", "formulation",
 )  # fmt: skip
 
 __all__ = [  # the loaders, and the keys of every section (docs/problem-file.md lists them)
@@ -74,13 +74,16 @@ def read_problem(r: Reader, overrides: tuple[str, ...]) -> Problem:
     constraints = r.attempt(read_constraints, ("constraints",), data.get("constraints"))
     solver = r.attempt(read_solver, ("solver",), data.get("solver"))
     numerics = r.attempt(read_numerics, ("numerics",), data.get("numerics"))
+    formulation = r.optional(data, "formulation", "forward", choice, (), FORMULATIONS)
+    if not r.failed(formulation, controls) and formulation == "inverse":
+        check_inverse_controls(r, controls)
     if not r.failed(system, task, environment):
         for key in ("q0", "qf"):
             r.attempt(check_pose, ("task", key), getattr(task, key), system, environment)
     if not r.failed(system, task, uncertainty):
         r.attempt(check_size, system, task, uncertainty)
     sections = (name, system, task, controls, environment, uncertainty, objective,
-                constraints, solver, numerics)
+                constraints, solver, numerics, formulation)
     if r.failed(*sections) and not r.errors:  # pragma: no cover - a safety net
         r.note((), "invalid problem")
     if r.errors:
@@ -88,8 +91,22 @@ def read_problem(r: Reader, overrides: tuple[str, ...]) -> Problem:
     return Problem(
         name=name, system=system, task=task, controls=controls, environment=environment,
         objective=objective, constraints=constraints, solver=solver, numerics=numerics,
-        uncertainty=uncertainty, source=r.doc.source, overrides=overrides,
+        uncertainty=uncertainty, formulation=formulation, source=r.doc.source,
+        overrides=overrides,
     )
+
+
+def check_inverse_controls(r: Reader, controls: Controls) -> None:
+    """The inverse formulation fixes the first two and last two joint-path control points
+    (q and qd at both ends): at least one must stay free for a degree >= 2 spline."""
+    if controls.degree < 2:
+        r.note(("controls", "degree"),
+               "formulation: inverse needs joint accelerations: degree >= 2")
+    elif controls.control_points < INVERSE_MIN_CONTROL_POINTS:
+        r.note(("controls", "control_points"),
+               f"formulation: inverse fixes four control points (q and qd at both ends); "
+               f"{controls.control_points} leave none free (need at least "
+               f"{INVERSE_MIN_CONTROL_POINTS})")
 
 
 def load_problem_text(

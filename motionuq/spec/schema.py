@@ -56,6 +56,10 @@ SYSTEM_KINDS = tuple(models.MODEL_KINDS)
 OBSTACLE_SHAPES = ("circle",)
 CONSTRAINT_MODES = ("sigma", "worst-case", "chance")
 TERMINAL_MODES = ("mean", "none")
+FORMULATIONS = ("forward", "inverse")
+"""`formulation`: torque splines propagated forward (the paper), or a planned joint path
+whose torques follow by inverse dynamics."""
+INVERSE_MIN_CONTROL_POINTS = 5  # four end control points fixed, at least one free
 WARM_STARTS = ("deterministic", "none")
 
 MAX_PROPAGATION_ELEMENTS = 200_000_000
@@ -292,6 +296,7 @@ class Problem:
     solver: Solver = field(default_factory=Solver)
     numerics: Numerics = field(default_factory=Numerics)
     uncertainty: Uncertainty | None = None
+    formulation: str = "forward"
     source: str | None = field(default=None, compare=False)
     overrides: tuple[str, ...] = field(default=(), compare=False)
 
