@@ -56,8 +56,9 @@ class PlanRecord:
     """One plan and its statistics: the content of a result file (SPEC "Result file").
 
     control_points (n_ctrl, n) [N m]; knots (n_ctrl + degree + 1,); time (n_t,) [s];
-    torque (n_t, n) [N m]; q_mean, q_std, qd_mean, qd_std (n_t, n); tip_mean, tip_std
-    (n_t, 2) [m]; terminal_error_mean, terminal_error_std (2,) [m] of
+    torque (n_t, n) [N m] (the nominal arm's); torque_mean, torque_std (n_t, n) [N m] of the
+    uncertain torques (the inverse formulation), else None; q_mean, q_std, qd_mean, qd_std
+    (n_t, n); tip_mean, tip_std (n_t, 2) [m]; terminal_error_mean, terminal_error_std (2,) [m] of
     e = tip_ref - tip(t_f) (eqs. 19-20); wall_mean, wall_std (n_t, n) [m] distances of
     joints 1..n to the wall; obstacle_mean, obstacle_std (n_t, n, n_obs) [m].
     objective: each term's value and `total`; constraints: `max_violation` [m or rad]
@@ -94,6 +95,8 @@ class PlanRecord:
     attrs: dict[str, Any] = field(default_factory=dict)
     sections: dict[str, dict[str, Any]] = field(default_factory=dict)
     created: str = ""
+    torque_mean: NDArray | None = None  # (n_t, n) [N m] when the torques are uncertain
+    torque_std: NDArray | None = None  # (n_t, n) [N m] (the inverse formulation)
 
     def __post_init__(self) -> None:
         if self.status not in STATUSES:

@@ -15,6 +15,7 @@ from scipy.interpolate import BPoly
 
 from motionuq.models import ArmModel, Environment, build_environment, build_model
 from motionuq.nlp.forward import ForwardFormulation
+from motionuq.nlp.inverse import InverseFormulation, end_control_points
 from motionuq.nlp.program import ConstraintSettings, GpcSetup, PlanningProblem
 from motionuq.nlp.splines import ClampedSpline, rest_to_rest_path
 from motionuq.spec import (
@@ -60,6 +61,11 @@ class Built:
     @property
     def is_uncertain(self) -> bool:
         return self.problem.is_uncertain
+
+    @property
+    def is_inverse(self) -> bool:
+        """The inverse formulation: the decision spline is the joint path."""
+        return self.problem.formulation == "inverse"
 
     @property
     def paths(self) -> tuple[str, ...]:
@@ -174,9 +180,25 @@ def max_step(problem: Problem) -> float:
     return problem.task.duration / DEFAULT_STEPS_PER_TASK
 
 
-def formulation(built: Built, deterministic: bool = False) -> ForwardFormulation:
-    """The formulation over the collocation samples, or over the nominal arm alone."""
+def formulation(
+    built: Built, deterministic: bool = False
+) -> ForwardFormulation | InverseFormulation:
+    """The formulation (the problem's `formulation`) over the collocation samples, or over
+    the nominal arm alone."""
     theta = np.empty((1, 0)) if deterministic or built.gpc is None else built.gpc.theta
+    if built.is_inverse:
+        task = built.problem.task
+        return InverseFormulation(
+            built.model,
+            built.spline,
+            built.grid,
+            theta,
+            built.environment,
+            q0=built.model.q0,
+            qd0=built.model.qd0,
+            qf=np.array(task.qf, dtype=float),
+            qdf=np.array(task.qdf, dtype=float),
+        )
     return ForwardFormulation(
         built.model,
         built.spline,
@@ -256,6 +278,7 @@ def planning_problem(
         q_target=qf,
         qd_target=np.array(problem.task.qdf, dtype=float),
         tip_target=built.model.tip_at(qf),
+        torque_limits=torque_bounds(problem) if built.is_inverse else None,
     )
 
 
@@ -268,7 +291,13 @@ def torque_bounds(problem: Problem) -> tuple[NDArray, NDArray]:
 def default_initial_guess(built: Built) -> NDArray:
     """Control points (n_ctrl, n): the nominal inverse-dynamics torque of a smooth
     rest-to-rest joint path from q0 to qf (quintic, zero end accelerations), least-squares
-    fitted onto the spline and clipped to the torque limits."""
+    fitted onto the spline and clipped to the torque limits; in the inverse formulation the
+    path itself (`path_control_points`)."""
+    if built.is_inverse:
+        task = built.problem.task
+        model = built.model
+        path = rest_to_rest_path(task.duration, model.q0, model.qd0, task.qf, task.qdf)
+        return path_control_points(built, path)
     return np.clip(inverse_dynamics_fit(built), *torque_bounds(built.problem))
 
 
@@ -297,3 +326,17 @@ def initial_plan(built: Built) -> NDArray:
     if initial is not None:
         return np.array(initial, dtype=float)
     return default_initial_guess(built)
+
+
+def path_control_points(built: Built, path: BPoly) -> NDArray:
+    """Joint-path control points (n_ctrl, n) [rad] of the inverse formulation: the path
+    least-squares fitted onto the spline, its first two and last two control points then
+    the ones fixed by the end conditions (`motionuq.nlp.inverse.end_control_points`)."""
+    task = built.problem.task
+    times = np.linspace(0.0, task.duration, 4 * task.time_points)
+    fitted = built.spline.fit(times, path(times))
+    p0, p1, pm, pn = end_control_points(
+        built.spline, built.model.q0, built.model.qd0, task.qf, task.qdf
+    )
+    fitted[0], fitted[1], fitted[-2], fitted[-1] = p0, p1, pm, pn
+    return fitted

@@ -11,7 +11,9 @@ this interface. Today's implementation is the paper's forward formulation
 Outputs, ensemble axis first (n_s samples, n_t grid times): states [q, qd] (n_s, n_t, 2n)
 [rad, rad/s]; points, the model's geometry points (n_s, n_t, n_pts, n_dim) [m]; tip
 (n_s, n_t, n_dim) [m]; wall (n_s, n_t, n_wall) and obstacles (n_s, n_t, n_bodies, n_obs)
-signed distances [m] (positive clear).
+signed distances [m] (positive clear); torque, the joint torques (n_s, n_t, n) [N m] (a
+leading axis of one when they are the same for every sample: the forward formulation's
+planned torques; per sample in the inverse formulation, where they follow from the path).
 """
 
 from __future__ import annotations
@@ -55,6 +57,7 @@ class SampleOutputs(_OutputViews):
     tip: NDArray
     wall: NDArray
     obstacles: NDArray
+    torque: NDArray | None = None
 
 
 @dataclass(frozen=True)
@@ -72,6 +75,11 @@ class SampleTangents(_OutputViews):
     tip_dual: Dual
     wall_dual: Dual
     obstacles_dual: Dual
+    torque_dual: Dual | None = None
+
+    @cached_property
+    def torque(self) -> NDArray | None:
+        return None if self.torque_dual is None else self.torque_dual.complex_step()
 
     @cached_property
     def states(self) -> NDArray:
@@ -144,4 +152,12 @@ class Formulation(Protocol):
 
     def torque_on_grid(self, control_points: NDArray) -> NDArray:
         """The nominal torques (n_t, n_joints) [N m] on the grid."""
+        ...
+
+    def plan_of(self, x: NDArray) -> NDArray:
+        """The plan, control points (n_ctrl, n_joints), of the decision vector x (n_dir,)."""
+        ...
+
+    def decision_of(self, control_points: NDArray) -> NDArray:
+        """The decision vector x (n_dir,) of a plan (n_ctrl, n_joints)."""
         ...

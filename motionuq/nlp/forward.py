@@ -26,6 +26,7 @@ from functools import cached_property
 import numpy as np
 from numpy.typing import NDArray
 
+from motionuq.dual import Dual
 from motionuq.errors import SimulationError
 from motionuq.models.base import ArmModel, Environment
 from motionuq.models.integrate import FixedStepIntegrator
@@ -99,6 +100,7 @@ class ForwardFormulation:
             raise self._with_parameters(error) from None
         points = motion.points
         clearances = self.environment.clearances(points)
+        grid_torque = (self.grid_design @ control_points)[None]  # (1, n_t, n): deterministic
         if not with_directions:
             return SampleOutputs(
                 states=motion.states.value,
@@ -106,6 +108,7 @@ class ForwardFormulation:
                 tip=motion.tip.value,
                 wall=clearances.wall.value,
                 obstacles=clearances.obstacles.value,
+                torque=grid_torque,
             )
         return SampleTangents(
             states_dual=motion.states,
@@ -113,6 +116,7 @@ class ForwardFormulation:
             tip_dual=motion.tip,
             wall_dual=clearances.wall,
             obstacles_dual=clearances.obstacles,
+            torque_dual=Dual(grid_torque, self._grid_torque_tangents[None]),
         )
 
     def _with_parameters(self, error: SimulationError) -> SimulationError:
@@ -135,6 +139,21 @@ class ForwardFormulation:
         tangents = np.einsum("tsc,jk->tsjck", self.stage_design, np.eye(n))
         return tangents.reshape(*self.stage_design.shape[:2], n, self.n_directions)
 
+    @cached_property
+    def _grid_torque_tangents(self) -> NDArray:
+        """d tau / d P_d on the grid, (n_t, n, n_dir), d = c*n + j."""
+        n = self.n_joints
+        tangents = np.einsum("tc,jk->tjck", self.grid_design, np.eye(n))
+        return tangents.reshape(len(self.grid), n, self.n_directions)
+
     def torque_on_grid(self, control_points: NDArray) -> NDArray:
         """Torques (n_t, n_joints) [N m] on the grid."""
         return self.grid_design @ np.asarray(control_points)
+
+    def plan_of(self, x: NDArray) -> NDArray:
+        """Control points (n_ctrl, n) of the decision vector x (n_dir,): every one is free."""
+        return np.asarray(x, dtype=float).reshape(self.spline.n_ctrl, self.n_joints)
+
+    def decision_of(self, control_points: NDArray) -> NDArray:
+        """The decision vector x (n_dir,) of control points (n_ctrl, n), row-major."""
+        return np.asarray(control_points, dtype=float).ravel()

@@ -113,6 +113,7 @@ class Evaluation:
     inequality_jacobian: NDArray | None = None
     equality_jacobian: NDArray | None = None
     outputs: SampleOutputs | SampleTangents | None = field(default=None, repr=False)
+    torque_rows: slice | None = None  # the torque-limit rows of inequality [N m] (inverse)
 
 
 class PlanningProblem:
@@ -135,11 +136,19 @@ class PlanningProblem:
         qd_target: NDArray,
         tip_target: NDArray,
         power_points: NDArray | None = None,
+        torque_limits: tuple[NDArray, NDArray] | None = None,
     ) -> None:
         unknown = set(weights) - set(OBJECTIVE_TERMS)
         if unknown:
             raise ValueError(f"unknown objective terms {sorted(unknown)}; valid: {OBJECTIVE_TERMS}")
         self.formulation = formulation
+        self.inverse = formulation.name == "inverse"
+        if self.inverse and "power" in {k for k, v in weights.items() if v}:
+            raise ValueError("the power term is not available in the inverse formulation")
+        n = formulation.n_joints
+        if torque_limits is None:
+            torque_limits = (np.full(n, -np.inf), np.full(n, np.inf))
+        self.torque_limits = tuple(np.asarray(v, dtype=float) for v in torque_limits)
         self.gpc = gpc
         self.weights = {k: float(v) for k, v in weights.items() if v}
         self.settings = constraints
@@ -333,6 +342,56 @@ class PlanningProblem:
         along_qd = np.einsum("sti,stid->d", adjoint, qd.tangent)
         return total, along_torque.ravel() + along_qd
 
+    def _expected_effort(self, torque: Dual) -> tuple[float, NDArray | None]:
+        """E[sum_t sum_i tau_i^2] [N^2 m^2] of the per-sample torques (n_cp, n_t, n) (the
+        inverse formulation): sum over times and joints of mean^2 + variance, i.e. of every
+        squared gPC coefficient; gradient 2 sum_b c_b dc_b with dc = A# dtau (adjoint)."""
+        coefficients = self.coefficients(torque.value)  # (n_b, n_t, n)
+        value = float(np.sum(coefficients**2))
+        if torque.tangent is None:
+            return value, None
+        adjoint = 2.0 * np.tensordot(self._fit_matrix, coefficients, axes=(0, 0))
+        return value, np.einsum("sti,stid->d", adjoint, torque.tangent)
+
+    def torque_row_scale(self) -> NDArray:
+        """A typical size [N m] of every torque-limit row (the joint's larger finite limit
+        magnitude, else 1), in the order of `_torque_rows`; for scaling."""
+        low, high = self.torque_limits
+        size = np.fmax(np.where(np.isfinite(low), np.abs(low), np.nan),
+                       np.where(np.isfinite(high), np.abs(high), np.nan))
+        size = np.where(np.isfinite(size) & (size > 0), size, 1.0)
+        n_t = len(self.formulation.grid)
+        blocks = [np.tile(size[np.isfinite(b)], n_t) for b in (low, high)]
+        return np.concatenate(blocks)
+
+    def _torque_rows(self, torque: Dual) -> Dual:
+        """Statistical torque limits (inverse formulation) at every grid time, (m,) [N m]
+        with the Jacobian (m, n_x) when torque (n_cp, n_t, n) has tangents: the statistic
+        (`statistic_with_tangent`) of tau - low (mean - k std >= low in sigma mode, the
+        surrogate's minimum over the worst-case set in worst-case mode), then of high - tau;
+        only the joints with a finite limit. Chance mode takes the sigma rows (as
+        `statistic_with_tangent` does)."""
+        low, high = self.torque_limits
+        values, jacobians = [], []
+        for sign, bound in ((1.0, low), (-1.0, high)):
+            finite = np.isfinite(bound)
+            if not finite.any():
+                continue
+            value = sign * (torque.value[..., finite] - bound[finite])
+            if torque.tangent is None:
+                tangent = np.zeros((*value.shape, 1))  # a placeholder direction
+            else:
+                tangent = sign * torque.tangent[..., finite, :]
+            statistic = self.statistic_with_tangent(Dual(value, tangent))
+            values.append(statistic.value.reshape(-1))
+            jacobians.append(statistic.tangent.reshape(values[-1].size, -1))
+        if not values:
+            return Dual(np.zeros(0), None if torque.tangent is None else np.zeros((0, self.n_x)))
+        value = np.concatenate(values)
+        if torque.tangent is None:
+            return Dual(value)
+        return Dual(value, np.concatenate(jacobians, axis=0))
+
     # ------------------------------------------------------------------ constraints
     def _constraint_rows(self, values: Dual) -> Dual:
         """The constraint statistic of per-sample values (n_cp, n_t, ...) at every grid time
@@ -407,12 +466,16 @@ class PlanningProblem:
         terms: dict[str, float] = {}
         grads: dict[str, NDArray | None] = {}
 
-        torque = self.grid_design @ control_points
-        terms["effort"] = float(np.sum(torque**2))
-        grads["effort"] = (2.0 * self.grid_design.T @ torque).ravel()
+        if self.inverse:
+            torque_samples = outputs.torque_dual if with_gradient else Dual(outputs.torque)
+            terms["effort"], grads["effort"] = self._expected_effort(torque_samples)
+        else:
+            torque = self.grid_design @ control_points
+            terms["effort"] = float(np.sum(torque**2))
+            grads["effort"] = (2.0 * self.grid_design.T @ torque).ravel()
         for name, (value, gradient) in self._terminal_terms(tip[:, -1]).items():
             terms[name], grads[name] = value, gradient
-        if "power" in self.weights or all_terms:
+        if ("power" in self.weights or all_terms) and not self.inverse:
             terms["power"], grads["power"] = self._power(control_points, states)
         else:
             terms["power"] = float("nan")  # not needed by the objective: not computed
@@ -423,12 +486,20 @@ class PlanningProblem:
             rows = [self._chance_row(groups)]
         else:
             rows = [self._constraint_rows(v) for v in groups]
-        if self.settings.terminal == "mean":
+        if self.settings.terminal == "mean" and not self.inverse:
             equalities = [self._terminal_residual(states[:, -1])]
         else:
             equalities = []
         inequality = np.concatenate([r.value for r in rows]) if rows else np.zeros(0)
         inequality = inequality - self.settings.margin
+        torque_rows = None
+        if self.inverse:
+            # After the margin: torque limits are not geometric constraints.
+            row = self._torque_rows(torque_samples)
+            if row.value.size:
+                torque_rows = slice(inequality.size, inequality.size + row.value.size)
+                rows.append(row)
+                inequality = np.concatenate([inequality, row.value])
         if self.settings.max_terminal_std is not None:
             # After the margin: the terminal std bound is not a geometric constraint.
             row = self._terminal_std_row(terms["terminal_variance"], grads["terminal_variance"])
@@ -441,6 +512,7 @@ class PlanningProblem:
             inequality=inequality,
             equality=equality,
             outputs=outputs,
+            torque_rows=torque_rows,
         )
         if with_gradient:
             evaluation.total_gradient = sum(w * grads[k] for k, w in self.weights.items())

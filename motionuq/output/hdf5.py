@@ -10,7 +10,8 @@ Layout of a plan file (``kind = "plan"``)::
     /                 attrs format_version, motionuq_version, kind, problem_yaml, status,
                             message, created, and every entry of ``record.attrs``
     /solution         control_points (n_ctrl, n), knots (n_ctrl + degree + 1,); attr degree
-    /time (n_t,)   /torque (n_t, n)
+    /time (n_t,)   /torque (n_t, n)   /torque_stats/mean, /torque_stats/std (n_t, n)
+    (only when the torques are uncertain: the inverse formulation)
     /stats            q_mean, q_std, qd_mean, qd_std (n_t, n); tip_mean, tip_std (n_t, 2);
                       terminal_error_mean, terminal_error_std (2,); wall_mean, wall_std
                       (n_t, n); obstacle_mean, obstacle_std (n_t, n, n_obs)
@@ -107,7 +108,7 @@ _GPC_ARRAYS = ("multi_indices", "nodes", "weights", "coefficients", "loo_error")
 _ATTR_GROUPS = ("objective", "constraints", "timing")
 # Top-level names of the plan layout; a section may not take one of them.
 _RESERVED_GROUPS = frozenset(
-    ("solution", "time", "torque", "stats", "gpc", "points", *_ATTR_GROUPS)
+    ("solution", "time", "torque", "torque_stats", "stats", "gpc", "points", *_ATTR_GROUPS)
 )
 
 # --------------------------------------------------------------------------- atomic writes
@@ -288,6 +289,10 @@ def _write_plan_layout(node: h5py.Group, record: PlanRecord) -> None:
     solution.attrs["degree"] = int(record.degree)
     _write_dataset(node, "time", record.time)
     _write_dataset(node, "torque", record.torque)
+    if record.torque_mean is not None:
+        torque_stats = node.create_group("torque_stats", track_order=True)
+        _write_dataset(torque_stats, "mean", record.torque_mean)
+        _write_dataset(torque_stats, "std", record.torque_std)
 
     stats = node.create_group("stats", track_order=True)
     for name in _STATS:
@@ -353,6 +358,13 @@ def _read_plan_layout(reader: _Reader, node: h5py.Group) -> PlanRecord:
         for name, child in node.items()
         if name not in _RESERVED_GROUPS and isinstance(child, h5py.Group)
     }
+    torque_stats = node.get("torque_stats")
+    uncertain_torque = {}
+    if isinstance(torque_stats, h5py.Group):
+        uncertain_torque = {
+            "torque_mean": reader.array(torque_stats, "mean"),
+            "torque_std": reader.array(torque_stats, "std"),
+        }
     try:
         return PlanRecord(
             problem_yaml=reader.attr(node, "problem_yaml"),
@@ -371,6 +383,7 @@ def _read_plan_layout(reader: _Reader, node: h5py.Group) -> PlanRecord:
             attrs=_read_attrs(node, _RESERVED_PLAN_ATTRS),
             sections=sections,
             created=reader.attr(node, "created"),
+            **uncertain_torque,
         )
     except ValueError as exc:  # PlanRecord rejects an unknown status
         raise reader.fail(f"{node.name}: {exc}") from None

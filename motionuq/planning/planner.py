@@ -56,8 +56,10 @@ from motionuq.checks.binomial import clopper_pearson
 from motionuq.checks.certify import TOLERANCE, CertifyResult, certify
 from motionuq.nlp.assemble import (
     Built,
+    default_initial_guess,
     initial_plan,
     inverse_dynamics_fit,
+    path_control_points,
     path_torque,
     planning_problem,
 )
@@ -190,6 +192,12 @@ class PlanOutcome:
 
 def start_candidates(built: Built) -> list[tuple[str, NDArray]]:
     """Labelled initial control points (n_ctrl, n) in the order of the module docstring."""
+    if built.is_inverse:
+        # Joint paths: the quintic rest-to-rest path, then the via-point paths.
+        candidates = [("rest-to-rest", default_initial_guess(built))]
+        for sign, label in ((1.0, "via-flexed+"), (-1.0, "via-flexed-")):
+            candidates.append((label, path_control_points(built, via_point_path(built, sign))))
+        return candidates
     low, high = built.torque_limits
     n_ctrl, n = built.spline.n_ctrl, built.model.n_joints
     fit = inverse_dynamics_fit(built)
@@ -219,6 +227,15 @@ def start_candidates(built: Built) -> list[tuple[str, NDArray]]:
 
 def _via_point_guess(built: Built, sign: float) -> NDArray:
     """Inverse-dynamics torque of a path through a flexed via configuration at t_f / 2."""
+    path = via_point_path(built, sign)
+    times = np.linspace(0.0, built.duration, 4 * len(built.grid))
+    tau = path_torque(built, path, times)
+    low, high = built.torque_limits
+    return np.clip(built.spline.fit(times, tau), low, high)
+
+
+def via_point_path(built: Built, sign: float) -> BPoly:
+    """A joint path from q0 to qf through a flexed via configuration at t_f / 2."""
     model = built.model
     q0, qf = model.q0, built.q_target
     via = (q0 + qf) / 2
@@ -233,11 +250,7 @@ def _via_point_guess(built: Built, sign: float) -> NDArray:
             np.stack([qf, built.qd_target, zero]),
         ]
     )
-    path = BPoly.from_derivatives([0.0, duration / 2, duration], values)
-    times = np.linspace(0.0, duration, 4 * len(built.grid))
-    tau = path_torque(built, path, times)
-    low, high = built.torque_limits
-    return np.clip(built.spline.fit(times, tau), low, high)
+    return BPoly.from_derivatives([0.0, duration / 2, duration], values)
 
 
 def _run_starts(

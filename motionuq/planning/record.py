@@ -95,6 +95,14 @@ def plan_record(
     torque = problem.formulation.torque_on_grid(control_points)
     low, high = built.torque_limits
     torque_violation = float(np.max(np.maximum(torque - high, low - torque)))
+    torque_mean = torque_std = None
+    torque_rows = evaluation.torque_rows
+    if problem.inverse and gpc is not None:
+        # Uncertain torques (the inverse formulation): their gPC mean and std.
+        samples = outputs.torque_dual.value if hasattr(outputs, "torque_dual") else outputs.torque
+        torque_mean, torque_std = problem.mean_std(problem.coefficients(samples))
+    if torque_rows is not None:  # the statistical torque limits are the constraint
+        torque_violation = float(-np.min(evaluation.inequality[torque_rows]))
     terminal_residual = (
         float(np.max(np.abs(evaluation.equality))) if evaluation.equality.size else 0.0
     )
@@ -107,6 +115,8 @@ def plan_record(
     # and no geometric constraint.
     std_bound = problem.settings.max_terminal_std
     geometric = evaluation.inequality[:-1] if std_bound is not None else evaluation.inequality
+    if torque_rows is not None:
+        geometric = geometric[: torque_rows.start]
     constraints = {
         "max_violation": max(max_violation(evaluation), torque_violation),
         "geometric_violation": float(-np.min(geometric)) if geometric.size else float("-inf"),
@@ -123,21 +133,24 @@ def plan_record(
     objective = dict(evaluation.terms)
     objective["total"] = evaluation.total
     problem_yaml = dump_problem(built.problem)
+    integrator = problem.formulation.integrator
     attrs = provenance(problem_yaml, built.seed)
     attrs.update(
         {
             "n_b": int(gpc_record.multi_indices.shape[0]),
             "n_cp": int(gpc_record.nodes.shape[0]),
             "deterministic": bool(gpc is None),
-            "integration_method": problem.formulation.integrator.method,
-            "integration_steps": int(problem.formulation.integrator.n_steps),
+            "integration_method": integrator.method if integrator is not None else "none",
+            "integration_steps": int(integrator.n_steps) if integrator is not None else 0,
             "max_loo_error": float(np.max(gpc_record.loo_error)) if gpc is not None else 0.0,
-            "max_loo_error_outputs": max_output_loo_error(gpc.fit, outputs)
+            "max_loo_error_outputs": max_output_loo_error(gpc.fit, outputs, problem.inverse)
             if gpc is not None
             else 0.0,
             "loo_reliable": bool(gpc.fit.loo_reliable) if gpc is not None else True,
         }
     )
+    if problem.inverse:
+        attrs["formulation"] = problem.formulation.name
     sections = {}
     if gpc is not None and gpc.basis.n_p >= 2:
         sections["sobol"] = sobol_section(problem, outputs)
@@ -170,7 +183,12 @@ def plan_record(
         attrs=attrs,
         sections=sections,
         created=datetime.now(UTC).strftime("%Y-%m-%dT%H:%M:%SZ"),
+        torque_mean=torque_mean,
+        torque_std=torque_std,
     )
+
+
+_CONSTANT_RELATIVE_VARIANCE = 1e-24  # below it (relative to the mean square) a quantity is constant
 
 
 def pooled_loo_error(fit: LSCMFit, values: np.ndarray) -> np.ndarray:
@@ -190,16 +208,22 @@ def pooled_loo_error(fit: LSCMFit, values: np.ndarray) -> np.ndarray:
     centred = values - np.sum(weights * values, axis=0)
     numerator = np.sum(weights * loo**2, axis=(0, 1))
     denominator = np.sum(weights * centred**2, axis=(0, 1))
-    ratio = np.where(denominator > 0, numerator / np.where(denominator > 0, denominator, 1), 0)
+    # A quantity the same for every sample to rounding (the inverse formulation's path, a
+    # tip without uncertain lengths) has nothing to fit: its error is 0, not noise / noise.
+    scale = np.sum(weights * values**2, axis=(0, 1))
+    varies = denominator > _CONSTANT_RELATIVE_VARIANCE * scale
+    ratio = np.where(varies, numerator / np.where(varies, denominator, 1), 0)
     return np.broadcast_to(ratio, values.shape[1:]).copy()
 
 
-def max_output_loo_error(fit: LSCMFit, outputs: SampleOutputs) -> float:
+def max_output_loo_error(fit: LSCMFit, outputs: SampleOutputs, inverse: bool = False) -> float:
     """The largest pooled leave-one-out error (`pooled_loo_error`) over every quantity the
     objective and the constraints are built from: the states (terminal conditions, power),
-    the tip (terminal error and variance) and the wall and obstacle distances."""
+    the tip (terminal error and variance) and the wall and obstacle distances; in the
+    inverse formulation (`inverse`) the torques instead of the deterministic states."""
     worst = 0.0
-    for values in (outputs.states, outputs.tip, outputs.wall, outputs.obstacles):
+    first = outputs.torque if inverse else outputs.states
+    for values in (first, outputs.tip, outputs.wall, outputs.obstacles):
         if values.size:
             flat = np.asarray(values).reshape(values.shape[0], values.shape[1], -1)
             worst = max(worst, float(np.max(pooled_loo_error(fit, flat))))

@@ -27,6 +27,7 @@ from motionuq.nlp.program import Evaluation, PlanningProblem
 FEASIBILITY_TOLERANCE = 1e-6  # [m] distances, [rad] / [rad/s] terminal residuals
 _SLSQP_MESSAGES_NOT_CONVERGED = {8, 9}
 _SLSQP_INFEASIBLE = {4}
+ANGLE_SCALE = 1.0  # [rad] the scale of a joint-path control point (inverse formulation)
 
 ProgressCallback = Callable[[dict], None]
 
@@ -91,7 +92,16 @@ class _Scaled:
         self._good: Evaluation | None = None
 
     def plan(self, x: NDArray) -> NDArray:
-        return (np.asarray(x) * self.torque_scale).reshape(self.shape)
+        return self.problem.formulation.plan_of(np.asarray(x) * self.torque_scale)
+
+    def row_scale(self, evaluation: Evaluation) -> NDArray | float:
+        """The scale of every inequality row: the length scale, the torque-limit rows of
+        the inverse formulation their joint's limit magnitude."""
+        if evaluation.torque_rows is None:
+            return self.length_scale
+        scale = np.full(evaluation.inequality.size, self.length_scale)
+        scale[evaluation.torque_rows] = self.problem.torque_row_scale()
+        return scale
 
     def evaluation(self, x: NDArray, gradient: bool) -> Evaluation:
         same = self._x is not None and np.array_equal(x, self._x)
@@ -137,12 +147,13 @@ class _Scaled:
         return self.evaluation(x, True).total_gradient * (self.torque_scale / self.objective_scale)
 
     def ineq(self, x: NDArray) -> NDArray:
-        return self.evaluation(x, False).inequality / self.length_scale
+        evaluation = self.evaluation(x, False)
+        return evaluation.inequality / self.row_scale(evaluation)
 
     def ineq_jac(self, x: NDArray) -> NDArray:
-        return self.evaluation(x, True).inequality_jacobian * (
-            self.torque_scale / self.length_scale
-        )
+        evaluation = self.evaluation(x, True)
+        scale = np.reshape(self.row_scale(evaluation), (-1, 1))
+        return evaluation.inequality_jacobian * (self.torque_scale / scale)
 
     def eq(self, x: NDArray) -> NDArray:
         return self.evaluation(x, False).equality
@@ -183,25 +194,40 @@ def run_slsqp(
     objective_scale: float | None = None,
     length_scale: float | None = None,
 ) -> SolveResult:
-    """One SLSQP run from control points x0 (n_ctrl, n) with per-joint torque bounds (n,)."""
+    """One SLSQP run from control points x0 (n_ctrl, n) with per-joint torque bounds (n,).
+
+    The inverse formulation (joint-path control points [rad]): no bounds on its variables
+    (its torque limits are constraint rows of the problem), each scaled by 1 rad, and its
+    four end control points held at their fixed values."""
     start = time.perf_counter()
     x0 = np.asarray(x0, dtype=float)
+    formulation = problem.formulation
+    inverse = formulation.name == "inverse"
     # Per-joint torque scale: the larger limit magnitude (or the start's size if unbounded).
     joint_scale = np.maximum(np.abs(lower), np.abs(upper))
-    fallback = max(1.0, float(np.max(np.abs(x0))))
+    if inverse:  # the start's nominal torques, not its angles
+        fallback = max(1.0, float(np.max(np.abs(formulation.torque_on_grid(x0)))))
+    else:
+        fallback = max(1.0, float(np.max(np.abs(x0))))
     joint_scale = np.where(np.isfinite(joint_scale) & (joint_scale > 0), joint_scale, fallback)
-    torque_scale = np.tile(joint_scale, x0.shape[0])  # per variable, row-major over P
-    reach = problem.formulation.model.reach
+    reach = formulation.model.reach
+    if inverse:
+        torque_scale = np.full(problem.n_x, ANGLE_SCALE)  # per variable: a typical angle
+        bounds = None
+        x0 = formulation.plan_of(formulation.decision_of(x0))  # the fixed ends
+        x_start = formulation.decision_of(x0) / torque_scale
+    else:
+        torque_scale = np.tile(joint_scale, x0.shape[0])  # per variable, row-major over P
+        bounds = [
+            (
+                lo / scale if np.isfinite(lo) else None,
+                hi / scale if np.isfinite(hi) else None,
+            )
+            for _ in range(x0.shape[0])
+            for lo, hi, scale in zip(lower, upper, joint_scale, strict=True)
+        ]
+        x_start = np.clip(x0, lower, upper).ravel() / torque_scale
     scaled = _Scaled(problem, torque_scale, length_scale or 0.1 * reach, x0.shape)
-    bounds = [
-        (
-            lo / scale if np.isfinite(lo) else None,
-            hi / scale if np.isfinite(hi) else None,
-        )
-        for _ in range(x0.shape[0])
-        for lo, hi, scale in zip(lower, upper, joint_scale, strict=True)
-    ]
-    x_start = np.clip(x0, lower, upper).ravel() / torque_scale
     try:
         first = scaled.evaluation(x_start, False)
     except SimulationError as err:
@@ -256,7 +282,9 @@ def run_slsqp(
             time.perf_counter() - start,
         )
     scaled.function_evaluations, scaled.gradient_evaluations = int(result.nfev), int(result.njev)
-    plan = np.clip(scaled.plan(result.x), lower, upper)
+    plan = scaled.plan(result.x)
+    if not inverse:
+        plan = np.clip(plan, lower, upper)
     try:
         final = problem.evaluate(plan)
     except SimulationError as err:
