@@ -195,6 +195,19 @@ def plan_summary(record: PlanRecord) -> str:
             )
         )
         rows.append(("max LOO error (states)", _cell(attrs.get("max_loo_error", float("nan")))))
+    if "formulation" in attrs:
+        rows.append(("formulation", str(attrs["formulation"])))
+    if record.torque_mean is not None:
+        mean, std = np.asarray(record.torque_mean), np.asarray(record.torque_std)
+        low, high = mean - std, mean + std
+        for j in range(mean.shape[1]):
+            rows.append(
+                (
+                    f"torque {j + 1} mean -+ std range [N m]",
+                    f"[{_cell(float(np.min(low[:, j])))}, {_cell(float(np.max(high[:, j])))}]"
+                    f"; max std {_cell(float(np.max(std[:, j])))}",
+                )
+            )
     out = [table(rows)]
     warnings = loo_warnings(record)
     if warnings:

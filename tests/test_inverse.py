@@ -1,0 +1,187 @@
+"""The inverse formulation (`formulation: inverse`): a planned joint path, uncertain torques.
+
+End conditions exact by construction; with only the payload mass uncertain the torques
+are affine in it, so an order-1 gPC is exact (held to Gauss quadrature of the true inverse
+dynamics); exact gradients of the effort and the torque-limit rows; a solve of the paper
+problem; bad input.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy.interpolate import BSpline
+from typer.testing import CliRunner
+
+from motionuq import cli
+from motionuq.commands import workflows
+from motionuq.nlp.assemble import build, initial_plan, planning_problem
+from motionuq.nlp.inverse import InverseFormulation, end_control_points
+from motionuq.nlp.splines import ClampedSpline
+from motionuq.output import hdf5
+from motionuq.spec import load_problem
+from motionuq.uq.quadrature import tensor_gauss
+
+ROOT = Path(__file__).resolve().parents[1]
+PAPER = ROOT / "configs" / "paper" / "uncertain-effort.yaml"
+INVERSE = ("formulation=inverse",)
+
+
+def _built(*overrides: str):
+    return build(load_problem(PAPER, (*INVERSE, *overrides)))
+
+
+@pytest.mark.parametrize("degree", [2, 3, 4])
+def test_end_control_points_hold_the_end_conditions_exactly(degree: int) -> None:
+    spline = ClampedSpline(1.5, degree, 9)
+    rng = np.random.default_rng(degree)
+    q0, qd0, qf, qdf = rng.standard_normal((4, 2))
+    p0, p1, pm, pn = end_control_points(spline, q0, qd0, qf, qdf)
+    points = rng.standard_normal((9, 2))
+    points[0], points[1], points[-2], points[-1] = p0, p1, pm, pn
+    curve = BSpline(spline.knots, points, degree)
+    rate = curve.derivative()
+    np.testing.assert_allclose(curve(0.0), q0, rtol=0, atol=1e-14)
+    np.testing.assert_allclose(rate(0.0), qd0, rtol=0, atol=1e-13)
+    np.testing.assert_allclose(curve(1.5), qf, rtol=0, atol=1e-14)
+    np.testing.assert_allclose(rate(1.5), qdf, rtol=0, atol=1e-13)
+
+
+def test_plan_of_fixes_the_ends_and_frees_the_interior() -> None:
+    built = _built()
+    problem = planning_problem(built)
+    formulation = problem.formulation
+    assert isinstance(formulation, InverseFormulation)
+    assert problem.n_x == (built.spline.n_ctrl - 4) * 2
+    x = np.arange(problem.n_x, dtype=float)
+    plan = formulation.plan_of(x)
+    assert plan.shape == (built.spline.n_ctrl, 2)
+    np.testing.assert_array_equal(formulation.decision_of(plan), x)
+    q, qd, _ = formulation.path(plan)
+    task = built.problem.task
+    np.testing.assert_allclose(q[0], task.q0, atol=1e-14)
+    np.testing.assert_allclose(qd[0], task.qd0, atol=1e-13)
+    np.testing.assert_allclose(q[-1], task.qf, atol=1e-14)
+    np.testing.assert_allclose(qd[-1], task.qdf, atol=1e-13)
+    evaluation = problem.evaluate(plan)
+    assert evaluation.equality.size == 0  # no terminal equalities left
+
+
+def test_order_one_gpc_of_the_torques_is_exact() -> None:
+    """Payload only: tau is affine in the mass, so order 1 gives the exact mean and std."""
+    built = _built("uncertainty.order=1")
+    problem = planning_problem(built)
+    formulation = problem.formulation
+    plan = formulation.with_ends(initial_plan(built) + 0.03)
+    outputs = problem.formulation.outputs(plan)
+    mean, std = problem.mean_std(problem.coefficients(outputs.torque))
+    # Exact expectation: Gauss-Legendre (5 points) of the true inverse dynamics.
+    joint = built.joint
+    nodes, weights = tensor_gauss(joint, 5)
+    systems = built.model.systems(joint.to_physical(nodes))
+    q, qd, qdd = formulation.path(plan)
+
+    def batch(v: np.ndarray) -> np.ndarray:
+        return np.broadcast_to(v[:, None, :], (v.shape[0], len(weights), v.shape[1]))
+
+    tau = systems.inverse_dynamics(batch(q), batch(qd), batch(qdd))  # (n_t, n_s, n)
+    exact_mean = np.einsum("s,tsi->ti", weights, tau)
+    exact_std = np.sqrt(np.einsum("s,tsi->ti", weights, (tau - exact_mean[:, None]) ** 2))
+    np.testing.assert_allclose(mean, exact_mean, rtol=0, atol=1e-10)
+    np.testing.assert_allclose(std, exact_std, rtol=0, atol=1e-10)
+    assert np.max(exact_std) > 0.1  # the payload matters
+    # The effort is E[sum tau^2] = sum (mean^2 + variance).
+    effort = problem.evaluate(plan).terms["effort"]
+    np.testing.assert_allclose(effort, np.sum(exact_mean**2 + exact_std**2), rtol=1e-12)
+
+
+@pytest.mark.parametrize("mode", ["sigma", "worst-case"])
+def test_gradients_of_effort_and_torque_rows_match_central_differences(mode: str) -> None:
+    built = _built(f"constraints.mode={mode}", "uncertainty.order=3")
+    problem = planning_problem(built)
+    formulation = problem.formulation
+    plan = formulation.with_ends(initial_plan(built))
+    x = formulation.decision_of(plan) + 0.02 * np.random.default_rng(1).standard_normal(
+        problem.n_x
+    )
+    evaluation = problem.evaluate(formulation.plan_of(x), with_gradient=True)
+    rows = evaluation.torque_rows
+    assert rows is not None and rows.stop - rows.start == 4 * len(built.grid)
+    step = 1e-6
+    for k in range(problem.n_x):
+        e = np.zeros(problem.n_x)
+        e[k] = step
+        plus = problem.evaluate(formulation.plan_of(x + e))
+        minus = problem.evaluate(formulation.plan_of(x - e))
+        d_effort = (plus.terms["effort"] - minus.terms["effort"]) / (2 * step)
+        np.testing.assert_allclose(
+            evaluation.total_gradient[k], d_effort, rtol=1e-6, atol=1e-6 * abs(d_effort) + 1e-6
+        )
+        d_rows = (plus.inequality - minus.inequality) / (2 * step)
+        # Worst-case rows are mins over a point set: kinks where the minimiser switches.
+        tolerance = 1e-5 if mode == "sigma" else 1e-4
+        np.testing.assert_allclose(
+            evaluation.inequality_jacobian[:, k], d_rows, rtol=0,
+            atol=tolerance * (1.0 + np.max(np.abs(d_rows))),
+        )
+
+
+def test_forward_outputs_carry_the_deterministic_torque() -> None:
+    built = build(load_problem(PAPER))
+    problem = planning_problem(built)
+    plan = initial_plan(built)
+    evaluation = problem.evaluate(plan, with_gradient=True)
+    torque = evaluation.outputs.torque_dual
+    assert torque.value.shape == (1, len(built.grid), 2)  # the same for every sample
+    np.testing.assert_array_equal(torque.value[0], built.spline.design_matrix(built.grid) @ plan)
+    assert evaluation.torque_rows is None
+
+
+def test_solve_of_the_paper_problem_converges_inside_the_limits(tmp_path: Path) -> None:
+    """12 control points leave the torque statistics just outside +-10 N m (the best point
+    SLSQP finds breaks them by about 0.8 N m); 16 give a converged design."""
+    overrides = (*INVERSE, "controls.control_points=16")
+    output = workflows.solve(PAPER, tmp_path, overrides, figures=False)
+    record = output.record
+    assert record.status == "converged", record.message
+    constraints = record.constraints
+    assert constraints["geometric_violation"] <= 1e-6
+    assert constraints["min_obstacle_statistic"] >= -1e-6
+    assert constraints["min_wall_statistic"] >= -1e-6
+    assert record.torque_mean is not None
+    low, high = record.torque_mean - record.torque_std, record.torque_mean + record.torque_std
+    assert np.min(low) >= -10 - 1e-6 and np.max(high) <= 10 + 1e-6
+    assert np.max(record.torque_std) > 0.1
+    # The end conditions hold exactly, for every payload: no terminal error at all.
+    np.testing.assert_allclose(record.terminal_error_mean, 0.0, atol=1e-12)
+    np.testing.assert_allclose(record.q_mean[-1], [-np.pi / 6, -np.pi / 6], atol=1e-14)
+    assert 7000 < record.objective["effort"] < 10000
+    # The file round-trips the torque statistics; show prints them.
+    read = hdf5.read_plan(output.result_path)
+    np.testing.assert_array_equal(read.torque_mean, record.torque_mean)
+    np.testing.assert_array_equal(read.torque_std, record.torque_std)
+    assert read.control_points.shape == (16, 2)
+    shown = CliRunner().invoke(cli.app, ["show", str(output.result_path)])
+    assert shown.exit_code == 0, shown.output
+    assert "torque 1 mean -+ std range" in shown.output
+    assert "inverse" in shown.output
+
+
+@pytest.mark.parametrize(
+    ("overrides", "key"),
+    [
+        (["formulation=bogus"], "formulation"),
+        (["formulation=inverse", "controls.control_points=4"], "controls.control_points"),
+    ],
+)
+def test_bad_input_exits_2_with_the_key_path(
+    overrides: list[str], key: str, tmp_path: Path
+) -> None:
+    args = ["solve", str(PAPER), "--no-figures", "--out", str(tmp_path)]
+    for override in overrides:
+        args += ["--set", override]
+    result = CliRunner().invoke(cli.app, args)
+    assert result.exit_code == 2, result.output
+    assert f"{key}:" in result.stderr
