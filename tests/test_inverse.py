@@ -185,3 +185,16 @@ def test_bad_input_exits_2_with_the_key_path(
     result = CliRunner().invoke(cli.app, args)
     assert result.exit_code == 2, result.output
     assert f"{key}:" in result.stderr
+
+
+def test_certify_and_monte_carlo_refuse_the_inverse_formulation() -> None:
+    from motionuq.checks.certify import certify
+    from motionuq.checks.montecarlo import monte_carlo
+    from motionuq.errors import SpecError
+
+    built = _built()
+    plan = initial_plan(built)
+    with pytest.raises(SpecError, match=r"formulation: .*inverse"):
+        certify(built, plan, n_samples=10)
+    with pytest.raises(SpecError, match=r"formulation: .*inverse"):
+        monte_carlo(built, plan, n_samples=10)

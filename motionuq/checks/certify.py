@@ -34,6 +34,7 @@ from numpy.typing import NDArray
 from motionuq.checks.binomial import clopper_pearson
 from motionuq.checks.montecarlo import sample_parameters, true_trajectories
 from motionuq.dual import Dual
+from motionuq.errors import SpecError
 from motionuq.nlp.assemble import Built
 from motionuq.parallel import Runner
 
@@ -240,6 +241,12 @@ def certify(
     (drawn with `seed`) and the support grid (see the module docstring); the chunks of
     CHUNK systems run on `runner`'s workers (default: in this process); progress(done,
     total) is called with the systems checked so far, in chunk order."""
+    if built.is_inverse:
+        raise SpecError(
+            "certify and Monte Carlo check torque plans: not available for the inverse "
+            "formulation yet",
+            key_path="formulation",
+        )
     control_points = np.asarray(control_points, dtype=float)
     fine = np.linspace(0.0, built.duration, FINE_FACTOR * (len(built.grid) - 1) + 1)
     if built.is_uncertain:

@@ -20,6 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from motionuq.errors import SpecError
 from motionuq.models.reference import reference_trajectory
 from motionuq.nlp.assemble import Built
 from motionuq.parallel import Runner
@@ -128,6 +129,12 @@ def monte_carlo(
     runner: Runner | None = None,
 ) -> MonteCarloStatistics:
     """Mean/std (with standard errors) of q and tip over n_samples true-dynamics samples."""
+    if built.is_inverse:
+        raise SpecError(
+            "certify and Monte Carlo check torque plans: not available for the inverse "
+            "formulation yet",
+            key_path="formulation",
+        )
     if n_samples < 2:
         raise ValueError("Monte Carlo needs at least 2 samples")
     rng = np.random.default_rng(seed)

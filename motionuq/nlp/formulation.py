@@ -1,12 +1,16 @@
 """The formulation interface: what the decision variables of the NLP mean.
 
-A formulation turns the decision variables x (the control points of one spline, (n_ctrl,
-n_joints), flattened row-major into n_x = n_dir directions d = c * n_joints + j) into the
+A formulation turns the decision variables x (the free control points of one spline,
+flattened row-major into n_x = n_dir directions d = c * n_joints + j) into the
 per-sample outputs the objective terms and constraints are built from, with their
 tangents along every direction. The nonlinear program (`motionuq.nlp.program`) knows only
-this interface. Today's implementation is the paper's forward formulation
-(`motionuq.nlp.forward`: open-loop torque splines, uncertain states); a joint-trajectory
-(inverse-dynamics) formulation or a closed-loop controller plugs in beside it.
+this interface. Two implement it: the paper's forward formulation (`motionuq.nlp.forward`:
+open-loop torque splines, uncertain states; every control point is a decision variable)
+and the inverse formulation (`motionuq.nlp.inverse`: a deterministic joint path, uncertain
+torques by inverse dynamics; the four end control points are fixed, so the decision
+vector is the interior ones). A plan is always the full control points (n_ctrl,
+n_joints); `plan_of` and `decision_of` map between it and the decision vector x (n_x,). A
+closed-loop controller plugs in beside them.
 
 Outputs, ensemble axis first (n_s samples, n_t grid times): states [q, qd] (n_s, n_t, 2n)
 [rad, rad/s]; points, the model's geometry points (n_s, n_t, n_pts, n_dim) [m]; tip

@@ -41,8 +41,19 @@ not by the plan; it is checked when the problem is loaded):
   -d(terminal_variance) / (2 sqrt(terminal_variance)), 0 where the variance is 0.
 Torque limits are bounds on the control points (see `motionuq.nlp.splines`).
 
+The inverse formulation (`motionuq.nlp.inverse`, the plan a joint path): its end
+conditions hold exactly, so there are no terminal equalities; the torques tau(t; xi) are
+per-sample outputs, so the torque limits are statistical inequality rows at every grid
+time, after the geometric rows and before the terminal std row, without the margin:
+stat(tau - low) >= 0 and stat(high - tau) >= 0 with stat the constraint statistic
+(`statistic_with_tangent`: mean - k std in sigma and chance mode, the surrogate's minimum
+over the worst-case set in worst-case mode), only for finite limits
+(`Evaluation.torque_rows` says where they are).
+
 Objective terms, each reported alone, weighted and summed:
-- effort (5): sum over the grid of sum_i tau_i^2 [N^2 m^2];
+- effort (5): sum over the grid of sum_i tau_i^2 [N^2 m^2]; in the inverse formulation
+  E[sum_t sum_i tau_i^2] = sum over the grid of sum_i (mean^2 + variance), the sum of the
+  squares of every gPC coefficient of tau (the power term is not available there);
 - terminal_variance (20): sigma_x^2 + sigma_y^2 of the tip's terminal error [m^2];
 - terminal_mean_error (19): || tip_ref - mean tip(t_f) || [m], tip_ref the tip at q_f
   with nominal parameters;

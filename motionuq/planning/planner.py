@@ -359,7 +359,14 @@ def plan(
     tightening: list[TighteningRound] = []
     margin = 0.0
     certification = None
-    if built.constraints.mode in ("worst-case", "chance") and final.status == "converged":
+    # Certify-and-tighten checks torque plans on the true dynamics: not (yet) the inverse
+    # formulation's joint paths, whose worst-case and chance plans are left uncertified.
+    certifiable = not built.is_inverse
+    if (
+        certifiable
+        and built.constraints.mode in ("worst-case", "chance")
+        and final.status == "converged"
+    ):
         final, tightening, margin, runs, certification = _tighten(built, final, progress, runner)
         all_runs += runs
     timing["uncertain_seconds"] = time.perf_counter() - t0
