@@ -1,17 +1,23 @@
 """The formulation interface: what the decision variables of the NLP mean.
 
-A formulation turns the decision variables x (the control points of one spline, (n_ctrl,
-n_joints), flattened row-major into n_x = n_dir directions d = c * n_joints + j) into the
+A formulation turns the decision variables x (the free control points of one spline,
+flattened row-major into n_x = n_dir directions d = c * n_joints + j) into the
 per-sample outputs the objective terms and constraints are built from, with their
 tangents along every direction. The nonlinear program (`motionuq.nlp.program`) knows only
-this interface. Today's implementation is the paper's forward formulation
-(`motionuq.nlp.forward`: open-loop torque splines, uncertain states); a joint-trajectory
-(inverse-dynamics) formulation or a closed-loop controller plugs in beside it.
+this interface. Two implement it: the paper's forward formulation (`motionuq.nlp.forward`:
+open-loop torque splines, uncertain states; every control point is a decision variable)
+and the inverse formulation (`motionuq.nlp.inverse`: a deterministic joint path, uncertain
+torques by inverse dynamics; the four end control points are fixed, so the decision
+vector is the interior ones). A plan is always the full control points (n_ctrl,
+n_joints); `plan_of` and `decision_of` map between it and the decision vector x (n_x,). A
+closed-loop controller plugs in beside them.
 
 Outputs, ensemble axis first (n_s samples, n_t grid times): states [q, qd] (n_s, n_t, 2n)
 [rad, rad/s]; points, the model's geometry points (n_s, n_t, n_pts, n_dim) [m]; tip
 (n_s, n_t, n_dim) [m]; wall (n_s, n_t, n_wall) and obstacles (n_s, n_t, n_bodies, n_obs)
-signed distances [m] (positive clear).
+signed distances [m] (positive clear); torque, the joint torques (n_s, n_t, n) [N m] (a
+leading axis of one when they are the same for every sample: the forward formulation's
+planned torques; per sample in the inverse formulation, where they follow from the path).
 """
 
 from __future__ import annotations
@@ -55,6 +61,7 @@ class SampleOutputs(_OutputViews):
     tip: NDArray
     wall: NDArray
     obstacles: NDArray
+    torque: NDArray | None = None
 
 
 @dataclass(frozen=True)
@@ -72,6 +79,11 @@ class SampleTangents(_OutputViews):
     tip_dual: Dual
     wall_dual: Dual
     obstacles_dual: Dual
+    torque_dual: Dual | None = None
+
+    @cached_property
+    def torque(self) -> NDArray | None:
+        return None if self.torque_dual is None else self.torque_dual.complex_step()
 
     @cached_property
     def states(self) -> NDArray:
@@ -144,4 +156,12 @@ class Formulation(Protocol):
 
     def torque_on_grid(self, control_points: NDArray) -> NDArray:
         """The nominal torques (n_t, n_joints) [N m] on the grid."""
+        ...
+
+    def plan_of(self, x: NDArray) -> NDArray:
+        """The plan, control points (n_ctrl, n_joints), of the decision vector x (n_dir,)."""
+        ...
+
+    def decision_of(self, control_points: NDArray) -> NDArray:
+        """The decision vector x (n_dir,) of a plan (n_ctrl, n_joints)."""
         ...
