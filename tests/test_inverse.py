@@ -198,3 +198,23 @@ def test_certify_and_monte_carlo_refuse_the_inverse_formulation() -> None:
         certify(built, plan, n_samples=10)
     with pytest.raises(SpecError, match=r"formulation: .*inverse"):
         monte_carlo(built, plan, n_samples=10)
+
+
+def test_an_uncertified_worst_case_inverse_plan_is_not_converged(tmp_path: Path) -> None:
+    """Worst-case and chance plans are certified on the true dynamics, which the inverse
+    formulation cannot do yet: such a plan says so (exit 1), even when SLSQP converged."""
+    overrides = (*INVERSE, "controls.control_points=16", "constraints.mode=worst-case")
+    output = workflows.solve(PAPER, tmp_path, overrides, figures=False)
+    assert output.record.status in ("not-certified", "infeasible", "not-converged")
+    assert not output.ok
+    if output.record.status == "not-certified":
+        assert "inverse formulation" in output.record.message
+
+
+def test_simulate_refuses_the_inverse_formulation(tmp_path: Path) -> None:
+    args = ["simulate", str(PAPER), "--no-figures", "--out", str(tmp_path)]
+    for override in INVERSE:
+        args += ["--set", override]
+    result = CliRunner().invoke(cli.app, args)
+    assert result.exit_code == 2, result.output
+    assert "formulation:" in result.stderr

@@ -95,6 +95,13 @@ def simulate(
     module docstring) and store the comparison in the `monte_carlo` section."""
     problem = load_problem(problem_path, overrides)
     built = build(problem)
+    if built.is_inverse:
+        raise SpecError(
+            "simulate propagates torque plans: not available for the inverse formulation "
+            "yet (its solve already reports the torque statistics)",
+            file=problem.source,
+            key_path="formulation",
+        )
     control_points = (
         plan_from_file(plan_path, built) if plan_path is not None else initial_plan(built)
     )

@@ -369,6 +369,16 @@ def plan(
     ):
         final, tightening, margin, runs, certification = _tighten(built, final, progress, runner)
         all_runs += runs
+    elif built.constraints.mode in ("worst-case", "chance") and final.status == "converged":
+        # What these modes promise is certified on the true dynamics, which the inverse
+        # formulation cannot do yet: its plan is not reported as converged.
+        final = dataclasses.replace(
+            final,
+            status="not-certified",
+            message=f"{final.message}; not certified: {built.constraints.mode} plans of the "
+            "inverse formulation are not yet checked on the true dynamics (their statistics "
+            "rest on the surrogate alone)",
+        )
     timing["uncertain_seconds"] = time.perf_counter() - t0
     timing["wall_seconds"] = time.perf_counter() - started
     _add_counters(timing, all_runs)
