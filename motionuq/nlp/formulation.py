@@ -26,10 +26,11 @@ from dataclasses import dataclass
 from functools import cached_property
 from typing import Protocol
 
+import numpy as np
 from numpy.typing import NDArray
 
 from motionuq.dual import Dual
-from motionuq.models.base import ArmModel
+from motionuq.models.base import ArmModel, Systems
 from motionuq.models.integrate import FixedStepIntegrator
 from motionuq.nlp.splines import ClampedSpline
 
@@ -104,6 +105,15 @@ class SampleTangents(_OutputViews):
     @cached_property
     def obstacles(self) -> NDArray:
         return self.obstacles_dual.complex_step()
+
+
+def sample_systems(model: ArmModel, theta: NDArray) -> tuple[NDArray, Systems]:
+    """theta as floats (n_s, n_p) and the model's batch of arms for it: one arm per sample,
+    or the nominal arm when n_p = 0 (then exactly one sample)."""
+    theta = np.atleast_2d(np.asarray(theta, dtype=float))
+    if not theta.shape[1] and theta.shape[0] != 1:
+        raise ValueError("a deterministic problem has exactly one sample")
+    return theta, model.systems(theta) if theta.shape[1] else model.nominal()
 
 
 class Formulation(Protocol):

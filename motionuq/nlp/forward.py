@@ -30,7 +30,7 @@ from motionuq.dual import Dual
 from motionuq.errors import SimulationError
 from motionuq.models.base import ArmModel, Environment
 from motionuq.models.integrate import FixedStepIntegrator
-from motionuq.nlp.formulation import SampleOutputs, SampleTangents
+from motionuq.nlp.formulation import SampleOutputs, SampleTangents, sample_systems
 from motionuq.nlp.splines import ClampedSpline
 
 
@@ -57,10 +57,7 @@ class ForwardFormulation:
         self.model = model
         self.spline = spline
         self.grid = np.asarray(grid, dtype=float)
-        self.theta = np.atleast_2d(np.asarray(theta, dtype=float))
-        if not self.theta.shape[1] and self.theta.shape[0] != 1:
-            raise ValueError("a deterministic propagation has exactly one sample")
-        self.systems = model.systems(self.theta) if self.theta.shape[1] else model.nominal()
+        self.theta, self.systems = sample_systems(model, theta)
         self.environment = environment
         self.integrator = FixedStepIntegrator(self.grid, spline.breakpoints, method, max_step)
         # Torque design matrices, computed once: on the stage times (n_steps, n_stages,

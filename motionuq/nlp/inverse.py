@@ -37,7 +37,7 @@ from numpy.typing import NDArray
 
 from motionuq.dual import COMPLEX_STEP, Dual
 from motionuq.models.base import ArmModel, Environment
-from motionuq.nlp.formulation import SampleOutputs, SampleTangents
+from motionuq.nlp.formulation import SampleOutputs, SampleTangents, sample_systems
 from motionuq.nlp.splines import ClampedSpline
 
 N_FIXED = 4  # control points fixed by the end conditions: two at each end
@@ -84,10 +84,7 @@ class InverseFormulation:
         self.model = model
         self.spline = spline
         self.grid = np.asarray(grid, dtype=float)
-        self.theta = np.atleast_2d(np.asarray(theta, dtype=float))
-        if not self.theta.shape[1] and self.theta.shape[0] != 1:
-            raise ValueError("a deterministic problem has exactly one sample")
-        self.systems = model.systems(self.theta) if self.theta.shape[1] else model.nominal()
+        self.theta, self.systems = sample_systems(model, theta)
         self.environment = environment
         self.ends = end_control_points(spline, q0, qd0, qf, qdf)
         # Design matrices of q, qd, qdd on the grid (n_t, n_ctrl), computed once.

@@ -36,8 +36,8 @@ from motionuq.planning.planner import PlanOutcome, plan
 from motionuq.planning.record import max_output_loo_error, outcome_record
 from motionuq.planning.slsqp import ProgressCallback
 from motionuq.records import PlanRecord
-from motionuq.spec import MAX_AUTO_ORDER, Problem, propagation_size
-from motionuq.spec.schema import MAX_PROPAGATION_ELEMENTS
+from motionuq.spec import MAX_AUTO_ORDER, Problem
+from motionuq.spec.schema import MAX_PROPAGATION_ELEMENTS, propagation_elements
 
 CONVERGENCE_FACTOR = 2.0  # e_p = CONVERGENCE_FACTOR * |s_p - s_(p+1)| / spread (docstring)
 
@@ -95,11 +95,13 @@ def at_order(problem: Problem, order: int) -> Problem:
 
 def _fits(problem: Problem, order: int) -> bool:
     """True when the propagation of `order` fits the size limit that the problem file's
-    own order is checked against (n_b n_cp n_t 2n values, `spec.crosschecks.check_size`)."""
-    n_b, n_cp = propagation_size(at_order(problem, order))
-    return n_b * n_cp * problem.task.time_points * 2 * problem.n_joints <= (
-        MAX_PROPAGATION_ELEMENTS
+    own order is checked against (`spec.crosschecks.check_size`)."""
+    uncertainty = problem.uncertainty
+    elements = propagation_elements(
+        uncertainty.n_parameters, order, uncertainty.collocation.factor,
+        problem.task.time_points, problem.n_joints,
     )
+    return elements <= MAX_PROPAGATION_ELEMENTS
 
 
 QUANTITIES = ("terminal tip", "terminal state", "wall", "obstacles", "power")
@@ -152,8 +154,10 @@ def relative_changes(
     return changes
 
 
-def error_estimate(built: Built, finer: Built, control_points: NDArray) -> float:
-    """e_p of the plan (module docstring): built at order p, finer at order p + 1."""
+def order_accuracy(built: Built, finer: Built, control_points: NDArray) -> tuple[float, float]:
+    """e_p of the plan (module docstring), built at order p and finer at order p + 1, and
+    the pooled leave-one-out error of order p's surrogate (`max_output_loo_error`), both
+    from one propagation of the plan per order."""
     power = built.objective.power > 0
     coarse_nlp, fine_nlp = planning_problem(built), planning_problem(finer)
     coarse = coarse_nlp.formulation.outputs(control_points)
@@ -163,7 +167,8 @@ def error_estimate(built: Built, finer: Built, control_points: NDArray) -> float
         quantity_statistics(fine_nlp, fine, power),
         spreads(fine_nlp, fine, power),
     )
-    return CONVERGENCE_FACTOR * max(changes.values(), default=0.0)
+    estimate = CONVERGENCE_FACTOR * max(changes.values(), default=0.0)
+    return estimate, max_output_loo_error(built.gpc.fit, coarse)
 
 
 def plan_auto_order(
@@ -180,8 +185,8 @@ def plan_auto_order(
     selection = OrderSelection(float(uncertainty.tolerance), float(uncertainty.max_loo_error))
     order = int(uncertainty.order)
     warm: NDArray | None = None
+    built = build(at_order(problem, order))
     while True:
-        built = build(at_order(problem, order))
         outcome = plan(built, progress=progress, warm_start=warm, runner=runner)
         result = outcome.result
         last = order >= MAX_AUTO_ORDER or not _fits(problem, order + 1)
@@ -189,16 +194,14 @@ def plan_auto_order(
             selection.trials.append(OrderTrial(order, float("nan"), float("nan"), result.status))
             return built, outcome, selection
         finer = build(at_order(problem, order + 1))
-        estimate = error_estimate(built, finer, result.control_points)
-        fit_outputs = planning_problem(built).formulation.outputs(result.control_points)
-        loo = max_output_loo_error(built.gpc.fit, fit_outputs)
+        estimate, loo = order_accuracy(built, finer, result.control_points)
         selection.trials.append(OrderTrial(order, estimate, loo, result.status))
         if say is not None:
             say(f"order {order}: error estimate {estimate:.3g}, LOO {loo:.3g}")
         if (estimate <= selection.tolerance and loo <= selection.max_loo_error) or last:
             return built, outcome, selection
         warm = result.control_points
-        order += 1
+        built, order = finer, order + 1
 
 
 def solve_record(

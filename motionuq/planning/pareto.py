@@ -38,11 +38,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 from motionuq.errors import SimulationError, SpecError
-from motionuq.nlp.assemble import build, planning_problem, torque_bounds
+from motionuq.nlp.assemble import build, planning_problem
 from motionuq.parallel import Runner
 from motionuq.planning.planner import plan
 from motionuq.planning.record import judge_accuracy, plan_record
-from motionuq.planning.slsqp import run_slsqp
+from motionuq.planning.slsqp import run_slsqp_as_configured
 from motionuq.records import ParetoPoint, PlanRecord
 from motionuq.spec import Problem
 
@@ -111,9 +111,8 @@ def solve_point(task: PointTask) -> PlanRecord:
     else:
         weights = {"effort": 1.0 / effort_scale}
         nlp = planning_problem(built, weights=weights, max_terminal_std=task.epsilon)
-    low, high = torque_bounds(problem)
     started = time.perf_counter()
-    result = run_slsqp(nlp, x0, low, high, problem.solver.max_iterations, problem.solver.tolerance)
+    result = run_slsqp_as_configured(built, nlp, x0)
     timing = {
         "wall_seconds": time.perf_counter() - started,
         "iterations": result.iterations,

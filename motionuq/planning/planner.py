@@ -64,7 +64,12 @@ from motionuq.nlp.assemble import (
     planning_problem,
 )
 from motionuq.parallel import Runner
-from motionuq.planning.slsqp import ProgressCallback, SolveResult, best_of, run_slsqp
+from motionuq.planning.slsqp import (
+    ProgressCallback,
+    SolveResult,
+    best_of,
+    run_slsqp_as_configured,
+)
 
 RESCUE_STARTS = 4
 MAX_TIGHTENING = 4
@@ -267,23 +272,14 @@ def _run_starts(
     if deterministic and not (objective.effort or objective.power or objective.terminal_mean_error):
         weights = {"effort": 1.0}  # the variance of a deterministic arm is 0: use effort
     problem = planning_problem(built, deterministic=deterministic, weights=weights, margin=margin)
-    low, high = built.torque_limits
-    solver = built.solver
     results: list[SolveResult] = []
     summaries: list[StartRecord] = []
     limit = min(len(candidates), n_starts + RESCUE_STARTS)
     for k, (label, x0) in enumerate(candidates[:limit]):
         if k >= n_starts and any(r.status == "converged" for r in results):
             break
-        result = run_slsqp(
-            problem,
-            x0,
-            low,
-            high,
-            solver.max_iterations,
-            solver.tolerance,
-            progress=progress,
-            label=f"{phase}:{label}",
+        result = run_slsqp_as_configured(
+            built, problem, x0, progress=progress, label=f"{phase}:{label}"
         )
         results.append(result)
         summaries.append(
@@ -396,8 +392,6 @@ def _variance_continuation(built: Built, x0: NDArray) -> tuple[NDArray, list[Sol
     effort design's values) for w in VARIANCE_CONTINUATION. Jumping straight from the
     deterministic optimum to a variance objective tends to stall in a poorer local optimum
     (measured on the paper problem: terminal variance 0.184 m^2 instead of 0.127 m^2)."""
-    low, high = built.torque_limits
-    solver = built.solver
     runs: list[SolveResult] = []
     scales = None
     x = x0
@@ -406,14 +400,8 @@ def _variance_continuation(built: Built, x0: NDArray) -> tuple[NDArray, list[Sol
             weights = {"effort": 1.0}
         else:
             weights = {"effort": weight / scales[0], "terminal_variance": (1 - weight) / scales[1]}
-        result = run_slsqp(
-            planning_problem(built, weights=weights),
-            x,
-            low,
-            high,
-            solver.max_iterations,
-            solver.tolerance,
-            label=f"continuation w={weight}",
+        result = run_slsqp_as_configured(
+            built, planning_problem(built, weights=weights), x, label=f"continuation w={weight}"
         )
         runs.append(result)
         if result.status != "converged":
@@ -437,8 +425,6 @@ def _tighten(
     is `not-certified` whenever certify finds it breaking what its mode promises
     (`_verdict`).
     """
-    low, high = built.torque_limits
-    solver = built.solver
     margin = 0.0
     rounds: list[TighteningRound] = []
     runs: list[SolveResult] = []
@@ -472,13 +458,10 @@ def _tighten(
                 result = not_certified(verdict, f"after {MAX_TIGHTENING} tightening rounds")
             break
         tightened_margin = margin + verdict.increment
-        candidate = run_slsqp(
+        candidate = run_slsqp_as_configured(
+            built,
             planning_problem(built, margin=tightened_margin),
             result.control_points,
-            low,
-            high,
-            solver.max_iterations,
-            solver.tolerance,
             progress=progress,
             label=f"tighten-{round_index + 1}",
         )

@@ -22,6 +22,7 @@ from numpy.typing import NDArray
 from scipy.optimize import minimize
 
 from motionuq.errors import SimulationError
+from motionuq.nlp.assemble import Built
 from motionuq.nlp.program import Evaluation, PlanningProblem
 
 FEASIBILITY_TOLERANCE = 1e-6  # [m] distances, [rad] / [rad/s] terminal residuals
@@ -348,3 +349,20 @@ def summary_of(result: SolveResult, label: str) -> dict:
         "iterations": result.iterations,
         "seconds": result.seconds,
     }
+
+
+def run_slsqp_as_configured(
+    built: Built,
+    problem: PlanningProblem,
+    x0: NDArray,
+    progress: ProgressCallback | None = None,
+    label: str = "",
+) -> SolveResult:
+    """`run_slsqp` of `problem` from x0 with the problem file's torque limits and solver
+    settings (`solver.max_iterations`, `solver.tolerance`)."""
+    low, high = built.torque_limits
+    solver = built.solver
+    return run_slsqp(
+        problem, x0, low, high, solver.max_iterations, solver.tolerance,
+        progress=progress, label=label,
+    )

@@ -19,6 +19,7 @@ from motionuq.spec.schema import (
     Task,
     Uncertainty,
     collocation_size,
+    propagation_elements,
     total_degree_basis_size,
 )
 from motionuq.spec.yaml_source import KeyPath
@@ -67,8 +68,7 @@ def check_size(r: Reader, system: System, task: Task, uncertainty: Uncertainty |
     factor = uncertainty.collocation.factor
 
     def elements(order: int) -> int:
-        n_b = total_degree_basis_size(n_p, order)
-        return n_b * collocation_size(n_b, factor) * per_sample
+        return propagation_elements(n_p, order, factor, task.time_points, system.n_joints)
 
     if elements(uncertainty.order) <= MAX_PROPAGATION_ELEMENTS:
         return

@@ -369,6 +369,15 @@ def collocation_size(n_b: int, factor: float) -> int:
     return math.ceil(round(factor * n_b, 9))
 
 
+def propagation_elements(
+    n_parameters: int, order: int, factor: float, time_points: int, n_joints: int
+) -> int:
+    """Values one propagation holds: n_b terms x n_cp points x n_t times x 2n states (the
+    quantity MAX_PROPAGATION_ELEMENTS bounds)."""
+    n_b = total_degree_basis_size(n_parameters, order)
+    return n_b * collocation_size(n_b, factor) * time_points * 2 * n_joints
+
+
 def propagation_size(problem: Problem) -> tuple[int, int]:
     """(n_b, n_cp) of a problem from the total-degree count: (1, 1) when deterministic."""
     uncertainty = problem.uncertainty
