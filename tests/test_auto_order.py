@@ -9,6 +9,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from motionuq.commands.convergence import auto_order_rows
+from motionuq.output.report import plan_summary
 from motionuq.planning import order as order_module
 from motionuq.planning.order import solve_record
 from motionuq.spec import load_problem
@@ -43,6 +44,9 @@ def test_the_record_says_which_order_and_why(tmp_path) -> None:
     assert section["orders"][0] == 2 and section["chosen_order"] == section["orders"][-1]
     assert section["chosen_estimate"] <= TOLERANCE
     assert record.attrs["n_b"] == section["chosen_order"] + 1  # one uncertain input
+    # The summary says which order and why.
+    summary = plan_summary(record)
+    assert f"order (auto, tolerance 0.001)  {section['chosen_order']} (met)" in summary
 
 
 def test_an_order_cap_below_the_need_is_inaccurate(monkeypatch) -> None:

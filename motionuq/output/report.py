@@ -195,6 +195,19 @@ def plan_summary(record: PlanRecord) -> str:
             )
         )
         rows.append(("max LOO error (states)", _cell(attrs.get("max_loo_error", float("nan")))))
+    selection = record.sections.get("order_selection")
+    if selection:  # order: auto
+        tried = ", ".join(
+            f"{order}: {_cell(estimate)}"
+            for order, estimate in zip(selection["orders"], selection["estimates"], strict=True)
+        )
+        rows.append(
+            (
+                f"order (auto, tolerance {_cell(selection['tolerance'])})",
+                f"{selection['chosen_order']} ({'met' if selection['met'] else 'not met'}); "
+                f"estimates by order {tried}",
+            )
+        )
     if "formulation" in attrs:
         rows.append(("formulation", str(attrs["formulation"])))
     if record.torque_mean is not None:
