@@ -14,12 +14,22 @@ import sys
 from pathlib import Path
 
 import benchmarks  # noqa: F401  (sets OPENBLAS_NUM_THREADS before numpy is imported)
-from benchmarks import batch, common, evaluation, port, propagation, scaling, solve
+from benchmarks import (
+    batch,
+    common,
+    evaluation,
+    formulations,
+    port,
+    propagation,
+    scaling,
+    solve,
+)
 
 BENCHMARKS = {
     "propagation": propagation,
     "evaluation": evaluation,
     "solve": solve,
+    "formulations": formulations,
     "port": port,
     "scaling": scaling,
     "batch": batch,

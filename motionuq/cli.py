@@ -133,7 +133,12 @@ NoFigures = Annotated[bool, typer.Option("--no-figures", help="Do not draw figur
 def simulate(
     file: Annotated[Path, typer.Argument(help="Problem file (YAML).", show_default=False)],
     plan: Annotated[
-        Path | None, typer.Option("--plan", help="Result file whose plan to propagate.")
+        Path | None,
+        typer.Option(
+            "--plan",
+            help="Plan to propagate: an HDF5 file with /solution/control_points and "
+            "/solution/knots (a result file, or any tool's), or control points as .npy/.csv.",
+        ),
     ] = None,
     monte_carlo: Annotated[
         int, typer.Option("--monte-carlo", min=0, help="Also sample the true model N times.")
@@ -147,7 +152,7 @@ def simulate(
     quiet: Quiet = False,
     as_json: AsJson = False,
 ) -> None:
-    """Propagate one torque plan through the uncertain dynamics (gPC), optionally against MC."""
+    """Propagate one plan through the uncertain dynamics (gPC), optionally against MC."""
     with _exit_codes():
         with progress_display.for_command(quiet) as progress:
             output = workflows.simulate(

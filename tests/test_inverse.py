@@ -187,34 +187,64 @@ def test_bad_input_exits_2_with_the_key_path(
     assert f"{key}:" in result.stderr
 
 
-def test_certify_and_monte_carlo_refuse_the_inverse_formulation() -> None:
-    from motionuq.checks.certify import certify
-    from motionuq.checks.montecarlo import monte_carlo
-    from motionuq.errors import SpecError
+def test_certify_reports_the_torque_each_system_needs() -> None:
+    """Position control: every system follows the path, and needs its own inverse
+    dynamics. With the payload the only uncertain input the torque is affine in it, so
+    the largest excess over the limits is at an end of the support (both in the support
+    grid): certify's torque excess is the larger of the two on the fine grid, and the
+    share exceeding is that of the systems whose own torque exceeds."""
+    from motionuq.checks.certify import FINE_FACTOR, certify
+
+    built = _built("controls.control_points=16")
+    plan = planning_problem(built).formulation.with_ends(initial_plan(built))
+    result = certify(built, plan, n_samples=200, seed=3)
+    fine = np.linspace(0.0, built.duration, FINE_FACTOR * (len(built.grid) - 1) + 1)
+    curve = built.spline.spline(plan)
+    q, qd, qdd = curve(fine), curve.derivative(1)(fine), curve.derivative(2)(fine)
+    ends = built.model.systems(np.array([[0.5], [1.5]]))
+
+    def batch(v: np.ndarray) -> np.ndarray:
+        return np.broadcast_to(v[:, None, :], (len(fine), 2, 2))
+
+    tau = ends.inverse_dynamics(batch(q), batch(qd), batch(qdd))
+    excess = np.max(np.maximum(tau - 10.0, -10.0 - tau))
+    assert excess > 0  # the default path asks too much of the heavy payload
+    np.testing.assert_allclose(result.torque_violation, excess, rtol=1e-12)
+    assert 0 < result.share_torque_exceeding <= 1
+    assert result.share_violating >= result.share_torque_exceeding
+
+
+def test_monte_carlo_of_the_inverse_torques_matches_the_gpc() -> None:
+    """The torque statistics of an inverse plan against 1,000 true systems (4 SE)."""
+    from motionuq.checks.montecarlo import compare, monte_carlo
+    from motionuq.planning.record import plan_record
 
     built = _built()
-    plan = initial_plan(built)
-    with pytest.raises(SpecError, match=r"formulation: .*inverse"):
-        certify(built, plan, n_samples=10)
-    with pytest.raises(SpecError, match=r"formulation: .*inverse"):
-        monte_carlo(built, plan, n_samples=10)
+    plan = planning_problem(built).formulation.with_ends(initial_plan(built))
+    record = plan_record(built, plan, "simulated", "test")
+    comparison = compare(record, monte_carlo(built, plan, 1000, seed=2))
+    assert comparison.torque_mean_max_error_in_se < 4
+    assert comparison.torque_std_max_error_in_se < 4
 
 
-def test_an_uncertified_worst_case_inverse_plan_is_not_converged(tmp_path: Path) -> None:
-    """Worst-case and chance plans are certified on the true dynamics, which the inverse
-    formulation cannot do yet: such a plan says so (exit 1), even when SLSQP converged."""
-    overrides = (*INVERSE, "controls.control_points=16", "constraints.mode=worst-case")
+def test_a_worst_case_inverse_plan_is_certified_on_the_true_dynamics(tmp_path: Path) -> None:
+    """Worst-case plans are certified (and tightened) on the true dynamics: +-15 N m
+    leaves room for every payload; the torque limits between grid times need a margin."""
+    overrides = (*INVERSE, "controls.control_points=16", "constraints.mode=worst-case",
+                 "controls.torque_limits=[-15, 15]")  # fmt: skip
     output = workflows.solve(PAPER, tmp_path, overrides, figures=False)
-    assert output.record.status in ("not-certified", "infeasible", "not-converged")
-    assert not output.ok
-    if output.record.status == "not-certified":
-        assert "inverse formulation" in output.record.message
+    record = output.record
+    assert record.status == "converged", record.message
+    check = record.sections["certify"]
+    assert check["share_violating_beyond_tolerance"] == 0.0
+    assert check["torque_violation"] <= 15 * 1e-5
 
 
-def test_simulate_refuses_the_inverse_formulation(tmp_path: Path) -> None:
-    args = ["simulate", str(PAPER), "--no-figures", "--out", str(tmp_path)]
+def test_simulate_propagates_an_inverse_plan(tmp_path: Path) -> None:
+    args = ["simulate", str(PAPER), "--no-figures", "--out", str(tmp_path), "--quiet"]
     for override in INVERSE:
         args += ["--set", override]
     result = CliRunner().invoke(cli.app, args)
-    assert result.exit_code == 2, result.output
-    assert "formulation:" in result.stderr
+    assert result.exit_code == 0, result.output
+    read = hdf5.read_plan(tmp_path / "paper-uncertain-effort-simulation.h5")
+    assert read.torque_std is not None and np.max(read.torque_std) > 0.1

@@ -25,13 +25,14 @@ def test_reproduce_writes_every_design_and_section(tmp_path, monkeypatch) -> Non
     monkeypatch.setattr(reproduce, "MONTE_CARLO_SAMPLES", 200)
     monkeypatch.setattr(reproduce, "CERTIFY_SAMPLES", 100)
     monkeypatch.setattr(reproduce, "SWEEP_POINTS", 3)
+    monkeypatch.setattr(reproduce, "FORMS_CERTIFY_SAMPLES", 20)
     monkeypatch.setattr(planner, "CERTIFY_SAMPLES", 200)
     monkeypatch.setattr(planner, "MAX_CHANCE_SAMPLES", 400)
     monkeypatch.setattr(reproduce, "chance_samples", lambda p: 400)
     summary = reproduce.run(tmp_path, workers=1)
     text = summary.read_text()
     for heading in ("## The three designs", "## Certification on the true dynamics",
-                    "## Pareto sweep (3 points"):  # fmt: skip
+                    "## Pareto sweep (3 points", "## The paper problem three ways"):  # fmt: skip
         assert heading in text
     for design in (*reproduce.DESIGNS, *reproduce.ADDED):
         row = re.search(rf"^\| {design} \| (\S+) \| (\d+) \|", text, re.MULTILINE)
@@ -43,3 +44,9 @@ def test_reproduce_writes_every_design_and_section(tmp_path, monkeypatch) -> Non
     effort = hdf5.read_plan(tmp_path / "paper-uncertain-effort.h5")
     assert effort.sections["monte_carlo"]["n_samples"] == 200
     assert (tmp_path / "paper-uncertain-effort-pareto.png").is_file()
+    # The three ways: each row's effort and terminal std are its file's.
+    assert (tmp_path / "paper-three-ways-tip.png").is_file()
+    for name in ("paper-closed-loop", "paper-inverse"):
+        record = hdf5.read_plan(tmp_path / f"{name}.h5")
+        assert record.sections["certify"]["random_systems"] == 20
+        assert f"| {reproduce._f(record.objective['effort'], 6)} |" in text

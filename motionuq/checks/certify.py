@@ -4,9 +4,11 @@ Systems: `n_samples` draws from the input distribution (seeded) plus, for bounde
 an even grid over the support that includes its corners (unbounded inputs: the grid spans
 the central `coverage` box). Each is integrated by the adaptive reference integrator and
 checked on a time grid `FINE_FACTOR` times finer than the task grid, so a violation
-between task-grid points is reported, not hidden. Constraints checked: every link's
-signed distance to every obstacle and every moving joint's distance to the wall must be
->= 0, and the torque must respect its limits. Reported: the share of systems that break
+between task-grid points is reported, not hidden. The plan runs as the robot would run it
+(`motionuq.checks.replay`: open loop, ideal tracking of a planned path, or PD tracking
+saturated at the limits). Constraints checked: every link's signed distance to every
+obstacle and every moving joint's distance to the wall must be >= 0, and the torque each
+system needs must respect the limits. Reported: the share of systems that break
 any constraint (and by more than `TOLERANCE`), the worst violation and where, and the
 spread of the terminal tip error.
 
@@ -32,14 +34,15 @@ import numpy as np
 from numpy.typing import NDArray
 
 from motionuq.checks.binomial import clopper_pearson
-from motionuq.checks.montecarlo import sample_parameters, true_trajectories
+from motionuq.checks.montecarlo import sample_parameters
+from motionuq.checks.replay import true_trajectories
 from motionuq.dual import Dual
-from motionuq.errors import SpecError
 from motionuq.nlp.assemble import Built
 from motionuq.parallel import Runner
 
 FINE_FACTOR = 10
 TOLERANCE = 1e-4  # [m] a violation beyond this counts as "broken by more than 0.1 mm"
+TORQUE_TOLERANCE = 1e-5  # of the largest finite torque limit: the torque counterpart
 SUPPORT_GRID_TOTAL = 400  # about this many support-grid systems in all
 CHUNK = 250  # systems integrated together; fixed, so results do not depend on workers
 
@@ -61,7 +64,8 @@ class CertifyResult:
     share_violating, share_violating_random : float
         Share of all systems, and of the random ones (0 if none), breaking any constraint.
     share_violating_beyond_tolerance : float
-        Share of all systems breaking one by more than `tolerance`.
+        Share of all systems breaking one by more than `tolerance` (a torque limit: by more
+        than `torque_tolerance`).
     tolerance : float
         TOLERANCE [m].
     worst_violation : float
@@ -71,8 +75,17 @@ class CertifyResult:
         Parameter path -> physical value of the system with the worst violation ({} for a
         deterministic problem).
     torque_violation : float
-        Largest excess of the plan's torque over its limits [N m] (<= 0: within).
-    terminal_error_mean, terminal_error_std : ndarray (2,)
+        Largest excess over the limits [N m] (<= 0: within) of the torque the systems need:
+        the plan's (open loop), each system's inverse dynamics along the path (inverse),
+        or what the PD law asks of the drives before they saturate (closed loop).
+    geometric_violation : float
+        The largest signed-distance violation alone [m] (-inf when nothing geometric is
+        constrained).
+    share_geometric_violating : float
+        Share of all systems breaking an obstacle or wall constraint.
+    share_torque_exceeding : float
+        Share of all systems whose torque exceeds a limit (closed loop: that saturate).
+    terminal_error_mean, terminal_error_std : ndarray (n_dim,)
         Mean and std (ddof 1; zeros for fewer than two) of e = tip_ref - tip(t_f) [m] over
         the random systems.
     terminal_error_max_norm, terminal_error_p95_norm : float
@@ -114,6 +127,9 @@ class CertifyResult:
     worst_violation: float
     worst_parameters: dict[str, float]
     torque_violation: float
+    geometric_violation: float
+    share_geometric_violating: float
+    share_torque_exceeding: float
     terminal_error_mean: NDArray
     terminal_error_std: NDArray
     terminal_error_max_norm: float
@@ -157,6 +173,14 @@ def torque_rounding(low: NDArray, high: NDArray) -> float:
     limits = np.abs(np.concatenate([np.ravel(low), np.ravel(high)]))
     finite = limits[np.isfinite(limits)]
     return 1e-9 * max(1.0, float(np.max(finite)) if finite.size else 1.0)
+
+
+def torque_tolerance(low: NDArray, high: NDArray) -> float:
+    """Torque excess [N m] beyond which a system counts as "broken by more than the
+    tolerance": TORQUE_TOLERANCE of the largest finite limit (1e-4 N m on +-10 N m)."""
+    limits = np.abs(np.concatenate([np.ravel(low), np.ravel(high)]))
+    finite = limits[np.isfinite(limits)]
+    return TORQUE_TOLERANCE * max(1.0, float(np.max(finite)) if finite.size else 1.0)
 
 
 def support_grid(built: Built) -> NDArray:
@@ -209,12 +233,19 @@ def _share(mask: NDArray) -> float:
     return float(np.mean(mask)) if mask.size else float("nan")
 
 
-def _check_chunk(task: CertifyChunk) -> tuple[NDArray, NDArray]:
-    """Largest constraint violation [m] (m,) (-inf: no geometric constraint) and terminal
-    tip (m, 2) [m] of the m systems of one chunk."""
+def torque_excess(torque: NDArray, low: NDArray, high: NDArray) -> NDArray:
+    """Largest excess [N m] of torques (m, n_t, n) over the limits (n,), per system (m,)."""
+    return np.max(np.maximum(torque - high, low - torque), axis=(1, 2))
+
+
+def _check_chunk(task: CertifyChunk) -> tuple[NDArray, NDArray, NDArray]:
+    """Largest geometric violation [m] (m,) (-inf: no geometric constraint), terminal tip
+    (m, n_dim) [m] and largest torque excess over the limits [N m] (m,) of the torques the
+    systems ask for (module `replay`) of the m systems of one chunk."""
     theta = task.theta
     env = task.built.environment
     motion = true_trajectories(task.built, task.control_points, theta, task.fine)
+    excess = np.broadcast_to(torque_excess(motion.torque, *task.built.torque_limits), len(theta))
     clearances = env.clearances(Dual(motion.points))
     violations = []
     if env.has_wall:
@@ -226,7 +257,7 @@ def _check_chunk(task: CertifyChunk) -> tuple[NDArray, NDArray]:
         if violations
         else np.full(len(theta), -np.inf)
     )
-    return worst, motion.tip[:, -1, :]
+    return worst, motion.tip[:, -1, :], excess
 
 
 def certify(
@@ -241,12 +272,6 @@ def certify(
     (drawn with `seed`) and the support grid (see the module docstring); the chunks of
     CHUNK systems run on `runner`'s workers (default: in this process); progress(done,
     total) is called with the systems checked so far, in chunk order."""
-    if built.is_inverse:
-        raise SpecError(
-            "certify and Monte Carlo check torque plans: not available for the inverse "
-            "formulation yet",
-            key_path="formulation",
-        )
     control_points = np.asarray(control_points, dtype=float)
     fine = np.linspace(0.0, built.duration, FINE_FACTOR * (len(built.grid) - 1) + 1)
     if built.is_uncertain:
@@ -271,18 +296,22 @@ def certify(
             progress(done, len(theta))
     worst = np.concatenate([part[0] for part in parts])
     tip_final = np.concatenate([part[1] for part in parts])
-    spline = built.spline.spline(control_points)
-    torque = spline(fine)
+    excess = np.concatenate([part[2] for part in parts])
     low, high = built.torque_limits
-    torque_violation = float(np.max(np.maximum(torque - high, low - torque)))
-    if torque_violation > torque_rounding(low, high):
-        worst = np.maximum(worst, torque_violation)
+    torque_violation = float(np.max(excess))
+    # A torque over a limit breaks the plan: open loop, the plan's own torque (the same for
+    # every system, over by rounding only when clipped); a joint path, the torque a system
+    # needs to follow it (inverse) or asks of its drives (closed loop: they saturate).
+    exceeding = excess > (torque_rounding(low, high) if not built.is_inverse else 0.0)
+    geometric = float(np.max(worst)) if np.isfinite(np.max(worst)) else float("-inf")
+    share_geometric = float(np.mean(worst > 0.0))
+    broken_tol = (worst > TOLERANCE) | (exceeding & (excess > torque_tolerance(low, high)))
+    worst = np.where(exceeding, np.maximum(worst, excess), worst)
     tip_target = built.model.tip_at(built.q_target)
     error = tip_target - tip_final
     error_norm = np.sqrt(np.sum(error**2, axis=1))
     n_random = len(random_theta)
     broken = worst > 0.0
-    broken_tol = worst > TOLERANCE
     index = int(np.argmax(worst))
     worst_theta = theta[index] if theta.shape[1] else np.empty(0)
     paths = built.paths
@@ -304,8 +333,13 @@ def certify(
         worst_violation=float(np.max(worst)) if np.isfinite(np.max(worst)) else 0.0,
         worst_parameters={p: float(v) for p, v in zip(paths, worst_theta, strict=True)},
         torque_violation=torque_violation,
+        geometric_violation=geometric,
+        share_geometric_violating=share_geometric,
+        share_torque_exceeding=float(np.mean(exceeding)),
         terminal_error_mean=error[:n_random].mean(axis=0) if n_random else error.mean(0),
-        terminal_error_std=error[:n_random].std(axis=0, ddof=1) if n_random > 1 else np.zeros(2),
+        terminal_error_std=error[:n_random].std(axis=0, ddof=1)
+        if n_random > 1
+        else np.zeros(error.shape[1]),
         terminal_error_max_norm=float(np.max(error_norm)),
         terminal_error_p95_norm=float(np.quantile(error_norm[:n_random], 0.95)),
         constraints_mode=built.constraints.mode if built.is_uncertain else "none",

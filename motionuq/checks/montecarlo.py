@@ -20,18 +20,21 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from motionuq.errors import SpecError
-from motionuq.models.reference import reference_trajectory
+from motionuq.checks.replay import TrueMotion, true_trajectories
 from motionuq.nlp.assemble import Built
 from motionuq.parallel import Runner
 from motionuq.records import PlanRecord
 
 DEFAULT_CHUNK = 2000
 
+__all__ = ["TrueMotion", "monte_carlo", "sample_parameters", "true_trajectories"]
+
 
 @dataclass
 class MonteCarloStatistics:
-    """Sample mean, std and their standard errors of q (n_t, n) and tip (n_t, 2)."""
+    """Sample mean, std and their standard errors of q (n_t, n) and tip (n_t, n_dim), and of
+    the torques (n_t, n) [N m] when they differ between systems (joint-path plans; else
+    None)."""
 
     n_samples: int
     seed: int
@@ -43,33 +46,16 @@ class MonteCarloStatistics:
     q_std_se: NDArray
     tip_mean_se: NDArray
     tip_std_se: NDArray
+    torque_mean: NDArray | None = None
+    torque_std: NDArray | None = None
+    torque_mean_se: NDArray | None = None
+    torque_std_se: NDArray | None = None
 
 
 def sample_parameters(built: Built, n_samples: int, rng: np.random.Generator) -> NDArray:
     """Physical parameter samples theta (n_samples, n_p) from the input distribution."""
     joint = built.joint
     return joint.to_physical(joint.sample_standard(rng, n_samples))
-
-
-@dataclass(frozen=True)
-class TrueMotion:
-    """The true dynamics of n_s systems on a grid: states [q, qd] (n_s, n_t, 2n), the
-    model's geometry points (n_s, n_t, n_pts, n_dim) and the tip (n_s, n_t, n_dim)."""
-
-    states: NDArray
-    points: NDArray
-    tip: NDArray
-
-
-def true_trajectories(
-    built: Built, control_points: NDArray, theta: NDArray, grid: NDArray
-) -> TrueMotion:
-    """The true dynamics of the plan for parameter samples theta (n_s, n_p) on `grid`."""
-    systems = built.model.systems(theta) if theta.shape[1] else built.model.nominal()
-    spline = built.spline.spline(control_points)
-    states = np.moveaxis(reference_trajectory(systems, spline, systems.x0, grid), 1, 0)
-    q = states[..., : built.model.n_joints]
-    return TrueMotion(states, systems.points(q), systems.tip(q))
 
 
 def _moments(values: NDArray, shift: NDArray) -> NDArray:
@@ -100,23 +86,29 @@ def _finish(sums: NDArray, n: int, shift: NDArray) -> tuple[NDArray, NDArray, ND
 
 @dataclass(frozen=True, eq=False)
 class MomentsChunk:
-    """One chunk of samples (a picklable task): the plan's control points (n_ctrl, n)
-    [N m], the physical parameters theta (m, n_p), the grid (n_t,) [s] and the shifts of
-    the power sums, q_shift (n_t, n) and tip_shift (n_t, 2) (the first chunk's means)."""
+    """One chunk of samples (a picklable task): the plan's control points (n_ctrl, n), the
+    physical parameters theta (m, n_p), the grid (n_t,) [s] and the shifts of the power
+    sums of every quantity (`_quantities`; the first chunk's means)."""
 
     built: Built
     control_points: NDArray
     theta: NDArray
     grid: NDArray
-    q_shift: NDArray
-    tip_shift: NDArray
+    shifts: tuple[NDArray, ...]
 
 
-def _chunk_moments(task: MomentsChunk) -> tuple[NDArray, NDArray]:
-    """Shifted power sums of q and tip over one chunk of samples."""
+def _quantities(built: Built, motion: TrueMotion) -> tuple[NDArray, ...]:
+    """The per-sample quantities whose moments are accumulated: q (m, n_t, n), the tip (m,
+    n_t, n_dim) and, for joint-path plans, the torques asked for (m, n_t, n)."""
+    q = motion.states[..., : built.model.n_joints]
+    return (q, motion.tip, motion.torque) if built.is_inverse else (q, motion.tip)
+
+
+def _chunk_moments(task: MomentsChunk) -> tuple[NDArray, ...]:
+    """Shifted power sums of every quantity over one chunk of samples."""
     motion = true_trajectories(task.built, task.control_points, task.theta, task.grid)
-    n = task.built.model.n_joints
-    return _moments(motion.states[..., :n], task.q_shift), _moments(motion.tip, task.tip_shift)
+    values = _quantities(task.built, motion)
+    return tuple(_moments(v, shift) for v, shift in zip(values, task.shifts, strict=True))
 
 
 def monte_carlo(
@@ -129,53 +121,33 @@ def monte_carlo(
     runner: Runner | None = None,
 ) -> MonteCarloStatistics:
     """Mean/std (with standard errors) of q and tip over n_samples true-dynamics samples."""
-    if built.is_inverse:
-        raise SpecError(
-            "certify and Monte Carlo check torque plans: not available for the inverse "
-            "formulation yet",
-            key_path="formulation",
-        )
     if n_samples < 2:
         raise ValueError("Monte Carlo needs at least 2 samples")
     rng = np.random.default_rng(seed)
     theta = sample_parameters(built, n_samples, rng)
     grid = built.grid
-    n = built.model.n_joints
     chunks = [theta[start : start + chunk] for start in range(0, n_samples, chunk)]
     # The first chunk fixes the shift of the power sums; the others may run on workers.
     # Chunks are cut before dispatch and summed in order: the result does not depend on
     # the number of workers.
-    first = true_trajectories(built, control_points, chunks[0], grid)
-    states = first.states
-    q_shift = states[..., :n].mean(axis=0)
-    tip_shift = first.tip.mean(axis=0)
-    q_sums = _moments(states[..., :n], q_shift)
-    tip_sums = _moments(first.tip, tip_shift)
+    first = _quantities(built, true_trajectories(built, control_points, chunks[0], grid))
+    shifts = tuple(v.mean(axis=0) for v in first)
+    sums = [_moments(v, shift) for v, shift in zip(first, shifts, strict=True)]
     done = len(chunks[0])
     if progress is not None:
         progress(done, n_samples)
     runner = runner or Runner(1)
-    tasks = [MomentsChunk(built, control_points, c, grid, q_shift, tip_shift) for c in chunks[1:]]
-    for (q_part, tip_part), c in zip(runner.imap(_chunk_moments, tasks), chunks[1:], strict=True):
-        q_sums += q_part
-        tip_sums += tip_part
+    tasks = [MomentsChunk(built, control_points, c, grid, shifts) for c in chunks[1:]]
+    for parts, c in zip(runner.imap(_chunk_moments, tasks), chunks[1:], strict=True):
+        for total, part in zip(sums, parts, strict=True):
+            total += part
         done += len(c)
         if progress is not None:
             progress(done, n_samples)
-    q_mean, q_std, q_mean_se, q_std_se = _finish(q_sums, n_samples, q_shift)
-    tip_mean, tip_std, tip_mean_se, tip_std_se = _finish(tip_sums, n_samples, tip_shift)
-    return MonteCarloStatistics(
-        n_samples,
-        seed,
-        q_mean,
-        q_std,
-        tip_mean,
-        tip_std,
-        q_mean_se,
-        q_std_se,
-        tip_mean_se,
-        tip_std_se,
-    )
+    q, tip, *torque = (_finish(total, n_samples, shift) for total, shift in zip(sums, shifts,
+                                                                               strict=True))
+    return MonteCarloStatistics(n_samples, seed, q[0], q[1], tip[0], tip[1], q[2], q[3],
+                                tip[2], tip[3], *(torque[0] if torque else ()))
 
 
 @dataclass(frozen=True)
@@ -191,6 +163,9 @@ class MonteCarloComparison:
         Largest MC standard error of the tip's mean and std [m].
     tip_mean_max_error_in_se, tip_std_max_error_in_se : float
         max |gPC - MC| / SE [-], taken where SE > 0 (0 if nowhere).
+    torque_mean_max_error_in_se, torque_std_max_error_in_se : float
+        The same of the torques when they differ between systems (joint-path plans; NaN
+        otherwise).
 
     `as_section()` is the flat dict stored in a result file's `monte_carlo` group (the
     field names, in this order, as keys).
@@ -204,6 +179,8 @@ class MonteCarloComparison:
     tip_std_max_se: float
     tip_mean_max_error_in_se: float
     tip_std_max_error_in_se: float
+    torque_mean_max_error_in_se: float = float("nan")
+    torque_std_max_error_in_se: float = float("nan")
 
     def as_section(self) -> dict:
         """The comparison as a result file's `monte_carlo` group: field name -> value."""
@@ -220,6 +197,16 @@ def compare(record: PlanRecord, mc: MonteCarloStatistics) -> MonteCarloCompariso
 
     mean_error = np.abs(record.tip_mean - mc.tip_mean)
     std_error = np.abs(record.tip_std - mc.tip_std)
+    torque = {}
+    if mc.torque_mean is not None and record.torque_mean is not None:
+        torque = {
+            "torque_mean_max_error_in_se": ratio(
+                np.abs(record.torque_mean - mc.torque_mean), mc.torque_mean_se
+            ),
+            "torque_std_max_error_in_se": ratio(
+                np.abs(record.torque_std - mc.torque_std), mc.torque_std_se
+            ),
+        }
     return MonteCarloComparison(
         n_samples=mc.n_samples,
         seed=mc.seed,
@@ -229,4 +216,5 @@ def compare(record: PlanRecord, mc: MonteCarloStatistics) -> MonteCarloCompariso
         tip_std_max_se=float(np.max(mc.tip_std_se)),
         tip_mean_max_error_in_se=ratio(mean_error, mc.tip_mean_se),
         tip_std_max_error_in_se=ratio(std_error, mc.tip_std_se),
+        **torque,
     )

@@ -51,6 +51,20 @@ CHANCE_OVERRIDES = (
     "name=paper-uncertain-chance",
 )
 ADDED = {WORST_CASE: WORST_CASE_OVERRIDES, CHANCE: CHANCE_OVERRIDES}
+# The paper problem three ways (issue: formulations and controllers): today's open-loop
+# torque design, the same path tracked by PD feedback at the stated default gains, and the
+# inverse formulation (position control: the path followed exactly). 16 joint-path control
+# points: with 12 the inverse design cannot keep its torque statistics inside +-10 N m.
+CLOSED_LOOP = "closed-loop"
+INVERSE = "inverse"
+PATH_CONTROL_POINTS = 16
+FORMS = {
+    CLOSED_LOOP: ("formulation=inverse", "controller.kind=pd",
+                  f"controls.control_points={PATH_CONTROL_POINTS}", "name=paper-closed-loop"),
+    INVERSE: ("formulation=inverse", f"controls.control_points={PATH_CONTROL_POINTS}",
+              "name=paper-inverse"),
+}  # fmt: skip
+FORMS_CERTIFY_SAMPLES = 500  # the closed loop's true dynamics cost ~20 ms a system
 
 # The paper's numbers (section 6, Tables 6.1-6.2).
 PAPER_EFFORT = {"deterministic": 2770.0, "uncertain-effort": 3530.0, "terminal-variance": 5910.0}
@@ -133,8 +147,15 @@ def run(
                 f"  {output.record.status}, effort {output.record.objective['effort']:.6g}, "
                 f"{output.record.timing['wall_seconds']:.3g} s"
             )
-        for design in (*DESIGNS, *ADDED):
+        for form in FORMS:
+            _say(f"solving uncertain-effort as {form} ...")
+            output = solve(CONFIGS / "uncertain-effort.yaml", out_dir, FORMS[form], runner=active)
+            records[form] = output.record
+            _say(f"  {output.record.status}, effort {output.record.objective['effort']:.6g}, "
+                 f"{output.record.timing['wall_seconds']:.3g} s")
+        for design in (*DESIGNS, *ADDED, *FORMS):
             checks[design] = _check(design, records[design], out_dir, active)
+        forms_figure = _forms_figure(records, out_dir / "paper-three-ways-tip.png")
     _say(f"Pareto sweep ({SWEEP_POINTS} points, {workers} workers) ...")
     sweep_started = time.perf_counter()
     problem = load_problem(CONFIGS / "uncertain-effort.yaml")
@@ -150,6 +171,7 @@ def run(
         records, checks, pareto, evaluation, sweep_seconds, compute_seconds, setup_seconds, workers,
         kernel_seconds,
     )
+    _say(f"wrote {forms_figure.name}")
     summary = write_text(out_dir / "summary.md", text)
     _say(
         f"wrote {summary} and {sweep_path.name}, {pareto_figure.name} "
@@ -178,17 +200,20 @@ class Checks:
 def _check(design: str, record: PlanRecord, out_dir: Path, runner: Runner) -> Checks:
     """Monte Carlo (uncertain paper designs) and certification of one design on the true
     dynamics, stored into its result file."""
-    overrides = ADDED.get(design, ())
-    file = CONFIGS / ("uncertain-effort.yaml" if design in ADDED else f"{design}.yaml")
+    overrides = {**ADDED, **FORMS}.get(design, ())
+    added = design in ADDED or design in FORMS
+    file = CONFIGS / ("uncertain-effort.yaml" if added else f"{design}.yaml")
     problem = load_problem(file, overrides)
     built = build(problem)
     comparison = None
-    if problem.is_uncertain and design not in ADDED:
+    if problem.is_uncertain and not added:
         _say(f"Monte Carlo check of {design} ({MONTE_CARLO_SAMPLES} samples) ...")
         mc = monte_carlo(built, record.control_points, MONTE_CARLO_SAMPLES, seed=1, runner=runner)
         comparison = compare(record, mc)
     # A chance design needs enough systems to show its probability (planning.planner).
     samples = chance_samples(CHANCE_PROBABILITY) if design == CHANCE else CERTIFY_SAMPLES
+    if design in FORMS:
+        samples = min(samples, FORMS_CERTIFY_SAMPLES)
     _say(f"certifying {design} ({samples} random systems) ...")
     result = certify(built, record.control_points, samples, seed=2, runner=runner)
     checks = Checks(result, comparison)
@@ -240,6 +265,7 @@ def summary_markdown(
         _designs_section(records),
         _monte_carlo_section(checks),
         _certification_section(records, checks),
+        *([_forms_section(records, checks)] if all(f in records for f in FORMS) else []),
         _pareto_section(pareto, sweep_seconds, workers),
         _timings_section(records, evaluation),
     )
@@ -394,6 +420,50 @@ def _certification_section(records: dict[str, PlanRecord], checks: dict[str, Che
             f"{_f(c.worst_violation, 3)} | {_f(payload, 3) if np.isfinite(payload) else '-'} |"
         )
     return lines
+
+
+def _forms_section(records: dict[str, PlanRecord], checks: dict[str, Checks]) -> list[str]:
+    """The paper problem three ways: open loop, PD tracking, inverse formulation."""
+    from motionuq.spec.sections.controller import DEFAULT_KD, DEFAULT_KP
+
+    rows = {"open loop (the paper's design)": "uncertain-effort",
+            f"closed loop, PD kp {DEFAULT_KP:g} / kd {DEFAULT_KD:g} per joint": CLOSED_LOOP,
+            "inverse formulation (position control)": INVERSE}  # fmt: skip
+    lines = [
+        "## The paper problem three ways",
+        "",
+        "The uncertain effort problem (mean - 1 std constraints, payload U[0.5, 1.5] kg) solved as",
+        "today's open-loop torque plan, as a joint path tracked by PD feedback (tau = tau_ff +",
+        "kp (q_ref - q) + kd (qd_ref - qd), tau_ff the nominal inverse dynamics of the path), and",
+        "in the inverse formulation (every system follows the path; its torques vary). The",
+        f"joint-path designs use {PATH_CONTROL_POINTS} control points. Shares are of the systems",
+        "certify checks on the true dynamics (the closed loop saturating at the limits; the",
+        f"path designs on {FORMS_CERTIFY_SAMPLES} random systems plus the support grid): the mean",
+        "- 1 std torque limits of the path designs let the heavy payloads exceed the limits, as",
+        "the paper's mean - 1 std obstacle constraint lets them touch the obstacle; worst-case",
+        "mode removes both. Figure: `paper-three-ways-tip.png`.",
+        "",
+        "| form | status | mean effort | terminal tip-error std [m] | share breaking obstacle or wall | share exceeding a torque limit | solve [s] |",
+        "|---|---|---:|---|---:|---:|---:|",
+    ]
+    for label, design in rows.items():
+        record, c = records[design], checks[design].certify
+        std = record.terminal_error_std
+        lines.append(
+            f"| {label} | {record.status} | {_f(record.objective['effort'], 6)} | "
+            f"[{_f(std[0], 3)}, {_f(std[1], 3)}] | {_f(c.share_geometric_violating, 3)} | "
+            f"{_f(c.share_torque_exceeding, 3)} | {_f(record.timing['wall_seconds'], 3)} |"
+        )
+    return lines
+
+
+def _forms_figure(records: dict[str, PlanRecord], path: Path) -> Path:
+    """The tip's mean +- std over time of the three forms, one band each."""
+    from motionuq.output.figures import plot_tip_bands
+
+    labelled = {"open loop": records["uncertain-effort"], "closed loop (PD)": records[CLOSED_LOOP],
+                "inverse": records[INVERSE]}  # fmt: skip
+    return plot_tip_bands(labelled, path, "The paper problem: open loop, PD tracking, inverse")
 
 
 def _pareto_section(pareto: ParetoRecord, sweep_seconds, workers) -> list[str]:

@@ -57,24 +57,60 @@ def _write_figures(record: PlanRecord, out_dir: Path, stem: str) -> list[Path]:
     return plot_plan(record, out_dir, stem)
 
 
+PLAN_SUFFIXES = (".h5", ".hdf5", ".npy", ".csv")
+"""What `simulate --plan` reads: HDF5 with /solution (any tool's), or control points alone."""
+
+
 def plan_from_file(path: Path, built: Built) -> np.ndarray:
-    """Control points of a result file, checked against the problem's spline."""
-    record = hdf5.read_plan(path)
+    """Control points (n_ctrl, n_joints) of a plan file, checked against the problem's
+    spline: an HDF5 file with /solution/control_points and /solution/knots (a motionuq
+    result file, or a minimal one another tool wrote: same knots and degree required), or
+    the control points alone as .npy or .csv (one row per control point, one column per
+    joint; comma-separated, `#` comments), taken on the problem's knots."""
     expected = (built.spline.n_ctrl, built.model.n_joints)
+    suffix = path.suffix.lower()
+    knots, degree = built.spline.knots, built.spline.degree
+    if suffix in (".npy", ".csv"):
+        points = _read_array(path, suffix)
+    elif suffix in (".h5", ".hdf5") or path.is_file():
+        solution = hdf5.read_solution(path)
+        points, knots, degree = solution.control_points, solution.knots, solution.degree
+    else:
+        raise SpecError(f"no such plan file (expected one of {', '.join(PLAN_SUFFIXES)})",
+                        file=str(path))
     if (
-        record.control_points.shape != expected
-        or record.degree != built.spline.degree
-        or (not np.allclose(record.knots, built.spline.knots, rtol=0, atol=1e-12))
+        points.shape != expected
+        or degree != built.spline.degree
+        or knots.shape != built.spline.knots.shape
+        or not np.allclose(knots, built.spline.knots, rtol=0, atol=1e-12)
     ):
         raise SpecError(
-            f"the plan has {record.control_points.shape[0]} control points of degree "
-            f"{record.degree} for {record.control_points.shape[1]} joints; the problem needs "
+            f"the plan has {points.shape[0]} control points of degree {degree} for "
+            f"{points.shape[1] if points.ndim == 2 else '?'} joints; the problem needs "
             f"{expected[0]} of degree {built.spline.degree} for {expected[1]} joints "
             "on the same knots",
             file=str(path),
             key_path="solution/control_points",
         )
-    return record.control_points
+    if not np.all(np.isfinite(points)):
+        raise SpecError("the plan's control points are not all finite", file=str(path),
+                        key_path="solution/control_points")
+    return points
+
+
+def _read_array(path: Path, suffix: str) -> np.ndarray:
+    """Control points of a .npy or .csv file as a 2-D float array (SpecError if unreadable)."""
+    if not path.is_file():
+        raise SpecError("no such plan file", file=str(path))
+    try:
+        if suffix == ".npy":
+            points = np.load(path, allow_pickle=False)
+        else:
+            points = np.loadtxt(path, delimiter=",", comments="#", ndmin=2)
+        points = np.asarray(points, dtype=float)
+    except (OSError, ValueError) as error:
+        raise SpecError(f"cannot read the control points: {error}", file=str(path)) from None
+    return points[:, None] if points.ndim == 1 else points
 
 
 def simulate(
@@ -95,13 +131,6 @@ def simulate(
     module docstring) and store the comparison in the `monte_carlo` section."""
     problem = load_problem(problem_path, overrides)
     built = build(problem)
-    if built.is_inverse:
-        raise SpecError(
-            "simulate propagates torque plans: not available for the inverse formulation "
-            "yet (its solve already reports the torque statistics)",
-            file=problem.source,
-            key_path="formulation",
-        )
     control_points = (
         plan_from_file(plan_path, built) if plan_path is not None else initial_plan(built)
     )

@@ -19,6 +19,12 @@ from motionuq.models.planar.from_spec import (
     planar_model,
     planar_pose_clearances,
 )
+from motionuq.models.urdf import checks as urdf_checks
+from motionuq.models.urdf.from_spec import (
+    urdf_environment,
+    urdf_model,
+    urdf_pose_clearances,
+)
 
 
 @dataclass(frozen=True)
@@ -28,13 +34,23 @@ class ModelKind:
     model, environment: build them from a problem (read by attribute, `motionuq.spec`
     records); parse_path: the one parser of the kind's uncertain parameter paths (raises
     ValueError naming the valid forms); pose_clearances(system, environment, q): signed
-    distances of one pose of the nominal arm, for the problem file's pose checks.
+    distances of one pose of the nominal arm, for the problem file's pose checks (None:
+    not available, the checks are skipped).
+
+    A kind whose robot lives outside the problem file (a URDF) also has
+    check_system(system): the errors only the robot can tell of a read ``system`` record,
+    as (key path, message) pairs the spec reports with their lines; and
+    derive_system(system): the values the resolved record takes from the robot (a mapping
+    of field name to plain data), called once check_system found nothing. Both None for a
+    kind whose file says everything (planar).
     """
 
     model: Callable[[Any], ArmModel]
     environment: Callable[[Any], Environment]
     parse_path: Callable[[str], Any]
-    pose_clearances: Callable[[Any, Any, Any], Clearances]
+    pose_clearances: Callable[[Any, Any, Any], Clearances | None]
+    check_system: Callable[[Any], list[tuple[tuple[str | int, ...], str]]] | None = None
+    derive_system: Callable[[Any], dict[str, Any]] | None = None
 
 
 MODEL_KINDS: dict[str, ModelKind] = {
@@ -43,6 +59,14 @@ MODEL_KINDS: dict[str, ModelKind] = {
         environment=planar_environment,
         parse_path=planar_paths.parse_path,
         pose_clearances=planar_pose_clearances,
+    ),
+    "urdf": ModelKind(
+        model=urdf_model,
+        environment=urdf_environment,
+        parse_path=urdf_checks.parse_path,
+        pose_clearances=urdf_pose_clearances,
+        check_system=urdf_checks.check_system,
+        derive_system=urdf_checks.derive_system,
     ),
 }
 

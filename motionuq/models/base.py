@@ -28,6 +28,19 @@ if TYPE_CHECKING:
     from motionuq.models.integrate import FixedStepIntegrator
 
 
+@dataclass(frozen=True)
+class JointFeedback:
+    """Joint-space PD feedback: the joints receive tau = drive - kp q - kd qd.
+
+    kp (n,) [N m/rad], kd (n,) [N m s/rad]. A PD controller tracking q_ref(t) with
+    feedforward tau_ff(t) drives the arm with drive = tau_ff + kp q_ref + kd qd_ref
+    (`motionuq.nlp.closedloop`).
+    """
+
+    kp: NDArray
+    kd: NDArray
+
+
 class Motion(Protocol):
     """The integrated batch on the grid, as real (value, tangent) pairs.
 
@@ -57,11 +70,18 @@ class Systems(Protocol):
         """Initial states [q, qd] (n_s, 2n)."""
         ...
 
-    def motion(self, integrator: FixedStepIntegrator, torque: NDArray) -> Motion:
+    def motion(
+        self,
+        integrator: FixedStepIntegrator,
+        torque: NDArray,
+        feedback: JointFeedback | None = None,
+    ) -> Motion:
         """Integrate every arm from x0 under joint torques given at the integrator's stage
         times, torque (n_steps, n_stages, n, n_col): column 0 the torque, columns 1.. its
         tangents along the decision directions (the initial state has zero tangents).
-        Raises SimulationError when a state stops being finite."""
+        With feedback, the joints receive torque - kp q - kd qd instead (closed loop; the
+        feedback term's tangents follow the states'). Raises SimulationError when a state
+        stops being finite."""
         ...
 
     def state_derivative(self, x: NDArray, tau: NDArray) -> NDArray:
@@ -70,6 +90,20 @@ class Systems(Protocol):
 
     def inverse_dynamics(self, q: NDArray, qd: NDArray, qdd: NDArray) -> NDArray:
         """Torques tau (..., n_s, n) [N m] that give qdd at (q, qd), each (..., n_s, n)."""
+        ...
+
+    def inverse_dynamics_jacobians(
+        self, q: NDArray, qd: NDArray, qdd: NDArray
+    ) -> tuple[NDArray, NDArray, NDArray, NDArray]:
+        """tau (..., n_s, n) [N m] and its Jacobians d tau / d q, d tau / d qd, d tau / d qdd
+        (..., n_s, n, n) (entry [..., i, k] = d tau_i / d x_k), exact (a chain rule or the
+        complex step), of q, qd, qdd each (..., n_s, n)."""
+        ...
+
+    def geometry_dual(self, q: Dual) -> tuple[Dual, Dual]:
+        """`points` and `tip` with tangents of joint angles q (n_s, ..., n) with tangents
+        (n_s, ..., n, n_dir): (n_s, ..., n_pts, n_dim[, n_dir]) and (n_s, ..., n_dim[,
+        n_dir])."""
         ...
 
     def points(self, q: NDArray) -> NDArray:
@@ -140,6 +174,13 @@ class ArmModel(Protocol):
     @property
     def reach(self) -> float:
         """A length scale of the arm [m] (its reach), for scaling distances."""
+        ...
+
+    @property
+    def geometry_is_uncertain(self) -> bool:
+        """Whether the geometry (points, tip) at given joint angles differs between the
+        arms of a batch (an uncertain link length); if not, a joint path has one geometry
+        for every arm (the inverse formulation computes it once)."""
         ...
 
     def tip_at(self, q: NDArray) -> NDArray:

@@ -1,14 +1,17 @@
 """Reference ("true dynamics") integration with scipy's adaptive DOP853.
 
 Independent of the fixed-step integrator the planner differentiates: used by Monte Carlo
-checks, `motionuq certify` and the tests as the ground truth. The torque spline is
-evaluated by scipy's BSpline at every right-hand-side call, and the integration restarts
-at every knot so that no adaptive step straddles a jump in the torque's derivatives.
+checks, `motionuq certify` and the tests as the ground truth. The torques are evaluated at
+every right-hand-side call — an open-loop torque spline by scipy's BSpline, or any
+feedback law tau(t, x) (`reference_closed_loop`: a PD controller tracking a planned path,
+saturated at the torque limits) — and the integration restarts at every knot so that no
+adaptive step straddles a jump in the torque's derivatives.
 """
 
 from __future__ import annotations
 
 import itertools
+from collections.abc import Callable
 
 import numpy as np
 from numpy.typing import NDArray
@@ -31,18 +34,36 @@ def reference_trajectory(
     atol: float = REFERENCE_ATOL,
 ) -> NDArray:
     """Relative states [q, qd] on the grid, shape (n_t, n_s, 2n), of every arm of the batch
-    (any model: its `state_derivative`).
+    (any model: its `state_derivative`) under the open-loop torque spline.
 
     x0: (n_s, 2n) initial relative states. All samples are integrated together as one
     stacked system (the step size is set by the most demanding sample).
     """
+    return reference_closed_loop(
+        systems, lambda t, x: torque(t), torque.t, x0, grid, rtol=rtol, atol=atol
+    )
+
+
+def reference_closed_loop(
+    systems: Systems,
+    law: Callable[[float, NDArray], NDArray],
+    breakpoints: NDArray,
+    x0: NDArray,
+    grid: NDArray,
+    rtol: float = REFERENCE_RTOL,
+    atol: float = REFERENCE_ATOL,
+) -> NDArray:
+    """Relative states [q, qd] (n_t, n_s, 2n) on the grid under the torque law
+    tau = law(t, x) (x (n_s, 2n) -> tau broadcastable to (n_s, n) [N m]); the integration
+    restarts at every breakpoint [s] (the knots of the law's splines)."""
     grid = np.asarray(grid, dtype=float)
     n_s, n_x = x0.shape
-    breaks = np.unique(np.concatenate([[grid[0]], torque.t, [grid[-1]]]))
+    breaks = np.unique(np.concatenate([[grid[0]], np.asarray(breakpoints, float), [grid[-1]]]))
     breaks = breaks[(breaks >= grid[0]) & (breaks <= grid[-1])]
 
     def rhs(t: float, y: NDArray) -> NDArray:
-        return systems.state_derivative(y.reshape(n_s, n_x), torque(t)).ravel()
+        x = y.reshape(n_s, n_x)
+        return systems.state_derivative(x, law(t, x)).ravel()
 
     out = np.empty((len(grid), n_s, n_x))
     y = np.asarray(x0, dtype=float).ravel()

@@ -14,6 +14,8 @@ from numpy.typing import NDArray
 from scipy.interpolate import BPoly
 
 from motionuq.models import ArmModel, Environment, build_environment, build_model
+from motionuq.models.base import JointFeedback
+from motionuq.nlp.closedloop import ClosedLoopFormulation
 from motionuq.nlp.forward import ForwardFormulation
 from motionuq.nlp.inverse import InverseFormulation, end_control_points
 from motionuq.nlp.program import ConstraintSettings, GpcSetup, PlanningProblem
@@ -66,6 +68,19 @@ class Built:
     def is_inverse(self) -> bool:
         """The inverse formulation: the decision spline is the joint path."""
         return self.problem.formulation == "inverse"
+
+    @property
+    def feedback(self) -> JointFeedback | None:
+        """The PD gains of `controller` (closed loop), None for an open-loop plan."""
+        controller = self.problem.controller
+        if controller is None:
+            return None
+        return JointFeedback(np.array(controller.kp, float), np.array(controller.kd, float))
+
+    @property
+    def is_closed_loop(self) -> bool:
+        """A joint path tracked by PD feedback (`formulation: inverse` with a controller)."""
+        return self.problem.controller is not None
 
     @property
     def paths(self) -> tuple[str, ...]:
@@ -182,12 +197,33 @@ def max_step(problem: Problem) -> float:
 
 def formulation(
     built: Built, deterministic: bool = False
-) -> ForwardFormulation | InverseFormulation:
-    """The formulation (the problem's `formulation`) over the collocation samples, or over
-    the nominal arm alone."""
-    theta = np.empty((1, 0)) if deterministic or built.gpc is None else built.gpc.theta
+) -> ForwardFormulation | InverseFormulation | ClosedLoopFormulation:
+    """The formulation (the problem's `formulation` and `controller`) over the collocation
+    samples, or over the nominal arm alone.
+
+    The nominal arm tracks a closed-loop plan exactly (its feedforward is its own inverse
+    dynamics, its start the path's), so the deterministic closed-loop problem is the
+    inverse formulation's, solved without integrating anything: same objective and
+    constraints, to the integration error of the closed loop."""
+    nominal = deterministic or built.gpc is None
+    theta = np.empty((1, 0)) if nominal else built.gpc.theta
+    task = built.problem.task
+    if built.is_closed_loop and not nominal:
+        return ClosedLoopFormulation(
+            built.model,
+            built.spline,
+            built.grid,
+            theta,
+            built.environment,
+            q0=built.model.q0,
+            qd0=built.model.qd0,
+            qf=np.array(task.qf, dtype=float),
+            qdf=np.array(task.qdf, dtype=float),
+            feedback=built.feedback,
+            method=built.problem.numerics.method,
+            max_step=max_step(built.problem),
+        )
     if built.is_inverse:
-        task = built.problem.task
         return InverseFormulation(
             built.model,
             built.spline,
@@ -243,9 +279,12 @@ def planning_problem(
     weights: dict[str, float] | None = None,
     margin: float = 0.0,
     max_terminal_std: float | None = None,
+    torque_margin: float = 0.0,
 ) -> PlanningProblem:
     """The NLP (4) (deterministic) or (17) of the problem; `max_terminal_std` [m] adds
-    the inequality ||terminal tip-error std|| <= max_terminal_std (the epsilon sweep)."""
+    the inequality ||terminal tip-error std|| <= max_terminal_std (the epsilon sweep);
+    margin [m] and torque_margin [N m] tighten the geometric and the statistical torque
+    rows (certify-and-tighten)."""
     problem = built.problem
     gpc = None if deterministic else built.gpc
     c = problem.constraints
@@ -254,6 +293,7 @@ def planning_problem(
         sigma_factor=c.sigma_factor,
         terminal=c.terminal,
         margin=margin,
+        torque_margin=torque_margin,
         worst_case_points=worst_case_points(built)
         if gpc is not None and c.mode == "worst-case"
         else None,

@@ -8,9 +8,10 @@ this interface. Two implement it: the paper's forward formulation (`motionuq.nlp
 open-loop torque splines, uncertain states; every control point is a decision variable)
 and the inverse formulation (`motionuq.nlp.inverse`: a deterministic joint path, uncertain
 torques by inverse dynamics; the four end control points are fixed, so the decision
-vector is the interior ones). A plan is always the full control points (n_ctrl,
-n_joints); `plan_of` and `decision_of` map between it and the decision vector x (n_x,). A
-closed-loop controller plugs in beside them.
+vector is the interior ones), and the closed-loop formulation (`motionuq.nlp.closedloop`:
+the same joint path tracked by PD feedback, uncertain states and torques). A plan is
+always the full control points (n_ctrl, n_joints); `plan_of` and `decision_of` map
+between it and the decision vector x (n_x,).
 
 Outputs, ensemble axis first (n_s samples, n_t grid times): states [q, qd] (n_s, n_t, 2n)
 [rad, rad/s]; points, the model's geometry points (n_s, n_t, n_pts, n_dim) [m]; tip
@@ -30,6 +31,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from motionuq.dual import Dual
+from motionuq.errors import SimulationError
 from motionuq.models.base import ArmModel, Systems
 from motionuq.models.integrate import FixedStepIntegrator
 from motionuq.nlp.splines import ClampedSpline
@@ -116,12 +118,41 @@ def sample_systems(model: ArmModel, theta: NDArray) -> tuple[NDArray, Systems]:
     return theta, model.systems(theta) if theta.shape[1] else model.nominal()
 
 
+def inverse_dynamics_dual(systems: Systems, q: Dual, qd: Dual, qdd: Dual) -> Dual:
+    """Torques (..., n_s, n) [N m] of q, qd, qdd (..., n_s, n) with their tangents (...,
+    n_s, n, n_dir) by the chain rule through the model's inverse-dynamics Jacobians:
+    dtau = J_q dq + J_qd dqd + J_qdd dqdd (values alone when q has no tangent)."""
+    if q.tangent is None:
+        return Dual(systems.inverse_dynamics(q.value, qd.value, qdd.value))
+    tau, j_q, j_qd, j_qdd = systems.inverse_dynamics_jacobians(q.value, qd.value, qdd.value)
+    tangent = j_q @ q.tangent + j_qd @ qd.tangent + j_qdd @ qdd.tangent
+    return Dual(tau, tangent)
+
+
+def with_parameters(
+    error: SimulationError, paths: tuple[str, ...], theta: NDArray
+) -> SimulationError:
+    """The same error, naming the uncertain parameter values (paths -> theta row) of the
+    failing sample (unchanged when it names none, or for the nominal arm)."""
+    if error.sample is None or not paths or theta.shape[-1] != len(paths):
+        return error
+    values = dict(zip(paths, theta[error.sample], strict=True))
+    message = str(error).split("; ")[0]
+    return SimulationError(message, sample=error.sample, time=error.time, parameters=values)
+
+
 class Formulation(Protocol):
     """Decision variables -> per-sample outputs with tangents (see the module docstring)."""
 
     @property
     def name(self) -> str:
-        """`forward` (open-loop torques), ..."""
+        """`forward` (open-loop torques), `inverse` (a joint path, torques by inverse
+        dynamics) or `closed-loop` (a joint path tracked by PD feedback)."""
+        ...
+
+    @property
+    def plans_path(self) -> bool:
+        """The decision spline is the joint path (its ends fixed; torques per sample)."""
         ...
 
     @property

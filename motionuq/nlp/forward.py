@@ -30,7 +30,12 @@ from motionuq.dual import Dual
 from motionuq.errors import SimulationError
 from motionuq.models.base import ArmModel, Environment
 from motionuq.models.integrate import FixedStepIntegrator
-from motionuq.nlp.formulation import SampleOutputs, SampleTangents, sample_systems
+from motionuq.nlp.formulation import (
+    SampleOutputs,
+    SampleTangents,
+    sample_systems,
+    with_parameters,
+)
 from motionuq.nlp.splines import ClampedSpline
 
 
@@ -43,6 +48,7 @@ class ForwardFormulation:
     """
 
     name = "forward"
+    plans_path = False
 
     def __init__(
         self,
@@ -94,7 +100,7 @@ class ForwardFormulation:
         try:
             motion = self.systems.motion(self.integrator, torque)
         except SimulationError as error:
-            raise self._with_parameters(error) from None
+            raise with_parameters(error, self.model.uncertain_paths, self.theta) from None
         points = motion.points
         clearances = self.environment.clearances(points)
         grid_torque = (self.grid_design @ control_points)[None]  # (1, n_t, n): deterministic
@@ -115,19 +121,6 @@ class ForwardFormulation:
             obstacles_dual=clearances.obstacles,
             torque_dual=Dual(grid_torque, self._grid_torque_tangents[None]),
         )
-
-    def _with_parameters(self, error: SimulationError) -> SimulationError:
-        """The same error, naming the uncertain parameter values of the failing sample."""
-        paths = self.model.uncertain_paths
-        if (
-            error.sample is None
-            or not paths
-            or self.theta.shape[-1] != len(paths)  # the nominal arm
-        ):
-            return error
-        values = dict(zip(paths, self.theta[error.sample], strict=True))
-        message = str(error).split("; ")[0]
-        return SimulationError(message, sample=error.sample, time=error.time, parameters=values)
 
     @cached_property
     def _torque_tangents(self) -> NDArray:

@@ -41,7 +41,8 @@ not by the plan; it is checked when the problem is loaded):
   -d(terminal_variance) / (2 sqrt(terminal_variance)), 0 where the variance is 0.
 Torque limits are bounds on the control points (see `motionuq.nlp.splines`).
 
-The inverse formulation (`motionuq.nlp.inverse`, the plan a joint path): its end
+A joint-path plan (the inverse formulation, `motionuq.nlp.inverse`, and the closed-loop
+one, `motionuq.nlp.closedloop`): its end
 conditions hold exactly, so there are no terminal equalities; the torques tau(t; xi) are
 per-sample outputs, so the torque limits are statistical inequality rows at every grid
 time, after the geometric rows and before the terminal std row, without the margin:
@@ -104,6 +105,7 @@ class ConstraintSettings:
     probability: float = 0.99  # chance mode: the share of systems that must keep every constraint
     chance_points: NDArray | None = None  # (M, n_p) standard points, chance mode
     margin: float = 0.0  # [m] subtracted from every geometric constraint (surrogate error)
+    torque_margin: float = 0.0  # [N m] subtracted from every torque-limit row (the same)
     max_terminal_std: float | None = None  # [m] eps of the row eps - ||terminal std|| >= 0
 
 
@@ -153,9 +155,10 @@ class PlanningProblem:
         if unknown:
             raise ValueError(f"unknown objective terms {sorted(unknown)}; valid: {OBJECTIVE_TERMS}")
         self.formulation = formulation
-        self.inverse = formulation.name == "inverse"
-        if self.inverse and "power" in {k for k, v in weights.items() if v}:
-            raise ValueError("the power term is not available in the inverse formulation")
+        # A joint-path plan (inverse or closed-loop): torques per sample, ends held exactly.
+        self.path_plan = formulation.plans_path
+        if self.path_plan and "power" in {k for k, v in weights.items() if v}:
+            raise ValueError("the power term is not available for joint-path plans")
         n = formulation.n_joints
         if torque_limits is None:
             torque_limits = (np.full(n, -np.inf), np.full(n, np.inf))
@@ -477,7 +480,7 @@ class PlanningProblem:
         terms: dict[str, float] = {}
         grads: dict[str, NDArray | None] = {}
 
-        if self.inverse:
+        if self.path_plan:
             torque_samples = outputs.torque_dual if with_gradient else Dual(outputs.torque)
             terms["effort"], grads["effort"] = self._expected_effort(torque_samples)
         else:
@@ -486,7 +489,7 @@ class PlanningProblem:
             grads["effort"] = (2.0 * self.grid_design.T @ torque).ravel()
         for name, (value, gradient) in self._terminal_terms(tip[:, -1]).items():
             terms[name], grads[name] = value, gradient
-        if ("power" in self.weights or all_terms) and not self.inverse:
+        if ("power" in self.weights or all_terms) and not self.path_plan:
             terms["power"], grads["power"] = self._power(control_points, states)
         else:
             terms["power"] = float("nan")  # not needed by the objective: not computed
@@ -497,16 +500,17 @@ class PlanningProblem:
             rows = [self._chance_row(groups)]
         else:
             rows = [self._constraint_rows(v) for v in groups]
-        if self.settings.terminal == "mean" and not self.inverse:
+        if self.settings.terminal == "mean" and not self.path_plan:
             equalities = [self._terminal_residual(states[:, -1])]
         else:
             equalities = []
         inequality = np.concatenate([r.value for r in rows]) if rows else np.zeros(0)
         inequality = inequality - self.settings.margin
         torque_rows = None
-        if self.inverse:
+        if self.path_plan:
             # After the margin: torque limits are not geometric constraints.
             row = self._torque_rows(torque_samples)
+            row = Dual(row.value - self.settings.torque_margin, row.tangent)
             if row.value.size:
                 torque_rows = slice(inequality.size, inequality.size + row.value.size)
                 rows.append(row)

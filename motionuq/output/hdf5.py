@@ -51,6 +51,7 @@ import contextlib
 import json
 import os
 from collections.abc import Iterator, Mapping
+from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
@@ -451,6 +452,46 @@ def read_plan(path: str | os.PathLike[str]) -> PlanRecord:
     """The PlanRecord stored in a plan file; ResultFileError if it cannot be read."""
     with _open_result(path, KIND_PLAN) as (h5, reader), _reading(reader):
         return _read_plan_layout(reader, h5)
+
+
+@dataclass(frozen=True)
+class Solution:
+    """A plan as another tool may write it: control points (n_ctrl, n_joints), the full
+    knot vector (n_ctrl + degree + 1,) [s] and the degree (from the `degree` attribute of
+    /solution, else len(knots) - n_ctrl - 1)."""
+
+    control_points: NDArray
+    knots: NDArray
+    degree: int
+
+
+def read_solution(path: str | os.PathLike[str]) -> Solution:
+    """The /solution of any HDF5 file holding at least /solution/control_points and
+    /solution/knots (SPEC's layout; a complete motionuq result file is one);
+    ResultFileError naming the file and the missing dataset otherwise."""
+    path = Path(path)
+    reader = _Reader(path)
+    if not path.exists():
+        raise reader.fail("no such plan file")
+    try:
+        h5 = h5py.File(path, "r")
+    except OSError as exc:
+        hint = "corrupt or truncated" if _has_hdf5_signature(path) else "not an HDF5 file"
+        raise reader.fail(f"cannot open plan file ({hint}: {exc})") from None
+    with h5, _reading(reader):
+        for name in ("solution/control_points", "solution/knots"):
+            if name not in h5:
+                raise reader.fail(f"missing dataset /{name} (a plan file needs "
+                                  "/solution/control_points and /solution/knots)")
+        points = np.asarray(h5["solution/control_points"][()], dtype=float)
+        knots = np.asarray(h5["solution/knots"][()], dtype=float)
+        if points.ndim == 1:
+            points = points[:, None]
+        if points.ndim != 2 or knots.ndim != 1:
+            raise reader.fail(f"/solution/control_points must be (n_ctrl, n_joints) and "
+                              f"/solution/knots a vector; found {points.shape}, {knots.shape}")
+        degree = h5["solution"].attrs.get("degree", len(knots) - points.shape[0] - 1)
+    return Solution(points, knots, int(_decode_attr(degree)))
 
 
 def read_pareto(path: str | os.PathLike[str]) -> ParetoRecord:

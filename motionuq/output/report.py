@@ -209,7 +209,10 @@ def plan_summary(record: PlanRecord) -> str:
             )
         )
     if "formulation" in attrs:
-        rows.append(("formulation", str(attrs["formulation"])))
+        controller = str(attrs.get("controller", "none"))
+        text = str(attrs["formulation"])
+        rows.append(("formulation", text if controller == "none" else
+                     f"{text}, closed loop ({controller} tracking of the planned path)"))
     if record.torque_mean is not None:
         mean, std = np.asarray(record.torque_mean), np.asarray(record.torque_std)
         low, high = mean - std, mean + std
@@ -279,6 +282,10 @@ def monte_carlo_table(comparison: Mapping[str, Any]) -> str:
         ("tip std: max MC standard error [m]", comparison["tip_std_max_se"]),
         ("tip std: max error / SE", comparison["tip_std_max_error_in_se"]),
     ]
+    torque = comparison.get("torque_mean_max_error_in_se")
+    if torque is not None and math.isfinite(float(torque)):
+        rows.append(("torque mean: max error / SE", torque))
+        rows.append(("torque std: max error / SE", comparison["torque_std_max_error_in_se"]))
     return table(rows)
 
 
@@ -302,6 +309,11 @@ def certify_table(result: Mapping[str, Any]) -> str:
             or "-",
         ),
         ("torque limit excess [N m]", result["torque_violation"]),
+        *(
+            [("share exceeding a torque limit", result["share_torque_exceeding"])]
+            if "share_torque_exceeding" in result
+            else []
+        ),
         ("terminal tip error mean [m]", np.asarray(result["terminal_error_mean"])),
         ("terminal tip error std [m]", np.asarray(result["terminal_error_std"])),
         ("terminal tip error max |e| [m]", result["terminal_error_max_norm"]),

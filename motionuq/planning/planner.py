@@ -53,7 +53,7 @@ from numpy.typing import NDArray
 from scipy.interpolate import BPoly
 
 from motionuq.checks.binomial import clopper_pearson
-from motionuq.checks.certify import TOLERANCE, CertifyResult, certify
+from motionuq.checks.certify import TOLERANCE, CertifyResult, certify, torque_tolerance
 from motionuq.nlp.assemble import (
     Built,
     default_initial_guess,
@@ -120,7 +120,8 @@ class TighteningRound:
     violation [m] certify found on the true dynamics (NaN: the re-solve did not converge,
     so nothing was certified), the status of that plan's solve and, in chance mode, the
     share of random systems breaking a constraint with the upper end of its 95 %
-    Clopper-Pearson interval (NaN in worst-case mode)."""
+    Clopper-Pearson interval (NaN in worst-case mode); torque_margin [N m]: the margin on
+    the statistical torque limits of a joint-path plan."""
 
     round: int
     margin: float
@@ -128,6 +129,7 @@ class TighteningRound:
     status: str
     share_violating: float = float("nan")
     share_upper: float = float("nan")
+    torque_margin: float = 0.0
 
     def as_section(self) -> dict:
         """The result file's `tightening/NN` attributes."""
@@ -137,7 +139,8 @@ class TighteningRound:
 @dataclass(frozen=True)
 class _Verdict:
     """What certify says of a plan: certified (stop), broken (known to break what the mode
-    promises), the margin increment [m] for the next round and the reason in words."""
+    promises), the margin increments for the next round, geometric [m] and on the torque
+    limits [N m], and the reason in words."""
 
     certified: bool
     broken: bool
@@ -145,21 +148,34 @@ class _Verdict:
     reason: str
     share: float = float("nan")
     upper: float = float("nan")
+    torque_increment: float = 0.0
 
 
 def _verdict(built: Built, check: CertifyResult) -> _Verdict:
     """Worst-case mode: certified when no system breaks a constraint by more than half the
     tolerance, broken beyond the tolerance. Chance mode: certified when the upper end of
     the 95 % Clopper-Pearson interval of the violating share is at most 1 - p, broken
-    otherwise (p is not shown to hold); the next margin adds half the worst violation."""
-    worst = check.worst_violation
+    otherwise (p is not shown to hold); the next margin adds half the worst violation.
+    Torque limits count for joint-path plans (the torque a system needs, or asks of its
+    drives, over a limit), with `torque_tolerance` and a torque margin of their own; an
+    open-loop plan's torques are the plan's, clipped to the limits."""
+    geometric = max(check.geometric_violation, 0.0)
+    torque = max(check.torque_violation, 0.0) if built.is_inverse else 0.0
+    torque_tol = torque_tolerance(*built.torque_limits)
     if built.constraints.mode != "chance":
+        reasons = []
+        if geometric > TOLERANCE / 2:
+            reasons.append(f"a system breaks a constraint on the true dynamics by "
+                           f"{geometric:.4g} m (tolerance {TOLERANCE:g} m)")
+        if torque > torque_tol / 2:
+            reasons.append(f"a system needs {torque:.4g} N m beyond a torque limit on the "
+                           f"true dynamics (tolerance {torque_tol:.3g} N m)")
         return _Verdict(
-            certified=worst <= TOLERANCE / 2,
-            broken=worst > TOLERANCE,
-            increment=worst + TOLERANCE / 2,
-            reason=f"a system breaks a constraint on the true dynamics by {worst:.4g} m "
-            f"(tolerance {TOLERANCE:g} m)",
+            certified=not reasons,
+            broken=geometric > TOLERANCE or torque > torque_tol,
+            increment=geometric + TOLERANCE / 2 if geometric > TOLERANCE / 2 else 0.0,
+            torque_increment=torque + torque_tol / 2 if torque > torque_tol / 2 else 0.0,
+            reason="; ".join(reasons),
         )
     allowed = 1.0 - built.constraints.probability
     n = check.random_systems
@@ -168,10 +184,12 @@ def _verdict(built: Built, check: CertifyResult) -> _Verdict:
     return _Verdict(
         certified=upper <= allowed,
         broken=upper > allowed,
-        increment=max(worst / 2, TOLERANCE),
+        increment=max(geometric / 2, TOLERANCE) if geometric > 0 or not torque else 0.0,
+        torque_increment=max(torque / 2, torque_tol) if torque > 0 else 0.0,
         reason=f"{k} of {n} random systems break a constraint on the true dynamics (95 % "
         f"Clopper-Pearson upper bound {upper:.4g} > 1 - p = {allowed:g}; worst by "
-        f"{worst:.4g} m)",
+        f"{check.worst_violation:.4g} m" + (f", torque by {torque:.4g} N m" if torque else "")
+        + ")",
         share=k / n,
         upper=upper,
     )
@@ -181,7 +199,8 @@ def _verdict(built: Built, check: CertifyResult) -> _Verdict:
 class PlanOutcome:
     """The final solve, the deterministic warm start (if any), every start and timings [s].
 
-    margin [m]: the margin on every geometric constraint that `result` was solved with;
+    margin [m]: the margin on every geometric constraint that `result` was solved with
+    (torque_margin [N m]: on the statistical torque limits of a joint-path plan);
     certification: the final check of a worst-case or chance plan on the systems the
     default `motionuq certify` draws (None in sigma mode or when it was not reached).
     """
@@ -193,6 +212,7 @@ class PlanOutcome:
     timing: dict = field(default_factory=dict)
     margin: float = 0.0
     certification: CertifyResult | None = None
+    torque_margin: float = 0.0
 
 
 def start_candidates(built: Built) -> list[tuple[str, NDArray]]:
@@ -355,31 +375,18 @@ def plan(
     tightening: list[TighteningRound] = []
     margin = 0.0
     certification = None
-    # Certify-and-tighten checks torque plans on the true dynamics: not (yet) the inverse
-    # formulation's joint paths, whose worst-case and chance plans are left uncertified.
-    certifiable = not built.is_inverse
-    if (
-        certifiable
-        and built.constraints.mode in ("worst-case", "chance")
-        and final.status == "converged"
-    ):
-        final, tightening, margin, runs, certification = _tighten(built, final, progress, runner)
-        all_runs += runs
-    elif built.constraints.mode in ("worst-case", "chance") and final.status == "converged":
-        # What these modes promise is certified on the true dynamics, which the inverse
-        # formulation cannot do yet: its plan is not reported as converged.
-        final = dataclasses.replace(
-            final,
-            status="not-certified",
-            message=f"{final.message}; not certified: {built.constraints.mode} plans of the "
-            "inverse formulation are not yet checked on the true dynamics (their statistics "
-            "rest on the surrogate alone)",
+    torque_margin = 0.0
+    if built.constraints.mode in ("worst-case", "chance") and final.status == "converged":
+        final, tightening, margin, torque_margin, runs, certification = _tighten(
+            built, final, progress, runner
         )
+        all_runs += runs
     timing["uncertain_seconds"] = time.perf_counter() - t0
     timing["wall_seconds"] = time.perf_counter() - started
     _add_counters(timing, all_runs)
     return PlanOutcome(
-        final, deterministic_result, starts, tightening, timing, margin, certification
+        final, deterministic_result, starts, tightening, timing, margin, certification,
+        torque_margin,
     )
 
 
@@ -417,15 +424,17 @@ def _variance_continuation(built: Built, x0: NDArray) -> tuple[NDArray, list[Sol
 
 def _tighten(
     built: Built, result: SolveResult, progress: ProgressCallback | None, runner: Runner | None
-) -> tuple[SolveResult, list[TighteningRound], float, list[SolveResult], CertifyResult | None]:
+) -> tuple[
+    SolveResult, list[TighteningRound], float, float, list[SolveResult], CertifyResult | None
+]:
     """Certify-and-tighten rounds for worst-case and chance constraints (module docstring).
 
-    Returns the plan, the rounds, the margin [m] the plan was solved with, every extra
-    SLSQP run and the final check (None when the plan did not reach it). The plan's status
-    is `not-certified` whenever certify finds it breaking what its mode promises
-    (`_verdict`).
+    Returns the plan, the rounds, the margins the plan was solved with (geometric [m], on
+    the torque limits [N m]), every extra SLSQP run and the final check (None when the
+    plan did not reach it). The plan's status is `not-certified` whenever certify finds it
+    breaking what its mode promises (`_verdict`).
     """
-    margin = 0.0
+    margin = torque_margin = 0.0
     rounds: list[TighteningRound] = []
     runs: list[SolveResult] = []
     # Chance mode needs enough systems for its interval (200 with none violating still
@@ -448,7 +457,7 @@ def _tighten(
         rounds.append(
             TighteningRound(
                 round_index, margin, check.worst_violation, result.status,
-                verdict.share, verdict.upper,
+                verdict.share, verdict.upper, torque_margin,
             )
         )
         if verdict.certified:
@@ -458,9 +467,10 @@ def _tighten(
                 result = not_certified(verdict, f"after {MAX_TIGHTENING} tightening rounds")
             break
         tightened_margin = margin + verdict.increment
+        tightened_torque = torque_margin + verdict.torque_increment
         candidate = run_slsqp_as_configured(
             built,
-            planning_problem(built, margin=tightened_margin),
+            planning_problem(built, margin=tightened_margin, torque_margin=tightened_torque),
             result.control_points,
             progress=progress,
             label=f"tighten-{round_index + 1}",
@@ -468,7 +478,10 @@ def _tighten(
         runs.append(candidate)
         if candidate.status != "converged":
             rounds.append(
-                TighteningRound(round_index + 1, tightened_margin, float("nan"), candidate.status)
+                TighteningRound(
+                    round_index + 1, tightened_margin, float("nan"), candidate.status,
+                    torque_margin=tightened_torque,
+                )
             )
             if verdict.broken:
                 result = not_certified(
@@ -477,7 +490,7 @@ def _tighten(
                     f"{candidate.status}",
                 )
             break
-        result, margin = candidate, tightened_margin
+        result, margin, torque_margin = candidate, tightened_margin, tightened_torque
     certification = None
     if result.status == "converged":
         # The final check: the systems `motionuq certify` draws by default.
@@ -485,7 +498,7 @@ def _tighten(
         final = _verdict(built, certification)
         if final.broken:
             result = not_certified(final, "found by the final check on the default systems")
-    return result, rounds, margin, runs, certification
+    return result, rounds, margin, torque_margin, runs, certification
 
 
 def _add_counters(timing: dict, results: list[SolveResult]) -> None:

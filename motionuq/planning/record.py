@@ -97,8 +97,8 @@ def plan_record(
     torque_violation = float(np.max(np.maximum(torque - high, low - torque)))
     torque_mean = torque_std = None
     torque_rows = evaluation.torque_rows
-    if problem.inverse and gpc is not None:
-        # Uncertain torques (the inverse formulation): their gPC mean and std.
+    if problem.path_plan and gpc is not None:
+        # Uncertain torques (a joint-path plan: inverse or closed-loop): their gPC mean, std.
         samples = outputs.torque_dual.value if hasattr(outputs, "torque_dual") else outputs.torque
         torque_mean, torque_std = problem.mean_std(problem.coefficients(samples))
     if torque_rows is not None:  # the statistical torque limits are the constraint
@@ -143,14 +143,16 @@ def plan_record(
             "integration_method": integrator.method if integrator is not None else "none",
             "integration_steps": int(integrator.n_steps) if integrator is not None else 0,
             "max_loo_error": float(np.max(gpc_record.loo_error)) if gpc is not None else 0.0,
-            "max_loo_error_outputs": max_output_loo_error(gpc.fit, outputs, problem.inverse)
+            "max_loo_error_outputs": max_output_loo_error(gpc.fit, outputs)
             if gpc is not None
             else 0.0,
             "loo_reliable": bool(gpc.fit.loo_reliable) if gpc is not None else True,
         }
     )
-    if problem.inverse:
-        attrs["formulation"] = problem.formulation.name
+    if problem.path_plan:
+        attrs["formulation"] = built.problem.formulation
+        controller = built.problem.controller
+        attrs["controller"] = "none" if controller is None else controller.kind
     sections = {}
     if gpc is not None and gpc.basis.n_p >= 2:
         sections["sobol"] = sobol_section(problem, outputs)
@@ -216,15 +218,17 @@ def pooled_loo_error(fit: LSCMFit, values: np.ndarray) -> np.ndarray:
     return np.broadcast_to(ratio, values.shape[1:]).copy()
 
 
-def max_output_loo_error(fit: LSCMFit, outputs: SampleOutputs, inverse: bool = False) -> float:
+def max_output_loo_error(fit: LSCMFit, outputs: SampleOutputs) -> float:
     """The largest pooled leave-one-out error (`pooled_loo_error`) over every quantity the
     objective and the constraints are built from: the states (terminal conditions, power),
-    the tip (terminal error and variance) and the wall and obstacle distances; in the
-    inverse formulation (`inverse`) the torques instead of the deterministic states."""
+    the per-sample torques of a joint-path plan (effort, torque limits), the tip (terminal
+    error and variance) and the wall and obstacle distances. A quantity the same for every
+    sample (the inverse formulation's states) counts 0."""
     worst = 0.0
-    first = outputs.torque if inverse else outputs.states
-    for values in (first, outputs.tip, outputs.wall, outputs.obstacles):
-        if values.size:
+    torque = outputs.torque
+    per_sample = torque if torque is not None and torque.shape[0] == fit.n_cp else None
+    for values in (outputs.states, per_sample, outputs.tip, outputs.wall, outputs.obstacles):
+        if values is not None and values.size:
             flat = np.asarray(values).reshape(values.shape[0], values.shape[1], -1)
             worst = max(worst, float(np.max(pooled_loo_error(fit, flat))))
     return worst
@@ -332,6 +336,8 @@ def outcome_record(built: Built, outcome: PlanOutcome) -> PlanRecord:
             f"{k:02d}": round_.as_section() for k, round_ in enumerate(outcome.tightening)
         }
         record.constraints["margin"] = outcome.margin
+        if outcome.torque_margin:
+            record.constraints["torque_margin"] = outcome.torque_margin  # [N m]
     if outcome.certification is not None:
         record.sections["certify"] = outcome.certification.as_section()
     return judge_accuracy(record, built.max_loo_error)

@@ -197,13 +197,13 @@ def run_slsqp(
 ) -> SolveResult:
     """One SLSQP run from control points x0 (n_ctrl, n) with per-joint torque bounds (n,).
 
-    The inverse formulation (joint-path control points [rad]): no bounds on its variables
+    A joint-path plan (inverse or closed-loop: control points [rad]): no bounds on its variables
     (its torque limits are constraint rows of the problem), each scaled by 1 rad, and its
     four end control points held at their fixed values."""
     start = time.perf_counter()
     x0 = np.asarray(x0, dtype=float)
     formulation = problem.formulation
-    inverse = formulation.name == "inverse"
+    inverse = formulation.plans_path  # a joint path (inverse or closed-loop)
     # Per-joint torque scale: the larger limit magnitude (or the start's size if unbounded).
     joint_scale = np.maximum(np.abs(lower), np.abs(upper))
     if inverse:  # the start's nominal torques, not its angles

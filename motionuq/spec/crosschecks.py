@@ -4,8 +4,13 @@
 lengths) must clear every obstacle and keep the base, every joint and the tip inside the
 wall's half-plane, up to POSE_TOLERANCE [m]; the distances are the model's own
 (`pose_clearances` of the kind in
-motionuq.models.MODEL_KINDS). ``check_size``: the propagation must fit in
-MAX_PROPAGATION_ELEMENTS floats.
+motionuq.models.MODEL_KINDS). For a URDF robot (`check_urdf_pose`) the pose must lie inside
+the URDF's joint limits, and every collision sphere must clear the obstacles and stay in
+every half-space (skipped when the kind cannot compute the distances, pose_clearances
+returning None). ``check_size``: the propagation must fit in MAX_PROPAGATION_ELEMENTS
+floats; for a URDF robot it first checks the uncertain parameters against the robot
+(`check_urdf_parameters`: a link the planned joints move, with a mass), the one cross
+check that load.py runs with the system and the uncertainty both read.
 """
 
 from __future__ import annotations
@@ -18,6 +23,7 @@ from motionuq.spec.schema import (
     System,
     Task,
     Uncertainty,
+    UrdfSystem,
     collocation_size,
     propagation_elements,
     total_degree_basis_size,
@@ -26,11 +32,16 @@ from motionuq.spec.yaml_source import KeyPath
 
 POSE_TOLERANCE = 1e-9
 """Slack [m] of the start/target pose checks (a joint exactly on the wall is inside)."""
+LIMIT_TOLERANCE = 1e-12
+"""Slack [rad] of the joint-limit checks of q0 and qf (a value on its limit is inside)."""
 
 
-def check_pose(r: Reader, path: KeyPath, q: tuple[float, ...], system: System,
+def check_pose(r: Reader, path: KeyPath, q: tuple[float, ...], system: System | UrdfSystem,
                environment: Environment) -> None:
     """A start or target pose (nominal lengths) must clear the obstacles and the wall."""
+    if isinstance(system, UrdfSystem):
+        check_urdf_pose(r, path, q, system, environment)
+        return
     which = "start" if path[-1] == "q0" else "target"
     clearances = models.kind(system.kind).pose_clearances(system, environment, q)
     clearance = clearances.obstacles.value  # (n, n_obs): distance - radius
@@ -56,8 +67,74 @@ def check_pose(r: Reader, path: KeyPath, q: tuple[float, ...], system: System,
                 )
 
 
-def check_size(r: Reader, system: System, task: Task, uncertainty: Uncertainty | None) -> None:
-    """Refuse problems whose propagation would exceed MAX_PROPAGATION_ELEMENTS."""
+def check_urdf_pose(r: Reader, path: KeyPath, q: tuple[float, ...], system: UrdfSystem,
+                    environment: Environment) -> None:
+    """A start or target pose of a URDF robot: inside the joint limits (every joint outside
+    is recorded), then every collision sphere clear of the obstacles and inside every
+    half-space (the first failure raises)."""
+    which = "start" if path[-1] == "q0" else "target"
+    outside = False
+    for i, (value, (lower, upper)) in enumerate(zip(q, system.position_limits, strict=True)):
+        if not lower - LIMIT_TOLERANCE <= value <= upper + LIMIT_TOLERANCE:
+            r.note((*path, i), f"{fmt(value)} rad is outside the URDF limits of "
+                               f"{system.joints[i]} [{fmt(lower)}, {fmt(upper)}]")
+            outside = True
+    if outside:
+        return
+    clearances = models.kind(system.kind).pose_clearances(system, environment, q)
+    if clearances is None:  # the kind cannot compute distances (yet): nothing to check
+        return
+    for k, obstacle in enumerate(environment.obstacles):
+        for p, sphere in enumerate(system.collision):
+            distance = float(clearances.obstacles.value[p, k])
+            if distance < -POSE_TOLERANCE:
+                shape = "box" if hasattr(obstacle, "size") else "sphere"
+                raise r.error(
+                    path,
+                    f"the {which} pose has collision sphere {p} (frame {sphere.frame}) "
+                    f"inside obstacle {k} (a {shape}; {fmt(-distance)} m of overlap)",
+                )
+    for h in range(len(environment.half_spaces)):
+        for p, sphere in enumerate(system.collision):
+            distance = float(clearances.wall.value[p, h])
+            if distance < -POSE_TOLERANCE:
+                raise r.error(
+                    path,
+                    f"the {which} pose has collision sphere {p} (frame {sphere.frame}) "
+                    f"outside half-space {h} ({fmt(-distance)} m beyond its plane)",
+                )
+
+
+def check_urdf_parameters(r: Reader, system: UrdfSystem, uncertainty: Uncertainty) -> bool:
+    """Record every uncertain ``links.NAME.mass`` whose link the planned joints do not move
+    or that has no mass in the URDF (the paths' form and joint indices are checked when the
+    parameters are read). True when all are fine."""
+    parse = models.kind(system.kind).parse_path
+    moved = dict(system.link_masses)
+    fine = True
+    for parameter in uncertainty.parameters:
+        parsed = parse(parameter.path)
+        if not parsed.is_link:
+            continue
+        at = ("uncertainty", "parameters", parameter.path)
+        if parsed.link not in moved:
+            r.note(at, f"{parsed.link!r} is not a link the planned joints move; valid: "
+                       f"{', '.join(moved) or 'none'}")
+            fine = False
+        elif not moved[parsed.link] > 0.0:
+            r.note(at, f"link {parsed.link!r} has no mass in the URDF: there is nothing to "
+                       "scale")
+            fine = False
+    return fine
+
+
+def check_size(r: Reader, system: System | UrdfSystem, task: Task,
+               uncertainty: Uncertainty | None) -> None:
+    """Refuse problems whose propagation would exceed MAX_PROPAGATION_ELEMENTS (and, for a
+    URDF robot, uncertain link masses it lacks: `check_urdf_parameters`)."""
+    if (isinstance(system, UrdfSystem) and uncertainty is not None
+            and not check_urdf_parameters(r, system, uncertainty)):
+        return
     per_sample = task.time_points * 2 * system.n_joints
     if uncertainty is None:
         if per_sample > MAX_PROPAGATION_ELEMENTS:

@@ -11,7 +11,7 @@ from typing import Any
 
 import yaml
 
-from motionuq.spec.schema import Problem
+from motionuq.spec.schema import Box, Environment, Problem, UrdfSystem
 from motionuq.spec.sections.constraints import CONSTRAINTS_KEYS
 from motionuq.spec.sections.numerics import NUMERICS_KEYS
 from motionuq.spec.sections.objective import OBJECTIVE_KEYS
@@ -28,9 +28,11 @@ def problem_to_data(problem: Problem) -> dict[str, Any]:
     task = problem.task
     controls = problem.controls
     environment = problem.environment
-    data: dict[str, Any] = {
-        "name": problem.name,
-        "system": {
+    data: dict[str, Any] = {"name": problem.name}
+    if isinstance(system, UrdfSystem):
+        data["system"] = _urdf_system_data(system)
+    else:
+        data["system"] = {
             "kind": system.kind,
             "gravity": system.gravity,
             "links": [
@@ -40,10 +42,13 @@ def problem_to_data(problem: Problem) -> dict[str, Any]:
             ],
             "payload_mass": system.payload_mass,
             "joint_damping": list(system.joint_damping),
-        },
-    }
+        }
     if problem.formulation != "forward":  # the default: absent, so old dumps stay the same
         data["formulation"] = problem.formulation
+    if problem.controller is not None:
+        controller = problem.controller
+        data["controller"] = {"kind": controller.kind, "kp": list(controller.kp),
+                              "kd": list(controller.kd)}
     if problem.uncertainty is not None:
         uncertainty = problem.uncertainty
         data["uncertainty"] = {
@@ -69,18 +74,61 @@ def problem_to_data(problem: Problem) -> dict[str, Any]:
         "torque_limits": [list(pair) for pair in controls.torque_limits],
         "initial": None if controls.initial is None else [list(r) for r in controls.initial],
     }
-    wall = environment.wall
-    data["environment"] = {
-        "wall": None if wall is None else {"point": list(wall.point),
-                                           "normal": list(wall.normal)},
-        "obstacles": [{"shape": "circle", "center": list(c.center), "radius": c.radius}
-                      for c in environment.obstacles],
-    }
+    if isinstance(system, UrdfSystem):
+        data["environment"] = _spatial_environment_data(environment)
+    else:
+        wall = environment.wall
+        data["environment"] = {
+            "wall": None if wall is None else {"point": list(wall.point),
+                                               "normal": list(wall.normal)},
+            "obstacles": [{"shape": "circle", "center": list(c.center), "radius": c.radius}
+                          for c in environment.obstacles],
+        }
     data["objective"] = {key: getattr(problem.objective, key) for key in OBJECTIVE_KEYS}
     data["constraints"] = {key: getattr(problem.constraints, key) for key in CONSTRAINTS_KEYS}
     data["solver"] = {key: getattr(problem.solver, key) for key in SOLVER_KEYS}
     data["numerics"] = {key: getattr(problem.numerics, key) for key in NUMERICS_KEYS}
     return data
+
+
+def _urdf_system_data(system: UrdfSystem) -> dict[str, Any]:
+    """A URDF robot's section: the robot's name or its file, and every value filled in,
+    the collision spheres in full (also when derived from the URDF). The limits and link
+    masses come from the URDF and are not written."""
+    payload = system.payload
+    return {
+        "kind": system.kind,
+        **({"robot": system.robot} if system.robot is not None else {"urdf": system.urdf}),
+        "joints": list(system.joints),
+        "locked": dict(system.locked),
+        "end_effector": {"frame": system.end_effector.frame,
+                         "offset": list(system.end_effector.offset)},
+        "gravity": list(system.gravity),
+        "payload": {
+            "mass": payload.mass, "com": list(payload.com), "frame": payload.frame,
+            "inertia": None if payload.inertia is None else [list(r) for r in payload.inertia],
+        },
+        "joint_damping": list(system.joint_damping),
+        "collision": [{"frame": s.frame, "center": list(s.center), "radius": s.radius}
+                      for s in system.collision],
+    }
+
+
+def _spatial_environment_data(environment: Environment) -> dict[str, Any]:
+    """A spatial problem's environment: half-spaces, then spheres and boxes in file order."""
+    obstacles: list[dict[str, Any]] = []
+    for obstacle in environment.obstacles:
+        if isinstance(obstacle, Box):
+            obstacles.append({"shape": "box", "center": list(obstacle.center),
+                              "size": list(obstacle.size), "rpy": list(obstacle.rpy)})
+        else:
+            obstacles.append({"shape": "sphere", "center": list(obstacle.center),
+                              "radius": obstacle.radius})
+    return {
+        "half_spaces": [{"point": list(h.point), "normal": list(h.normal)}
+                        for h in environment.half_spaces],
+        "obstacles": obstacles,
+    }
 
 
 def dump_problem(problem: Problem) -> str:

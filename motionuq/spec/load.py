@@ -22,6 +22,7 @@ from motionuq.spec.overrides import apply_overrides
 from motionuq.spec.readers import Failed, Reader, choice, mapping
 from motionuq.spec.schema import FORMULATIONS, INVERSE_MIN_CONTROL_POINTS, Controls, Problem
 from motionuq.spec.sections.constraints import CONSTRAINTS_KEYS, read_constraints
+from motionuq.spec.sections.controller import CONTROLLER_KEYS, read_controller
 from motionuq.spec.sections.controls import CONTROLS_KEYS, read_controls
 from motionuq.spec.sections.environment import (
     CIRCLE_KEYS,
@@ -45,13 +46,13 @@ from motionuq.spec.yaml_source import load_yaml
 
 TOP_KEYS = (
     "name", "system", "task", "controls", "environment", "objective",
-    "constraints", "solver", "numerics", "uncertainty", "formulation",
+    "constraints", "solver", "numerics", "uncertainty", "formulation", "controller",
 )  # fmt: skip
 
 __all__ = [  # the loaders, and the keys of every section (docs/problem-file.md lists them)
-    "CIRCLE_KEYS", "COLLOCATION_KEYS", "CONSTRAINTS_KEYS", "CONTROLS_KEYS", "ENVIRONMENT_KEYS",
-    "LINK_KEYS", "NUMERICS_KEYS", "OBJECTIVE_KEYS", "SOLVER_KEYS", "SYSTEM_KEYS", "TASK_KEYS",
-    "TOP_KEYS", "TRUNCATION_KEYS", "UNCERTAINTY_KEYS", "WALL_KEYS",
+    "CIRCLE_KEYS", "COLLOCATION_KEYS", "CONSTRAINTS_KEYS", "CONTROLLER_KEYS", "CONTROLS_KEYS",
+    "ENVIRONMENT_KEYS", "LINK_KEYS", "NUMERICS_KEYS", "OBJECTIVE_KEYS", "SOLVER_KEYS",
+    "SYSTEM_KEYS", "TASK_KEYS", "TOP_KEYS", "TRUNCATION_KEYS", "UNCERTAINTY_KEYS", "WALL_KEYS",
     "load_problem", "load_problem_text",
 ]  # fmt: skip
 
@@ -77,13 +78,18 @@ def read_problem(r: Reader, overrides: tuple[str, ...]) -> Problem:
     formulation = r.optional(data, "formulation", "forward", choice, (), FORMULATIONS)
     if not r.failed(formulation, controls) and formulation == "inverse":
         check_inverse_controls(r, controls)
+    controller = r.optional(data, "controller", None, read_controller, (), n_joints)
+    if controller is not None and not r.failed(controller, formulation) \
+            and formulation != "inverse":
+        r.note(("controller",), "a controller tracks a planned joint path: it needs "
+                                f"formulation: inverse (found formulation: {formulation})")
     if not r.failed(system, task, environment):
         for key in ("q0", "qf"):
             r.attempt(check_pose, ("task", key), getattr(task, key), system, environment)
     if not r.failed(system, task, uncertainty):
         r.attempt(check_size, system, task, uncertainty)
     sections = (name, system, task, controls, environment, uncertainty, objective,
-                constraints, solver, numerics, formulation)
+                constraints, solver, numerics, formulation, controller)
     if r.failed(*sections) and not r.errors:  # pragma: no cover - a safety net
         r.note((), "invalid problem")
     if r.errors:
@@ -91,7 +97,8 @@ def read_problem(r: Reader, overrides: tuple[str, ...]) -> Problem:
     return Problem(
         name=name, system=system, task=task, controls=controls, environment=environment,
         objective=objective, constraints=constraints, solver=solver, numerics=numerics,
-        uncertainty=uncertainty, formulation=formulation, source=r.doc.source,
+        uncertainty=uncertainty, formulation=formulation, controller=controller,
+        source=r.doc.source,
         overrides=overrides,
     )
 

@@ -3,7 +3,10 @@
 Units: lengths [m], masses [kg], inertias [kg m^2] (about the link's centre of mass), angles
 [rad], angular velocities [rad/s], time [s], torques [N m], viscous damping [N m s/rad],
 gravity [m/s^2] (acting along -y). Joint angles are relative
-(see motionuq.models.planar.kinematics).
+(see motionuq.models.planar.kinematics). A robot from a URDF (`UrdfSystem`, ``kind: urdf``)
+is spatial: z is up, gravity is a 3-vector, its environment holds half-spaces, spheres and
+boxes, and what the URDF says (limits, masses, the collision cover) is filled in on load
+through the kind's row of motionuq.models.MODEL_KINDS.
 
 Names of choices are tables here (INTEGRATION_METHODS, SYSTEM_KINDS, ...); other modules
 implement them. Distribution and collocation rule names (and a distribution's parameters)
@@ -18,6 +21,7 @@ import dataclasses
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
+from typing import Any
 
 from motionuq import models
 from motionuq.uq import distributions
@@ -53,13 +57,22 @@ surrogate is rejected: 0.1 is an RMS error of about 30 % of the output's spread.
 DEFAULT_SYSTEM_KIND = "planar-serial"
 SYSTEM_KINDS = tuple(models.MODEL_KINDS)
 """The kinds of `system.kind`: those motionuq.models implements (one table)."""
+URDF_KIND = "urdf"
+"""The kind of a spatial robot read from a URDF (`UrdfSystem`)."""
 OBSTACLE_SHAPES = ("circle",)
+"""Obstacle shapes of a planar problem."""
+SPATIAL_OBSTACLE_SHAPES = ("sphere", "box")
+"""Obstacle shapes of a spatial (``kind: urdf``) problem."""
+DEFAULT_SPATIAL_GRAVITY = (0.0, 0.0, -9.81)
+"""Default gravity [m/s^2] of a spatial robot: z is up."""
 CONSTRAINT_MODES = ("sigma", "worst-case", "chance")
 TERMINAL_MODES = ("mean", "none")
 FORMULATIONS = ("forward", "inverse")
 """`formulation`: torque splines propagated forward (the paper), or a planned joint path
 whose torques follow by inverse dynamics."""
 INVERSE_MIN_CONTROL_POINTS = 5  # four end control points fixed, at least one free
+CONTROLLER_KINDS = ("pd",)
+"""`controller.kind`: joint PD tracking of the planned path (with `formulation: inverse`)."""
 WARM_STARTS = ("deterministic", "none")
 
 MAX_PROPAGATION_ELEMENTS = 200_000_000
@@ -120,6 +133,88 @@ class System:
     def lengths(self) -> tuple[float, ...]:
         """Link lengths [m], shape (n_joints,)."""
         return tuple(link.length for link in self.links)
+
+
+@dataclass(frozen=True)
+class EndEffector:
+    """The tip of a URDF robot: the point ``offset`` (3,) [m] in the coordinates of the
+    URDF frame ``frame``."""
+
+    frame: str
+    offset: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+
+@dataclass(frozen=True)
+class Payload:
+    """A payload of ``mass`` [kg] whose centre of mass is ``com`` (3,) [m] in the URDF frame
+    ``frame`` (default: the end effector's); ``inertia`` (3 x 3) [kg m^2] about the centre of
+    mass in that frame's axes, None for a point mass."""
+
+    mass: float = 0.0
+    com: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    frame: str | None = None
+    inertia: tuple[tuple[float, float, float], ...] | None = None
+
+
+@dataclass(frozen=True)
+class CollisionSphere:
+    """One sphere of a URDF robot's collision model: ``center`` (3,) [m] in the coordinates
+    of the URDF frame ``frame``, ``radius`` [m] > 0."""
+
+    frame: str
+    center: tuple[float, float, float]
+    radius: float
+
+
+@dataclass(frozen=True, kw_only=True)
+class UrdfSystem:
+    """A fixed-base serial robot from a URDF (``kind: urdf``; z up, gravity a 3-vector).
+
+    ``robot`` names a robot of example-robot-data (None when the file gave ``urdf``);
+    ``urdf`` is the absolute path of its URDF. ``joints``: the planned joints, base to tip
+    (n_joints); ``locked``: (name, value [rad or m]) of every other non-fixed joint, in the
+    URDF's order (0 unless the file says). ``end_effector``: the tip; ``payload``; viscous
+    ``joint_damping`` [N m s/rad] per planned joint; ``collision``: the collision spheres
+    (the file's, or derived from the URDF's collision geometry). Filled in from the URDF,
+    not keys of the file: ``position_limits`` ((lower, upper) [rad]), ``velocity_limits``
+    [rad/s] and ``effort_limits`` [N m] (inf: none given) per planned joint, and
+    ``link_masses`` ((name, mass [kg]) of every link the planned joints move).
+    """
+
+    kind: str = URDF_KIND
+    robot: str | None = None
+    urdf: str
+    joints: tuple[str, ...]
+    locked: tuple[tuple[str, float], ...] = ()
+    end_effector: EndEffector
+    gravity: tuple[float, float, float] = DEFAULT_SPATIAL_GRAVITY
+    payload: Payload = field(default_factory=Payload)
+    joint_damping: tuple[float, ...] = None  # type: ignore[assignment]  # zeros per joint
+    collision: tuple[CollisionSphere, ...] = ()
+    position_limits: tuple[tuple[float, float], ...] = ()
+    velocity_limits: tuple[float, ...] = ()
+    effort_limits: tuple[float, ...] = ()
+    link_masses: tuple[tuple[str, float], ...] = ()
+
+    def __post_init__(self) -> None:
+        if self.joint_damping is None:
+            object.__setattr__(self, "joint_damping", _zeros(len(self.joints)))
+        if self.payload.frame is None:
+            object.__setattr__(
+                self, "payload", dataclasses.replace(self.payload, frame=self.end_effector.frame)
+            )
+
+    @property
+    def n_joints(self) -> int:
+        """Number of planned joints."""
+        return len(self.joints)
+
+    def link_mass(self, name: str) -> float:
+        """The mass [kg] of a link the planned joints move (KeyError for another name)."""
+        for link, mass in self.link_masses:
+            if link == name:
+                return mass
+        raise KeyError(f"{name!r} is not a link the planned joints move")
 
 
 @dataclass(frozen=True)
@@ -228,11 +323,41 @@ class Circle:
 
 
 @dataclass(frozen=True)
+class HalfSpace:
+    """Half-space {x : (x - point) . normal >= 0} every collision sphere of a URDF robot must
+    stay in; point (3,) [m], normal (3,) of unit length (normalised on load)."""
+
+    point: tuple[float, float, float]
+    normal: tuple[float, float, float]
+
+
+@dataclass(frozen=True)
+class Sphere:
+    """Spherical obstacle of a spatial problem: center (3,) [m], radius [m]."""
+
+    center: tuple[float, float, float]
+    radius: float
+
+
+@dataclass(frozen=True)
+class Box:
+    """Box obstacle of a spatial problem: center (3,) [m], edge lengths ``size`` (3,) [m]
+    along its axes, which are the world's turned by the URDF roll-pitch-yaw ``rpy`` (3,)
+    [rad] (R = Rz(yaw) Ry(pitch) Rx(roll))."""
+
+    center: tuple[float, float, float]
+    size: tuple[float, float, float]
+    rpy: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+
+@dataclass(frozen=True)
 class Environment:
-    """Optional wall and obstacles the arm must avoid."""
+    """Optional wall and obstacles the arm must avoid: a planar problem's wall and circles,
+    or a spatial problem's half-spaces, spheres and boxes."""
 
     wall: Wall | None = None
-    obstacles: tuple[Circle, ...] = ()
+    obstacles: tuple[Circle | Sphere | Box, ...] = ()
+    half_spaces: tuple[HalfSpace, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -281,13 +406,23 @@ class Numerics:
     seed: int = 0
 
 
+@dataclass(frozen=True)
+class Controller:
+    """`controller`: joint PD tracking of the planned path, tau = tau_ff + kp (q_ref - q) +
+    kd (qd_ref - qd); kp [N m/rad] and kd [N m s/rad] per joint, >= 0."""
+
+    kind: str
+    kp: tuple[float, ...]
+    kd: tuple[float, ...]
+
+
 @dataclass(frozen=True, kw_only=True)
 class Problem:
     """A resolved problem file. ``source`` (file path) and ``overrides`` (``key.path=value``
     texts applied on load) record where it came from and are not part of equality."""
 
     name: str
-    system: System
+    system: System | UrdfSystem
     task: Task
     controls: Controls
     environment: Environment = field(default_factory=Environment)
@@ -297,6 +432,7 @@ class Problem:
     numerics: Numerics = field(default_factory=Numerics)
     uncertainty: Uncertainty | None = None
     formulation: str = "forward"
+    controller: Controller | None = None
     source: str | None = field(default=None, compare=False)
     overrides: tuple[str, ...] = field(default=(), compare=False)
 
@@ -319,6 +455,8 @@ class Problem:
             parsed = models.kind(self.system.kind).parse_path(path)
         except ValueError as error:
             raise KeyError(str(error)) from None
+        if isinstance(self.system, UrdfSystem):
+            return _urdf_value(self.system, self.task, parsed, path)
         key, index = parsed.key, parsed.index
         if index is None:
             return float(getattr(self.system, key))
@@ -340,7 +478,9 @@ class Problem:
             parsed = models.kind(system.kind).parse_path(path)
             key, index = parsed.key, parsed.index
             value = float(value)
-            if index is None:
+            if isinstance(system, UrdfSystem):
+                system, task = _urdf_with_value(system, task, parsed, value)
+            elif index is None:
                 system = dataclasses.replace(system, **{key: value})
             elif parsed.is_link:
                 links = list(system.links)
@@ -355,6 +495,49 @@ class Problem:
                 vector[index] = value
                 task = dataclasses.replace(task, **{key: tuple(vector)})
         return dataclasses.replace(self, system=system, task=task)
+
+
+def _urdf_value(system: UrdfSystem, task: Task, parsed: Any, path: str) -> float:
+    """The file's value of a URDF robot's parameter (a parsed path of
+    motionuq.models.urdf.checks.parse_path); KeyError for one the problem lacks."""
+    if parsed.key == "payload_mass":
+        return float(system.payload.mass)
+    if parsed.key == "payload_com":
+        return float(system.payload.com[parsed.axis])
+    if parsed.is_link:
+        return float(system.link_mass(parsed.link))
+    if parsed.index >= system.n_joints:
+        raise KeyError(f"{path!r}: index {parsed.index} outside 0..{system.n_joints - 1}")
+    if parsed.key == "joint_damping":
+        return float(system.joint_damping[parsed.index])
+    return float(getattr(task, parsed.key)[parsed.index])
+
+
+def _urdf_with_value(
+    system: UrdfSystem, task: Task, parsed: Any, value: float
+) -> tuple[UrdfSystem, Task]:
+    """`Problem.with_values` of one checked parameter of a URDF robot."""
+    if parsed.key == "payload_mass":
+        return dataclasses.replace(
+            system, payload=dataclasses.replace(system.payload, mass=value)
+        ), task
+    if parsed.key == "payload_com":
+        com = list(system.payload.com)
+        com[parsed.axis] = value
+        payload = dataclasses.replace(system.payload, com=tuple(com))
+        return dataclasses.replace(system, payload=payload), task
+    if parsed.is_link:
+        masses = tuple(
+            (name, value if name == parsed.link else mass) for name, mass in system.link_masses
+        )
+        return dataclasses.replace(system, link_masses=masses), task
+    if parsed.key == "joint_damping":
+        damping = list(system.joint_damping)
+        damping[parsed.index] = value
+        return dataclasses.replace(system, joint_damping=tuple(damping)), task
+    vector = list(getattr(task, parsed.key))
+    vector[parsed.index] = value
+    return system, dataclasses.replace(task, **{parsed.key: tuple(vector)})
 
 
 def total_degree_basis_size(n_parameters: int, order: int) -> int:

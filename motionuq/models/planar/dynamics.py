@@ -162,24 +162,39 @@ class PlanarArm:
         qdd[..., 1:] -= phidd[..., :-1]
         return qdd
 
-    def absolute_state_derivative(self, x: NDArray, generalised_force: NDArray) -> NDArray:
+    def absolute_state_derivative(
+        self,
+        x: NDArray,
+        generalised_force: NDArray,
+        stiffness: NDArray | None = None,
+        feedback_damping: NDArray | None = None,
+    ) -> NDArray:
         """d/dt of the absolute state x = [phi, phidot], shape (..., n_s, 2n).
 
         generalised_force: Q (..., n) conjugate to phi from the torques alone
-        (`generalised_torque`); damping is added here. This is the integrator's hot path.
+        (`generalised_torque`); damping is added here. stiffness, feedback_damping (n_s, n,
+        n) or None: joint PD feedback in absolute angles, Q -= stiffness phi +
+        feedback_damping phidot. This is the numpy integrator's hot path.
         """
+        damping = self._damping_with(feedback_damping)
         n = self.n_joints
         phi, phid = x[..., :n], x[..., n:]
         delta = phi[..., :, None] - phi[..., None, :]
         velocity_terms = np.matmul(self.D * np.sin(delta), (phid * phid)[..., None])[..., 0]
         rhs = generalised_force - velocity_terms - self.gravity_moment * np.cos(phi)
-        if self.damping_abs is not None:
-            rhs = rhs - np.matmul(self.damping_abs, phid[..., None])[..., 0]
+        if damping is not None:
+            rhs = rhs - np.matmul(damping, phid[..., None])[..., 0]
+        if stiffness is not None:
+            rhs = rhs - np.matmul(stiffness, phi[..., None])[..., 0]
         phidd = np.linalg.solve(self.D * np.cos(delta), rhs[..., None])[..., 0]
         return np.concatenate([phid, phidd], axis=-1)
 
     def absolute_state_derivative_with_tangents(
-        self, x: NDArray, generalised_force: NDArray
+        self,
+        x: NDArray,
+        generalised_force: NDArray,
+        stiffness: NDArray | None = None,
+        feedback_damping: NDArray | None = None,
     ) -> NDArray:
         """Forward sensitivity equations: d/dt of the state and of its tangents together.
 
@@ -189,8 +204,10 @@ class PlanarArm:
         Returns the same layout: column 0 is `absolute_state_derivative`, the others its
         directional derivatives (the chain rule applied by hand to each step below, so
         one explicit Runge-Kutta integration of this system yields the exact derivative
-        of the discrete trajectory).
+        of the discrete trajectory). stiffness, feedback_damping: as in
+        `absolute_state_derivative`.
         """
+        damping = self._damping_with(feedback_damping)
         n = self.n_joints
         phi, phid = x[:, :n, 0], x[:, n:, 0]
         dphi, dphid = x[:, :n, 1:], x[:, n:, 1:]
@@ -212,9 +229,12 @@ class PlanarArm:
             - 2.0 * (d_sin @ (phid[..., None] * dphid))
             + (self.gravity_moment * np.sin(phi))[..., None] * dphi
         )
-        if self.damping_abs is not None:
-            rhs = rhs - (self.damping_abs @ phid[..., None])[..., 0]
-            d_rhs = d_rhs - self.damping_abs @ dphid
+        if damping is not None:
+            rhs = rhs - (damping @ phid[..., None])[..., 0]
+            d_rhs = d_rhs - damping @ dphid
+        if stiffness is not None:
+            rhs = rhs - (stiffness @ phi[..., None])[..., 0]
+            d_rhs = d_rhs - stiffness @ dphi
         inverse = np.linalg.inv(d_cos)
         phidd = (inverse @ rhs[..., None])[..., 0]
         # d(phidd) = H^-1 (d_rhs - dH phidd), with
@@ -224,6 +244,12 @@ class PlanarArm:
         value = np.concatenate([phid, phidd], axis=-1)[..., None]
         tangent = np.concatenate([dphid, d_phidd], axis=-2)
         return np.concatenate([value, tangent], axis=-1)
+
+    def _damping_with(self, feedback_damping: NDArray | None) -> NDArray | None:
+        """The absolute-rate damping matrix (n_s, n, n) with the feedback's added, or None."""
+        if feedback_damping is None:
+            return self.damping_abs
+        return feedback_damping if self.damping_abs is None else self.damping_abs + feedback_damping
 
     @staticmethod
     def generalised_torque(tau: NDArray) -> NDArray:

@@ -21,7 +21,10 @@ from numba import njit
 
 
 @njit(cache=True, fastmath=False)
-def _derivative(n, n_col, d_mat, gravity, damping, has_damping, y, force, out, chol, trig, work):
+def _derivative(
+    n, n_col, d_mat, gravity, damping, has_damping, stiffness, has_stiffness, y, force, out,
+    chol, trig, work,
+):  # fmt: skip
     """out[i, c] = d/dt y[i, c] for one sample (value column 0 and tangent columns).
 
     trig (2, n, n) and chol (n, n), work (n, n_col) are scratch arrays.
@@ -38,6 +41,8 @@ def _derivative(n, n_col, d_mat, gravity, damping, has_damping, y, force, out, c
             acc -= sin_d[k, m] * y[n + m, 0] * y[n + m, 0]
             if has_damping:
                 acc -= damping[k, m] * y[n + m, 0]
+            if has_stiffness:
+                acc -= stiffness[k, m] * y[m, 0]
             chol[k, m] = cos_d[k, m]
         work[k, 0] = acc
     # Cholesky H = L L^T in place (lower triangle of chol).
@@ -68,6 +73,10 @@ def _derivative(n, n_col, d_mat, gravity, damping, has_damping, y, force, out, c
                     along_rate -= damping[k, m]
                 for c in range(1, n_col):
                     work[k, c] += along_delta * (y[k, c] - y[m, c]) + along_rate * y[n + m, c]
+                if has_stiffness:
+                    stiff = stiffness[k, m]
+                    for c in range(1, n_col):
+                        work[k, c] -= stiff * y[m, c]
         _cholesky_solve_tangents(n, n_col, chol, work)
     for k in range(n):
         for c in range(n_col):
@@ -112,11 +121,15 @@ def _cholesky_solve(n, chol, work, c):
 
 
 @njit(cache=True, fastmath=False)
-def integrate_arm(d_mat, gravity, damping, has_damping, y0, forces, a, b, steps, record):
+def integrate_arm(
+    d_mat, gravity, damping, has_damping, stiffness, has_stiffness, y0, forces, a, b, steps,
+    record,
+):  # fmt: skip
     """Fixed-step explicit RK of every sample; returns states at the recorded steps.
 
     d_mat (n_s, n, n); gravity (n_s, n) the moments g G; damping (n_s, n, n) absolute-rate
-    damping matrices; y0 (n_s, 2n, n_col); forces (n_steps, n_stages, n, n_col) the
+    damping matrices; stiffness (n_s, n, n) absolute-angle stiffness (joint PD feedback:
+    Q -= stiffness phi); y0 (n_s, 2n, n_col); forces (n_steps, n_stages, n, n_col) the
     generalised force and its tangents at every stage; a (n_stages, n_stages), b
     (n_stages,) the tableau; steps (n_steps,) [s]; record (n_steps + 1,) output slot of
     the state after each step (-1: not an output; slot 0 is the initial state).
@@ -154,7 +167,7 @@ def integrate_arm(d_mat, gravity, damping, has_damping, y0, forces, a, b, steps,
                                 stage[i, c] += coefficient * k[p, i, c]
                 _derivative(
                     n, n_col, d_mat[s], gravity[s], damping[s], has_damping,
-                    stage, forces[step, st], k[st], chol, trig, work,
+                    stiffness[s], has_stiffness, stage, forces[step, st], k[st], chol, trig, work,
                 )  # fmt: skip
             for st in range(n_stages):
                 coefficient = h * b[st]
@@ -165,4 +178,31 @@ def integrate_arm(d_mat, gravity, damping, has_damping, y0, forces, a, b, steps,
             slot = record[step + 1]
             if slot >= 0:
                 out[slot, s] = y
+    return out
+
+
+@njit(cache=True, fastmath=False)
+def state_derivatives(d_mat, gravity, damping, has_damping, y, force):
+    """d/dt of absolute states y (n_s, 2n) under generalised forces force (n_s, n), every
+    sample by `_derivative` (values only): the reference integrator's right-hand side."""
+    n_s, n_x = y.shape
+    n = n_x // 2
+    out = np.empty((n_s, n_x))
+    chol = np.empty((n, n))
+    trig = np.empty((2, n, n))
+    work = np.empty((n, 1))
+    state = np.empty((n_x, 1))
+    generalised = np.empty((n, 1))
+    slope = np.empty((n_x, 1))
+    for s in range(n_s):
+        for i in range(n_x):
+            state[i, 0] = y[s, i]
+        for i in range(n):
+            generalised[i, 0] = force[s, i]
+        _derivative(
+            n, 1, d_mat[s], gravity[s], damping[s], has_damping, damping[s], False,
+            state, generalised, slope, chol, trig, work,
+        )  # fmt: skip
+        for i in range(n_x):
+            out[s, i] = slope[i, 0]
     return out

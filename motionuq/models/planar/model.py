@@ -24,11 +24,13 @@ from types import ModuleType
 import numpy as np
 from numpy.typing import NDArray
 
-from motionuq.dual import Dual
+from motionuq.dual import COMPLEX_STEP, Dual
+from motionuq.models.base import JointFeedback
 from motionuq.models.integrate import FixedStepIntegrator
 from motionuq.models.planar.dynamics import ArmParameters, PlanarArm
 from motionuq.models.planar.family import ArmFamily
 from motionuq.models.planar.kinematics import joint_positions, tip_position
+from motionuq.models.planar.paths import parse_path
 
 
 def _load_kernels() -> ModuleType | None:
@@ -123,40 +125,80 @@ class PlanarSystems:
         n = self.n_joints
         return np.eye(n) - np.eye(n, k=1)
 
-    def motion(self, integrator: FixedStepIntegrator, torque: NDArray) -> PlanarMotion:
-        """Integrate the batch under torques (n_steps, n_stages, n, n_col) (interface)."""
+    def motion(
+        self,
+        integrator: FixedStepIntegrator,
+        torque: NDArray,
+        feedback: JointFeedback | None = None,
+    ) -> PlanarMotion:
+        """Integrate the batch under torques (n_steps, n_stages, n, n_col) (interface).
+
+        Feedback tau = drive - kp q - kd qd in absolute angles (q = S^-1 phi, Q = R tau,
+        R = S^-T): a stiffness K_abs = R diag(kp) S^-1 on phi and a damping R diag(kd) S^-1
+        on phidot, added to the arm's own."""
         forces = np.einsum("kj,tsjd->tskd", self._to_generalised, torque)
         y0 = np.zeros((self.n_samples, 2 * self.n_joints, forces.shape[-1]))
         y0[..., 0] = PlanarArm.to_absolute(self.x0)
-        return PlanarMotion(self.integrate_absolute(integrator, y0, forces), self.params.lengths)
+        absolute = self.integrate_absolute(integrator, y0, forces, feedback)
+        return PlanarMotion(absolute, self.params.lengths)
+
+    def _absolute_feedback(
+        self, feedback: JointFeedback | None
+    ) -> tuple[NDArray | None, NDArray | None]:
+        """The feedback's (stiffness, damping) (n_s, n, n) in absolute angles, or Nones."""
+        if feedback is None:
+            return None, None
+        n = self.n_joints
+        difference = np.eye(n) - np.eye(n, k=-1)  # S^-1
+        shape = (self.n_samples, n, n)
+        stiffness = difference.T @ np.diag(np.asarray(feedback.kp, float)) @ difference
+        rate = difference.T @ np.diag(np.asarray(feedback.kd, float)) @ difference
+        return np.broadcast_to(stiffness, shape), np.broadcast_to(rate, shape)
 
     def integrate_absolute(
-        self, integrator: FixedStepIntegrator, y0: NDArray, forces: NDArray
+        self,
+        integrator: FixedStepIntegrator,
+        y0: NDArray,
+        forces: NDArray,
+        feedback: JointFeedback | None = None,
     ) -> NDArray:
         """Absolute states and tangents (n_t, n_s, 2n, n_col) at the grid times.
 
         y0: (n_s, 2n, n_col) initial [phi, phidot] (column 0) and tangents (columns 1..);
         forces: (n_steps, n_stages, n, n_col) generalised forces and their tangents at the
-        stage times. Runs the compiled kernel when numba is available, else the numpy
-        right-hand sides of `PlanarArm` (same equations).
+        stage times; feedback: joint PD feedback (see `motion`). Runs the compiled kernel
+        when numba is available, else the numpy right-hand sides of `PlanarArm` (same
+        equations).
         """
         arm = self.arm
         n_col = y0.shape[-1]
+        stiffness, feedback_damping = self._absolute_feedback(feedback)
         if KERNELS is None:
             if n_col == 1:
-                rhs = arm.absolute_state_derivative
+                def rhs(x: NDArray, force: NDArray) -> NDArray:
+                    return arm.absolute_state_derivative(x, force, stiffness, feedback_damping)
+
                 return integrator.integrate(rhs, y0[..., 0], forces[..., 0])[..., None]
-            return integrator.integrate(arm.absolute_state_derivative_with_tangents, y0, forces)
+
+            def rhs_tangents(x: NDArray, force: NDArray) -> NDArray:
+                return arm.absolute_state_derivative_with_tangents(
+                    x, force, stiffness, feedback_damping
+                )
+
+            return integrator.integrate(rhs_tangents, y0, forces)
         record = np.full(integrator.n_steps + 1, -1, dtype=np.int64)
         record[integrator.grid_index] = np.arange(len(integrator.grid))
         n = arm.n_joints
-        damping = arm.damping_abs if arm.damping_abs is not None else np.zeros((y0.shape[0], n, n))
+        zeros = np.zeros((y0.shape[0], n, n))
+        damping = arm._damping_with(feedback_damping)
         tab = integrator.tableau
         out = KERNELS.integrate_arm(
             np.ascontiguousarray(arm.D, dtype=float),
             np.ascontiguousarray(arm.gravity_moment, dtype=float),
-            np.ascontiguousarray(damping, dtype=float),
-            arm.damping_abs is not None,
+            np.ascontiguousarray(zeros if damping is None else damping, dtype=float),
+            damping is not None,
+            np.ascontiguousarray(zeros if stiffness is None else stiffness, dtype=float),
+            stiffness is not None,
             np.ascontiguousarray(y0, dtype=float),
             np.ascontiguousarray(forces, dtype=float),
             np.ascontiguousarray(tab.a),
@@ -171,10 +213,54 @@ class PlanarSystems:
         return out
 
     def state_derivative(self, x: NDArray, tau: NDArray) -> NDArray:
-        return self.arm.state_derivative(x, tau)
+        """dx/dt (n_s, 2n) of relative states x (n_s, 2n) under torques tau (interface): the
+        compiled kernel's right-hand side in absolute angles when numba is available (the
+        reference integrator calls this thousands of times), else `PlanarArm`'s."""
+        arm = self.arm
+        if KERNELS is None or x.ndim != 2 or np.iscomplexobj(x):
+            return arm.state_derivative(x, tau)
+        n = arm.n_joints
+        force = PlanarArm.generalised_torque(np.broadcast_to(tau, (x.shape[0], n)))
+        damping = arm.damping_abs
+        slope = KERNELS.state_derivatives(
+            arm.D, arm.gravity_moment,
+            damping if damping is not None else self._zero_damping, damping is not None,
+            np.ascontiguousarray(PlanarArm.to_absolute(x)), np.ascontiguousarray(force),
+        )  # fmt: skip
+        return PlanarArm.to_relative(slope)  # [phid, phidd] -> [qd, qdd]
+
+    @cached_property
+    def _zero_damping(self) -> NDArray:
+        return np.zeros((self.n_samples, self.n_joints, self.n_joints))
 
     def inverse_dynamics(self, q: NDArray, qd: NDArray, qdd: NDArray) -> NDArray:
         return self.arm.inverse_dynamics(q, qd, qdd)
+
+    def inverse_dynamics_jacobians(
+        self, q: NDArray, qd: NDArray, qdd: NDArray
+    ) -> tuple[NDArray, NDArray, NDArray, NDArray]:
+        """Inverse dynamics and its Jacobians (interface), by the complex step along the 3n
+        unit directions of (q, qd, qdd) at once (the planar inverse dynamics is
+        complex-step safe: exact to rounding)."""
+        n = q.shape[-1]
+        tau = self.arm.inverse_dynamics(q, qd, qdd)
+        h = COMPLEX_STEP
+        # Unit direction k on a leading axis (the sample axis stays second to last).
+        step = (1j * h * np.eye(n)).reshape(n, *([1] * (q.ndim - 1)), n)
+        jacobians = []
+        for which in range(3):
+            args = [np.asarray(v, dtype=float)[None] for v in (q, qd, qdd)]
+            args[which] = args[which] + step
+            stepped = self.arm.inverse_dynamics(*args)  # (n_k, ..., n_s, n)
+            jacobians.append(np.moveaxis(stepped.imag / h, 0, -1))  # [..., i, k]
+        return tau, jacobians[0], jacobians[1], jacobians[2]
+
+    def geometry_dual(self, q: Dual) -> tuple[Dual, Dual]:
+        """Points and tip with tangents, by the complex step over every direction at once."""
+        qc = q.value[:, None] + (1j * COMPLEX_STEP) * np.moveaxis(q.tangent, -1, 1)
+        pc = self.points(qc)  # (n_s, n_dir, ..., n_pts, 2)
+        points = Dual(self.points(q.value), np.moveaxis(pc.imag / COMPLEX_STEP, 1, -1))
+        return points, points[..., -1, :]
 
     def points(self, q: NDArray) -> NDArray:
         """Base, joints and tip (n_s, ..., n+1, 2) [m] of q (n_s, ..., n)."""
@@ -216,6 +302,11 @@ class PlanarModel:
     def reach(self) -> float:
         """Sum of the nominal link lengths [m]."""
         return float(np.sum(self.family.lengths))
+
+    @property
+    def geometry_is_uncertain(self) -> bool:
+        """An uncertain link length moves the joints and the tip at given angles."""
+        return any(parse_path(path).key == "length" for path in self.family.uncertain_paths)
 
     def systems(self, theta: NDArray) -> PlanarSystems:
         params, x0 = self.family.batch(theta)

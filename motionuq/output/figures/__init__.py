@@ -3,15 +3,17 @@
     plot_plan(record, out_dir, stem)          STEM-joints, -tip, -workspace, -torques [, -sobol]
     plot_pareto(efforts, terminal_stds, weights, nondominated_mask, out_path, ...)
     plot_convergence(orders, errors_dict, out_path, title)
+    plot_tip_bands(records_by_label, out_path, title)   several plans' tip bands side by side
 
 One module a figure kind (`plan` calls `joints`, `tip`, `workspace`, `torques`, `sobol`);
 `style` holds what they share. Every file is a PNG at `style.DPI`, written atomically;
 no figure touches matplotlib's global state (pyplot, backend, rcParams).
 """
 
+from motionuq.output.figures.comparison import plot_tip_bands
 from motionuq.output.figures.convergence import plot_convergence
 from motionuq.output.figures.pareto import plot_pareto
 from motionuq.output.figures.plan import plot_plan
 from motionuq.output.figures.style import DPI
 
-__all__ = ["DPI", "plot_convergence", "plot_pareto", "plot_plan"]
+__all__ = ["DPI", "plot_convergence", "plot_pareto", "plot_plan", "plot_tip_bands"]

@@ -1,0 +1,159 @@
+"""A plan replayed on the true dynamics: what really happens to each realised system.
+
+The reference integrator (`motionuq.models.reference`: scipy's adaptive DOP853, rtol
+1e-10) runs the plan as the robot would, by the problem's formulation:
+
+- forward (open loop): the torque spline, the same for every system;
+- inverse (position control, ideal tracking): every system follows the planned path
+  exactly, so nothing is integrated; its torques are its own inverse dynamics along the
+  path, and a torque over a limit means the robot cannot follow the path;
+- closed loop (PD tracking): tau = sat(tau_ff(t) + Kp (q_ref - q) + Kd (qd_ref - qd)),
+  the feedforward the nominal arm's inverse dynamics of the path, saturated at the torque
+  limits (what the drives can give), integrated through each system's forward dynamics.
+
+`TrueMotion.torque` holds the torque each system asks for (before saturation), so the
+share of systems that exceed a limit (inverse: cannot follow; closed loop: saturate) is
+read off it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.interpolate import BSpline
+
+from motionuq.models.base import Systems
+from motionuq.models.reference import reference_closed_loop, reference_trajectory
+from motionuq.nlp.assemble import Built
+
+
+@dataclass(frozen=True)
+class TrueMotion:
+    """The true dynamics of n_s systems on a grid: states [q, qd] (n_s, n_t, 2n), the
+    model's geometry points (n_s, n_t, n_pts, n_dim), the tip (n_s, n_t, n_dim) and the
+    torques the systems ask for, (n_s, n_t, n) [N m] (open loop: (1, n_t, n), the plan)."""
+
+    states: NDArray
+    points: NDArray
+    tip: NDArray
+    torque: NDArray
+
+
+CHEBYSHEV_DEGREE = 40
+"""Degree of the per-knot-interval Chebyshev tables of the tracking law's reference
+(q_ref, qd_ref: polynomials of degree <= 3 there, held exactly; tau_ff: analytic there,
+held to ~1e-13 relative, checked in the tests)."""
+
+
+class PiecewiseChebyshev:
+    """A vector function of time tabulated by Chebyshev interpolation on every interval
+    between breakpoints: f(t) (..., m) from values at CHEBYSHEV_DEGREE + 1 Chebyshev points
+    of each interval (exact for polynomials up to that degree, spectrally accurate for an
+    analytic f). Evaluation is one Clenshaw sum: far cheaper than f itself."""
+
+    def __init__(self, breakpoints: NDArray, f, degree: int = CHEBYSHEV_DEGREE) -> None:
+        self.breaks = np.unique(np.asarray(breakpoints, dtype=float))
+        nodes = np.cos(np.pi * (np.arange(degree + 1) + 0.5) / (degree + 1))  # (k,) in (-1, 1)
+        left, right = self.breaks[:-1], self.breaks[1:]
+        times = 0.5 * (left + right)[:, None] + 0.5 * (right - left)[:, None] * nodes
+        values = np.asarray(f(times.ravel()))  # (n_int * k, m)
+        values = values.reshape(len(left), degree + 1, -1)
+        vander = np.polynomial.chebyshev.chebvander(nodes, degree)  # (k, k)
+        self.coefficients = np.linalg.solve(vander, values)  # (n_int, k, m)
+        self._orders = np.arange(degree + 1, dtype=float)
+
+    def __call__(self, t: float | NDArray) -> NDArray:
+        """f at time(s) t [s]: (m,) for a scalar, (n_t, m) for times (n_t,). The Chebyshev
+        polynomials as T_k(x) = cos(k arccos x), one product with the coefficients."""
+        t = np.asarray(t, dtype=float)
+        flat = np.atleast_1d(t)
+        index = np.clip(np.searchsorted(self.breaks, flat, side="right") - 1, 0,
+                        len(self.breaks) - 2)
+        left, right = self.breaks[index], self.breaks[index + 1]
+        x = np.clip((2.0 * flat - left - right) / (right - left), -1.0, 1.0)
+        chebyshev = np.cos(np.arccos(x)[:, None] * self._orders)  # (n_t, k)
+        out = np.einsum("tk,tkm->tm", chebyshev, self.coefficients[index])
+        return out[0] if t.ndim == 0 else out
+
+
+class TrackingLaw:
+    """tau(t, x) = sat(tau_ff + Kp (q_ref - q) + Kd (qd_ref - qd)) of a planned path.
+
+    path: the joint path q_ref(t) (a BSpline [rad]); nominal: the nominal arm (a batch of
+    one) whose inverse dynamics are the feedforward; kp, kd (n,); low, high (n,) [N m].
+    The reference [q_ref, qd_ref, tau_ff] is tabulated once per knot interval
+    (`PiecewiseChebyshev`): the adaptive integrator calls the law thousands of times.
+    """
+
+    def __init__(
+        self,
+        path: BSpline,
+        nominal: Systems,
+        kp: NDArray,
+        kd: NDArray,
+        low: NDArray,
+        high: NDArray,
+    ) -> None:
+        self.q_ref, self.qd_ref, self.qdd_ref = path, path.derivative(1), path.derivative(2)
+        self.breakpoints = np.unique(path.t)
+        self.nominal = nominal
+        self.kp, self.kd = np.asarray(kp, float), np.asarray(kd, float)
+        self.low, self.high = np.asarray(low, float), np.asarray(high, float)
+        self.table = PiecewiseChebyshev(self.breakpoints, self.reference)
+
+    def reference(self, t: NDArray) -> NDArray:
+        """[q_ref, qd_ref, tau_ff] (n_t, 3n) at times t (n_t,) [s], computed exactly."""
+        q_ref, qd_ref, qdd_ref = self.q_ref(t), self.qd_ref(t), self.qdd_ref(t)
+        tau_ff = self.nominal.inverse_dynamics(q_ref[:, None], qd_ref[:, None],
+                                               qdd_ref[:, None])[:, 0]
+        return np.concatenate([q_ref, qd_ref, tau_ff], axis=-1)
+
+    def commanded(self, t: float | NDArray, x: NDArray) -> NDArray:
+        """The unsaturated torque (..., n) at time(s) t (scalar, or (n_t,) with x (n_s,
+        n_t, 2n)) of states x (..., 2n)."""
+        n = len(self.kp)
+        reference = self.table(t)
+        q_ref, qd_ref, tau_ff = reference[..., :n], reference[..., n:2 * n], reference[..., 2 * n:]
+        return tau_ff + self.kp * (q_ref - x[..., :n]) + self.kd * (qd_ref - x[..., n:])
+
+    def __call__(self, t: float, x: NDArray) -> NDArray:
+        """The applied (saturated) torque (n_s, n) at time t of states x (n_s, 2n)."""
+        return np.clip(self.commanded(t, x), self.low, self.high)
+
+
+def tracking_law(built: Built, control_points: NDArray) -> TrackingLaw:
+    """The PD law of a closed-loop plan (joint-path control points (n_ctrl, n) [rad])."""
+    feedback = built.feedback
+    low, high = built.torque_limits
+    return TrackingLaw(built.spline.spline(control_points), built.model.nominal(),
+                       feedback.kp, feedback.kd, low, high)
+
+
+def true_trajectories(
+    built: Built, control_points: NDArray, theta: NDArray, grid: NDArray
+) -> TrueMotion:
+    """The true dynamics of the plan for parameter samples theta (n_s, n_p) on `grid` [s]
+    (module docstring)."""
+    systems = built.model.systems(theta) if theta.shape[1] else built.model.nominal()
+    spline = built.spline.spline(control_points)
+    n = built.model.n_joints
+    n_s = systems.n_samples
+    if built.is_closed_loop:
+        law = tracking_law(built, control_points)
+        states = reference_closed_loop(systems, law, law.breakpoints, systems.x0, grid)
+        states = np.moveaxis(states, 1, 0)  # (n_s, n_t, 2n)
+        torque = law.commanded(grid, states)
+    elif built.is_inverse:
+        q, qd, qdd = (np.asarray(spline.derivative(k)(grid) if k else spline(grid))
+                      for k in range(3))
+        states = np.broadcast_to(np.concatenate([q, qd], axis=-1), (n_s, len(grid), 2 * n))
+        tau = systems.inverse_dynamics(*(np.broadcast_to(v[:, None], (len(grid), n_s, n))
+                                         for v in (q, qd, qdd)))
+        torque = np.moveaxis(tau, 1, 0)
+    else:
+        states = np.moveaxis(reference_trajectory(systems, spline, systems.x0, grid), 1, 0)
+        torque = spline(grid)[None]
+    q = np.ascontiguousarray(states[..., :n])
+    return TrueMotion(np.asarray(states), systems.points(q), systems.tip(q), torque)

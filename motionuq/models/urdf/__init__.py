@@ -1,0 +1,1 @@
+"""Spatial serial robots from URDF (Pinocchio) behind the model interface."""

@@ -1,0 +1,209 @@
+"""The closed-loop formulation: a planned joint path tracked by joint PD feedback.
+
+The decision spline is the joint path q_ref(t) with its end conditions held by the fixed
+end control points (`motionuq.nlp.joint_path`), as in the inverse formulation. The robot
+that really runs it applies
+
+    tau = tau_ff(t) + Kp (q_ref - q) + Kd (qd_ref - qd),
+
+with the feedforward tau_ff the inverse dynamics of q_ref at the nominal parameters: the
+nominal arm follows q_ref exactly, every other realisable arm is integrated through its
+own forward dynamics under the feedback (closed loop: the linearisation about the path is
+stabilised, so no optimiser differentiates through an unstable open-loop arm). Written
+for the model as a drive and a linear feedback (`motionuq.models.base.JointFeedback`):
+
+    tau = drive(t) - Kp q - Kd qd,      drive = tau_ff + Kp q_ref + Kd qd_ref.
+
+The drive is known at every stage time of the fixed-step integrator (the path is a
+polynomial between knots, so are its inverse dynamics' inputs); its tangents along the
+decision directions are the path's design columns through the nominal inverse dynamics
+(`Systems.inverse_dynamics_jacobians`) plus the gains times the path's tangents. The states and
+their tangents come from the model's forward sensitivities, as in the forward
+formulation; the realised torques on the grid follow from the states, per sample:
+dtau = dtau_ff + Kp (dq_ref - dq) + Kd (dqd_ref - dqd). No saturation here (the
+statistical torque limits keep the plan inside the limits; `certify` and Monte Carlo
+saturate on the true dynamics and report how often they must).
+"""
+
+from __future__ import annotations
+
+from functools import cached_property
+
+import numpy as np
+from numpy.typing import NDArray
+
+from motionuq.dual import Dual
+from motionuq.errors import SimulationError
+from motionuq.models.base import ArmModel, Environment, JointFeedback
+from motionuq.models.integrate import FixedStepIntegrator
+from motionuq.nlp.formulation import (
+    SampleOutputs,
+    SampleTangents,
+    inverse_dynamics_dual,
+    sample_systems,
+    with_parameters,
+)
+from motionuq.nlp.joint_path import JointPath
+from motionuq.nlp.splines import ClampedSpline
+
+
+class ClosedLoopFormulation:
+    """A joint path tracked by joint PD feedback through a batch of arms (module docstring).
+
+    model: the family of arms; spline: the joint-path spline (n_ctrl >= 5); grid (n_t,)
+    [s]; theta (n_s, n_p): the samples of the uncertain parameters (n_p = 0 with n_s = 1
+    for the nominal arm); environment; q0, qd0, qf, qdf (n,): the end conditions [rad,
+    rad/s]; feedback: the PD gains; method, max_step: the fixed-step integration.
+    """
+
+    name = "closed-loop"
+    plans_path = True
+
+    def __init__(
+        self,
+        model: ArmModel,
+        spline: ClampedSpline,
+        grid: NDArray,
+        theta: NDArray,
+        environment: Environment,
+        q0: NDArray,
+        qd0: NDArray,
+        qf: NDArray,
+        qdf: NDArray,
+        feedback: JointFeedback,
+        method: str = "rk45",
+        max_step: float | None = None,
+    ) -> None:
+        self.model = model
+        self.spline = spline
+        self.joint_path = JointPath(spline, q0, qd0, qf, qdf)
+        self.grid = np.asarray(grid, dtype=float)
+        self.theta, self.systems = sample_systems(model, theta)
+        self.environment = environment
+        self.feedback = JointFeedback(
+            np.asarray(feedback.kp, dtype=float), np.asarray(feedback.kd, dtype=float)
+        )
+        self.integrator = FixedStepIntegrator(self.grid, spline.breakpoints, method, max_step)
+        self._nominal = model.nominal()
+        # Path design matrices at the stage times (n_steps, n_stages, n_ctrl) and on the
+        # grid (n_t, n_ctrl), computed once.
+        self._stage_designs = self.joint_path.designs(self.integrator.stage_times)
+        self._grid_designs = self.joint_path.designs(self.grid)
+        self.grid_design = self._grid_designs[0]
+
+    @property
+    def n_samples(self) -> int:
+        return self.systems.n_samples
+
+    @property
+    def n_joints(self) -> int:
+        return self.model.n_joints
+
+    @property
+    def n_directions(self) -> int:
+        return self.joint_path.n_directions
+
+    def plan_of(self, x: NDArray) -> NDArray:
+        return self.joint_path.plan_of(x)
+
+    def decision_of(self, control_points: NDArray) -> NDArray:
+        return self.joint_path.decision_of(control_points)
+
+    def with_ends(self, control_points: NDArray) -> NDArray:
+        return self.joint_path.with_ends(control_points)
+
+    def path(self, control_points: NDArray) -> tuple[NDArray, NDArray, NDArray]:
+        """q_ref, qd_ref, qdd_ref (n_t, n) on the grid of a plan (n_ctrl, n)."""
+        return tuple(v.value for v in self.joint_path.at(control_points, self._grid_designs, None))
+
+    @cached_property
+    def _stage_tangents(self) -> tuple[NDArray, ...]:
+        """d(q, qd, qdd)_ref/dx at the stage times, each (n_steps, n_stages, n, n_dir)."""
+        return self.joint_path.tangents(self._stage_designs)
+
+    @cached_property
+    def _grid_tangents(self) -> tuple[NDArray, ...]:
+        """d(q, qd, qdd)_ref/dx on the grid, each (n_t, n, n_dir)."""
+        return self.joint_path.tangents(self._grid_designs)
+
+    def _feedforward(self, q: Dual, qd: Dual, qdd: Dual) -> Dual:
+        """tau_ff (..., n) [N m]: the nominal arm's inverse dynamics of the path (..., n)."""
+
+        def one(v: Dual) -> Dual:  # a batch axis of one sample before the joints
+            return Dual(
+                v.value[..., None, :], None if v.tangent is None else v.tangent[..., None, :, :]
+            )
+
+        tau = inverse_dynamics_dual(self._nominal, one(q), one(qd), one(qdd))
+        tangent = None if tau.tangent is None else tau.tangent[..., 0, :, :]
+        return Dual(tau.value[..., 0, :], tangent)
+
+    def _drive(self, control_points: NDArray, with_directions: bool) -> NDArray:
+        """drive = tau_ff + Kp q_ref + Kd qd_ref at the stage times with its tangents,
+        (n_steps, n_stages, n, 1 [+ n_dir]), the model's torque input layout."""
+        tangents = self._stage_tangents if with_directions else None
+        q, qd, qdd = self.joint_path.at(control_points, self._stage_designs, tangents)
+        kp, kd = self.feedback.kp, self.feedback.kd
+        tau_ff = self._feedforward(q, qd, qdd)
+        drive = (tau_ff.value + kp * q.value + kd * qd.value)[..., None]
+        if not with_directions:
+            return drive
+        d_drive = tau_ff.tangent + kp[:, None] * q.tangent + kd[:, None] * qd.tangent
+        return np.concatenate([drive, d_drive], axis=-1)
+
+    def outputs(
+        self, control_points: NDArray, with_directions: bool = False
+    ) -> SampleOutputs | SampleTangents:
+        """Every sample's closed-loop outputs for the path P (n_ctrl, n); with_directions:
+        their tangents along the n_dir interior control-point components."""
+        control_points = np.asarray(control_points, dtype=float)
+        drive = self._drive(control_points, with_directions)
+        try:
+            motion = self.systems.motion(self.integrator, drive, self.feedback)
+        except SimulationError as error:
+            raise with_parameters(error, self.model.uncertain_paths, self.theta) from None
+        clearances = self.environment.clearances(motion.points)
+        torque = self._realised_torque(control_points, motion.states, with_directions)
+        if not with_directions:
+            return SampleOutputs(
+                states=motion.states.value,
+                points=motion.points.value,
+                tip=motion.tip.value,
+                wall=clearances.wall.value,
+                obstacles=clearances.obstacles.value,
+                torque=torque.value,
+            )
+        return SampleTangents(
+            states_dual=motion.states,
+            points_dual=motion.points,
+            tip_dual=motion.tip,
+            wall_dual=clearances.wall,
+            obstacles_dual=clearances.obstacles,
+            torque_dual=torque,
+        )
+
+    def _realised_torque(
+        self, control_points: NDArray, states: Dual, with_directions: bool
+    ) -> Dual:
+        """tau = tau_ff + Kp (q_ref - q) + Kd (qd_ref - qd) (n_s, n_t, n) on the grid."""
+        n = self.n_joints
+        tangents = self._grid_tangents if with_directions else None
+        q_ref, qd_ref, qdd_ref = self.joint_path.at(control_points, self._grid_designs, tangents)
+        tau_ff = self._feedforward(q_ref, qd_ref, qdd_ref)  # (n_t, n[, n_dir])
+        kp, kd = self.feedback.kp, self.feedback.kd
+        q, qd = states.value[..., :n], states.value[..., n:]
+        value = tau_ff.value + kp * (q_ref.value - q) + kd * (qd_ref.value - qd)
+        if not with_directions:
+            return Dual(value)
+        dq, dqd = states.tangent[..., :n, :], states.tangent[..., n:, :]
+        reference = tau_ff.tangent + kp[:, None] * q_ref.tangent + kd[:, None] * qd_ref.tangent
+        tangent = reference - kp[:, None] * dq - kd[:, None] * dqd
+        return Dual(value, tangent)
+
+    def torque_on_grid(self, control_points: NDArray) -> NDArray:
+        """The nominal arm's torques (n_t, n) [N m]: the feedforward (it tracks exactly)."""
+        q, qd, qdd = self.joint_path.at(control_points, self._grid_designs, None)
+        return self._feedforward(q, qd, qdd).value
+
+
+__all__ = ["ClosedLoopFormulation"]

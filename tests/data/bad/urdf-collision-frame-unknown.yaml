@@ -1,0 +1,23 @@
+# a collision sphere on a frame the URDF lacks
+# expect: system\.collision\.1\.frame: the URDF has no frame 'forearm'
+# line: 12
+name: bad-example
+system:
+  kind: urdf
+  urdf: ../urdf-problems/test-arm.urdf
+  joints: [shoulder, elbow]
+  end_effector: {frame: tool}
+  collision:
+    - {frame: upper, center: [0, 0, 0.25], radius: 0.05}
+    - {frame: forearm, center: [0, 0, 0.25], radius: 0.05}  # <-
+task:
+  duration: 1.0
+  q0: [0.0, 0.5]
+  qf: [1.0, 0.8]
+  time_points: 21
+controls:
+  control_points: 8
+  torque_limits: [-40, 40]
+environment:
+  half_spaces:
+    - {point: [0, 0, 0], normal: [0, 0, 1]}
