@@ -243,3 +243,44 @@ def test_bad_controllers_exit_2_with_the_key_path(overrides, key, words, tmp_pat
     assert result.exit_code == 2, result.output
     assert f"{key}:" in result.stderr
     assert words in result.stderr
+
+
+# ---------------------------------------------------------------------------- stiff gains
+
+
+def test_stable_step_matches_the_known_stability_limits():
+    """On the negative real axis the explicit methods are stable up to h |lambda| = 2.785
+    (classical RK4) and 6.39 (DOP853, scipy's tableau); on the imaginary axis RK4 up to
+    2.828 (2 sqrt 2): stable_step (safety 1) finds them to 1e-3."""
+    from motionuq.models.integrate import TABLEAUS, stable_step
+
+    assert stable_step(TABLEAUS["rk4"], [-1.0], safety=1.0) == pytest.approx(2.785, abs=1e-3)
+    assert stable_step(TABLEAUS["rk4"], [1j], safety=1.0) == pytest.approx(2 * 2**0.5, abs=1e-3)
+    assert stable_step(TABLEAUS["dop853"], [-10.0], safety=1.0) == pytest.approx(0.639, abs=1e-3)
+    # The most restrictive rate wins; a zero rate restricts nothing.
+    assert stable_step(TABLEAUS["rk4"], [0.0, -1.0, -100.0]) == pytest.approx(
+        0.8 * 2.785 / 100, rel=1e-3
+    )
+
+
+def test_stiff_gains_shorten_the_step_and_the_loop_stays_true(tmp_path: Path):
+    """kp 2e4, kd 1e3 on the paper arm: closed-loop modes near 3e3 /s, beyond what the
+    default step (duration / 200) keeps stable. The formulation shortens its step to the
+    closed loop's stability limit, and its nominal and sampled motions agree with the
+    true closed loop (DOP853 rtol 1e-10) to 1e-6 rad on the grid."""
+    built = _built("controller.kp=20000", "controller.kd=1000", "controls.torque_limits=[-1e4, 1e4]")
+    problem = planning_problem(built)
+    formulation = problem.formulation
+    default_step = built.duration / 200
+    assert formulation.stable_step < default_step / 4
+    assert formulation.integrator.n_steps > 800
+    plan = initial_plan(built)
+    theta = np.array([[0.5], [1.5]])
+    sampled = ClosedLoopFormulation(
+        built.model, built.spline, built.grid, theta, built.environment, built.model.q0,
+        built.model.qd0, built.q_target, built.qd_target, built.feedback, method="dop853",
+        max_step=default_step,
+    )  # fmt: skip
+    assert sampled.integrator.n_steps == formulation.integrator.n_steps
+    truth = true_trajectories(built, plan, theta, built.grid)
+    np.testing.assert_allclose(sampled.outputs(plan).states, truth.states, rtol=0, atol=1e-6)

@@ -248,3 +248,42 @@ def test_simulate_propagates_an_inverse_plan(tmp_path: Path) -> None:
     assert result.exit_code == 0, result.output
     read = hdf5.read_plan(tmp_path / "paper-uncertain-effort-simulation.h5")
     assert read.torque_std is not None and np.max(read.torque_std) > 0.1
+
+
+def test_with_a_link_length_uncertain_the_error_falls_with_order() -> None:
+    """links.0.length ~ U[0.8, 1.2] m: the planar inverse dynamics are polynomials of degree
+    2 in a length (com l/2, inertia m l^2/12), so from order 2 the torque statistics are
+    exact (1e-10 against 20-point Gauss quadrature); the obstacle distances are not
+    polynomial (a projection onto a moving segment, a square root), and their std error
+    falls with the order like the forward engine's: measured 2.0e-3, 5.1e-5, 6.7e-6 at
+    orders 1, 3, 5 (a kink where the closest point leaves the segment's end slows it)."""
+    from motionuq.nlp.inverse import InverseFormulation
+
+    uncertain = "uncertainty.parameters={links.0.length: {distribution: uniform, low: 0.8, high: 1.2}}"
+    errors = []
+    for order in (1, 2, 3, 5):
+        built = _built(uncertain, f"uncertainty.order={order}")
+        problem = planning_problem(built)
+        formulation = problem.formulation
+        plan = formulation.with_ends(initial_plan(built))
+        outputs = formulation.outputs(plan)
+        nodes, weights = tensor_gauss(built.joint, 20)
+        exact = InverseFormulation(
+            built.model, built.spline, built.grid, built.joint.to_physical(nodes),
+            built.environment, built.model.q0, built.model.qd0, built.q_target, built.qd_target,
+        ).outputs(plan)  # fmt: skip
+
+        def moments(values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+            mean = np.einsum("s,s...->...", weights, values)
+            return mean, np.sqrt(np.einsum("s,s...->...", weights, (values - mean) ** 2))
+
+        torque_mean, torque_std = problem.mean_std(problem.coefficients(outputs.torque))
+        exact_mean, exact_std = moments(exact.torque)
+        if order >= 2:
+            np.testing.assert_allclose(torque_mean, exact_mean, rtol=0, atol=1e-10)
+            np.testing.assert_allclose(torque_std, exact_std, rtol=0, atol=1e-10)
+        _, obstacle_std = problem.mean_std(problem.coefficients(outputs.obstacles))
+        errors.append(float(np.max(np.abs(obstacle_std - moments(exact.obstacles)[1]))))
+    first, _, third, fifth = errors
+    assert first > 1e-4  # the geometry varies: not a trivial comparison
+    assert first > 10 * third > 10 * fifth

@@ -64,6 +64,40 @@ TABLEAUS: dict[str, ButcherTableau] = {
 }
 
 
+def stability_function(tableau: ButcherTableau, z: complex) -> complex:
+    """R(z) = 1 + z b^T (I - z A)^-1 1: one step of the method on y' = lambda y, z = h lambda."""
+    s = tableau.n_stages
+    stages = np.linalg.solve(np.eye(s) - z * tableau.a, np.ones(s, dtype=complex))
+    return complex(1.0 + z * (tableau.b @ stages))
+
+
+def stable_step(tableau: ButcherTableau, rates: NDArray, safety: float = 0.8) -> float:
+    """The largest step h [s] with |R(h lambda)| <= 1 for every rate lambda (complex, [1/s],
+    Re <= 0: a linearised system's eigenvalues), times `safety`: scanned outward along each
+    lambda's ray in steps of 1 % of |z| up to |z| = 10, then bisected (inf when no rate)."""
+    best = np.inf
+    for rate in np.asarray(rates, dtype=complex).ravel():
+        size = abs(rate)
+        if size == 0.0:
+            continue
+        direction = rate / size
+        low, high = 0.0, 10.0
+        for x in np.linspace(0.01, 10.0, 1000):
+            if abs(stability_function(tableau, x * direction)) > 1.0 + 1e-12:
+                low, high = x - 0.01, x
+                break
+        else:
+            low = high
+        for _ in range(30):
+            middle = 0.5 * (low + high)
+            if abs(stability_function(tableau, middle * direction)) > 1.0 + 1e-12:
+                high = middle
+            else:
+                low = middle
+        best = min(best, safety * low / size)
+    return best
+
+
 def step_nodes(
     grid: NDArray, breakpoints: NDArray, max_step: float | None
 ) -> tuple[NDArray, NDArray]:

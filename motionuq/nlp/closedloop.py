@@ -35,7 +35,7 @@ from numpy.typing import NDArray
 from motionuq.dual import Dual
 from motionuq.errors import SimulationError
 from motionuq.models.base import ArmModel, Environment, JointFeedback
-from motionuq.models.integrate import FixedStepIntegrator
+from motionuq.models.integrate import TABLEAUS, FixedStepIntegrator, stable_step
 from motionuq.nlp.formulation import (
     SampleOutputs,
     SampleTangents,
@@ -47,13 +47,42 @@ from motionuq.nlp.joint_path import JointPath
 from motionuq.nlp.splines import ClampedSpline
 
 
+STABILITY_POSES = 11
+"""Poses on the straight joint-space line from q0 to qf where the closed loop's rates are
+taken (the mass matrix, and so the fastest mode, changes along the way: 1.8x on the paper
+arm). A plan that strays to lighter poses can still outrun the step: the integrator then
+says so (a SimulationError naming numerics.max_step)."""
+
+
+def closed_loop_rates(model: ArmModel, poses: NDArray, feedback: JointFeedback) -> NDArray:
+    """Eigenvalues [1/s] (m, 2n) of the closed loop linearised at rest at the given poses
+    (m, n): of [[0, I], [-M^-1 Kp, -M^-1 Kd]], M the nominal mass matrix (the inverse
+    dynamics' Jacobian in qdd); gravity's and damping's gradients left out (the gains
+    dominate wherever they make the loop stiff)."""
+    nominal = model.nominal()
+    n = model.n_joints
+    poses = np.atleast_2d(np.asarray(poses, dtype=float))
+    zeros = np.zeros((len(poses), 1, n))
+    *_, mass = nominal.inverse_dynamics_jacobians(poses[:, None, :], zeros, zeros)
+    rates = []
+    for m in mass[:, 0]:
+        inverse = np.linalg.inv(m)
+        system = np.block([[np.zeros((n, n)), np.eye(n)],
+                           [-inverse * feedback.kp, -inverse * feedback.kd]])  # fmt: skip
+        rates.append(np.linalg.eigvals(system))
+    return np.array(rates)
+
+
 class ClosedLoopFormulation:
     """A joint path tracked by joint PD feedback through a batch of arms (module docstring).
 
     model: the family of arms; spline: the joint-path spline (n_ctrl >= 5); grid (n_t,)
     [s]; theta (n_s, n_p): the samples of the uncertain parameters (n_p = 0 with n_s = 1
     for the nominal arm); environment; q0, qd0, qf, qdf (n,): the end conditions [rad,
-    rad/s]; feedback: the PD gains; method, max_step: the fixed-step integration.
+    rad/s]; feedback: the PD gains; method, max_step: the fixed-step integration, its
+    step also at most `stable_step`: 0.8 of the method's stability limit along every
+    eigenvalue of the closed loop linearised at STABILITY_POSES poses from q0 to qf
+    (`closed_loop_rates`; `motionuq.models.integrate.stable_step`).
     """
 
     name = "closed-loop"
@@ -83,7 +112,14 @@ class ClosedLoopFormulation:
         self.feedback = JointFeedback(
             np.asarray(feedback.kp, dtype=float), np.asarray(feedback.kd, dtype=float)
         )
-        self.integrator = FixedStepIntegrator(self.grid, spline.breakpoints, method, max_step)
+        # Stiff gains on light joints make fast closed-loop modes: the explicit method's
+        # step must keep every one inside its stability region.
+        along = np.linspace(0.0, 1.0, STABILITY_POSES)[:, None]
+        poses = (1.0 - along) * np.asarray(q0, float) + along * np.asarray(qf, float)
+        rates = closed_loop_rates(model, poses, self.feedback)
+        self.stable_step = stable_step(TABLEAUS[method], rates)
+        step = self.stable_step if max_step is None else min(max_step, self.stable_step)
+        self.integrator = FixedStepIntegrator(self.grid, spline.breakpoints, method, step)
         self._nominal = model.nominal()
         # Path design matrices at the stage times (n_steps, n_stages, n_ctrl) and on the
         # grid (n_t, n_ctrl), computed once.
