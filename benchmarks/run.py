@@ -23,6 +23,7 @@ from benchmarks import (
     propagation,
     scaling,
     solve,
+    urdf,
 )
 
 BENCHMARKS = {
@@ -33,6 +34,7 @@ BENCHMARKS = {
     "port": port,
     "scaling": scaling,
     "batch": batch,
+    "urdf": urdf,
 }
 
 

@@ -501,6 +501,125 @@ def test_geometry_dual_tangents_equal_central_differences(panda_systems):
     np.testing.assert_array_equal(points.tangent[:, :, 3], 0.0)
 
 
+def _textbook_rhs(systems, kp, rate, n_col):
+    """The forward sensitivity system the obvious way (one numpy expression per sample,
+    Pinocchio's returned arrays): x (n_s, 2n n_col) flattened from (n_s, 2n, n_col), u (n,
+    n_col); the arithmetic `UrdfSystems.motion` must reproduce."""
+    n, n_s = systems.n_joints, systems.n_samples
+
+    def rhs(x_flat, u):
+        x = x_flat.reshape(n_s, 2 * n, n_col)
+        out = np.empty_like(x)
+        for s, (model, data) in enumerate(zip(systems.models, systems.datas, strict=True)):
+            q, v = x[s, :n, 0].copy(), x[s, n:, 0].copy()
+            net = u[:, 0] - rate[s] * v - kp * q
+            if n_col == 1:
+                acc = pin.aba(model, data, q, v, net)
+                out[s, n:, 0] = acc
+            else:
+                d_q, d_v, minv = (np.array(a) for a in pin.computeABADerivatives(
+                    model, data, q, v, net))  # fmt: skip
+                out[s, n:, 0] = data.ddq
+                jac = np.hstack([d_q - minv * kp, d_v - minv * rate[s]])
+                out[s, n:, 1:] = jac @ x[s, :, 1:] + minv @ u[:, 1:]
+            out[s, :n] = x[s, n:]
+        return out.reshape(n_s, -1)
+
+    return rhs
+
+
+@pytest.mark.parametrize("method", ["rk4", "rk45", "dop853"])
+def test_motion_is_the_integrators_scheme_on_the_textbook_right_hand_side(panda_systems, method):
+    """`UrdfSystems.motion` runs its own stage loop (compiled stage sums and slopes reading
+    Pinocchio's buffers in place): it must be `FixedStepIntegrator.integrate` of the
+    sensitivity system written plainly, to rounding, values and tangents, open and closed
+    loop."""
+    rng = np.random.default_rng(14)
+    systems = panda_systems
+    integrator = FixedStepIntegrator(np.linspace(0.0, 0.2, 5), [0.07], method, max_step=0.01)
+    n_stages = integrator.tableau.n_stages
+    rest = np.zeros((2, 7))
+    hold = systems.inverse_dynamics(systems.x0[:, :7], rest, rest)[0]
+    torque = np.empty((integrator.n_steps, n_stages, 7, 4))
+    torque[..., 0] = hold + 2.0 * np.sin(7.0 * integrator.stage_times)[..., None]
+    torque[..., 1:] = rng.normal(size=(integrator.n_steps, n_stages, 7, 3))
+    # Gains the wrist's small inertias keep stable at 10 ms steps (|lambda| h < 2.5).
+    for feedback in (None, JointFeedback(kp=np.linspace(20, 2, 7), kd=np.linspace(2, 0.2, 7))):
+        kp = np.zeros(7) if feedback is None else feedback.kp
+        rate = systems.damping if feedback is None else systems.damping + feedback.kd
+        for n_col in (1, 4):
+            y0 = np.zeros((2, 14, n_col))
+            y0[..., 0] = systems.x0
+            expected = integrator.integrate(
+                _textbook_rhs(systems, kp, rate, n_col), y0.reshape(2, -1), torque[..., :n_col]
+            ).reshape(-1, 2, 14, n_col)
+            got = systems.motion(integrator, torque[..., :n_col], feedback).states
+            np.testing.assert_allclose(
+                got.value, np.moveaxis(expected[..., 0], 1, 0), rtol=1e-12, atol=1e-12
+            )
+            if n_col > 1:
+                # Tangents of order 1-10: the two orders of summation differ by rounding.
+                np.testing.assert_allclose(
+                    got.tangent, np.moveaxis(expected[..., 1:], 1, 0), rtol=1e-10, atol=1e-10
+                )
+
+
+def test_motion_rejects_torques_of_the_wrong_shape(panda_systems):
+    integrator = FixedStepIntegrator(np.linspace(0.0, 0.1, 3), None, "rk4", max_step=0.05)
+    with pytest.raises(ValueError, match="expected torques"):
+        panda_systems.motion(integrator, np.zeros((integrator.n_steps, 3, 7, 1)))
+    with pytest.raises(ValueError, match="expected torques"):
+        panda_systems.motion(integrator, np.zeros((integrator.n_steps, 4, 6, 1)))
+
+
+def test_locate_dual_is_the_jacobian_times_the_tangents(panda_systems):
+    """`Chain.locate_dual` sums the joints' twists instead of forming the Jacobian: the
+    same points bit for bit, the same tangents to rounding."""
+    chain = panda_systems.robot.chain
+    rng = np.random.default_rng(15)
+    q = rng.uniform(-2, 2, (3, 4, 7))
+    dq = rng.normal(size=(3, 4, 7, 5))
+    located, jac = chain.locate(q, jacobian=True)
+    points, tangent = chain.locate_dual(q, dq)
+    np.testing.assert_array_equal(points, located)
+    expected = np.einsum("...kin,...nd->...kid", jac, dq)
+    np.testing.assert_allclose(tangent, expected, rtol=1e-12, atol=1e-13)
+    # A non-contiguous dq, as the motion's state tangents slice it.
+    states = rng.normal(size=(3, 4, 14, 5))
+    _, sliced = chain.locate_dual(q, states[..., :7, :])
+    np.testing.assert_allclose(
+        sliced, np.einsum("...kin,...nd->...kid", jac, states[..., :7, :]), rtol=1e-12,
+        atol=1e-13,
+    )  # fmt: skip
+
+
+def test_inverse_dynamics_at_repeated_and_many_points_is_pinocchios(panda_systems):
+    """`_at_points` evaluates each distinct point once, in chunks over its Data pool, and
+    copies the results out of Pinocchio's buffers: equal, bit for bit, to one Pinocchio
+    call per point, for repeated points and more points than the pool holds."""
+    from motionuq.models.urdf.dynamics import POOL_SIZE
+
+    rng = np.random.default_rng(16)
+    n_points = POOL_SIZE + 9
+    q, qd, qdd = (rng.uniform(-1, 1, (n_points, 2, 7)) for _ in range(3))
+    for a in (q, qd, qdd):  # repeated points, in both samples
+        a[5] = a[2]
+        a[POOL_SIZE + 3] = a[2]
+    tau, j_q, j_qd, j_qdd = panda_systems.inverse_dynamics_jacobians(q, qd, qdd)
+    values = panda_systems.inverse_dynamics(q, qd, qdd)
+    damping = panda_systems.damping
+    for s, model in enumerate(panda_systems.models):
+        data = model.createData()
+        for k in range(n_points):
+            d_q, d_v, mass = pin.computeRNEADerivatives(model, data, q[k, s], qd[k, s], qdd[k, s])
+            np.testing.assert_array_equal(tau[k, s], data.tau + damping[s] * qd[k, s])
+            np.testing.assert_array_equal(j_q[k, s], d_q)
+            np.testing.assert_array_equal(j_qd[k, s], d_v + np.diag(damping[s]))
+            np.testing.assert_array_equal(j_qdd[k, s], mass)
+            expected = pin.rnea(model, data, q[k, s], qd[k, s], qdd[k, s])
+            np.testing.assert_array_equal(values[k, s], expected + damping[s] * qd[k, s])
+
+
 def test_a_blown_up_sample_raises_simulation_error_naming_it(panda_model):
     systems = panda_model.systems(np.array([[1.0, 2.0, 0.2, 0.0], [1.0, 2.0, 0.2, 1e300]]))
     integrator = FixedStepIntegrator(np.linspace(0.0, 0.1, 3), None, "rk4", max_step=0.05)
@@ -585,11 +704,15 @@ def test_urdf_model_of_a_problem_has_its_nominal_at_the_means():
 
 
 def test_systems_pickle_without_their_workspaces(panda_systems):
+    rng = np.random.default_rng(12)
+    q = rng.uniform(-1, 1, (3, 2, 7))
+    before = panda_systems.inverse_dynamics(q, q, q)  # makes the Data pool
     loaded = pickle.loads(pickle.dumps(panda_systems))
-    x = np.random.default_rng(12).uniform(-1, 1, (2, 14))
+    x = rng.uniform(-1, 1, (2, 14))
     np.testing.assert_array_equal(
         loaded.state_derivative(x, 1.0), panda_systems.state_derivative(x, 1.0)
     )
+    np.testing.assert_array_equal(loaded.inverse_dynamics(q, q, q), before)
 
 
 @pytest.mark.parametrize(

@@ -34,7 +34,7 @@ from numpy.typing import NDArray
 
 from motionuq.dual import Dual
 from motionuq.errors import SimulationError
-from motionuq.models.base import ArmModel, Environment, JointFeedback
+from motionuq.models.base import ArmModel, Environment, JointFeedback, joint_limits_of
 from motionuq.models.integrate import TABLEAUS, FixedStepIntegrator, stable_step
 from motionuq.nlp.formulation import (
     SampleOutputs,
@@ -46,12 +46,36 @@ from motionuq.nlp.formulation import (
 from motionuq.nlp.joint_path import JointPath
 from motionuq.nlp.splines import ClampedSpline
 
-
 STABILITY_POSES = 11
 """Poses on the straight joint-space line from q0 to qf where the closed loop's rates are
 taken (the mass matrix, and so the fastest mode, changes along the way: 1.8x on the paper
-arm). A plan that strays to lighter poses can still outrun the step: the integrator then
-says so (a SimulationError naming numerics.max_step)."""
+arm)."""
+STABILITY_SAMPLES_LOG2 = 6
+"""And 2^6 scrambled Sobol poses inside the joint limits, for a model that has them (a
+URDF robot): its plans reach poses far from that line, and near an alignment of two
+joint axes the fastest mode is 2.5x the line's (the Panda, kp 100 / kd 20: 1121 /s on
+its deterministic optimum, 450 /s on the line). A planar plan that strays to lighter poses
+can still outrun the step: the integrator then says so (a SimulationError naming
+numerics.max_step)."""
+
+
+def stability_poses(model: ArmModel, q0: NDArray, qf: NDArray) -> NDArray:
+    """Poses (m, n) [rad] where the closed loop's rates are taken: STABILITY_POSES on the
+    line from q0 to qf, and 2^STABILITY_SAMPLES_LOG2 fixed-seed Sobol poses inside the
+    joint limits where every joint has finite ones."""
+    from scipy.stats import qmc
+
+    along = np.linspace(0.0, 1.0, STABILITY_POSES)[:, None]
+    poses = (1.0 - along) * np.asarray(q0, float) + along * np.asarray(qf, float)
+    limits = joint_limits_of(model)
+    if limits is None or not (np.all(np.isfinite(limits.lower))
+                              and np.all(np.isfinite(limits.upper))):  # fmt: skip
+        return poses
+    unit = qmc.Sobol(model.n_joints, scramble=True, rng=np.random.default_rng(0))
+    inside = limits.lower + (limits.upper - limits.lower) * unit.random_base2(
+        STABILITY_SAMPLES_LOG2
+    )
+    return np.concatenate([poses, inside])
 
 
 def closed_loop_rates(model: ArmModel, poses: NDArray, feedback: JointFeedback) -> NDArray:
@@ -81,7 +105,7 @@ class ClosedLoopFormulation:
     for the nominal arm); environment; q0, qd0, qf, qdf (n,): the end conditions [rad,
     rad/s]; feedback: the PD gains; method, max_step: the fixed-step integration, its
     step also at most `stable_step`: 0.8 of the method's stability limit along every
-    eigenvalue of the closed loop linearised at STABILITY_POSES poses from q0 to qf
+    eigenvalue of the closed loop linearised at the `stability_poses`
     (`closed_loop_rates`; `motionuq.models.integrate.stable_step`).
     """
 
@@ -114,9 +138,7 @@ class ClosedLoopFormulation:
         )
         # Stiff gains on light joints make fast closed-loop modes: the explicit method's
         # step must keep every one inside its stability region.
-        along = np.linspace(0.0, 1.0, STABILITY_POSES)[:, None]
-        poses = (1.0 - along) * np.asarray(q0, float) + along * np.asarray(qf, float)
-        rates = closed_loop_rates(model, poses, self.feedback)
+        rates = closed_loop_rates(model, stability_poses(model, q0, qf), self.feedback)
         self.stable_step = stable_step(TABLEAUS[method], rates)
         step = self.stable_step if max_step is None else min(max_step, self.stable_step)
         self.integrator = FixedStepIntegrator(self.grid, spline.breakpoints, method, step)

@@ -22,11 +22,15 @@ Inverse dynamics tau = RNEA(q, qd, qdd) + b o qd, with Jacobians from
 
 Geometry (`motionuq.models.urdf.robot.Chain`): the collision-sphere centres and the tip
 are points fixed to the chain's joints, placed by numpy forward kinematics vectorised
-over samples and times; their tangents are the point Jacobians times dq.
+over samples and times; their tangents are the point Jacobians times dq, summed joint by
+joint (`Chain.locate_dual`).
 
-Cost. The work per stage is one Pinocchio call per sample (a few microseconds for a
-7-joint arm), then a handful of batched numpy products over the samples; every buffer
-is allocated once per `motion`.
+Cost. `motion` runs the integrator's Runge-Kutta scheme itself (`_Stepper`): per stage one
+compiled call forms the stage state and the net torques, one Pinocchio call per sample
+(5.3 us for the 7-joint Panda: the floor, ~75 % of a stage of 15 robots with 42
+directions), one compiled call forms the slopes and their tangents, reading Pinocchio's
+results in place in every Data (`_Buffers`). Every buffer is allocated once per
+`motion`. The inverse dynamics evaluate each distinct point once (`UrdfSystems._at_points`).
 """
 
 from __future__ import annotations
@@ -35,6 +39,8 @@ from functools import cached_property
 
 import numpy as np
 import pinocchio as pin
+from numba import carray, njit, types
+from numba.extending import intrinsic
 from numpy.typing import NDArray
 
 from motionuq.dual import Dual
@@ -81,18 +87,286 @@ class UrdfMotion:
 
 def _locate(chain: Chain, n_points: int, q: NDArray, dq: NDArray | None) -> tuple[Dual, Dual]:
     """Points (..., n_pts, 3) and tip (..., 3) of q (..., n), with tangents of dq (..., n,
-    n_dir) when given."""
-    located, jac = chain.locate(q, jacobian=dq is not None)
+    n_dir) when given (`Chain.locate_dual`)."""
     if dq is None:
+        located, _ = chain.locate(q)
         return Dual(located[..., :n_points, :]), Dual(located[..., n_points, :])
-    lead, k, n = located.shape[:-2], located.shape[-2], chain.n_joints
-    n_dir = dq.shape[-1]
-    # One (3k, n) @ (n, n_dir) product per pose.
-    tangent = np.matmul(jac.reshape(*lead, 3 * k, n), dq).reshape(*lead, k, 3, n_dir)
+    located, tangent = chain.locate_dual(q, dq)
     return (
         Dual(located[..., :n_points, :], tangent[..., :n_points, :, :]),
         Dual(located[..., n_points, :], tangent[..., n_points, :, :]),
     )
+
+
+class _Stepper:
+    """One fixed-step integration of a batch (values, or values and tangents).
+
+    The integrator's Runge-Kutta scheme, run here rather than through
+    `FixedStepIntegrator.integrate` so that a stage costs one compiled call that forms the
+    stage state and the net torques (`_stage_inputs`), one Pinocchio call per sample and
+    one compiled call for the slopes (`_value_slopes`, `_tangent_slopes`), which reads
+    Pinocchio's results where Pinocchio left them (`_Buffers`): no per-stage allocation,
+    copy or numpy call. The arithmetic is the integrator's: x_stage = x + h sum_j a_sj k_j,
+    x_next = x + h sum_j b_j k_j (the weighted sum first, then the step).
+
+    Layout: the state (n_s, 2n, n_col), column 0 the value [q, qd], columns 1.. its
+    tangents; slopes (n_stages, n_s, 2n, n_col)."""
+
+    def __init__(
+        self, systems: UrdfSystems, integrator: FixedStepIntegrator, kp: NDArray, rate: NDArray
+    ) -> None:
+        self.systems = systems
+        self.integrator = integrator
+        self.kp = kp
+        self.rate = rate
+        n_s, n = systems.n_samples, systems.n_joints
+        self.q = np.zeros((n_s, n))
+        self.v = np.zeros((n_s, n))
+        self.net = np.zeros((n_s, n))
+        # Rows of q, v, net as views made once: Pinocchio reads them in place.
+        self.calls = tuple(
+            (model, data, self.q[s], self.v[s], self.net[s])
+            for s, (model, data) in enumerate(zip(systems.models, systems.datas, strict=True))
+        )
+
+    def run(self, torque: NDArray) -> NDArray:
+        """The states (and tangents) at the grid times, (n_t, n_s, 2n, n_col)."""
+        systems, integrator = self.systems, self.integrator
+        tableau = integrator.tableau
+        n_s, n = systems.n_samples, systems.n_joints
+        n_col = torque.shape[-1]
+        n_stages = tableau.n_stages
+        x = np.zeros((n_s, 2 * n, n_col))
+        x[:, :, 0] = systems.x0
+        stage = np.empty_like(x)
+        slopes = np.empty((n_stages, n_s, 2 * n, n_col))
+        total = np.empty(x.size)
+        flat_x, flat_slopes = x.reshape(-1), slopes.reshape(n_stages, -1)  # views
+        grid_index = integrator.grid_index
+        out = np.empty((len(integrator.grid), n_s, 2 * n, n_col))
+        out[0] = x
+        next_out = 1
+        a = np.ascontiguousarray(tableau.a)
+        b = np.ascontiguousarray(tableau.b)
+        slope, buffers = self._tangent_slope() if n_col > 1 else self._value_slope()
+        q, v, net, kp, rate = self.q, self.v, self.net, self.kp, self.rate
+        with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+            for step, h in enumerate(integrator.steps):
+                inputs = torque[step]
+                for s in range(n_stages):
+                    _stage_inputs(x, slopes, a[s], h, s, stage, total, inputs[s], kp, rate,
+                                  q, v, net)  # fmt: skip
+                    slope(stage, inputs[s], slopes[s])
+                _combine(flat_x, flat_slopes, b, h, n_stages, flat_x, total)
+                while next_out < len(grid_index) and grid_index[next_out] == step + 1:
+                    out[next_out] = x
+                    next_out += 1
+        buffers.check()
+        if not np.all(np.isfinite(out[-1])):
+            integrator.raise_non_finite(out.reshape(len(out), n_s, -1))
+        return out
+
+    def _value_slope(self):
+        """slope(stage, u, out): x' of the stage states by `pin.aba` (eq. 1)."""
+        aba = pin.aba
+        calls = self.calls
+        for model, data, q, v, net in calls:  # Data buffers sized before their addresses
+            aba(model, data, q, v, net)
+        buffers = _Buffers(calls, ("ddq",))
+
+        def slope(stage: NDArray, u: NDArray, out: NDArray) -> None:
+            for model, data, q, v, net in calls:
+                aba(model, data, q, v, net)
+            _value_slopes(stage, buffers.addresses, buffers.strides, out)
+
+        return slope, buffers
+
+    def _tangent_slope(self):
+        """slope(stage, u, out): x' of the stage states and of their tangents by
+        `pin.computeABADerivatives` (module docstring)."""
+        derivatives = pin.computeABADerivatives
+        calls = self.calls
+        for model, data, q, v, net in calls:
+            derivatives(model, data, q, v, net)
+        buffers = _Buffers(calls, ("ddq", "ddq_dq", "ddq_dv", "Minv"))
+        kp, rate = self.kp, self.rate
+
+        def slope(stage: NDArray, u: NDArray, out: NDArray) -> None:
+            for model, data, q, v, net in calls:
+                derivatives(model, data, q, v, net)
+            _tangent_slopes(stage, u, buffers.addresses, buffers.strides, kp, rate, out)
+
+        return slope, buffers
+
+
+class _Buffers:
+    """Where Pinocchio leaves its results: the addresses (n_s, k) and element strides
+    (n_s, k, 2) of the named arrays of every Data of `calls` (the first name a vector (n,),
+    the others matrices (n, n)), read in place by compiled code instead of being copied
+    out one numpy call per array and sample.
+
+    The arrays are numpy views onto the Data's own Eigen storage, which Pinocchio sizes
+    when the Data is made and never moves while the Data lives (the Stepper holds the
+    Data objects); `check` confirms after an integration that nothing moved."""
+
+    def __init__(self, calls: tuple, names: tuple[str, ...]) -> None:
+        self._datas = tuple(data for _, data, *_ in calls)
+        self._names = names
+        n = calls[0][2].shape[0]
+        self.addresses = np.empty((len(calls), len(names)), dtype=np.intp)
+        self.strides = np.zeros((len(calls), len(names), 2), dtype=np.intp)
+        for s, data in enumerate(self._datas):
+            for k, name in enumerate(names):
+                view = getattr(data, name)
+                expected = (n,) if k == 0 else (n, n)
+                if view.dtype != np.float64 or view.shape != expected:
+                    raise RuntimeError(f"Pinocchio's data.{name} is {view.dtype} {view.shape}")
+                self.addresses[s, k] = view.ctypes.data
+                self.strides[s, k, : view.ndim] = np.array(view.strides) // view.itemsize
+
+    def check(self) -> None:
+        """RuntimeError if Pinocchio moved a buffer (it never has: a safety net)."""
+        for s, data in enumerate(self._datas):
+            for k, name in enumerate(self._names):
+                if getattr(data, name).ctypes.data != self.addresses[s, k]:
+                    raise RuntimeError(f"Pinocchio moved data.{name} during an integration")
+
+
+@intrinsic
+def _pointer(typingctx, address):
+    """The float64 pointer at an integer address (for `numba.carray`)."""
+    signature = types.CPointer(types.float64)(types.intp)
+
+    def codegen(context, builder, signature, args):
+        return builder.inttoptr(args[0], context.get_value_type(signature.return_type))
+
+    return signature, codegen
+
+
+@njit(cache=True)
+def _read(address, strides, n):
+    """A flat view of the (n,) vector or (n, n) matrix at address whose element (i, k)
+    lies at i strides[0] + k strides[1] (strides[1] = 0 for a vector)."""
+    extent = 1 + (n - 1) * (strides[0] + strides[1]) if n > 0 else 0
+    return carray(_pointer(address), (extent,))
+
+
+@njit(cache=True)
+def _combine(x, slopes, weights, h, n_prev, out, total):
+    """out = x + h sum_{j < n_prev} weights[j] slopes[j], the arrays (n_s, 2n, n_col) seen
+    flat (C-contiguous): x (m,), slopes (n_stages, m), out (m,), which may be x itself;
+    total (m,) scratch. The weighted sum first, then the step, as the integrator does."""
+    m = x.size
+    for e in range(m):
+        total[e] = 0.0
+    for j in range(n_prev):
+        w = weights[j]
+        if w != 0.0:
+            row = slopes[j]
+            for e in range(m):
+                total[e] += w * row[e]
+    for e in range(m):
+        out[e] = x[e] + h * total[e]
+
+
+@njit(cache=True)
+def _stage_inputs(x, slopes, weights, h, n_prev, stage, total, u, kp, rate, q, v, net):
+    """The stage state (`_combine`; stage (n_s, 2n, n_col)) and, as contiguous rows for
+    Pinocchio, its joint angles q, rates v and the net torques net = u - rate o v - kp o q
+    (eq. 1), each (n_s, n)."""
+    n_s, n = q.shape
+    _combine(x.reshape(-1), slopes.reshape(slopes.shape[0], -1), weights, h, n_prev,
+             stage.reshape(-1), total)  # fmt: skip
+    for s in range(n_s):
+        for i in range(n):
+            q[s, i] = stage[s, i, 0]
+            v[s, i] = stage[s, n + i, 0]
+            net[s, i] = u[i, 0] - rate[s, i] * v[s, i] - kp[i] * q[s, i]
+
+
+@njit(cache=True)
+def _value_slopes(stage, addresses, strides, out):
+    """out = [qd, qdd] (n_s, 2n, 1) of the stage, qdd read from every Data (`_Buffers`)."""
+    n_s, n_x, _ = stage.shape
+    n = n_x // 2
+    for s in range(n_s):
+        acc = _read(addresses[s, 0], strides[s, 0], n)
+        step = strides[s, 0, 0]
+        for i in range(n):
+            out[s, i, 0] = stage[s, n + i, 0]
+            out[s, n + i, 0] = acc[i * step]
+
+
+@njit(cache=True)
+def _tangent_slopes(stage, u, addresses, strides, kp, rate, out):
+    """out (n_s, 2n, n_col): [qd, qdd] and their tangents,
+
+        d qd' = d qd,   d qdd = (dABA/dq - M^-1 Kp) dq + (dABA/dqd - M^-1 diag(rate)) dqd
+                                + M^-1 du,
+
+    with qdd (n,), dABA/dq, dABA/dqd and M^-1 (n, n) read from every sample's Data
+    (`_Buffers`: columns 0..3 of addresses); u (n, n_col) the drive and its tangents."""
+    n_s, n_x, n_col = stage.shape
+    n = n_x // 2
+    for s in range(n_s):
+        acc = _read(addresses[s, 0], strides[s, 0], n)
+        jac_q = _read(addresses[s, 1], strides[s, 1], n)
+        jac_v = _read(addresses[s, 2], strides[s, 2], n)
+        minv = _read(addresses[s, 3], strides[s, 3], n)
+        step = strides[s, 0, 0]
+        rq, cq = strides[s, 1, 0], strides[s, 1, 1]
+        rv, cv = strides[s, 2, 0], strides[s, 2, 1]
+        rm, cm = strides[s, 3, 0], strides[s, 3, 1]
+        for i in range(n):
+            for c in range(n_col):
+                out[s, i, c] = stage[s, n + i, c]
+        for i in range(n):
+            target = out[s, n + i]
+            target[0] = acc[i * step]
+            for c in range(1, n_col):
+                target[c] = 0.0
+            for k in range(n):
+                m = minv[i * rm + k * cm]
+                along_q = jac_q[i * rq + k * cq] - m * kp[k]
+                along_v = jac_v[i * rv + k * cv] - m * rate[s, k]
+                dq = stage[s, k]
+                dv = stage[s, n + k]
+                du = u[k]
+                for c in range(1, n_col):
+                    target[c] += along_q * dq[c] + along_v * dv[c] + m * du[c]
+
+
+POOL_SIZE = 32
+"""Data workspaces of the inverse dynamics (`UrdfSystems._at_points`): points per chunk."""
+
+
+def _distinct_rows(rows: NDArray) -> tuple[NDArray, NDArray]:
+    """The indices (U,) of the distinct rows of rows (N, m) (bit for bit), and for every
+    row the position of its copy among them (N,): rows[distinct][inverse] == rows."""
+    if len(rows) < 2:
+        return np.arange(len(rows)), np.arange(len(rows))
+    keys = np.ascontiguousarray(rows).view(np.dtype((np.void, rows.itemsize * rows.shape[1])))
+    _, distinct, inverse = np.unique(keys.ravel(), return_index=True, return_inverse=True)
+    return distinct, inverse.reshape(-1)
+
+
+@njit(cache=True)
+def _gather(addresses, strides, count, begin, vector, matrices):
+    """Copy the arrays of `count` Data workspaces (`_Buffers`: column 0 a vector (n,),
+    columns 1.. matrices (n, n)) to rows begin.. of vector (U, n) and matrices (m, U, n, n)."""
+    n = vector.shape[1]
+    for j in range(count):
+        source = _read(addresses[j, 0], strides[j, 0], n)
+        step = strides[j, 0, 0]
+        for i in range(n):
+            vector[begin + j, i] = source[i * step]
+        for m in range(matrices.shape[0]):
+            source = _read(addresses[j, m + 1], strides[j, m + 1], n)
+            rows, columns = strides[j, m + 1, 0], strides[j, m + 1, 1]
+            target = matrices[m, begin + j]
+            for i in range(n):
+                for k in range(n):
+                    target[i, k] = source[i * rows + k * columns]
 
 
 class UrdfSystems:
@@ -110,6 +384,7 @@ class UrdfSystems:
         """Pickled without the Pinocchio Data (workspaces, remade on loading)."""
         state = self.__dict__.copy()
         del state["datas"]
+        state.pop("_pools", None)
         return state
 
     def __setstate__(self, state: dict) -> None:
@@ -143,113 +418,23 @@ class UrdfSystems:
     ) -> UrdfMotion:
         """Integrate every robot from x0 under torques (n_steps, n_stages, n, n_col) at the
         stage times (column 0 the torque, 1.. its tangents), open loop or with feedback
-        (module docstring, eq. 1). Raises SimulationError when a state (or a tangent)
-        stops being finite."""
-        torque = np.asarray(torque, dtype=float)
-        n_s, n = self.n_samples, self.n_joints
-        n_col = torque.shape[-1]
-        kp = None if feedback is None else np.asarray(feedback.kp, dtype=float)
-        rate = self.damping if feedback is None else self.damping + feedback.kd
-        if n_col == 1:
-            rhs = self._values_rhs(kp, rate)
-            raw = integrator.integrate(rhs, self._x0, torque[..., 0])[..., None]
-        else:
-            # The state (n_s, 2n, n_col) travels flattened to (n_s, 2n n_col), so the
-            # integrator's non-finite check names the sample (its second-to-last axis).
-            y0 = np.zeros((n_s, 2 * n, n_col))
-            y0[..., 0] = self._x0
-            rhs = self._tangents_rhs(kp, rate, n_col)
-            flat = integrator.integrate(rhs, y0.reshape(n_s, -1), torque)
-            raw = flat.reshape(flat.shape[0], n_s, 2 * n, n_col)
-        return UrdfMotion(raw, self.robot.chain, self.robot.n_points)
-
-    def _values_rhs(self, kp: NDArray | None, rate: NDArray):
-        """x' of states x (n_s, 2n) under torques u (n,) (eq. 1)."""
+        (module docstring, eq. 1), by the integrator's Runge-Kutta scheme on its steps.
+        Raises SimulationError when a state (or a tangent) stops being finite."""
+        torque = np.ascontiguousarray(torque, dtype=float)
         n = self.n_joints
-        out = np.empty((self.n_samples, 2 * n))
-        pairs = tuple(zip(self.models, self.datas, strict=True))
-        aba = pin.aba
-
-        acc = out[:, n:]
-        net = np.empty((self.n_samples, n))
-
-        def rhs(x: NDArray, u: NDArray) -> NDArray:
-            x = np.ascontiguousarray(x)  # (a no-op for the integrator's stage states)
-            q, v = x[:, :n], x[:, n:]  # rows: contiguous vectors for Pinocchio
-            np.multiply(rate, v, out=net)
-            np.subtract(u, net, out=net)
-            if kp is not None:
-                np.subtract(net, kp * q, out=net)
-            out[:, :n] = v
-            for s, (model, data) in enumerate(pairs):
-                acc[s] = aba(model, data, q[s], v[s], net[s])
-            return out
-
-        return rhs
-
-    def _tangents_rhs(self, kp: NDArray | None, rate: NDArray, n_col: int):
-        """The forward sensitivity system: x (n_s, 2n n_col) flattened from (n_s, 2n,
-        n_col), torques u (n, n_col); returns the same layout (module docstring)."""
-        n, n_s = self.n_joints, self.n_samples
-        n_dir = n_col - 1
-        out = np.empty((n_s, 2 * n, n_col))
-        d_acc = np.empty((n_s, n, n_dir))
-        d_torque = np.empty((n_s, n, n_dir))
-        # [dqdd/dq | dqdd/dqd] side by side (n_s, n, 2n): one product with the state's
-        # tangent rows [dq; dqd] (n_s, 2n, n_dir) as they lie in x.
-        jac = np.empty((n_s, n, 2 * n))
-        minv = np.empty((n_s, n, n))
-        scaled = np.empty((n_s, n, n))
-        pairs = tuple(zip(self.models, self.datas, strict=True))
-        # Views into every Data's buffers, which computeABADerivatives fills in place; one
-        # concatenate per buffer gathers them (cheaper than a copy per sample).
-        derivatives = pin.computeABADerivatives
-        for model, data in pairs:
-            zero = np.zeros(n)
-            derivatives(model, data, zero, zero, zero)
-        ddq_views = [data.ddq for _, data in pairs]
-        dq_views = [data.ddq_dq for _, data in pairs]
-        dv_views = [data.ddq_dv for _, data in pairs]
-        minv_views = [data.Minv for _, data in pairs]
-        acc = out[:, n:, 0]
-        jac_rows = jac.reshape(n_s * n, 2 * n)  # a view: jac is contiguous
-        jac_q_rows, jac_v_rows = jac_rows[:, :n], jac_rows[:, n:]
-        minv_rows = minv.reshape(n_s * n, n)
-        d_torque_rows = d_torque.reshape(n_s * n, n_dir)
-        jac_q, jac_v = jac[:, :, :n], jac[:, :, n:]
-        rate_columns = rate[:, None, :]  # scales the columns of M^-1
-        kp_columns = None if kp is None else kp[None, None, :]
-        state = np.empty((n_s, 2 * n))  # the value columns, contiguous rows for Pinocchio
-        q, v = state[:, :n], state[:, n:]
-        net = np.empty((n_s, n))
-
-        def rhs(x_flat: NDArray, u: NDArray) -> NDArray:
-            x = x_flat.reshape(n_s, 2 * n, n_col)
-            np.copyto(state, x[:, :, 0])
-            np.multiply(rate, v, out=net)
-            np.subtract(u[:, 0], net, out=net)
-            if kp is not None:
-                np.subtract(net, kp * q, out=net)
-            for s, (model, data) in enumerate(pairs):
-                derivatives(model, data, q[s], v[s], net[s])
-            np.concatenate(dq_views, out=jac_q_rows)
-            np.concatenate(dv_views, out=jac_v_rows)
-            np.concatenate(minv_views, out=minv_rows)
-            acc[:] = ddq_views
-            # Fold the damping and the feedback into the state Jacobians.
-            np.multiply(minv, rate_columns, out=scaled)
-            np.subtract(jac_v, scaled, out=jac_v)
-            if kp_columns is not None:
-                np.multiply(minv, kp_columns, out=scaled)
-                np.subtract(jac_q, scaled, out=jac_q)
-            np.matmul(jac, x[:, :, 1:], out=d_acc)
-            # The torque tangents are the same for every sample: one (n_s n, n) gemm.
-            np.matmul(minv_rows, u[:, 1:], out=d_torque_rows)
-            np.add(d_acc, d_torque, out=out[:, n:, 1:])
-            out[:, :n] = x[:, n:]
-            return out.reshape(n_s, -1)
-
-        return rhs
+        needed = (integrator.n_steps, integrator.tableau.n_stages, n)
+        if (
+            torque.ndim != 4
+            or torque.shape[2] != n
+            or torque.shape[0] < needed[0]
+            or torque.shape[1] < needed[1]
+        ):
+            raise ValueError(f"expected torques {(*needed, 'n_col')}, got {torque.shape}")
+        kp = np.zeros(n) if feedback is None else np.asarray(feedback.kp, dtype=float)
+        rate = self.damping if feedback is None else self.damping + feedback.kd
+        stepper = _Stepper(self, integrator, kp, np.ascontiguousarray(rate, dtype=float))
+        raw = stepper.run(torque)
+        return UrdfMotion(raw, self.robot.chain, self.robot.n_points)
 
     def state_derivative(self, x: NDArray, tau: NDArray) -> NDArray:
         """dx/dt (n_s, 2n) of states x (n_s, 2n) under torques tau broadcastable to (n_s, n)
@@ -284,10 +469,7 @@ class UrdfSystems:
         """Torques tau (..., n_s, n) [N m] that give qdd at (q, qd), each (..., n_s, n)."""
         shape = np.broadcast_shapes(np.shape(q), np.shape(qd), np.shape(qdd))
         qf, vf, af = self._per_sample(q, qd, qdd)
-        tau = np.empty_like(qf)
-        for s, (model, data) in enumerate(zip(self.models, self.datas, strict=True)):
-            for k in range(qf.shape[0]):
-                tau[k, s] = pin.rnea(model, data, qf[k, s], vf[k, s], af[k, s])
+        (tau,) = self._at_points(pin.rnea, ("tau",), qf, vf, af)
         tau += self.damping * vf
         return tau.reshape(shape)
 
@@ -299,20 +481,67 @@ class UrdfSystems:
         n): Pinocchio's analytic RNEA derivatives, the damping added to d tau / d qd."""
         shape = np.broadcast_shapes(np.shape(q), np.shape(qd), np.shape(qdd))
         qf, vf, af = self._per_sample(q, qd, qdd)
-        n_points, n_s, n = qf.shape
-        tau = np.empty_like(qf)
-        j_q, j_qd, j_qdd = (np.empty((n_points, n_s, n, n)) for _ in range(3))
-        for s, (model, data) in enumerate(zip(self.models, self.datas, strict=True)):
-            for k in range(n_points):
-                dq, dv, mass = pin.computeRNEADerivatives(model, data, qf[k, s], vf[k, s], af[k, s])
-                tau[k, s] = data.tau
-                j_q[k, s] = dq
-                j_qd[k, s] = dv
-                j_qdd[k, s] = mass
+        n = self.n_joints
+        names = ("tau", "dtau_dq", "dtau_dv", "M")
+        tau, j_q, j_qd, j_qdd = self._at_points(pin.computeRNEADerivatives, names, qf, vf, af)
         tau += self.damping * vf
         j_qd[..., np.arange(n), np.arange(n)] += self.damping
         square = (*shape, n)
         return tau.reshape(shape), j_q.reshape(square), j_qd.reshape(square), j_qdd.reshape(square)
+
+    def _at_points(
+        self, function, names: tuple[str, ...], q: NDArray, qd: NDArray, qdd: NDArray
+    ) -> list[NDArray]:
+        """function(model_s, data, q, qd, qdd) (a Pinocchio algorithm) at every point of
+        q, qd, qdd (N, n_s, n); the Data arrays `names` it leaves, the first a vector (N,
+        n_s, n), the others matrices (N, n_s, n, n).
+
+        Only distinct points are evaluated (a closed-loop drive asks for the same path
+        point at the coinciding stage times of consecutive steps, and twice at RK4's middle
+        stages), in chunks over a pool of Data workspaces whose results one compiled call
+        copies out (`_gather`) instead of one numpy copy per array and point."""
+        n_points, n_s, n = q.shape
+        pool, buffers = self._pool(names)
+        size = len(pool)
+        # Rows (sample, q, qd, qdd) of every point, sample-major.
+        samples = np.repeat(np.arange(n_s, dtype=float), n_points)[:, None]
+        rows = np.concatenate(
+            [samples, *(np.swapaxes(a, 0, 1).reshape(-1, n) for a in (q, qd, qdd))], axis=1
+        )
+        distinct, inverse = _distinct_rows(rows)
+        count = len(distinct)
+        chosen = rows[distinct]
+        models = [self.models[int(s)] for s in chosen[:, 0]]
+        qs, vs, accs = (list(chosen[:, 1 + k * n : 1 + (k + 1) * n]) for k in range(3))
+        vector = np.empty((count, n))
+        matrices = np.empty((len(names) - 1, count, n, n))
+        for begin in range(0, count, size):
+            stop = min(count, begin + size)
+            for data, model, a, b, c in zip(
+                pool, models[begin:stop], qs[begin:stop], vs[begin:stop], accs[begin:stop],
+                strict=False,
+            ):  # fmt: skip
+                function(model, data, a, b, c)
+            _gather(buffers.addresses, buffers.strides, stop - begin, begin, vector, matrices)
+        buffers.check()
+        # Back to (N, n_s, ...): row s N + k of the rows is point k of sample s.
+        vector = np.swapaxes(vector[inverse].reshape(n_s, n_points, n), 0, 1)
+        matrices = np.swapaxes(matrices[:, inverse].reshape(-1, n_s, n_points, n, n), 1, 2)
+        return [np.ascontiguousarray(vector), *np.ascontiguousarray(matrices)]
+
+    def _pool(self, names: tuple[str, ...]) -> tuple[tuple, _Buffers]:
+        """POOL_SIZE Data workspaces (any sample's model: they share the structure) and
+        the addresses of their arrays `names`, made on first use."""
+        pools = self.__dict__.setdefault("_pools", {})
+        if names not in pools:
+            model, n = self.models[0], self.n_joints
+            datas = tuple(model.createData() for _ in range(POOL_SIZE))
+            zero = np.zeros(n)
+            calls = tuple((model, data, zero, zero, zero) for data in datas)
+            for data in datas:  # every buffer sized before its address is taken
+                pin.computeRNEADerivatives(model, data, zero, zero, zero)
+            pools[names] = (datas, _Buffers(calls, names))
+        return pools[names]
 
     def inverse_dynamics_dual(self, q: Dual, qd: Dual, qdd: Dual) -> Dual:
         """`inverse_dynamics` with tangents: values (..., n_s, n), tangents (..., n_s, n,

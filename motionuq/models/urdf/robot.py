@@ -38,6 +38,7 @@ from typing import Any
 
 import numpy as np
 import pinocchio as pin
+from numba import njit
 from numpy.typing import ArrayLike, NDArray
 
 REVOLUTE_JOINTS = frozenset(
@@ -224,8 +225,7 @@ class Chain:
         q = np.asarray(q, dtype=float)
         lead = q.shape[:-1]
         rotations, origins = self._poses(q.reshape(-1, self.n_joints))
-        frames_r = rotations[:, self.carrier]  # (N, k, 3, 3)
-        points = origins[:, self.carrier] + np.einsum("pkij,kj->pki", frames_r, self.local)
+        points = self._points(rotations, origins)
         if not jacobian:
             return points.reshape(*lead, -1, 3), None
         # World axes w_i = R_i a_i (N, n, 3) and lever arms x - o_i (N, k, n, 3).
@@ -236,6 +236,69 @@ class Chain:
         columns *= moves[None, :, :, None]
         jac = np.swapaxes(columns, -1, -2)
         return points.reshape(*lead, -1, 3), jac.reshape(*lead, -1, 3, self.n_joints)
+
+
+    def locate_dual(self, q: NDArray, dq: NDArray) -> tuple[NDArray, NDArray]:
+        """The points (..., k, 3) [m] at joint angles q (..., n) and their tangents (..., k,
+        3, n_dir) along the joint-angle tangents dq (..., n, n_dir): the points exactly as
+        `locate` places them, the tangents as the Jacobian times dq, summed by joints
+        (`_point_tangents`) instead of forming the Jacobian."""
+        q = np.asarray(q, dtype=float)
+        dq = np.asarray(dq, dtype=float)
+        lead, n = q.shape[:-1], self.n_joints
+        n_dir = dq.shape[-1]
+        rotations, origins = self._poses(q.reshape(-1, n))
+        points = self._points(rotations, origins)
+        tangent = np.empty((*points.shape, n_dir))
+        _point_tangents(rotations, origins, self.axis, self.carrier, points,
+                        dq.reshape(-1, n, n_dir), tangent)  # fmt: skip
+        return points.reshape(*lead, -1, 3), tangent.reshape(*lead, -1, 3, n_dir)
+
+    def _points(self, rotations: NDArray, origins: NDArray) -> NDArray:
+        """The points (N, k, 3) of world rotations and origins (`_poses`)."""
+        frames_r = rotations[:, self.carrier]  # (N, k, 3, 3)
+        return origins[:, self.carrier] + np.einsum("pkij,kj->pki", frames_r, self.local)
+
+@njit(cache=True)
+def _point_tangents(rotations, origins, axis, carrier, points, dq, out):
+    """out (N, k, 3, n_dir): the tangents of the points (N, k, 3) along dq (N, n, n_dir).
+
+    With the world axes w_i = R_i a_i and origins o_i of the joints (rotations (N, n + 1,
+    3, 3), origins (N, n + 1, 3) from `Chain._poses`), a point x carried by joint j moves
+    by dx = sum_{i <= j} w_i x (x - o_i) dq_i = W_j x x - T_j, W_j = sum_{i <= j} w_i dq_i,
+    T_j = sum_{i <= j} (w_i x o_i) dq_i (3, n_dir) accumulated once per pose for all the
+    points (carrier 0, the world: W_0 = T_0 = 0)."""
+    n_poses, k = points.shape[0], points.shape[1]
+    n = axis.shape[0]
+    n_dir = dq.shape[2]
+    turn = np.zeros((n + 1, 3, n_dir))
+    shift = np.zeros((n + 1, 3, n_dir))
+    w = np.empty(3)
+    m = np.empty(3)
+    for p in range(n_poses):
+        for i in range(1, n + 1):
+            rotation = rotations[p, i]
+            o = origins[p, i]
+            a = axis[i - 1]
+            for c in range(3):
+                w[c] = rotation[c, 0] * a[0] + rotation[c, 1] * a[1] + rotation[c, 2] * a[2]
+            m[0] = w[1] * o[2] - w[2] * o[1]
+            m[1] = w[2] * o[0] - w[0] * o[2]
+            m[2] = w[0] * o[1] - w[1] * o[0]
+            rate = dq[p, i - 1]
+            for c in range(3):
+                for d in range(n_dir):
+                    turn[i, c, d] = turn[i - 1, c, d] + w[c] * rate[d]
+                    shift[i, c, d] = shift[i - 1, c, d] + m[c] * rate[d]
+        for j in range(k):
+            joint = carrier[j]
+            x = points[p, j]
+            wj, tj = turn[joint], shift[joint]
+            target = out[p, j]
+            for d in range(n_dir):
+                target[0, d] = wj[1, d] * x[2] - wj[2, d] * x[1] - tj[0, d]
+                target[1, d] = wj[2, d] * x[0] - wj[0, d] * x[2] - tj[1, d]
+                target[2, d] = wj[0, d] * x[1] - wj[1, d] * x[0] - tj[2, d]
 
 
 # ---------------------------------------------------------------------------- the robot

@@ -1,0 +1,315 @@
+"""`urdf`: the Panda (Pinocchio) closed-loop and inverse plans, and the straightforward port.
+
+The problem (`PROBLEM`, defined here): tests/data/urdf-problems/panda.yaml's Franka Panda
+carrying a payload whose mass is uniform on [0.5, 2.5] kg, order 4 (n_cp = 15 collocation
+robots), SPEC's table / ball / box environment, 2 s, the URDF's joint position and
+velocity limits and effort limits as the problem gives them, 10 control points per joint
+(n_x = 42 interior path control points). Closed loop: PD tracking with the gains below,
+integrated by RK4 with steps of at most `CLOSED_LOOP_STEP` (see the README: the fixed
+step must keep the closed loop's fastest mode stable along the plans the solve visits,
+~1100 1/s on the deterministic optimum against ~450 1/s at the end poses).
+
+Measured side by side in one run:
+- `closed_loop_gradient`: one uncertain value + exact gradient, `PlanningProblem.evaluate`
+  at the initial plan (the 15 robots integrated with forward sensitivities);
+- `closed_loop_solve`: `planner.plan` (the deterministic warm start included);
+- `inverse_solve`: the same problem in the inverse formulation, `planner.plan`;
+- the port (`benchmarks.urdf_port`: one `solve_ivp` per robot over `pin.aba` with the PD
+  law, SLSQP with finite differences, the same NLP): `port_propagation` (one value-only
+  uncertain propagation at the initial plan) and `port_gradient` (its finite-difference
+  gradient at the initial plan, n_x + 1 propagations: measured in full mode, the
+  propagation times n_x + 1 in quick mode, `port_gradient_is_estimate`). The ratios:
+  `speedup_gradient` = port gradient / our value + gradient, and `speedup_solve_lower_bound`
+  = (our solve's uncertain-phase iterations x the port's seconds per SLSQP iteration, one
+  gradient and one line-search propagation) / our uncertain phase: a lower bound on the
+  port's solve (it assumes the port needs no more iterations than ours). The port's SLSQP
+  (`benchmarks.urdf_port.solve_port`) is never run here: one iteration is ~2 gradients
+  (SLSQP evaluates the gradient at the start and at the first iterate), minutes each.
+Also recorded: the fixed-step integration's largest joint-angle error against the
+adaptive reference (DOP853, rtol 1e-10) on the closed-loop solution, and the port's; and
+beside every wall time of ours the CPU time of this process (`*_cpu_*`, `time.process_time`),
+which a busy machine inflates far less (the targets are judged on the wall medians).
+
+Targets (issue 12): closed-loop value + gradient <= 0.3 s, closed-loop solve <= 60 s,
+inverse solve <= 5 s, the port >= 20x slower per gradient and per solve.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import numpy as np
+
+from benchmarks import common
+
+NAME = "urdf"
+ROOT = Path(__file__).resolve().parent.parent
+BASE_PROBLEM = ROOT / "tests" / "data" / "urdf-problems" / "panda.yaml"
+CLOSED_LOOP_STEP = 0.002  # [s] RK4: stable along the deterministic optimum (README)
+CLOSED_LOOP = (
+    "formulation=inverse",
+    "controller.kind=pd",
+    "controller.kp=[100,100,100,100,20,20,10]",
+    "controller.kd=[20,20,20,20,4,4,2]",
+    "numerics.method=rk4",
+    f"numerics.max_step={CLOSED_LOOP_STEP}",
+)
+INVERSE = ("formulation=inverse",)
+TARGETS_S = {"closed_loop_gradient": 0.3, "closed_loop_solve": 60.0, "inverse_solve": 5.0}
+TARGET_SPEEDUP = 20.0
+
+
+def problem_text() -> str:
+    """The benchmark's problem file: panda.yaml with the payload mass uniform on
+    [0.5, 2.5] kg at order 4 (the rest as the file has it)."""
+    text = BASE_PROBLEM.read_text()
+    for old, new in (("order: 3", "order: 4"), ("high: 1.5", "high: 2.5")):
+        if old not in text:
+            raise RuntimeError(f"{BASE_PROBLEM} changed: no {old!r} to replace")
+        text = text.replace(old, new)
+    return text
+
+
+def build(overrides: tuple[str, ...]):
+    from motionuq.nlp import assemble
+    from motionuq.spec.load import load_problem_text
+
+    return assemble.build(load_problem_text(problem_text(), str(BASE_PROBLEM), overrides))
+
+
+def _timed(fn) -> tuple[float, float, object]:
+    """Wall and CPU seconds of fn() (CPU: this process, `time.process_time`) and its value."""
+    wall, cpu = time.perf_counter(), time.process_time()
+    value = fn()
+    return time.perf_counter() - wall, time.process_time() - cpu, value
+
+
+def _solve_record(name: str, outcomes: list, seconds: list[float], cpu: list[float]) -> dict:
+    outcome = outcomes[-1]
+    result = outcome.result
+    record = common.timings(name, seconds)
+    record.update(common.timings(f"{name}_cpu", cpu))
+    record.update(
+        {
+            f"{name}_status": result.status,
+            f"{name}_message": result.message,
+            f"{name}_objective": result.evaluation.total if result.evaluation else None,
+            f"{name}_max_violation": result.max_violation,
+            f"{name}_iterations_final_run": result.iterations,
+            f"{name}_iterations_all_runs": outcome.timing.get("iterations"),
+            f"{name}_starts": [s.as_section() for s in outcome.starts],
+            f"{name}_deterministic_phase_s": outcome.timing.get("deterministic_seconds"),
+            f"{name}_uncertain_phase_s": outcome.timing.get("uncertain_seconds"),
+            f"{name}_same_result_every_repeat": all(
+                np.array_equal(o.result.control_points, result.control_points) for o in outcomes
+            ),
+        }
+    )
+    return record
+
+
+def _uncertain_iterations(outcome) -> int:
+    return int(sum(s.iterations for s in outcome.starts if s.phase == "uncertain"))
+
+
+def _accuracy(built, control_points) -> dict:
+    """The largest joint-angle and rate errors of our fixed-step closed loop on the plan,
+    against the adaptive reference (unsaturated PD law, DOP853 rtol 1e-10)."""
+    from motionuq.checks.replay import TrackingLaw
+    from motionuq.models.reference import reference_closed_loop
+    from motionuq.nlp import assemble
+
+    formulation = assemble.formulation(built)
+    systems = formulation.systems
+    n = built.model.n_joints
+    unbounded = np.full(n, np.inf)
+    law = TrackingLaw(built.spline.spline(control_points), built.model.nominal(),
+                      built.feedback.kp, built.feedback.kd, -unbounded, unbounded)  # fmt: skip
+    reference = reference_closed_loop(systems, law, law.breakpoints, systems.x0, built.grid)
+    reference = np.moveaxis(reference, 1, 0)  # (n_s, n_t, 2n)
+    ours = formulation.outputs(control_points).states
+    error = np.abs(ours - reference)
+    return {
+        "max_angle_error_rad": float(error[..., :n].max()),
+        "max_rate_error_rad_s": float(error[..., n:].max()),
+        "reference": reference,
+    }
+
+
+def run(quick: bool = False, out_dir: Path | None = None, repeats: int | None = None) -> dict:
+    """Measure, write `out_dir/urdf.json`, return the record (module docstring). Full:
+    value + gradient 5 repeats, the closed-loop solve 2, the inverse solve 3, the port's
+    propagation 2 and its gradient measured; quick: 3, 1, 1, 1 and the port's gradient
+    estimated from its propagation (quick: ~2 minutes of CPU)."""
+    from benchmarks.urdf_port import finite_difference_gradient, port_problem
+    from motionuq.nlp import assemble
+    from motionuq.planning.planner import plan
+
+    n_evaluations = 3 if quick else 5
+    n_closed = repeats or (1 if quick else 2)
+    n_inverse = repeats or (1 if quick else 3)
+    record = common.machine()
+    record["benchmark"] = NAME
+    record["problem"] = (
+        f"{BASE_PROBLEM.relative_to(ROOT)} with payload.mass U[0.5, 2.5] kg, order 4"
+    )
+    record["closed_loop_overrides"] = list(CLOSED_LOOP)
+    record["inverse_overrides"] = list(INVERSE)
+    closed, inverse = build(CLOSED_LOOP), build(INVERSE)
+
+    # One uncertain value + gradient of the closed loop.
+    problem = assemble.planning_problem(closed)
+    start = assemble.initial_plan(closed)
+    formulation = problem.formulation
+    common.log(f"{NAME}: closed-loop value + gradient x{n_evaluations}")
+    problem.evaluate(start, True)  # warm-up
+    timed = [_timed(lambda: problem.evaluate(start, True)) for _ in range(n_evaluations)]
+    record.update(common.timings("closed_loop_gradient", [t[0] for t in timed]))
+    record.update(common.timings("closed_loop_gradient_cpu", [t[1] for t in timed]))
+    integrator = formulation.integrator
+    record.update(
+        {
+            "n_samples": formulation.n_samples,
+            "n_variables": problem.n_x,
+            "closed_loop_method": integrator.method,
+            "closed_loop_steps": integrator.n_steps,
+            "closed_loop_stages": integrator.n_steps * integrator.tableau.n_stages,
+            "closed_loop_largest_step_s": float(integrator.steps.max()),
+        }
+    )
+
+    # The solves, alternating so that a load change hits both alike.
+    outcomes: dict[str, list] = {"closed_loop_solve": [], "inverse_solve": []}
+    solve_seconds: dict[str, list[float]] = {"closed_loop_solve": [], "inverse_solve": []}
+    solve_cpu: dict[str, list[float]] = {"closed_loop_solve": [], "inverse_solve": []}
+    for k in range(max(n_closed, n_inverse)):
+        for name, built, count in (
+            ("inverse_solve", inverse, n_inverse),
+            ("closed_loop_solve", closed, n_closed),
+        ):
+            if k >= count:
+                continue
+            common.log(f"{NAME}: {name} ({k + 1}/{count})")
+            wall, cpu, outcome = _timed(lambda built=built: plan(built))
+            outcomes[name].append(outcome)
+            solve_seconds[name].append(wall)
+            solve_cpu[name].append(cpu)
+    for name in outcomes:
+        record.update(_solve_record(name, outcomes[name], solve_seconds[name], solve_cpu[name]))
+    solution = outcomes["closed_loop_solve"][-1]
+    ours_iterations = _uncertain_iterations(solution)
+    record["closed_loop_uncertain_iterations"] = ours_iterations
+
+    # Accuracy of the fixed-step closed loop on its solution.
+    common.log(f"{NAME}: accuracy against the adaptive reference")
+    accuracy = _accuracy(closed, solution.result.control_points)
+    reference = accuracy.pop("reference")
+    record.update({f"closed_loop_{k}": v for k, v in accuracy.items()})
+
+    # The port, from the same start (value and gradient) and the same warm start (SLSQP).
+    port = port_problem(assemble.planning_problem(closed))
+    common.log(f"{NAME}: port propagation x{1 if quick else 2}")
+    seconds, _ = common.repeat(lambda: port.formulation.outputs(start), 1 if quick else 2, warmup=0)
+    record.update(common.timings("port_propagation", seconds))
+    rtol, atol = port.formulation.rtol, port.formulation.atol
+    record["port_integration"] = f"RK45 rtol={rtol:g} atol={atol:g}"
+    rhs_calls = port.formulation.right_hand_sides
+    record["port_right_hand_sides_per_propagation"] = rhs_calls / len(seconds)
+    port_states = port.formulation.outputs(solution.result.control_points).states
+    record["port_max_angle_error_rad"] = float(
+        np.abs(port_states - reference)[..., : closed.model.n_joints].max()
+    )
+    n_x = problem.n_x
+    propagation = record["port_propagation_median_s"]
+    if quick:
+        record["port_gradient_is_estimate"] = True
+        record.update(common.timings("port_gradient", [(n_x + 1) * propagation]))
+    else:
+        common.log(f"{NAME}: port finite-difference gradient ({n_x + 1} propagations)")
+        x_start = problem.formulation.decision_of(start)
+        _, _, gradient_seconds = finite_difference_gradient(port, x_start)
+        record["port_gradient_is_estimate"] = False
+        record.update(common.timings("port_gradient", [gradient_seconds]))
+    # An SLSQP iteration of the port: one finite-difference gradient and at least one
+    # line-search point (its QP is the same as ours and negligible beside them).
+    per_iteration = record["port_gradient_median_s"] + propagation
+    record["port_seconds_per_iteration"] = per_iteration
+    record["port_seconds_per_iteration_is_estimate"] = True
+    record["speedup_gradient"] = record["port_gradient_median_s"] / record[
+        "closed_loop_gradient_median_s"
+    ]
+    uncertain_phase = record["closed_loop_solve_uncertain_phase_s"]
+    port_solve = ours_iterations * per_iteration
+    record["port_solve_lower_bound_s"] = port_solve
+    record["speedup_solve_lower_bound"] = port_solve / uncertain_phase if uncertain_phase else None
+
+    for name, target in TARGETS_S.items():
+        record[f"target_{name}_median_s"] = target
+        record[f"pass_{name}"] = bool(record[f"{name}_median_s"] <= target)
+    record["target_speedup"] = TARGET_SPEEDUP
+    record["pass_speedup_gradient"] = bool(record["speedup_gradient"] >= TARGET_SPEEDUP)
+    record["pass_speedup_solve"] = bool(
+        record["speedup_solve_lower_bound"] is not None
+        and record["speedup_solve_lower_bound"] >= TARGET_SPEEDUP
+    )
+    common.write(NAME, record, out_dir)
+    return record
+
+
+def rows(record: dict) -> list[tuple[str, str, str]]:
+    out = [
+        (
+            "closed-loop value+gradient",
+            common.cell(record, "closed_loop_gradient"),
+            f"{record['n_samples']} robots, {record['n_variables']} directions, "
+            f"{record['closed_loop_stages']} {record['closed_loop_method']} stages, CPU "
+            f"{record['closed_loop_gradient_cpu_median_s'] * 1e3:.0f} ms; "
+            + common.verdict(record, "closed_loop_gradient"),
+        ),
+    ]
+    for name, label in (
+        ("closed_loop_solve", "closed-loop solve"),
+        ("inverse_solve", "inverse solve"),
+    ):
+        objective = record[f"{name}_objective"]
+        shown = "-" if objective is None else f"{objective:.6g}"
+        out.append(
+            (
+                label,
+                common.cell(record, name),
+                f"{record[f'{name}_status']}, effort {shown}, "
+                f"{record[f'{name}_iterations_all_runs']} iterations, CPU "
+                f"{record[f'{name}_cpu_median_s']:.1f} s; " + common.verdict(record, name),
+            )
+        )
+    estimated = record["port_gradient_is_estimate"]
+    estimate = " (estimated: propagation x (n_x + 1))" if estimated else ""
+    passed = {k: "pass" if record[f"pass_speedup_{k}"] else "FAIL" for k in ("gradient", "solve")}
+    out.append(
+        (
+            "port finite-difference gradient",
+            common.cell(record, "port_gradient"),
+            f"{record['speedup_gradient']:.0f}x ours{estimate}; target >= "
+            f"{record['target_speedup']:g}x: {passed['gradient']}",
+        )
+    )
+    solve = record["speedup_solve_lower_bound"]
+    out.append(
+        (
+            "port solve (lower bound)",
+            f"{record['port_solve_lower_bound_s']:.0f} s",
+            f">= {solve:.0f}x ours (our iterations x port s/iteration"
+            f"{', estimated' if record['port_seconds_per_iteration_is_estimate'] else ''}); "
+            f"target >= {record['target_speedup']:g}x: {passed['solve']}",
+        )
+    )
+    out.append(
+        (
+            "closed-loop integration error",
+            f"{record['closed_loop_max_angle_error_rad']:.1e} rad",
+            "vs DOP853 rtol 1e-10 on the solution; the port "
+            f"{record['port_max_angle_error_rad']:.1e} rad",
+        )
+    )
+    return out
