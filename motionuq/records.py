@@ -58,12 +58,15 @@ class PlanRecord:
     control_points (n_ctrl, n) [N m]; knots (n_ctrl + degree + 1,); time (n_t,) [s];
     torque (n_t, n) [N m] (the nominal arm's); torque_mean, torque_std (n_t, n) [N m] of the
     uncertain torques (the inverse formulation), else None; q_mean, q_std, qd_mean, qd_std
-    (n_t, n); tip_mean, tip_std (n_t, 2) [m]; terminal_error_mean, terminal_error_std (2,) [m] of
-    e = tip_ref - tip(t_f) (eqs. 19-20); wall_mean, wall_std (n_t, n) [m] distances of
-    joints 1..n to the wall; obstacle_mean, obstacle_std (n_t, n, n_obs) [m].
-    objective: each term's value and `total`; constraints: `max_violation` [m or rad]
-    (<= 0 feasible) and others; timing: `wall_seconds`, `function_evaluations`,
-    `gradient_evaluations`, `iterations`, ...; attrs: anything else to store as root
+    (n_t, n); tip_mean, tip_std (n_t, n_dim) [m] (n_dim = 2 planar, 3 spatial);
+    terminal_error_mean, terminal_error_std (n_dim,) [m] of e = tip_ref - tip(t_f) (eqs.
+    19-20); wall_mean, wall_std (n_t, n_wall) [m] distances to the wall (planar: of joints
+    1..n; spatial: of every collision sphere to every half-space); obstacle_mean,
+    obstacle_std (n_t, n_bodies, n_obs) [m] (planar: the n links; spatial: the spheres).
+    objective: each term's value and `total`; constraints: `max_violation` [m, rad, rad/s
+    or N m] (<= 0 feasible), `joint_violation` [rad or rad/s] of the joint limits and
+    others; timing: `wall_seconds`, `function_evaluations`, `gradient_evaluations`,
+    `iterations`, ...; attrs: anything else to store as root
     attributes (versions, problem hash, seed). sections: named groups of attrs
     (`monte_carlo`, `certify`, `sobol`, ...) and arrays (name -> {attr or array}).
     """

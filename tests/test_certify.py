@@ -51,6 +51,8 @@ SECTION_KEYS = (
     "geometric_violation",
     "share_geometric_violating",
     "share_torque_exceeding",
+    "joint_limit_violation",
+    "share_joint_limit_exceeding",
     "terminal_error_mean",
     "terminal_error_std",
     "terminal_error_max_norm",
@@ -125,6 +127,9 @@ def test_the_section_is_the_certify_group_format(control_points):
     assert type(section["worst_violation"]) is float
     assert section["worst_parameters"] == {"payload_mass": result.worst_parameters["payload_mass"]}
     assert section["constraints_mode"] == "sigma"
+    # A planar arm has no joint limits: nothing to exceed.
+    assert section["joint_limit_violation"] == -math.inf
+    assert section["share_joint_limit_exceeding"] == 0.0
     for key in ("terminal_error_mean", "terminal_error_std"):
         assert section[key].shape == (2,)
     section["worst_parameters"]["payload_mass"] = -1.0

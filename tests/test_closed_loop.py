@@ -268,7 +268,9 @@ def test_stiff_gains_shorten_the_step_and_the_loop_stays_true(tmp_path: Path):
     default step (duration / 200) keeps stable. The formulation shortens its step to the
     closed loop's stability limit, and its nominal and sampled motions agree with the
     true closed loop (DOP853 rtol 1e-10) to 1e-6 rad on the grid."""
-    built = _built("controller.kp=20000", "controller.kd=1000", "controls.torque_limits=[-1e4, 1e4]")
+    built = _built(
+        "controller.kp=20000", "controller.kd=1000", "controls.torque_limits=[-1e4, 1e4]"
+    )
     problem = planning_problem(built)
     formulation = problem.formulation
     default_step = built.duration / 200

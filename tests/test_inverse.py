@@ -259,7 +259,9 @@ def test_with_a_link_length_uncertain_the_error_falls_with_order() -> None:
     orders 1, 3, 5 (a kink where the closest point leaves the segment's end slows it)."""
     from motionuq.nlp.inverse import InverseFormulation
 
-    uncertain = "uncertainty.parameters={links.0.length: {distribution: uniform, low: 0.8, high: 1.2}}"
+    uncertain = (
+        "uncertainty.parameters={links.0.length: {distribution: uniform, low: 0.8, high: 1.2}}"
+    )
     errors = []
     for order in (1, 2, 3, 5):
         built = _built(uncertain, f"uncertainty.order={order}")
@@ -273,9 +275,9 @@ def test_with_a_link_length_uncertain_the_error_falls_with_order() -> None:
             built.environment, built.model.q0, built.model.qd0, built.q_target, built.qd_target,
         ).outputs(plan)  # fmt: skip
 
-        def moments(values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-            mean = np.einsum("s,s...->...", weights, values)
-            return mean, np.sqrt(np.einsum("s,s...->...", weights, (values - mean) ** 2))
+        def moments(values: np.ndarray, w: np.ndarray = weights) -> tuple[np.ndarray, ...]:
+            mean = np.einsum("s,s...->...", w, values)
+            return mean, np.sqrt(np.einsum("s,s...->...", w, (values - mean) ** 2))
 
         torque_mean, torque_std = problem.mean_std(problem.coefficients(outputs.torque))
         exact_mean, exact_std = moments(exact.torque)

@@ -53,7 +53,8 @@ def test_every_file_key_is_documented(key: str) -> None:
     "choice",
     [*model.INTEGRATION_METHODS, *model.DISTRIBUTIONS, *model.COLLOCATION_RULES,
      model.DEFAULT_COLLOCATION_RULE, *model.SYSTEM_KINDS, *model.OBSTACLE_SHAPES,
-     *model.CONSTRAINT_MODES, *model.TERMINAL_MODES, *model.FORMULATIONS, *model.CONTROLLER_KINDS, *model.WARM_STARTS,
+     *model.CONSTRAINT_MODES, *model.TERMINAL_MODES, *model.FORMULATIONS, *model.CONTROLLER_KINDS,
+     *model.WARM_STARTS,
      *(p for names in model.DISTRIBUTIONS.values() for p in names)],
 )
 def test_every_choice_is_documented(choice: str) -> None:

@@ -7,8 +7,10 @@ checked on a time grid `FINE_FACTOR` times finer than the task grid, so a violat
 between task-grid points is reported, not hidden. The plan runs as the robot would run it
 (`motionuq.checks.replay`: open loop, ideal tracking of a planned path, or PD tracking
 saturated at the limits). Constraints checked: every link's signed distance to every
-obstacle and every moving joint's distance to the wall must be >= 0, and the torque each
-system needs must respect the limits. Reported: the share of systems that break
+obstacle and every moving joint's distance to the wall must be >= 0, the torque each
+system needs must respect the limits, and its joint angles and rates must stay within the
+joint limits (a URDF's position and velocity limits; none for a planar arm) at every time
+of the check grid. Reported: the share of systems that break
 any constraint (and by more than `TOLERANCE`), the worst violation and where, and the
 spread of the terminal tip error.
 
@@ -37,12 +39,14 @@ from motionuq.checks.binomial import clopper_pearson
 from motionuq.checks.montecarlo import sample_parameters
 from motionuq.checks.replay import true_trajectories
 from motionuq.dual import Dual
+from motionuq.models.base import JointLimits
 from motionuq.nlp.assemble import Built
 from motionuq.parallel import Runner
 
 FINE_FACTOR = 10
 TOLERANCE = 1e-4  # [m] a violation beyond this counts as "broken by more than 0.1 mm"
 TORQUE_TOLERANCE = 1e-5  # of the largest finite torque limit: the torque counterpart
+JOINT_TOLERANCE = 1e-4  # [rad or rad/s] the joint-limit counterpart of TOLERANCE
 SUPPORT_GRID_TOTAL = 400  # about this many support-grid systems in all
 CHUNK = 250  # systems integrated together; fixed, so results do not depend on workers
 
@@ -65,12 +69,12 @@ class CertifyResult:
         Share of all systems, and of the random ones (0 if none), breaking any constraint.
     share_violating_beyond_tolerance : float
         Share of all systems breaking one by more than `tolerance` (a torque limit: by more
-        than `torque_tolerance`).
+        than `torque_tolerance`; a joint limit: by more than JOINT_TOLERANCE).
     tolerance : float
         TOLERANCE [m].
     worst_violation : float
-        The largest violation over all systems and times [m, or N m for the torque]; 0
-        when nothing is constrained.
+        The largest violation over all systems and times [m, or N m for the torque, rad or
+        rad/s for a joint limit]; 0 when nothing is constrained.
     worst_parameters : dict[str, float]
         Parameter path -> physical value of the system with the worst violation ({} for a
         deterministic problem).
@@ -85,6 +89,12 @@ class CertifyResult:
         Share of all systems breaking an obstacle or wall constraint.
     share_torque_exceeding : float
         Share of all systems whose torque exceeds a limit (closed loop: that saturate).
+    joint_limit_violation : float
+        Largest excess over the joint limits [rad for a position, rad/s for a rate] (<= 0:
+        within) over all systems and check-grid times: max of lower - q, q - upper and
+        |qd| - v_max; -inf when the arm has no joint limits.
+    share_joint_limit_exceeding : float
+        Share of all systems whose joint angle or rate leaves its limits somewhere.
     terminal_error_mean, terminal_error_std : ndarray (n_dim,)
         Mean and std (ddof 1; zeros for fewer than two) of e = tip_ref - tip(t_f) [m] over
         the random systems.
@@ -130,6 +140,8 @@ class CertifyResult:
     geometric_violation: float
     share_geometric_violating: float
     share_torque_exceeding: float
+    joint_limit_violation: float
+    share_joint_limit_exceeding: float
     terminal_error_mean: NDArray
     terminal_error_std: NDArray
     terminal_error_max_norm: float
@@ -238,14 +250,30 @@ def torque_excess(torque: NDArray, low: NDArray, high: NDArray) -> NDArray:
     return np.max(np.maximum(torque - high, low - torque), axis=(1, 2))
 
 
-def _check_chunk(task: CertifyChunk) -> tuple[NDArray, NDArray, NDArray]:
+def joint_limit_excess(states: NDArray, limits: JointLimits | None) -> NDArray:
+    """Largest excess over the joint limits [rad or rad/s] of the states [q, qd] (m, n_t,
+    2n) per system (m,): the max over times and joints of lower - q, q - upper and |qd| -
+    v_max (<= 0: within; -inf without limits)."""
+    if limits is None:
+        return np.full(states.shape[0], -np.inf)
+    n = limits.n_joints
+    q, qd = states[..., :n], states[..., n:]
+    position = np.maximum(limits.lower - q, q - limits.upper)
+    # No NaN: the limits are finite or +-inf (never inf - inf), the states finite.
+    excess = np.maximum(position, np.abs(qd) - limits.velocity)
+    return np.max(excess, axis=(1, 2))
+
+
+def _check_chunk(task: CertifyChunk) -> tuple[NDArray, NDArray, NDArray, NDArray]:
     """Largest geometric violation [m] (m,) (-inf: no geometric constraint), terminal tip
-    (m, n_dim) [m] and largest torque excess over the limits [N m] (m,) of the torques the
-    systems ask for (module `replay`) of the m systems of one chunk."""
+    (m, n_dim) [m], largest torque excess over the limits [N m] (m,) of the torques the
+    systems ask for (module `replay`) and largest joint-limit excess [rad or rad/s] (m,)
+    of the m systems of one chunk."""
     theta = task.theta
     env = task.built.environment
     motion = true_trajectories(task.built, task.control_points, theta, task.fine)
     excess = np.broadcast_to(torque_excess(motion.torque, *task.built.torque_limits), len(theta))
+    joints = joint_limit_excess(motion.states, task.built.joint_limits)
     clearances = env.clearances(Dual(motion.points))
     violations = []
     if env.has_wall:
@@ -257,7 +285,7 @@ def _check_chunk(task: CertifyChunk) -> tuple[NDArray, NDArray, NDArray]:
         if violations
         else np.full(len(theta), -np.inf)
     )
-    return worst, motion.tip[:, -1, :], excess
+    return worst, motion.tip[:, -1, :], excess, joints
 
 
 def certify(
@@ -297,6 +325,7 @@ def certify(
     worst = np.concatenate([part[0] for part in parts])
     tip_final = np.concatenate([part[1] for part in parts])
     excess = np.concatenate([part[2] for part in parts])
+    joints = np.concatenate([part[3] for part in parts])
     low, high = built.torque_limits
     torque_violation = float(np.max(excess))
     # A torque over a limit breaks the plan: open loop, the plan's own torque (the same for
@@ -305,8 +334,15 @@ def certify(
     exceeding = excess > (torque_rounding(low, high) if not built.is_inverse else 0.0)
     geometric = float(np.max(worst)) if np.isfinite(np.max(worst)) else float("-inf")
     share_geometric = float(np.mean(worst > 0.0))
-    broken_tol = (worst > TOLERANCE) | (exceeding & (excess > torque_tolerance(low, high)))
+    # A joint angle or rate past its limit breaks the plan as a collision does.
+    leaving = joints > 0.0
+    broken_tol = (
+        (worst > TOLERANCE)
+        | (exceeding & (excess > torque_tolerance(low, high)))
+        | (joints > JOINT_TOLERANCE)
+    )
     worst = np.where(exceeding, np.maximum(worst, excess), worst)
+    worst = np.where(leaving, np.maximum(worst, joints), worst)
     tip_target = built.model.tip_at(built.q_target)
     error = tip_target - tip_final
     error_norm = np.sqrt(np.sum(error**2, axis=1))
@@ -336,6 +372,8 @@ def certify(
         geometric_violation=geometric,
         share_geometric_violating=share_geometric,
         share_torque_exceeding=float(np.mean(exceeding)),
+        joint_limit_violation=float(np.max(joints)),
+        share_joint_limit_exceeding=float(np.mean(leaving)),
         terminal_error_mean=error[:n_random].mean(axis=0) if n_random else error.mean(0),
         terminal_error_std=error[:n_random].std(axis=0, ddof=1)
         if n_random > 1

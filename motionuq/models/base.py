@@ -18,8 +18,9 @@ Sign convention of every distance: positive is clear, negative a collision.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Protocol
+from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
 
+import numpy as np
 from numpy.typing import NDArray
 
 from motionuq.dual import Dual
@@ -39,6 +40,67 @@ class JointFeedback:
 
     kp: NDArray
     kd: NDArray
+
+
+@dataclass(frozen=True)
+class JointLimits:
+    """The position and velocity limits of the planned joints, each (n,).
+
+    lower, upper [rad] (-inf / +inf where a joint has none); velocity [rad/s], the bound
+    on |qd| (+inf where none). Every plan keeps q within [lower, upper] and |qd| <=
+    velocity at every grid time after t = 0 (`motionuq.nlp.program`), and `certify`
+    checks them on the true dynamics.
+    """
+
+    lower: NDArray
+    upper: NDArray
+    velocity: NDArray
+
+    def __post_init__(self) -> None:
+        for name in ("lower", "upper", "velocity"):
+            value = np.array(getattr(self, name), dtype=float).reshape(-1)
+            value.setflags(write=False)
+            object.__setattr__(self, name, value)
+        if not self.lower.shape == self.upper.shape == self.velocity.shape:
+            raise ValueError("joint limits: lower, upper and velocity must have one shape")
+        if np.any(np.isnan(self.lower) | np.isnan(self.upper) | np.isnan(self.velocity)):
+            raise ValueError("joint limits: NaN (use +-inf for none)")
+        if np.any(self.lower > self.upper) or np.any(self.velocity < 0):
+            raise ValueError("joint limits: lower > upper or a negative velocity limit")
+
+    @property
+    def n_joints(self) -> int:
+        return int(self.lower.size)
+
+    @property
+    def is_finite_anywhere(self) -> bool:
+        """Whether any limit is finite (only finite limits are constraints)."""
+        return bool(
+            np.isfinite(self.lower).any()
+            or np.isfinite(self.upper).any()
+            or np.isfinite(self.velocity).any()
+        )
+
+
+def joint_limits_of(model: Any) -> JointLimits | None:
+    """The model's `ArmModel.joint_limits`, None for a model without the property (one
+    written against the interface before it had joint limits: no limits) or without a
+    finite limit."""
+    limits = getattr(model, "joint_limits", None)
+    if limits is None or not limits.is_finite_anywhere:
+        return None
+    return limits
+
+
+@runtime_checkable
+class HasJointOrigins(Protocol):
+    """A model that can place its joints (optional; the spatial model has it): the 3-D
+    workspace figure draws the robot as a stick figure through these points."""
+
+    def joint_origins(self, q: NDArray) -> NDArray:
+        """The origins of the n planned joints, base to tip, then the end-effector point,
+        (..., n + 1, n_dim) [m], of the nominal arm at joint angles q (..., n) [rad]."""
+        ...
 
 
 class Motion(Protocol):
@@ -181,6 +243,12 @@ class ArmModel(Protocol):
         """Whether the geometry (points, tip) at given joint angles differs between the
         arms of a batch (an uncertain link length); if not, a joint path has one geometry
         for every arm (the inverse formulation computes it once)."""
+        ...
+
+    @property
+    def joint_limits(self) -> JointLimits | None:
+        """The position and velocity limits of the joints (None: the arm has none, as a
+        planar arm; read through `joint_limits_of`)."""
         ...
 
     def tip_at(self, q: NDArray) -> NDArray:

@@ -14,7 +14,7 @@ from numpy.typing import NDArray
 from scipy.interpolate import BPoly
 
 from motionuq.models import ArmModel, Environment, build_environment, build_model
-from motionuq.models.base import JointFeedback
+from motionuq.models.base import JointFeedback, JointLimits, joint_limits_of
 from motionuq.nlp.closedloop import ClosedLoopFormulation
 from motionuq.nlp.forward import ForwardFormulation
 from motionuq.nlp.inverse import InverseFormulation, end_control_points
@@ -96,6 +96,12 @@ class Built:
     def torque_limits(self) -> tuple[NDArray, NDArray]:
         """Lower and upper torque limits (n_joints,) [N m]."""
         return torque_bounds(self.problem)
+
+    @property
+    def joint_limits(self) -> JointLimits | None:
+        """The joints' position [rad] and velocity [rad/s] limits (n_joints,) each, from the
+        model (a URDF's), None when the arm has none (a planar arm)."""
+        return joint_limits_of(self.model)
 
     @property
     def q_target(self) -> NDArray:
@@ -280,11 +286,12 @@ def planning_problem(
     margin: float = 0.0,
     max_terminal_std: float | None = None,
     torque_margin: float = 0.0,
+    joint_margin: float = 0.0,
 ) -> PlanningProblem:
     """The NLP (4) (deterministic) or (17) of the problem; `max_terminal_std` [m] adds
     the inequality ||terminal tip-error std|| <= max_terminal_std (the epsilon sweep);
-    margin [m] and torque_margin [N m] tighten the geometric and the statistical torque
-    rows (certify-and-tighten)."""
+    margin [m], torque_margin [N m] and joint_margin [rad, rad/s] tighten the geometric,
+    the statistical torque and the joint-limit rows (certify-and-tighten)."""
     problem = built.problem
     gpc = None if deterministic else built.gpc
     c = problem.constraints
@@ -294,6 +301,7 @@ def planning_problem(
         terminal=c.terminal,
         margin=margin,
         torque_margin=torque_margin,
+        joint_margin=joint_margin,
         worst_case_points=worst_case_points(built)
         if gpc is not None and c.mode == "worst-case"
         else None,
@@ -319,6 +327,7 @@ def planning_problem(
         qd_target=np.array(problem.task.qdf, dtype=float),
         tip_target=built.model.tip_at(qf),
         torque_limits=torque_bounds(problem) if built.is_inverse else None,
+        joint_limits=built.joint_limits,
     )
 
 

@@ -36,8 +36,8 @@ not by the plan; it is checked when the problem is loaded):
   deterministic problem, where the mean is the value);
 - terminal std (optional, `ConstraintSettings.max_terminal_std` = eps [m]): ONE inequality
   eps - sqrt(terminal_variance) >= 0, the norm of the terminal tip-error std
-  ||(sigma_x, sigma_y)|| at most eps (the epsilon-constraint Pareto sweep), the last row
-  of the inequalities and without the geometric margin; gradient
+  ||(sigma_x, sigma_y[, sigma_z])|| at most eps (the epsilon-constraint Pareto sweep),
+  the last row of the inequalities and without the geometric margin; gradient
   -d(terminal_variance) / (2 sqrt(terminal_variance)), 0 where the variance is 0.
 Torque limits are bounds on the control points (see `motionuq.nlp.splines`).
 
@@ -51,11 +51,22 @@ stat(tau - low) >= 0 and stat(high - tau) >= 0 with stat the constraint statisti
 over the worst-case set in worst-case mode), only for finite limits
 (`Evaluation.torque_rows` says where they are).
 
+Joint limits (the model's `joint_limits`: a URDF's position and velocity limits of the
+planned joints; none for a planar arm): at every grid time after t = 0, the statistic of
+q - lower, upper - q [rad], qd + v_max and v_max - qd [rad/s] (the same statistics as
+the torque rows: mean - k std in sigma and chance mode, the surrogate's minimum in
+worst-case mode; exact where the states are the same for every sample, as a planned
+joint path's), only for finite limits, after the torque rows, without the geometric
+margin but with their own (`ConstraintSettings.joint_margin`, certify-and-tighten);
+`Evaluation.joint_rows` says where they are. Inequality rows, in order: geometric (with
+the margin), torque limits, joint limits, the terminal std bound.
+
 Objective terms, each reported alone, weighted and summed:
 - effort (5): sum over the grid of sum_i tau_i^2 [N^2 m^2]; in the inverse formulation
   E[sum_t sum_i tau_i^2] = sum over the grid of sum_i (mean^2 + variance), the sum of the
   squares of every gPC coefficient of tau (the power term is not available there);
-- terminal_variance (20): sigma_x^2 + sigma_y^2 of the tip's terminal error [m^2];
+- terminal_variance (20): sigma_x^2 + sigma_y^2 (+ sigma_z^2 for a spatial robot: the
+  trace of the covariance) of the tip's terminal error [m^2];
 - terminal_mean_error (19): || tip_ref - mean tip(t_f) || [m], tip_ref the tip at q_f
   with nominal parameters;
 - power (18): sum over the grid of sum_i E|tau_i qd_i| [W], E by Gauss quadrature of the
@@ -71,6 +82,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from motionuq.dual import Dual
+from motionuq.models.base import JointLimits
 from motionuq.nlp.formulation import Formulation, SampleOutputs, SampleTangents
 from motionuq.uq.basis import OrthonormalBasis
 from motionuq.uq.lscm import LSCMFit
@@ -106,6 +118,7 @@ class ConstraintSettings:
     chance_points: NDArray | None = None  # (M, n_p) standard points, chance mode
     margin: float = 0.0  # [m] subtracted from every geometric constraint (surrogate error)
     torque_margin: float = 0.0  # [N m] subtracted from every torque-limit row (the same)
+    joint_margin: float = 0.0  # [rad, rad/s] subtracted from every joint-limit row (the same)
     max_terminal_std: float | None = None  # [m] eps of the row eps - ||terminal std|| >= 0
 
 
@@ -127,6 +140,10 @@ class Evaluation:
     equality_jacobian: NDArray | None = None
     outputs: SampleOutputs | SampleTangents | None = field(default=None, repr=False)
     torque_rows: slice | None = None  # the torque-limit rows of inequality [N m] (inverse)
+    joint_rows: slice | None = None  # the joint-limit rows of inequality [rad, rad/s]
+    # The geometric rows of inequality [m] (obstacles, wall or the chance row): the first
+    # ones, before the torque, joint-limit and terminal std rows (None: every row).
+    geometric_rows: slice | None = None
 
 
 class PlanningProblem:
@@ -135,8 +152,10 @@ class PlanningProblem:
     formulation: what the plan means and its propagation through the collocation samples
     (n_cp arms; one for the deterministic problem);
     gpc: their LSCM fit (None: deterministic, the single sample is the mean); weights:
-    term -> weight; q_target, qd_target (n,): terminal state; tip_target (2,): the tip at
-    q_target for nominal parameters.
+    term -> weight; q_target, qd_target (n,): terminal state; tip_target (n_dim,): the tip
+    at q_target for nominal parameters; torque_limits (low, high) (n,) [N m] (statistical
+    rows of a joint-path plan); joint_limits: the joints' position and velocity limits
+    (rows of every plan; None: none).
     """
 
     def __init__(
@@ -150,6 +169,7 @@ class PlanningProblem:
         tip_target: NDArray,
         power_points: NDArray | None = None,
         torque_limits: tuple[NDArray, NDArray] | None = None,
+        joint_limits: JointLimits | None = None,
     ) -> None:
         unknown = set(weights) - set(OBJECTIVE_TERMS)
         if unknown:
@@ -163,6 +183,9 @@ class PlanningProblem:
         if torque_limits is None:
             torque_limits = (np.full(n, -np.inf), np.full(n, np.inf))
         self.torque_limits = tuple(np.asarray(v, dtype=float) for v in torque_limits)
+        if joint_limits is not None and joint_limits.n_joints != n:
+            raise ValueError(f"joint limits for {joint_limits.n_joints} joints, the plan has {n}")
+        self.joint_limits = joint_limits
         self.gpc = gpc
         self.weights = {k: float(v) for k, v in weights.items() if v}
         self.settings = constraints
@@ -302,8 +325,10 @@ class PlanningProblem:
     # ------------------------------------------------------------------ objective terms
     def _terminal_terms(self, tip: Dual) -> dict[str, tuple[float, NDArray | None]]:
         """terminal_variance (20) [m^2] and terminal_mean_error (19) [m] of the per-sample
-        tip at t_f (n_cp, 2), each with its gradient (n_x,) when tip has tangents."""
-        coefficients = self.coefficients(tip.value)  # (n_b, 2)
+        tip at t_f (n_cp, n_dim), each with its gradient (n_x,) when tip has tangents. The
+        variance is the trace of the terminal error's covariance: the sum over every basis
+        term j >= 1 and every workspace dimension of c_j^2."""
+        coefficients = self.coefficients(tip.value)  # (n_b, n_dim)
         variance = np.sum(coefficients[1:] ** 2, axis=(0, -1))
         terminal_error = self.tip_target - coefficients[0]
         mean_error = np.sqrt(np.sum(terminal_error**2, axis=-1))
@@ -312,7 +337,7 @@ class PlanningProblem:
                 "terminal_variance": (float(variance), None),
                 "terminal_mean_error": (float(mean_error), None),
             }
-        tangents = self.coefficients(tip.tangent)  # (n_b, 2, n_dir)
+        tangents = self.coefficients(tip.tangent)  # (n_b, n_dim, n_dir)
         d_variance = 2.0 * np.tensordot(coefficients[1:], tangents[1:], axes=([0, 1], [0, 1]))
         if mean_error > 0.0:
             d_mean_error = -(terminal_error @ tangents[0]) / mean_error
@@ -403,6 +428,55 @@ class PlanningProblem:
             return Dual(np.zeros(0), None if torque.tangent is None else np.zeros((0, self.n_x)))
         value = np.concatenate(values)
         if torque.tangent is None:
+            return Dual(value)
+        return Dual(value, np.concatenate(jacobians, axis=0))
+
+    def _joint_bounds(self) -> list[tuple[int, float, NDArray]]:
+        """The joint-limit blocks in row order: (state offset 0 for q or n for qd, sign,
+        bound (n,)), each row sign * (x - bound) >= 0 where the bound is finite."""
+        limits = self.joint_limits
+        if limits is None:
+            return []
+        n = self.n_joints
+        return [(0, 1.0, limits.lower), (0, -1.0, limits.upper),
+                (n, 1.0, -limits.velocity), (n, -1.0, limits.velocity)]  # fmt: skip
+
+    def joint_row_scale(self) -> NDArray:
+        """A typical size of every joint-limit row, in the order of `_joint_rows`: 1 rad for
+        the position rows, the joint's velocity limit [rad/s] for the velocity rows; for
+        scaling."""
+        n_t = len(self.formulation.grid) - 1  # the times after t = 0
+        blocks = []
+        for offset, _, bound in self._joint_bounds():
+            finite = np.isfinite(bound)
+            size = np.abs(bound[finite]) if offset else np.ones(int(finite.sum()))
+            blocks.append(np.tile(np.where(size > 0, size, 1.0), n_t))
+        return np.concatenate(blocks) if blocks else np.zeros(0)
+
+    def _joint_rows(self, states: Dual) -> Dual:
+        """Statistical joint limits at every grid time after t = 0, (m,) [rad, rad/s] with
+        the Jacobian (m, n_x) when the per-sample states (n_cp, n_t, 2n) have tangents: the
+        statistic (`statistic_with_tangent`) of q - lower, upper - q, qd + v_max, v_max -
+        qd, each block time-major (row t * n_finite + j), only finite limits. Chance mode
+        takes the sigma rows (as `statistic_with_tangent` does)."""
+        values, jacobians = [], []
+        for offset, sign, bound in self._joint_bounds():
+            finite = np.isfinite(bound)
+            if not finite.any():
+                continue
+            columns = offset + np.flatnonzero(finite)
+            value = sign * (states.value[:, 1:, columns] - bound[finite])
+            if states.tangent is None:
+                tangent = np.zeros((*value.shape, 1))  # a placeholder direction
+            else:
+                tangent = sign * states.tangent[:, 1:, columns, :]
+            statistic = self.statistic_with_tangent(Dual(value, tangent))
+            values.append(statistic.value.reshape(-1))
+            jacobians.append(statistic.tangent.reshape(values[-1].size, -1))
+        if not values:
+            return Dual(np.zeros(0), None if states.tangent is None else np.zeros((0, self.n_x)))
+        value = np.concatenate(values)
+        if states.tangent is None:
             return Dual(value)
         return Dual(value, np.concatenate(jacobians, axis=0))
 
@@ -506,6 +580,7 @@ class PlanningProblem:
             equalities = []
         inequality = np.concatenate([r.value for r in rows]) if rows else np.zeros(0)
         inequality = inequality - self.settings.margin
+        geometric_rows = slice(0, inequality.size)
         torque_rows = None
         if self.path_plan:
             # After the margin: torque limits are not geometric constraints.
@@ -513,6 +588,15 @@ class PlanningProblem:
             row = Dual(row.value - self.settings.torque_margin, row.tangent)
             if row.value.size:
                 torque_rows = slice(inequality.size, inequality.size + row.value.size)
+                rows.append(row)
+                inequality = np.concatenate([inequality, row.value])
+        joint_rows = None
+        if self.joint_limits is not None:
+            # After the margin, with their own: joint limits are not geometric constraints.
+            row = self._joint_rows(states)
+            row = Dual(row.value - self.settings.joint_margin, row.tangent)
+            if row.value.size:
+                joint_rows = slice(inequality.size, inequality.size + row.value.size)
                 rows.append(row)
                 inequality = np.concatenate([inequality, row.value])
         if self.settings.max_terminal_std is not None:
@@ -528,6 +612,8 @@ class PlanningProblem:
             equality=equality,
             outputs=outputs,
             torque_rows=torque_rows,
+            joint_rows=joint_rows,
+            geometric_rows=geometric_rows,
         )
         if with_gradient:
             evaluation.total_gradient = sum(w * grads[k] for k, w in self.weights.items())

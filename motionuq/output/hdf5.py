@@ -12,9 +12,12 @@ Layout of a plan file (``kind = "plan"``)::
     /solution         control_points (n_ctrl, n), knots (n_ctrl + degree + 1,); attr degree
     /time (n_t,)   /torque (n_t, n)   /torque_stats/mean, /torque_stats/std (n_t, n)
     (only when the torques are uncertain: the inverse formulation)
-    /stats            q_mean, q_std, qd_mean, qd_std (n_t, n); tip_mean, tip_std (n_t, 2);
-                      terminal_error_mean, terminal_error_std (2,); wall_mean, wall_std
-                      (n_t, n); obstacle_mean, obstacle_std (n_t, n, n_obs)
+    /stats            q_mean, q_std, qd_mean, qd_std (n_t, n); tip_mean, tip_std
+                      (n_t, n_dim); terminal_error_mean, terminal_error_std (n_dim,);
+                      wall_mean, wall_std (n_t, n_wall); obstacle_mean, obstacle_std
+                      (n_t, n_bodies, n_obs) (n_dim = 2 planar, 3 spatial; a planar arm's
+                      walls and bodies are its n links, a spatial robot's its n_pts
+                      collision spheres, times the half-spaces for the walls)
     /gpc              multi_indices (n_b, n_p), nodes (n_cp, n_p), weights (n_cp,),
                       coefficients (n_b, n_t, n_states), loo_error (n_t, n_states);
                       attrs paths, distributions, condition_number
@@ -26,7 +29,7 @@ A Pareto sweep file (``kind = "pareto"``) has the root attrs (with ``weights`` a
 ``method`` is a weighted sweep) and one group a solved point, ``/points/000``,
 ``/points/001``, ..., with attrs weight, epsilon (the bound [m] on the terminal std norm
 of an epsilon point, NaN otherwise; NaN when absent), effort, terminal_variance,
-terminal_error_std (2,), status, message and that point's plan in the plan layout above
+terminal_error_std (n_dim,), status, message and that point's plan in the plan layout above
 (without the file-level attrs).
 
 Values of attribute dicts (``attrs``, ``objective``, ``constraints``, ``timing`` and the

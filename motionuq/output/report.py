@@ -185,7 +185,14 @@ def plan_summary(record: PlanRecord) -> str:
     for key in ("deterministic_seconds", "uncertain_seconds", "propagations", "starts_tried"):
         if key in timing:
             rows.append((key.replace("_", " "), _cell(timing[key])))
+    joint = record.constraints.get("joint_violation")
+    if joint is not None and math.isfinite(float(joint)):  # the arm has joint limits
+        rows.append(("joint limit violation", f"{_cell(joint)} rad or rad/s"))
     attrs = record.attrs
+    replay = attrs.get("replay_state_error")
+    if replay is not None and float(replay) > 0:  # 0: nothing integrated
+        # The replay of the planned systems on the true dynamics (planning.record).
+        rows.append(("true-dynamics replay error", f"{_cell(replay)} rad or rad/s"))
     if not attrs.get("deterministic", True):
         rows.append(
             (
@@ -256,19 +263,19 @@ def loo_warnings(record: PlanRecord) -> list[str]:
 
 
 def tip_table(record: PlanRecord, n_rows: int = 6) -> str:
-    """Tip mean and std [m] at a few evenly spread grid times."""
+    """Tip mean and std [m] of every workspace coordinate (x, y, and z for a spatial
+    robot) at a few evenly spread grid times."""
     index = np.unique(np.linspace(0, len(record.time) - 1, n_rows).round().astype(int))
+    mean, std = np.asarray(record.tip_mean), np.asarray(record.tip_std)
+    axes = "xyz"[: mean.shape[1]]
     rows = [
-        (
-            record.time[i],
-            record.tip_mean[i, 0],
-            record.tip_std[i, 0],
-            record.tip_mean[i, 1],
-            record.tip_std[i, 1],
-        )
+        (record.time[i], *(v for d in range(len(axes)) for v in (mean[i, d], std[i, d])))
         for i in index
     ]
-    return table(rows, ["t [s]", "tip x mean [m]", "x std [m]", "tip y mean [m]", "y std [m]"])
+    headers = ["t [s]"]
+    for axis in axes:
+        headers += [f"tip {axis} mean [m]", f"{axis} std [m]"]
+    return table(rows, headers)
 
 
 def monte_carlo_table(comparison: Mapping[str, Any]) -> str:
@@ -291,7 +298,11 @@ def monte_carlo_table(comparison: Mapping[str, Any]) -> str:
 
 def certify_table(result: Mapping[str, Any]) -> str:
     """A `certify` section: `CertifyResult.as_section()` or as read from a file (an older
-    file may lack the coverage keys: see `coverage_rows`)."""
+    file may lack the coverage keys: see `coverage_rows`). With joint limits (a URDF
+    robot) the worst violation and the share beyond the tolerance also count the joints'
+    excess, in rad or rad/s, and their labels say so."""
+    joints = math.isfinite(float(result.get("joint_limit_violation", -math.inf)))
+    units = " m (joint limits: rad or rad/s)" if joints else " m"
     rows = [
         (
             "systems (random + support grid)",
@@ -299,10 +310,11 @@ def certify_table(result: Mapping[str, Any]) -> str:
         ),
         ("share breaking a constraint", result["share_violating"]),
         (
-            f"share breaking by > {result['tolerance']:g} m",
+            f"share breaking by > {result['tolerance']:g}{units}",
             result["share_violating_beyond_tolerance"],
         ),
-        ("worst violation [m]", result["worst_violation"]),
+        ("worst violation [m; rad or rad/s]" if joints else "worst violation [m]",
+         result["worst_violation"]),
         (
             "worst system",
             ", ".join(f"{k} = {v:.6g}" for k, v in _as_dict(result.get("worst_parameters")).items())
@@ -312,6 +324,14 @@ def certify_table(result: Mapping[str, Any]) -> str:
         *(
             [("share exceeding a torque limit", result["share_torque_exceeding"])]
             if "share_torque_exceeding" in result
+            else []
+        ),
+        *(
+            [
+                ("joint limit excess [rad or rad/s]", result["joint_limit_violation"]),
+                ("share leaving a joint limit", result["share_joint_limit_exceeding"]),
+            ]
+            if joints
             else []
         ),
         ("terminal tip error mean [m]", np.asarray(result["terminal_error_mean"])),

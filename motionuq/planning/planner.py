@@ -25,13 +25,16 @@ certify-and-tighten: after each solve the plan is checked on the true dynamics (
 grid plus TIGHTEN_CHECK_SAMPLES random systems, fine time grid); while some system breaks a
 constraint by more than half the certification tolerance, a margin of that size is added
 to every geometric constraint and the solve is repeated from the current plan
-(MAX_TIGHTENING rounds). A plan that passes is checked once more on the systems that
-`motionuq certify` draws by default (its seed, CERTIFY_SAMPLES random systems plus the
-support grid), so a `converged` worst-case plan is one that the default `certify` finds
-breaking nothing by more than its tolerance. Whenever the returned plan is known to break
-a constraint by more than that tolerance (a tightened re-solve failed, the rounds ran out,
-or the final check found a violation) its status is `not-certified`, with the worst
-violation in the message; the margin reported is the one the returned plan was solved with.
+(MAX_TIGHTENING rounds). A torque over a limit (joint-path plans) and a joint angle or rate
+past its limit (a URDF's) count alike, each with its own tolerance (`torque_tolerance`,
+JOINT_TOLERANCE = 1e-4 rad or rad/s) and its own margin on its rows. A plan that passes
+is checked once more on the systems that `motionuq certify` draws by default (its seed,
+CERTIFY_SAMPLES random systems plus the support grid), so a `converged` worst-case plan is
+one that the default `certify` finds breaking nothing by more than its tolerance.
+Whenever the returned plan is known to break a constraint by more than that tolerance (a
+tightened re-solve failed, the rounds ran out, or the final check found a violation) its
+status is `not-certified`, with the worst violation in the message; the margin reported is
+the one the returned plan was solved with.
 
 Chance (`constraints.mode: chance`): the same rounds, with the verdict on the share of
 random systems that break a constraint (CERTIFY_SAMPLES a round, `chance_samples(p)` in
@@ -53,7 +56,13 @@ from numpy.typing import NDArray
 from scipy.interpolate import BPoly
 
 from motionuq.checks.binomial import clopper_pearson
-from motionuq.checks.certify import TOLERANCE, CertifyResult, certify, torque_tolerance
+from motionuq.checks.certify import (
+    JOINT_TOLERANCE,
+    TOLERANCE,
+    CertifyResult,
+    certify,
+    torque_tolerance,
+)
 from motionuq.nlp.assemble import (
     Built,
     default_initial_guess,
@@ -121,7 +130,8 @@ class TighteningRound:
     so nothing was certified), the status of that plan's solve and, in chance mode, the
     share of random systems breaking a constraint with the upper end of its 95 %
     Clopper-Pearson interval (NaN in worst-case mode); torque_margin [N m]: the margin on
-    the statistical torque limits of a joint-path plan."""
+    the statistical torque limits of a joint-path plan; joint_margin [rad, rad/s]: the
+    margin on the joint-limit rows."""
 
     round: int
     margin: float
@@ -130,6 +140,7 @@ class TighteningRound:
     share_violating: float = float("nan")
     share_upper: float = float("nan")
     torque_margin: float = 0.0
+    joint_margin: float = 0.0
 
     def as_section(self) -> dict:
         """The result file's `tightening/NN` attributes."""
@@ -139,8 +150,8 @@ class TighteningRound:
 @dataclass(frozen=True)
 class _Verdict:
     """What certify says of a plan: certified (stop), broken (known to break what the mode
-    promises), the margin increments for the next round, geometric [m] and on the torque
-    limits [N m], and the reason in words."""
+    promises), the margin increments for the next round, geometric [m], on the torque
+    limits [N m] and on the joint limits [rad, rad/s], and the reason in words."""
 
     certified: bool
     broken: bool
@@ -149,6 +160,7 @@ class _Verdict:
     share: float = float("nan")
     upper: float = float("nan")
     torque_increment: float = 0.0
+    joint_increment: float = 0.0
 
 
 def _verdict(built: Built, check: CertifyResult) -> _Verdict:
@@ -158,10 +170,13 @@ def _verdict(built: Built, check: CertifyResult) -> _Verdict:
     otherwise (p is not shown to hold); the next margin adds half the worst violation.
     Torque limits count for joint-path plans (the torque a system needs, or asks of its
     drives, over a limit), with `torque_tolerance` and a torque margin of their own; an
-    open-loop plan's torques are the plan's, clipped to the limits."""
+    open-loop plan's torques are the plan's, clipped to the limits. Joint limits count
+    like geometric constraints (every plan), with JOINT_TOLERANCE and a joint margin of
+    their own: a geometric margin [m] cannot move a joint angle [rad] off its limit."""
     geometric = max(check.geometric_violation, 0.0)
     torque = max(check.torque_violation, 0.0) if built.is_inverse else 0.0
     torque_tol = torque_tolerance(*built.torque_limits)
+    joint = max(check.joint_limit_violation, 0.0)
     if built.constraints.mode != "chance":
         reasons = []
         if geometric > TOLERANCE / 2:
@@ -170,11 +185,15 @@ def _verdict(built: Built, check: CertifyResult) -> _Verdict:
         if torque > torque_tol / 2:
             reasons.append(f"a system needs {torque:.4g} N m beyond a torque limit on the "
                            f"true dynamics (tolerance {torque_tol:.3g} N m)")
+        if joint > JOINT_TOLERANCE / 2:
+            reasons.append(f"a system leaves a joint limit on the true dynamics by "
+                           f"{joint:.4g} rad or rad/s (tolerance {JOINT_TOLERANCE:g})")
         return _Verdict(
             certified=not reasons,
-            broken=geometric > TOLERANCE or torque > torque_tol,
+            broken=geometric > TOLERANCE or torque > torque_tol or joint > JOINT_TOLERANCE,
             increment=geometric + TOLERANCE / 2 if geometric > TOLERANCE / 2 else 0.0,
             torque_increment=torque + torque_tol / 2 if torque > torque_tol / 2 else 0.0,
+            joint_increment=joint + JOINT_TOLERANCE / 2 if joint > JOINT_TOLERANCE / 2 else 0.0,
             reason="; ".join(reasons),
         )
     allowed = 1.0 - built.constraints.probability
@@ -184,11 +203,14 @@ def _verdict(built: Built, check: CertifyResult) -> _Verdict:
     return _Verdict(
         certified=upper <= allowed,
         broken=upper > allowed,
-        increment=max(geometric / 2, TOLERANCE) if geometric > 0 or not torque else 0.0,
+        increment=max(geometric / 2, TOLERANCE) if geometric > 0 or not (torque or joint)
+        else 0.0,
         torque_increment=max(torque / 2, torque_tol) if torque > 0 else 0.0,
+        joint_increment=max(joint / 2, JOINT_TOLERANCE) if joint > 0 else 0.0,
         reason=f"{k} of {n} random systems break a constraint on the true dynamics (95 % "
         f"Clopper-Pearson upper bound {upper:.4g} > 1 - p = {allowed:g}; worst by "
         f"{check.worst_violation:.4g} m" + (f", torque by {torque:.4g} N m" if torque else "")
+        + (f", a joint limit by {joint:.4g} rad or rad/s" if joint else "")
         + ")",
         share=k / n,
         upper=upper,
@@ -202,7 +224,8 @@ class PlanOutcome:
     margin [m]: the margin on every geometric constraint that `result` was solved with
     (torque_margin [N m]: on the statistical torque limits of a joint-path plan);
     certification: the final check of a worst-case or chance plan on the systems the
-    default `motionuq certify` draws (None in sigma mode or when it was not reached).
+    default `motionuq certify` draws (None in sigma mode or when it was not reached);
+    joint_margin [rad, rad/s]: on the joint-limit rows.
     """
 
     result: SolveResult
@@ -213,6 +236,7 @@ class PlanOutcome:
     margin: float = 0.0
     certification: CertifyResult | None = None
     torque_margin: float = 0.0
+    joint_margin: float = 0.0
 
 
 def start_candidates(built: Built) -> list[tuple[str, NDArray]]:
@@ -375,10 +399,10 @@ def plan(
     tightening: list[TighteningRound] = []
     margin = 0.0
     certification = None
-    torque_margin = 0.0
+    torque_margin = joint_margin = 0.0
     if built.constraints.mode in ("worst-case", "chance") and final.status == "converged":
-        final, tightening, margin, torque_margin, runs, certification = _tighten(
-            built, final, progress, runner
+        final, tightening, (margin, torque_margin, joint_margin), runs, certification = (
+            _tighten(built, final, progress, runner)
         )
         all_runs += runs
     timing["uncertain_seconds"] = time.perf_counter() - t0
@@ -386,7 +410,7 @@ def plan(
     _add_counters(timing, all_runs)
     return PlanOutcome(
         final, deterministic_result, starts, tightening, timing, margin, certification,
-        torque_margin,
+        torque_margin, joint_margin,
     )
 
 
@@ -425,16 +449,20 @@ def _variance_continuation(built: Built, x0: NDArray) -> tuple[NDArray, list[Sol
 def _tighten(
     built: Built, result: SolveResult, progress: ProgressCallback | None, runner: Runner | None
 ) -> tuple[
-    SolveResult, list[TighteningRound], float, float, list[SolveResult], CertifyResult | None
+    SolveResult,
+    list[TighteningRound],
+    tuple[float, float, float],
+    list[SolveResult],
+    CertifyResult | None,
 ]:
     """Certify-and-tighten rounds for worst-case and chance constraints (module docstring).
 
     Returns the plan, the rounds, the margins the plan was solved with (geometric [m], on
-    the torque limits [N m]), every extra SLSQP run and the final check (None when the
-    plan did not reach it). The plan's status is `not-certified` whenever certify finds it
-    breaking what its mode promises (`_verdict`).
+    the torque limits [N m], on the joint limits [rad, rad/s]), every extra SLSQP run and
+    the final check (None when the plan did not reach it). The plan's status is
+    `not-certified` whenever certify finds it breaking what its mode promises (`_verdict`).
     """
-    margin = torque_margin = 0.0
+    margin = torque_margin = joint_margin = 0.0
     rounds: list[TighteningRound] = []
     runs: list[SolveResult] = []
     # Chance mode needs enough systems for its interval (200 with none violating still
@@ -457,7 +485,7 @@ def _tighten(
         rounds.append(
             TighteningRound(
                 round_index, margin, check.worst_violation, result.status,
-                verdict.share, verdict.upper, torque_margin,
+                verdict.share, verdict.upper, torque_margin, joint_margin,
             )
         )
         if verdict.certified:
@@ -468,9 +496,15 @@ def _tighten(
             break
         tightened_margin = margin + verdict.increment
         tightened_torque = torque_margin + verdict.torque_increment
+        tightened_joint = joint_margin + verdict.joint_increment
         candidate = run_slsqp_as_configured(
             built,
-            planning_problem(built, margin=tightened_margin, torque_margin=tightened_torque),
+            planning_problem(
+                built,
+                margin=tightened_margin,
+                torque_margin=tightened_torque,
+                joint_margin=tightened_joint,
+            ),
             result.control_points,
             progress=progress,
             label=f"tighten-{round_index + 1}",
@@ -480,7 +514,7 @@ def _tighten(
             rounds.append(
                 TighteningRound(
                     round_index + 1, tightened_margin, float("nan"), candidate.status,
-                    torque_margin=tightened_torque,
+                    torque_margin=tightened_torque, joint_margin=tightened_joint,
                 )
             )
             if verdict.broken:
@@ -490,7 +524,8 @@ def _tighten(
                     f"{candidate.status}",
                 )
             break
-        result, margin, torque_margin = candidate, tightened_margin, tightened_torque
+        result, margin = candidate, tightened_margin
+        torque_margin, joint_margin = tightened_torque, tightened_joint
     certification = None
     if result.status == "converged":
         # The final check: the systems `motionuq certify` draws by default.
@@ -498,7 +533,7 @@ def _tighten(
         final = _verdict(built, certification)
         if final.broken:
             result = not_certified(final, "found by the final check on the default systems")
-    return result, rounds, margin, torque_margin, runs, certification
+    return result, rounds, (margin, torque_margin, joint_margin), runs, certification
 
 
 def _add_counters(timing: dict, results: list[SolveResult]) -> None:

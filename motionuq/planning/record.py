@@ -5,6 +5,20 @@ output per sample; each is fitted by LSCM (eq. 16) and summarised by its mean c_
 sqrt(sum_{j>=1} c_j^2). The terminal tip error is e = tip_ref - tip(t_f) (eqs. 19-20),
 tip_ref the tip at q_f with nominal parameters, so mean(e) = tip_ref - mean(tip(t_f)) and
 std(e) = std(tip(t_f)).
+
+The same collocation systems are replayed once on the true dynamics (the adaptive
+reference integrator of `motionuq.checks.replay`, rtol 1e-10; a closed loop without the
+drives' saturation, which the plan's own model does not have either: how often the
+drives saturate is certify's and Monte Carlo's to report) and the largest difference of
+their states from the planner's fixed-step propagation is recorded (attr
+`replay_state_error` [rad or rad/s]; 0 when nothing is integrated: the inverse
+formulation's states are its path). A converged plan whose replay differs by more than
+REPLAY_TOLERANCE, or whose dynamics the reference integrator cannot follow, is not a plan
+of the robot: `judge_accuracy` makes it `inaccurate` (an open-loop torque plan of a robot
+that falls under gravity is the case in point: measured on
+tests/data/urdf-problems/panda.yaml, formulation forward, the two integrations of its
+best plan differ by 72 rad, of its default guess at 11 grid points by 2e-3 rad; the paper
+problem's plans by 2e-9 rad/s, a closed loop's by 4e-8).
 """
 
 from __future__ import annotations
@@ -16,7 +30,9 @@ from datetime import UTC, datetime
 import numpy as np
 import scipy
 
+from motionuq.checks.replay import TrackingLaw, true_trajectories
 from motionuq.errors import SimulationError
+from motionuq.models.reference import reference_closed_loop
 from motionuq.nlp.assemble import Built, planning_problem
 from motionuq.nlp.forward import SampleOutputs
 from motionuq.nlp.program import Evaluation, PlanningProblem
@@ -26,6 +42,8 @@ from motionuq.records import GpcRecord, PlanRecord
 from motionuq.spec import dump_problem
 from motionuq.uq.lscm import LSCMFit
 from motionuq.uq.sobol import sobol_indices
+
+REPLAY_TOLERANCE = 1e-4  # [rad, rad/s] of the replay's state difference (module docstring)
 
 
 def problem_hash(problem_yaml: str) -> str:
@@ -111,16 +129,18 @@ def plan_record(
     # initial pose is the problem's, checked at load, and may be uncertain).
     clearance = [np.min(problem.statistic(outputs.obstacles)[1:])] if obstacle_mean.size else []
     wall_clear = [np.min(problem.statistic(outputs.wall)[1:])] if wall_mean.size else []
-    # The terminal std bound (the epsilon sweep's), when set, is the last inequality row
-    # and no geometric constraint.
+    # The geometric rows come first; the torque and joint limits and the terminal std
+    # bound (the epsilon sweep's), when set, follow them and are no geometric constraint.
     std_bound = problem.settings.max_terminal_std
-    geometric = evaluation.inequality[:-1] if std_bound is not None else evaluation.inequality
-    if torque_rows is not None:
-        geometric = geometric[: torque_rows.start]
+    geometric = evaluation.inequality[evaluation.geometric_rows]
+    joint_rows = evaluation.joint_rows
+    joints = evaluation.inequality[joint_rows] if joint_rows is not None else np.zeros(0)
     constraints = {
         "max_violation": max(max_violation(evaluation), torque_violation),
         "geometric_violation": float(-np.min(geometric)) if geometric.size else float("-inf"),
         "torque_violation": torque_violation,
+        # The joint-limit rows' statistic, worst over the grid [rad or rad/s] (-inf: none).
+        "joint_violation": float(-np.min(joints)) if joints.size else float("-inf"),
         "terminal_residual": terminal_residual,
         "min_obstacle_statistic": float(clearance[0]) if clearance else float("inf"),
         "min_wall_statistic": float(wall_clear[0]) if wall_clear else float("inf"),
@@ -147,6 +167,7 @@ def plan_record(
             if gpc is not None
             else 0.0,
             "loo_reliable": bool(gpc.fit.loo_reliable) if gpc is not None else True,
+            "replay_state_error": replay_state_error(built, problem, control_points, outputs),
         }
     )
     if problem.path_plan:
@@ -193,6 +214,34 @@ def plan_record(
 _CONSTANT_RELATIVE_VARIANCE = 1e-24  # below it (relative to the mean square) a quantity is constant
 
 
+def replay_state_error(
+    built: Built, problem: PlanningProblem, control_points: np.ndarray, outputs: SampleOutputs
+) -> float:
+    """The largest difference [rad or rad/s] over the problem's samples (the collocation
+    systems, or the nominal arm), grid times and states between the propagation's states
+    (outputs.states, (n_s, n_t, 2n)) and the true dynamics of the same systems under the
+    plan (`true_trajectories`); 0 when the formulation integrates nothing, inf when the
+    reference integrator cannot follow the dynamics."""
+    if problem.formulation.integrator is None:
+        return 0.0
+    theta = problem.gpc.theta if problem.gpc is not None else np.empty((1, 0))
+    try:
+        if built.is_closed_loop:
+            # The PD law unsaturated: the plan's propagation does not saturate either.
+            feedback, n = built.feedback, built.model.n_joints
+            law = TrackingLaw(built.spline.spline(control_points), built.model.nominal(),
+                              feedback.kp, feedback.kd, np.full(n, -np.inf), np.full(n, np.inf))
+            systems = built.model.systems(theta) if theta.shape[1] else built.model.nominal()
+            states = np.moveaxis(reference_closed_loop(
+                systems, law, law.breakpoints, systems.x0, built.grid), 1, 0)  # fmt: skip
+        else:
+            states = true_trajectories(built, control_points, theta, built.grid).states
+    except SimulationError:
+        return float("inf")
+    difference = np.abs(np.asarray(states) - np.asarray(outputs.states).real)
+    return float(np.max(difference)) if np.all(np.isfinite(difference)) else float("inf")
+
+
 def pooled_loo_error(fit: LSCMFit, values: np.ndarray) -> np.ndarray:
     """Leave-one-out error of each state's fit pooled over the task grid, shape (n_t, k).
 
@@ -236,10 +285,12 @@ def max_output_loo_error(fit: LSCMFit, outputs: SampleOutputs) -> float:
 
 def sobol_section(problem: PlanningProblem, outputs: SampleOutputs) -> dict:
     """First-order and total Sobol indices (from the gPC coefficients) of the terminal tip
-    error (x, y) and of the smallest obstacle clearance over the task (per sample)."""
+    error (x, y, and z for a spatial robot) and of the smallest obstacle clearance over the
+    task (per sample)."""
     gpc = problem.gpc
-    names = ["terminal_error_x", "terminal_error_y"]
-    per_sample = [outputs.tip[:, -1, 0], outputs.tip[:, -1, 1]]
+    n_dim = outputs.tip.shape[-1]
+    names = [f"terminal_error_{axis}" for axis in "xyz"[:n_dim]]
+    per_sample = [outputs.tip[:, -1, d] for d in range(n_dim)]
     if outputs.obstacles.size:
         names.append("min_obstacle_clearance")
         per_sample.append(np.min(outputs.obstacles.reshape(outputs.obstacles.shape[0], -1), 1))
@@ -338,6 +389,8 @@ def outcome_record(built: Built, outcome: PlanOutcome) -> PlanRecord:
         record.constraints["margin"] = outcome.margin
         if outcome.torque_margin:
             record.constraints["torque_margin"] = outcome.torque_margin  # [N m]
+        if outcome.joint_margin:
+            record.constraints["joint_margin"] = outcome.joint_margin  # [rad, rad/s]
     if outcome.certification is not None:
         record.sections["certify"] = outcome.certification.as_section()
     return judge_accuracy(record, built.max_loo_error)
@@ -346,7 +399,21 @@ def outcome_record(built: Built, outcome: PlanOutcome) -> PlanRecord:
 def judge_accuracy(record: PlanRecord, max_loo_error: float) -> PlanRecord:
     """The record, its status `inaccurate` (in place) when it is `converged` but its
     surrogate's largest pooled leave-one-out error over the objective and constraint
-    quantities exceeds max_loo_error (and the estimate is reliable, n_cp >= n_b + 2)."""
+    quantities exceeds max_loo_error (and the estimate is reliable, n_cp >= n_b + 2), or
+    its systems replayed on the true dynamics leave the planner's propagation by more than
+    REPLAY_TOLERANCE (attr `replay_state_error`, module docstring)."""
+    replay = float(record.attrs.get("replay_state_error", 0.0))
+    if record.status == "converged" and not replay <= REPLAY_TOLERANCE:
+        record.status = "inaccurate"
+        record.message = (
+            f"{record.message}; inaccurate: replayed on the true dynamics (the reference "
+            f"integrator), the planned systems' states differ from the planner's fixed-step "
+            f"propagation by up to {replay:.3g} rad or rad/s (> {REPLAY_TOLERANCE:g}): the "
+            "plan's statistics and constraints do not describe the robot; lower "
+            "numerics.max_step (an open-loop plan of an unstable robot may need "
+            "formulation: inverse)"
+        )
+        return record
     loo = float(record.attrs.get("max_loo_error_outputs", 0.0))
     reliable = record.attrs.get("loo_reliable", True)
     if record.status == "converged" and reliable and loo > max_loo_error:

@@ -2,7 +2,8 @@
 
 SLSQP sees x = P / tau_max_j (control points of order one, per joint), the objective divided by
 its magnitude at the start, distances divided by a tenth of the arm's reach, terminal
-residuals in rad and rad/s as they are. The scaling never reaches what is reported:
+residuals in rad and rad/s as they are, joint-limit rows in rad and in units of the
+joint's velocity limit. The scaling never reaches what is reported:
 every reported number is recomputed from the plan in physical units.
 
 A failed solve is a value, not an exception: `SolveResult.status` is one of `converged`,
@@ -97,11 +98,15 @@ class _Scaled:
 
     def row_scale(self, evaluation: Evaluation) -> NDArray | float:
         """The scale of every inequality row: the length scale, the torque-limit rows of
-        the inverse formulation their joint's limit magnitude."""
-        if evaluation.torque_rows is None:
+        a joint-path plan their joint's limit magnitude [N m], the joint-limit rows 1 rad
+        (positions) and the joint's velocity limit [rad/s] (velocities)."""
+        if evaluation.torque_rows is None and evaluation.joint_rows is None:
             return self.length_scale
         scale = np.full(evaluation.inequality.size, self.length_scale)
-        scale[evaluation.torque_rows] = self.problem.torque_row_scale()
+        if evaluation.torque_rows is not None:
+            scale[evaluation.torque_rows] = self.problem.torque_row_scale()
+        if evaluation.joint_rows is not None:
+            scale[evaluation.joint_rows] = self.problem.joint_row_scale()
         return scale
 
     def evaluation(self, x: NDArray, gradient: bool) -> Evaluation:

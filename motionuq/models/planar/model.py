@@ -308,6 +308,11 @@ class PlanarModel:
         """An uncertain link length moves the joints and the tip at given angles."""
         return any(parse_path(path).key == "length" for path in self.family.uncertain_paths)
 
+    @property
+    def joint_limits(self) -> None:
+        """A planar problem has no joint limits (its angles and rates are free)."""
+        return None
+
     def systems(self, theta: NDArray) -> PlanarSystems:
         params, x0 = self.family.batch(theta)
         return PlanarSystems(PlanarArm(params), x0)

@@ -9,13 +9,14 @@ end-effector point (a frame plus an offset).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import cached_property
 from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from motionuq.models.base import JointLimits
 from motionuq.models.urdf.dynamics import UrdfSystems
 from motionuq.models.urdf.robot import Robot, RobotFamily, RobotSpec, build_robot
 from motionuq.uq.distributions import make_distribution
@@ -79,6 +80,12 @@ class UrdfModel:
         return between + beyond
 
     @property
+    def geometry_is_uncertain(self) -> bool:
+        """No uncertain path moves the geometry at given joint angles (masses, the payload,
+        damping and the start state only; link lengths are the URDF's)."""
+        return False
+
+    @property
     def radii(self) -> NDArray:
         """Collision-sphere radii (n_pts,) [m], in the order of the geometry points."""
         return self.robot.radii
@@ -106,6 +113,36 @@ class UrdfModel:
     def effort_limits(self) -> NDArray:
         """The URDF's effort (torque) limits of the planned joints (n,) [N m]."""
         return self._limits["effort"]
+
+    @cached_property
+    def joint_limits(self) -> JointLimits:
+        """The URDF's position and velocity limits of the planned joints (n,) [rad, rad/s]:
+        a limit that is not finite, or a velocity limit <= 0 (URDF: not given), is none
+        (+-inf)."""
+        lower = np.asarray(self.lower_position_limits, dtype=float)
+        upper = np.asarray(self.upper_position_limits, dtype=float)
+        velocity = np.asarray(self.velocity_limits, dtype=float)
+        huge = 1e300  # Pinocchio's "no limit" may be the largest double
+        return JointLimits(
+            lower=np.where(np.isfinite(lower) & (lower > -huge), lower, -np.inf),
+            upper=np.where(np.isfinite(upper) & (upper < huge), upper, np.inf),
+            velocity=np.where(np.isfinite(velocity) & (velocity > 0) & (velocity < huge),
+                              velocity, np.inf),
+        )
+
+    def joint_origins(self, q: NDArray) -> NDArray:
+        """The origins of the planned joints, base to tip, then the end-effector point,
+        (..., n + 1, 3) [m], of the robot at joint angles q (..., n) [rad] (the chain's
+        forward kinematics; the kinematics is the same for every sample)."""
+        chain = self.robot.chain
+        n = self.n_joints
+        origins = replace(
+            chain,
+            carrier=np.concatenate([np.arange(1, n + 1), chain.carrier[-1:]]),
+            local=np.concatenate([np.zeros((n, 3)), chain.local[-1:]]),
+        )
+        located, _ = origins.locate(np.asarray(q, dtype=float))
+        return located
 
     def tip_at(self, q: NDArray) -> NDArray:
         """The nominal robot's end-effector point (..., 3) [m] at joint angles q (..., n)."""

@@ -5,7 +5,8 @@
     plot_convergence(orders, errors_dict, out_path, title)
     plot_tip_bands(records_by_label, out_path, title)   several plans' tip bands side by side
 
-One module a figure kind (`plan` calls `joints`, `tip`, `workspace`, `torques`, `sobol`);
+One module a figure kind (`plan` calls `joints`, `tip`, `workspace` or, for a spatial
+robot, `workspace3d`, `torques`, `sobol`);
 `style` holds what they share. Every file is a PNG at `style.DPI`, written atomically;
 no figure touches matplotlib's global state (pyplot, backend, rcParams).
 """

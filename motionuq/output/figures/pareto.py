@@ -53,10 +53,10 @@ def _label_groups(
 
 
 def _std_norm(terminal_stds: ArrayLike) -> NDArray:
-    """(n,) norms ||σ_e(t_f)|| [m] of (n,) norms or (n, 2) stds (σ_x, σ_y)."""
+    """(n,) norms ||σ_e(t_f)|| [m] of (n,) norms or (n, n_dim) stds (σ_x, σ_y[, σ_z])."""
     std = np.asarray(terminal_stds, dtype=float)
     if std.ndim == 2:
-        std = np.hypot(std[:, 0], std[:, 1]) if std.shape[1] == 2 else std.reshape(-1)
+        std = np.linalg.norm(std, axis=1)
     return std.reshape(-1)
 
 
@@ -75,15 +75,16 @@ def plot_pareto(
 ) -> list[Path]:
     """The effort / terminal-variance trade-off of a sweep; returns [out_path].
 
-    efforts (n,) [(N m)²]; terminal_stds (n,) the norm ||σ_e(t_f)|| [m], or (n, 2) the std
-    (σ_x, σ_y) whose norm sqrt(σ_x² + σ_y²) is plotted; weights (n,) each point's label
-    value, shown as "{label_name}=value" (the effort weight w, or the bound ε [m] of an
-    epsilon sweep); nondominated_mask (n,) bool. Non-dominated points are joined in order
-    of effort; dominated ones are grey; points with a non-finite effort or std (not
-    solved) are left out. reference_points: (label, effort, std norm) triples drawn as
-    distinct markers, with a note under the axes that they are for reference only.
+    efforts (n,) [(N m)²]; terminal_stds (n,) the norm ||σ_e(t_f)|| [m], or (n, n_dim) the
+    std (σ_x, σ_y[, σ_z]) whose norm sqrt(σ_x² + σ_y² [+ σ_z²]) is plotted; weights (n,)
+    each point's label value, shown as "{label_name}=value" (the effort weight w, or the
+    bound ε [m] of an epsilon sweep); nondominated_mask (n,) bool. Non-dominated points
+    are joined in order of effort; dominated ones are grey; points with a non-finite
+    effort or std (not solved) are left out. reference_points: (label, effort, std norm)
+    triples drawn as distinct markers, with a note under the axes that they are for
+    reference only.
     series_name: prefixed to the sweep's legend entries (when companions are drawn);
-    companions: (label, efforts (m,), stds (m,) or (m, 2)) of other sweeps of the same
+    companions: (label, efforts (m,), stds (m,) or (m, n_dim)) of other sweeps of the same
     problem, drawn as hollow markers of their own (`COMPANION_STYLES`), unlabelled.
     """
     effort = np.asarray(efforts, dtype=float).reshape(-1)

@@ -82,7 +82,7 @@ def effort_text(value: Any) -> str | None:
 
 
 def std_text(std: ArrayLike) -> str:
-    """'σ_e(t_f) = [0.191, 0.133] m' of the terminal tip-error std (2,)."""
+    """'σ_e(t_f) = [0.191, 0.133] m' of the terminal tip-error std (n_dim,)."""
     values = ", ".join(f"{v:.3g}" for v in np.ravel(np.asarray(std, dtype=float)))
     return rf"$\sigma_{{e(t_f)}}$ = [{values}] m"
 

@@ -1,7 +1,8 @@
-"""End-effector position x(t), y(t) [m]: mean, mean ± k·std dashed, the shaded band.
+"""End-effector position x(t), y(t) [, z(t)] [m]: mean, mean ± k·std dashed, the band.
 
-The paper's Figures 3-4: two stacked panels sharing the time axis, the target tip
-position dotted; the title gives the effort J and, for an uncertain record, σ_e(t_f).
+The paper's Figures 3-4: one stacked panel a tip coordinate (two for a planar arm, three
+for a spatial robot) sharing the time axis, the target tip position dotted; the title
+gives the effort J and, for an uncertain record, σ_e(t_f).
 """
 
 from __future__ import annotations
@@ -9,6 +10,7 @@ from __future__ import annotations
 import numpy as np
 from matplotlib.figure import Figure
 
+from motionuq.models import build_model
 from motionuq.output.figures.style import (
     BAND_ALPHA,
     TARGET_COLOR,
@@ -19,7 +21,6 @@ from motionuq.output.figures.style import (
     k_text,
     std_text,
 )
-from motionuq.output.figures.workspace import arm_points
 from motionuq.records import PlanRecord
 from motionuq.spec import Problem
 
@@ -29,11 +30,12 @@ def tip_figure(record: PlanRecord, problem: Problem, k: float) -> Figure:
     t = np.asarray(record.time, dtype=float)
     tip_mean = np.asarray(record.tip_mean, dtype=float)
     tip_std = np.asarray(record.tip_std, dtype=float)
-    target = arm_points(problem, np.asarray(problem.task.qf, dtype=float))[-1]
-    fig = figure(8.0, 6.0)
-    axes = fig.subplots(2, 1, sharex=True)
+    target = build_model(problem).tip_at(np.asarray(problem.task.qf, dtype=float))
+    n_dim = tip_mean.shape[1]
+    fig = figure(8.0, 3.0 * n_dim)
+    axes = fig.subplots(n_dim, 1, sharex=True)
     kk = k_text(k)
-    for c, (ax, name) in enumerate(zip(axes, ("x", "y"), strict=True)):
+    for c, (ax, name) in enumerate(zip(axes, "xyz"[:n_dim], strict=True)):
         m, s = tip_mean[:, c], tip_std[:, c]
         ax.plot(t, m, color=TIP_COLOR, lw=2, label=r"mean $\mu$")
         if np.any(s > 0):

@@ -1,0 +1,116 @@
+"""Open-loop (forward) plans of spatial robots: never a confident plan the true dynamics
+do not follow.
+
+A forward plan's statistics rest on the planner's fixed-step propagation of the
+collocation systems. `plan_record` replays the same systems on the true dynamics (the
+adaptive reference integrator) and `judge_accuracy` makes a converged plan `inaccurate`
+when the two differ by more than REPLAY_TOLERANCE = 1e-4 rad or rad/s. Measured on the
+Panda's open-loop problem (tests/data/urdf-problems/panda.yaml, formulation forward, on 2
+cores): `motionuq solve` ends `infeasible` (exit 1) after 3 min 7 s, its best plan 38.5
+rad/s past a joint's velocity limit, and the two integrations of that plan differ by 72
+rad (the robot falls under gravity; open loop amplifies every integration error), so no
+status of that problem could be `converged`. The tests use small deterministic
+problems (11 grid points, one system) that run in about a second.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+from tests_support import ROOT
+from typer.testing import CliRunner
+
+from motionuq import cli
+from motionuq.nlp.assemble import build, initial_plan, planning_problem
+from motionuq.output import hdf5
+from motionuq.planning.planner import plan
+from motionuq.planning.record import REPLAY_TOLERANCE, judge_accuracy, outcome_record, plan_record
+from motionuq.spec import load_problem
+
+TEST_ARM = ROOT / "tests" / "data" / "urdf-problems" / "test-arm.yaml"
+PANDA = ROOT / "tests" / "data" / "urdf-problems" / "panda.yaml"
+SMALL = ("uncertainty=null", "task.time_points=11")
+# One classical Runge-Kutta step per grid interval (0.1 s; the grid caps the 0.25 s
+# step): the discrete dynamics SLSQP converges on are not the robot's (measured: 0.098
+# rad/s apart at the plan).
+COARSE = ("numerics.method=rk4", "numerics.max_step=0.25")
+
+
+def _reference_states(built, control_points: np.ndarray) -> np.ndarray:
+    """The nominal robot's states (n_t, 2n) under the torque spline, integrated here by
+    scipy's DOP853 at rtol 1e-11 in one piece across the knots (the replay restarts at
+    each knot: an independent integration)."""
+    systems = built.model.nominal()
+    spline = built.spline.spline(control_points)
+
+    def rhs(t: float, x: np.ndarray) -> np.ndarray:
+        return systems.state_derivative(x[None], spline(t)[None])[0]
+
+    solution = solve_ivp(rhs, (0.0, built.duration), systems.x0[0], method="DOP853",
+                         t_eval=built.grid, rtol=1e-11, atol=1e-12)  # fmt: skip
+    assert solution.success
+    return solution.y.T
+
+
+def test_a_forward_plan_the_robot_does_not_follow_is_inaccurate():
+    """SLSQP converges on the coarse discrete dynamics; the record says the plan is not
+    the robot's, with the difference, which matches an integration of our own to 1e-6
+    (its error and the replay's are ~1e-9 against a difference of 0.1)."""
+    built = build(load_problem(TEST_ARM, overrides=(*SMALL, *COARSE)))
+    outcome = plan(built)
+    assert outcome.result.status == "converged"
+    record = outcome_record(built, outcome)
+    assert record.status == "inaccurate"
+    assert "replayed on the true dynamics" in record.message
+    propagated = planning_problem(built).evaluate(outcome.result.control_points).outputs.states[0]
+    difference = np.max(np.abs(_reference_states(built, outcome.result.control_points)
+                               - propagated))  # fmt: skip
+    assert difference > 100 * REPLAY_TOLERANCE
+    assert record.attrs["replay_state_error"] == pytest.approx(difference, abs=1e-6)
+
+
+def test_the_same_plan_at_the_default_step_stays_converged():
+    """With the default step (duration / 200, DOP853) the propagation is the robot's to
+    ~1e-10 (measured 2.8e-10) and the converged status stands."""
+    built = build(load_problem(TEST_ARM, overrides=SMALL))
+    record = outcome_record(built, plan(built))
+    assert record.status == "converged", record.message
+    assert record.attrs["replay_state_error"] < 1e-8
+
+
+def test_the_command_exits_1_with_the_reason(tmp_path):
+    """`motionuq solve` of the coarse problem: exit 1, the file's status `inaccurate` and
+    its message naming the replay."""
+    runner = CliRunner()
+    args = ["solve", str(TEST_ARM), "-o", str(tmp_path), "--no-figures", "-q"]
+    for override in (*SMALL, *COARSE):
+        args += ["--set", override]
+    result = runner.invoke(cli.app, args)
+    assert result.exit_code == 1, result.output
+    record = hdf5.read_plan(tmp_path / "test-arm.h5")
+    assert record.status == "inaccurate"
+    assert "fixed-step propagation" in record.message
+
+
+def test_the_pandas_open_loop_plan_is_not_confident():
+    """The upright Panda, open loop: a plan claimed converged at the default step (0.01 s)
+    is turned `inaccurate` (the two integrations of the inverse-dynamics guess differ by
+    2e-3 rad, measured); with a step four times smaller they agree to ~1e-6 and the claim
+    stands. The rule is about the propagation, not the robot."""
+    claims = {}
+    for step in ("0.01", "0.0025"):
+        built = build(load_problem(PANDA, overrides=(*SMALL, f"numerics.max_step={step}")))
+        record = plan_record(built, initial_plan(built), "converged", "claimed")
+        claims[step] = judge_accuracy(record, built.max_loo_error)
+    assert claims["0.01"].status == "inaccurate"
+    assert claims["0.01"].attrs["replay_state_error"] > 10 * REPLAY_TOLERANCE
+    assert claims["0.0025"].status == "converged"
+    assert claims["0.0025"].attrs["replay_state_error"] < REPLAY_TOLERANCE / 10
+
+
+def test_nothing_integrated_nothing_to_replay():
+    """The inverse formulation's states are its planned path: the replay error is 0."""
+    built = build(load_problem(TEST_ARM, overrides=(*SMALL, "formulation=inverse")))
+    record = plan_record(built, initial_plan(built), "converged", "")
+    assert record.attrs["replay_state_error"] == 0.0
