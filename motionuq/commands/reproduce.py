@@ -441,10 +441,13 @@ def _forms_section(records: dict[str, PlanRecord], checks: dict[str, Checks]) ->
         f"path designs on {FORMS_CERTIFY_SAMPLES} random systems plus the support grid): the mean",
         "- 1 std torque limits of the path designs let the heavy payloads exceed the limits, as",
         "the paper's mean - 1 std obstacle constraint lets them touch the obstacle; worst-case",
-        "mode removes both. Figure: `paper-three-ways-tip.png`.",
+        "mode removes both. The optimum paths touch the obstacle at the task-grid times; on",
+        "certify's 10x finer grid they pass into it by the worst geometric violation shown:",
+        "the inverse design's path is the same for every system, so all of them do.",
+        "Figure: `paper-three-ways-tip.png`.",
         "",
-        "| form | status | mean effort | terminal tip-error std [m] | share breaking obstacle or wall | share exceeding a torque limit | solve [s] |",
-        "|---|---|---:|---|---:|---:|---:|",
+        "| form | status | mean effort | terminal tip-error std [m] | share breaking obstacle or wall | worst geometric violation [mm] | share exceeding a torque limit | solve [s] |",
+        "|---|---|---:|---|---:|---:|---:|---:|",
     ]
     for label, design in rows.items():
         record, c = records[design], checks[design].certify
@@ -452,6 +455,7 @@ def _forms_section(records: dict[str, PlanRecord], checks: dict[str, Checks]) ->
         lines.append(
             f"| {label} | {record.status} | {_f(record.objective['effort'], 6)} | "
             f"[{_f(std[0], 3)}, {_f(std[1], 3)}] | {_f(c.share_geometric_violating, 3)} | "
+            f"{_f(1e3 * c.geometric_violation, 3)} | "
             f"{_f(c.share_torque_exceeding, 3)} | {_f(record.timing['wall_seconds'], 3)} |"
         )
     return lines
