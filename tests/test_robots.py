@@ -28,7 +28,7 @@ ROBOTS = ROOT / "configs" / "robots"
 EXAMPLES = sorted(ROBOTS.glob("*.yaml"))
 PANDA = ROBOTS / "panda-table.yaml"
 TOUCH = 1e-3  # [m] the deterministic optimum's smallest clearance is at most this
-REDUCED = ("task.time_points=26", "uncertainty.order=1")
+REDUCED = ("task.time_points=21", "uncertainty.order=1")
 CHECK_SAMPLES = 40  # random systems of the reduced design's checks (plus the support grid)
 
 

@@ -17,12 +17,15 @@
 # - sigma: converged, 2-4.6 s, effort 29366; clearance 0; certify: 1.1 % of 2400 systems
 #   exceed the wrist torque limit, by up to 1.22 N m (2.5 kg at 0.20 m: mean + std of the
 #   torque is within the limit, its heavy, long tail is not), all break between grid times.
-# - worst-case (this file): converged, 58-82 s (mostly the planner's certify-and-tighten
+# - worst-case (this file): converged, 49-82 s (mostly the planner's certify-and-tighten
 #   checks on true systems), effort 30452; the wrist torque limit is active (0.06 N m
 #   margin), 2.2 mm clearance and 0.038 rad/s rate margin kept by the tightening; certify:
 #   0 of 2400 systems break a constraint (worst -0.05 mm), none exceeds a torque limit
 #   (the closest 0.001 N m under it).
-# - closed loop (PD tracking): not measured on this file yet.
+# - closed loop (panda-table.yaml's PD gains), sigma: converged, 131 s, effort 29709;
+#   certify --samples 200 (600 systems, 3 min): every system penetrates by up to 3.7 mm and
+#   leaves a rate limit by up to 0.082 rad/s, 3.3 % saturate a torque limit (the PD law
+#   asks up to 14.5 N m more than the wrist has, at 2.5 kg and 0.20 m); tip error std 2 mm.
 name: panda-table-com
 system:
   kind: urdf

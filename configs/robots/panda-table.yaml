@@ -17,14 +17,14 @@
 #
 # Measured (`motionuq solve FILE --set constraints.mode=M`, then `motionuq certify` on the
 # result; a shared 2-CPU machine, so seconds vary by about 1.5x):
-# - deterministic (`--set uncertainty=null`): converged in 95 iterations, 4-9 s, effort
+# - deterministic (`--set uncertainty=null`): converged in 95 iterations, 2-9 s, effort
 #   29477 (N m)^2; smallest clearance 0 (it touches the crate and the table on the grid; the
 #   check on the 10x finer grid finds 1.3 mm of penetration and joint rates 0.054 rad/s over
 #   their limit between grid times, so certify counts the one system as breaking).
-# - sigma: converged, 5-7 s, effort 29681 (the mean effort E[sum tau^2]); the same geometry,
+# - sigma: converged, 2-7 s, effort 29681 (the mean effort E[sum tau^2]); the same geometry,
 #   clearance 0; certify: all 2400 systems break (the same between-grid excess), none
 #   exceeds a torque limit (the heaviest payload stays 2.5 N m under them).
-# - worst-case (this file): converged, 49-66 s (two certify-and-tighten rounds and the final
+# - worst-case (this file): converged, 43-66 s (two certify-and-tighten rounds and the final
 #   check on 2,400 true systems take most of it), effort 31149; the tightening keeps a
 #   2.1 mm clearance and 0.054 rad/s of rate margin; certify: 0 of 2400 systems break a
 #   constraint (worst -0.04 mm), the torques stay 2.2 N m under the limits.
@@ -32,7 +32,8 @@
 #   kd: [50, 50, 50, 20, 20, 20, 10]}"`), sigma: converged, 37 s, effort 30006; its
 #   mean - std clearance is 0, and certify (11 min) finds every system penetrating by up to
 #   2.7 mm and over a rate limit by up to 0.046 rad/s (terminal tip error std about 1 mm):
-#   tracking errors make the clearance uncertain (worst-case closed loop: not measured yet).
+#   tracking errors make the clearance uncertain. The closed-loop worst-case solve did not
+#   finish within 15 min (`timeout 900`): its checks integrate every true system.
 name: panda-table
 system:
   kind: urdf

@@ -23,12 +23,16 @@
 # - sigma: converged, 1.1-2.8 s, effort 25422 (the mean effort); the same geometry,
 #   clearance 0; certify: all 2400 systems break (between grid times), torques 20 N m
 #   under the limits.
-# - worst-case (this file): converged, 56-92 s (certify-and-tighten rounds and the final
+# - worst-case (this file): converged, 51-92 s (certify-and-tighten rounds and the final
 #   check on 2,400 true systems take most of it), effort 26805; the tightening keeps a
 #   4.2 mm clearance and 0.035 rad/s of rate margin; certify: 0 of 2400 systems break a
 #   constraint (worst -0.7 mm).
 # - with 12 control points: worst-case effort 25803, 5.5 mm clearance, 111 s (three rounds).
-# - closed loop (PD tracking): not measured on this file yet.
+# - closed loop (`--set "controller={kind: pd, kp: [1000, 1000, 500, 100, 100, 50],
+#   kd: [100, 100, 50, 10, 10, 5]}"`), sigma: converged, 13-25 s, effort 25940; certify
+#   --samples 200 (600 systems, 72 s): every system penetrates by up to 5.2 mm and leaves a
+#   rate limit by up to 0.059 rad/s (tip error std up to 2.9 mm): tracking errors make the
+#   clearance uncertain. Closed-loop worst-case: not run (panda-table.yaml's took > 15 min).
 name: ur5-shelf
 system:
   kind: urdf

@@ -274,17 +274,22 @@ def _check_chunk(task: CertifyChunk) -> tuple[NDArray, NDArray, NDArray, NDArray
     motion = true_trajectories(task.built, task.control_points, theta, task.fine)
     excess = np.broadcast_to(torque_excess(motion.torque, *task.built.torque_limits), len(theta))
     joints = joint_limit_excess(motion.states, task.built.joint_limits)
-    clearances = env.clearances(Dual(motion.points))
+    # One geometry shared by every system (a position-controlled path whose geometry no
+    # uncertain parameter moves: replay broadcasts it): its distances once.
+    shared = motion.points.ndim > 0 and motion.points.strides[0] == 0
+    points = motion.points[:1] if shared else motion.points
+    clearances = env.clearances(Dual(points))
     violations = []
     if env.has_wall:
-        violations.append(-clearances.wall.value.reshape(len(theta), -1))
+        violations.append(-clearances.wall.value.reshape(len(points), -1))
     if env.n_obstacles:
-        violations.append(-clearances.obstacles.value.reshape(len(theta), -1))
+        violations.append(-clearances.obstacles.value.reshape(len(points), -1))
     worst = (
         np.max(np.concatenate(violations, axis=1), axis=1)
         if violations
-        else np.full(len(theta), -np.inf)
+        else np.full(len(points), -np.inf)
     )
+    worst = np.broadcast_to(worst, len(theta)).copy()
     return worst, motion.tip[:, -1, :], excess, joints
 
 

@@ -155,5 +155,13 @@ def true_trajectories(
     else:
         states = np.moveaxis(reference_trajectory(systems, spline, systems.x0, grid), 1, 0)
         torque = spline(grid)[None]
+    if built.is_inverse and not built.is_closed_loop and not built.model.geometry_is_uncertain:
+        # One path, one geometry: placed once (for the nominal arm) and shared.
+        nominal = built.model.nominal()
+        q = np.ascontiguousarray(states[:1, :, :n])
+        points, tip = nominal.points(q), nominal.tip(q)
+        points = np.broadcast_to(points, (n_s, *points.shape[1:]))
+        tip = np.broadcast_to(tip, (n_s, *tip.shape[1:]))
+        return TrueMotion(np.asarray(states), points, tip, torque)
     q = np.ascontiguousarray(states[..., :n])
     return TrueMotion(np.asarray(states), systems.points(q), systems.tip(q), torque)
