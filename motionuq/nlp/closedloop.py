@@ -43,7 +43,7 @@ from motionuq.nlp.formulation import (
     sample_systems,
     with_parameters,
 )
-from motionuq.nlp.joint_path import JointPath
+from motionuq.nlp.joint_path import JointPath, PathPlanFormulation
 from motionuq.nlp.splines import ClampedSpline
 
 STABILITY_POSES = 11
@@ -97,7 +97,7 @@ def closed_loop_rates(model: ArmModel, poses: NDArray, feedback: JointFeedback) 
     return np.array(rates)
 
 
-class ClosedLoopFormulation:
+class ClosedLoopFormulation(PathPlanFormulation):
     """A joint path tracked by joint PD feedback through a batch of arms (module docstring).
 
     model: the family of arms; spline: the joint-path spline (n_ctrl >= 5); grid (n_t,)
@@ -110,7 +110,6 @@ class ClosedLoopFormulation:
     """
 
     name = "closed-loop"
-    plans_path = True
 
     def __init__(
         self,
@@ -149,26 +148,6 @@ class ClosedLoopFormulation:
         self._grid_designs = self.joint_path.designs(self.grid)
         self.grid_design = self._grid_designs[0]
 
-    @property
-    def n_samples(self) -> int:
-        return self.systems.n_samples
-
-    @property
-    def n_joints(self) -> int:
-        return self.model.n_joints
-
-    @property
-    def n_directions(self) -> int:
-        return self.joint_path.n_directions
-
-    def plan_of(self, x: NDArray) -> NDArray:
-        return self.joint_path.plan_of(x)
-
-    def decision_of(self, control_points: NDArray) -> NDArray:
-        return self.joint_path.decision_of(control_points)
-
-    def with_ends(self, control_points: NDArray) -> NDArray:
-        return self.joint_path.with_ends(control_points)
 
     def path(self, control_points: NDArray) -> tuple[NDArray, NDArray, NDArray]:
         """q_ref, qd_ref, qdd_ref (n_t, n) on the grid of a plan (n_ctrl, n)."""

@@ -29,7 +29,7 @@ from motionuq.nlp.formulation import (
     inverse_dynamics_dual,
     sample_systems,
 )
-from motionuq.nlp.joint_path import N_FIXED, JointPath, end_control_points
+from motionuq.nlp.joint_path import N_FIXED, JointPath, PathPlanFormulation, end_control_points
 from motionuq.nlp.splines import ClampedSpline
 
 __all__ = ["N_FIXED", "InverseFormulation", "end_control_points"]
@@ -44,7 +44,7 @@ def per_sample(v: Dual, n_s: int) -> Dual:
     return Dual(value, np.broadcast_to(t[:, None], (t.shape[0], n_s, *t.shape[1:])))
 
 
-class InverseFormulation:
+class InverseFormulation(PathPlanFormulation):
     """A deterministic joint path through a batch of arms by inverse dynamics.
 
     model: the family of arms; spline: the joint-path spline (n_ctrl >= 5); theta (n_s,
@@ -54,7 +54,6 @@ class InverseFormulation:
     """
 
     name = "inverse"
-    plans_path = True
     integrator = None
 
     def __init__(
@@ -80,30 +79,10 @@ class InverseFormulation:
         self._designs = self.joint_path.designs(self.grid)
         self.grid_design = self._designs[0]
 
-    @property
-    def n_samples(self) -> int:
-        return self.systems.n_samples
-
-    @property
-    def n_joints(self) -> int:
-        return self.model.n_joints
 
     @property
     def n_free(self) -> int:
         return self.joint_path.n_free
-
-    @property
-    def n_directions(self) -> int:
-        return self.joint_path.n_directions
-
-    def plan_of(self, x: NDArray) -> NDArray:
-        return self.joint_path.plan_of(x)
-
-    def decision_of(self, control_points: NDArray) -> NDArray:
-        return self.joint_path.decision_of(control_points)
-
-    def with_ends(self, control_points: NDArray) -> NDArray:
-        return self.joint_path.with_ends(control_points)
 
     def path(self, control_points: NDArray) -> tuple[NDArray, NDArray, NDArray]:
         """q, qd, qdd (n_t, n) on the grid of a plan (n_ctrl, n)."""

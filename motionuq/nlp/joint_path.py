@@ -110,3 +110,35 @@ class JointPath:
         if tangents is None:
             return tuple(Dual(design @ p) for design in designs)
         return tuple(Dual(d @ p, t) for d, t in zip(designs, tangents, strict=True))
+
+
+class PathPlanFormulation:
+    """What every joint-path formulation (inverse, closed-loop) shares: the plan <-> x map
+    of its `joint_path` and the batch sizes of its `systems` and `model`."""
+
+    joint_path: JointPath
+    plans_path = True
+
+    @property
+    def n_samples(self) -> int:
+        return self.systems.n_samples  # type: ignore[attr-defined]
+
+    @property
+    def n_joints(self) -> int:
+        return self.model.n_joints  # type: ignore[attr-defined]
+
+    @property
+    def n_directions(self) -> int:
+        return self.joint_path.n_directions
+
+    def plan_of(self, x: NDArray) -> NDArray:
+        """The full control points (n_ctrl, n) [rad] of the decision vector x (n_dir,)."""
+        return self.joint_path.plan_of(x)
+
+    def decision_of(self, control_points: NDArray) -> NDArray:
+        """The decision vector x (n_dir,) of a plan (n_ctrl, n): its interior rows."""
+        return self.joint_path.decision_of(control_points)
+
+    def with_ends(self, control_points: NDArray) -> NDArray:
+        """The plan with its four end control points replaced by the fixed ones."""
+        return self.joint_path.with_ends(control_points)
