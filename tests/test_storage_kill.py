@@ -121,14 +121,21 @@ def _remove_temp_files(path: Path) -> int:
     return len(leftovers)
 
 
+MAX_ROUNDS = 20
+
+
 def test_sigkill_during_write_plan_leaves_the_old_or_the_new_file(tmp_path: Path) -> None:
     path = tmp_path / "big.h5"
     hdf5.write_plan(path, make_plan(0, PLAN_BULK))
     current = 0
     rng = np.random.default_rng(2024)
-    delays = [0.02, *rng.uniform(0.05, 0.6, 4)]
+    # Five kills at fixed random delays, then more (up to MAX_ROUNDS in all) until one has
+    # landed in the middle of a write: whether one does depends on this machine's speed.
+    delays = [0.02, *rng.uniform(0.05, 0.6, MAX_ROUNDS - 1)]
     interrupted = 0
     for round_, delay in enumerate(delays, start=1):
+        if round_ > 5 and interrupted:
+            break
         first = 1000 * round_
         _run_and_kill("plan", path, first, delay)
         interrupted += _remove_temp_files(path) > 0
