@@ -7,13 +7,17 @@ wall's half-plane, up to POSE_TOLERANCE [m]; the distances are the model's own
 motionuq.models.MODEL_KINDS). For a URDF robot (`check_urdf_pose`) the pose must lie inside
 the URDF's joint limits, and every collision sphere must clear the obstacles and stay in
 every half-space (skipped when the kind cannot compute the distances, pose_clearances
-returning None). ``check_size``: the propagation must fit in MAX_PROPAGATION_ELEMENTS
-floats; for a URDF robot it first checks the uncertain parameters against the robot
-(`check_urdf_parameters`: a link the planned joints move, with a mass), the one cross
-check that load.py runs with the system and the uncertainty both read.
+returning None); its start and target rates (task.qd0, task.qdf) must lie within the
+URDF's velocity limits (`check_urdf_rates`). ``check_size``: the propagation must fit
+in MAX_PROPAGATION_ELEMENTS floats; for a URDF robot it first checks the uncertain
+parameters against the robot (`check_urdf_parameters`: a link the planned joints move,
+with a mass), the one cross check that load.py runs with the system and the uncertainty
+both read.
 """
 
 from __future__ import annotations
+
+import math
 
 from motionuq import models
 from motionuq.spec.readers import Reader, fmt
@@ -103,6 +107,22 @@ def check_urdf_pose(r: Reader, path: KeyPath, q: tuple[float, ...], system: Urdf
                     f"the {which} pose has collision sphere {p} (frame {sphere.frame}) "
                     f"outside half-space {h} ({fmt(-distance)} m beyond its plane)",
                 )
+
+
+def check_urdf_rates(r: Reader, path: KeyPath, qd: tuple[float, ...],
+                     system: System | UrdfSystem) -> None:
+    """A start or target rate of a URDF robot (task.qd0, task.qdf) [rad/s]: every joint
+    within its URDF velocity limit (each joint beyond is recorded); a limit <= 0 or not
+    finite is none, as for the planner's rows (`UrdfModel.joint_limits`). Planar arms have
+    none."""
+    if not isinstance(system, UrdfSystem):
+        return
+    for i, (value, limit) in enumerate(zip(qd, system.velocity_limits, strict=False)):
+        if not (limit > 0.0 and math.isfinite(limit)):
+            continue
+        if not abs(value) <= limit + LIMIT_TOLERANCE:
+            r.note((*path, i), f"{fmt(value)} rad/s is beyond the URDF velocity limit of "
+                               f"{system.joints[i]} ({fmt(limit)} rad/s)")
 
 
 def check_urdf_parameters(r: Reader, system: UrdfSystem, uncertainty: Uncertainty) -> bool:
