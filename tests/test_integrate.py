@@ -275,3 +275,46 @@ def test_singular_mass_matrix_raises_simulation_error():
     with pytest.raises(SimulationError, match=r"could not be evaluated.*t = 0 s") as info:
         integrator.integrate(arm.state_derivative, np.zeros((2, 4)), torques)
     assert info.value.time == 0.0
+
+
+@pytest.mark.parametrize("method", sorted(TABLEAUS))
+def test_stability_polynomial_is_the_stability_function(method):
+    """The coefficients b^T A^(k-1) 1 against the same products in exact rational
+    arithmetic of the tableau's floats (to 1e-14 relative: the float products' rounding);
+    and the polynomial against R(z) = 1 + z b^T (I - z A)^-1 1 by a linear solve, to the
+    solve's rounding: relative to the largest terms sum_k |c_k| |z|^k, measured up to
+    2.3e3 machine epsilons for DOP853's 12 stages (the bound: 1e4)."""
+    from fractions import Fraction
+
+    from motionuq.models.integrate import stability_function, stability_polynomial
+
+    tableau = TABLEAUS[method]
+    coefficients = stability_polynomial(tableau)
+    a = [[Fraction(float(v)) for v in row] for row in tableau.a]
+    b = [Fraction(float(v)) for v in tableau.b]
+    power = [Fraction(1)] * tableau.n_stages
+    exact = [Fraction(1)]
+    for _ in range(tableau.n_stages):
+        exact.append(sum((bi * pi for bi, pi in zip(b, power, strict=True)), Fraction(0)))
+        power = [sum((aij * pj for aij, pj in zip(row, power, strict=True)), Fraction(0))
+                 for row in a]  # fmt: skip
+    for got, want in zip(coefficients[::-1], exact, strict=True):
+        assert abs(got - float(want)) <= 1e-14 * max(abs(float(want)), 1e-300)
+    rng = np.random.default_rng(3)
+    for z in rng.normal(0.0, 2.0, 20) + 1j * rng.normal(0.0, 2.0, 20):
+        scale = np.polyval(np.abs(coefficients), abs(z))
+        error = abs(np.polyval(coefficients, z) - stability_function(tableau, complex(z)))
+        assert error <= 1e4 * np.finfo(float).eps * scale
+
+
+def test_stable_step_takes_the_tightest_rate_of_many():
+    """Many rates at once: the step is the smallest of the single-rate steps (conjugates
+    share theirs), each found by the scan and bisection."""
+    from motionuq.models.integrate import stable_step
+
+    tableau = TABLEAUS["rk4"]
+    rates = np.array([-50.0, -3.0 + 40.0j, -3.0 - 40.0j, -900.0 + 10.0j, 0.0])
+    singles = [stable_step(tableau, [rate]) for rate in rates[:-1]]
+    assert stable_step(tableau, rates) == min(singles)
+    assert stable_step(tableau, [-3.0 + 40.0j]) == stable_step(tableau, [-3.0 - 40.0j])
+    assert stable_step(tableau, [0.0]) == np.inf

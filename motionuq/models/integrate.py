@@ -71,31 +71,48 @@ def stability_function(tableau: ButcherTableau, z: complex) -> complex:
     return complex(1.0 + z * (tableau.b @ stages))
 
 
+def stability_polynomial(tableau: ButcherTableau) -> NDArray:
+    """Coefficients (s + 1,), highest power first (`numpy.polyval`), of the explicit
+    method's R(z) = 1 + sum_k z^k b^T A^(k-1) 1 (A strictly lower triangular, so the
+    series of (I - z A)^-1 ends at A^(s-1)): `stability_function` as a polynomial."""
+    terms = [1.0]
+    power = np.ones(tableau.n_stages)
+    for _ in range(tableau.n_stages):
+        terms.append(float(tableau.b @ power))
+        power = tableau.a @ power
+    return np.array(terms[::-1])
+
+
 def stable_step(tableau: ButcherTableau, rates: NDArray, safety: float = 0.8) -> float:
     """The largest step h [s] with |R(h lambda)| <= 1 for every rate lambda (complex, [1/s],
     Re <= 0: a linearised system's eigenvalues), times `safety`: scanned outward along each
-    lambda's ray in steps of 1 % of |z| up to |z| = 10, then bisected (inf when no rate)."""
-    best = np.inf
-    for rate in np.asarray(rates, dtype=complex).ravel():
-        size = abs(rate)
-        if size == 0.0:
-            continue
-        direction = rate / size
-        low, high = 0.0, 10.0
-        for x in np.linspace(0.01, 10.0, 1000):
-            if abs(stability_function(tableau, x * direction)) > 1.0 + 1e-12:
-                low, high = x - 0.01, x
-                break
-        else:
-            low = high
-        for _ in range(30):
-            middle = 0.5 * (low + high)
-            if abs(stability_function(tableau, middle * direction)) > 1.0 + 1e-12:
-                high = middle
-            else:
-                low = middle
-        best = min(best, safety * low / size)
-    return best
+    lambda's ray in steps of 1 % of |z| up to |z| = 10, then bisected (inf when no rate).
+    All rays at once, on `stability_polynomial` (R has real coefficients, so a rate and
+    its conjugate share their limit: one of each pair is scanned)."""
+    rates = np.asarray(rates, dtype=complex).ravel()
+    rates = rates[np.abs(rates) > 0.0]
+    if not len(rates):
+        return np.inf
+    rates = np.unique(rates.real + 1j * np.abs(rates.imag))
+    coefficients = stability_polynomial(tableau)
+    sizes = np.abs(rates)
+    directions = rates / sizes
+
+    def unstable(x: NDArray) -> NDArray:  # x (m, k) along directions (m,): |R| > 1
+        return np.abs(np.polyval(coefficients, x * directions[:, None])) > 1.0 + 1e-12
+
+    scan = np.linspace(0.01, 10.0, 1000)
+    beyond = unstable(np.broadcast_to(scan, (len(rates), len(scan))))
+    found = beyond.any(axis=1)
+    first = np.argmax(beyond, axis=1)
+    high = np.where(found, scan[first], 10.0)
+    low = np.where(found, high - 0.01, 10.0)
+    for _ in range(30):
+        middle = 0.5 * (low + high)
+        bad = unstable(middle[:, None])[:, 0]
+        high = np.where(bad, middle, high)
+        low = np.where(bad, low, middle)
+    return float(np.min(safety * low / sizes))
 
 
 def step_nodes(
