@@ -11,8 +11,11 @@ step must keep the closed loop's fastest mode stable along the plans the solve v
 
 Measured side by side in one run:
 - `closed_loop_gradient`: one uncertain value + exact gradient, `PlanningProblem.evaluate`
-  at the initial plan (the 15 robots integrated with forward sensitivities);
-- `closed_loop_solve`: `planner.plan` (the deterministic warm start included);
+  at the initial plan (the 15 robots integrated with forward sensitivities), on one core;
+  `closed_loop_gradient_2_cores`: the same with the robots' motion split over two
+  processes (`solve --workers 2`, `motionuq.models.split`; alternating with the first);
+- `closed_loop_solve`: `planner.plan` (the deterministic warm start included), one core;
+  `closed_loop_solve_2_cores`: the same with `Runner(2)` (as `solve --workers 2`);
 - `inverse_solve`: the same problem in the inverse formulation, `planner.plan`;
 - the port (`benchmarks.urdf_port`: one `solve_ivp` per robot over `pin.aba` with the PD
   law, SLSQP with finite differences, the same NLP): `port_propagation` (one value-only
@@ -30,12 +33,16 @@ adaptive reference (DOP853, rtol 1e-10) on the closed-loop solution, and the por
 beside every wall time of ours the CPU time of this process (`*_cpu_*`, `time.process_time`),
 which a busy machine inflates far less (the targets are judged on the wall medians).
 
-Targets (issue 12): closed-loop value + gradient <= 0.3 s, closed-loop solve <= 60 s,
-inverse solve <= 5 s, the port >= 20x slower per gradient and per solve.
+Targets (issue 12): closed-loop value + gradient <= 0.3 s, closed-loop solve <= 60 s
+on 2 cores, inverse solve <= 5 s, the port >= 20x slower per gradient and per solve
+(against our one-core figures). The closed-loop targets are judged on the two-core
+figures (the machine has two), the one-core ones are recorded beside them. Both solves
+give the same plan bit for bit (`closed_loop_solve_2_cores_same_plan`).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from pathlib import Path
 
@@ -56,7 +63,11 @@ CLOSED_LOOP = (
     f"numerics.max_step={CLOSED_LOOP_STEP}",
 )
 INVERSE = ("formulation=inverse",)
-TARGETS_S = {"closed_loop_gradient": 0.3, "closed_loop_solve": 60.0, "inverse_solve": 5.0}
+TARGETS_S = {
+    "closed_loop_gradient_2_cores": 0.3,
+    "closed_loop_solve_2_cores": 60.0,
+    "inverse_solve": 5.0,
+}
 TARGET_SPEEDUP = 20.0
 
 
@@ -144,6 +155,7 @@ def run(quick: bool = False, out_dir: Path | None = None, repeats: int | None = 
     estimated from its propagation (quick: ~2 minutes of CPU)."""
     from benchmarks.urdf_port import finite_difference_gradient, port_problem
     from motionuq.nlp import assemble
+    from motionuq.parallel import Runner
     from motionuq.planning.planner import plan
 
     n_evaluations = 3 if quick else 5
@@ -158,15 +170,27 @@ def run(quick: bool = False, out_dir: Path | None = None, repeats: int | None = 
     record["inverse_overrides"] = list(INVERSE)
     closed, inverse = build(CLOSED_LOOP), build(INVERSE)
 
-    # One uncertain value + gradient of the closed loop.
+    # One uncertain value + gradient of the closed loop, on one core and on two,
+    # alternating.
     problem = assemble.planning_problem(closed)
+    split = assemble.planning_problem(dataclasses.replace(closed, sample_workers=2))
     start = assemble.initial_plan(closed)
     formulation = problem.formulation
-    common.log(f"{NAME}: closed-loop value + gradient x{n_evaluations}")
-    problem.evaluate(start, True)  # warm-up
-    timed = [_timed(lambda: problem.evaluate(start, True)) for _ in range(n_evaluations)]
+    common.log(f"{NAME}: closed-loop value + gradient x{n_evaluations}, 1 and 2 cores")
+    for _ in range(2):  # warm-up (the first evaluations fault in their memory)
+        problem.evaluate(start, True)
+        split.evaluate(start, True)
+    if not split.formulation.systems.splitting:
+        split.formulation.systems.start()
+    split.evaluate(start, True)
+    timed, timed_split = [], []
+    for _ in range(n_evaluations):
+        timed.append(_timed(lambda: problem.evaluate(start, True)))
+        timed_split.append(_timed(lambda: split.evaluate(start, True)))
+    split.formulation.systems.close()
     record.update(common.timings("closed_loop_gradient", [t[0] for t in timed]))
     record.update(common.timings("closed_loop_gradient_cpu", [t[1] for t in timed]))
+    record.update(common.timings("closed_loop_gradient_2_cores", [t[0] for t in timed_split]))
     integrator = formulation.integrator
     record.update(
         {
@@ -180,24 +204,31 @@ def run(quick: bool = False, out_dir: Path | None = None, repeats: int | None = 
     )
 
     # The solves, alternating so that a load change hits both alike.
-    outcomes: dict[str, list] = {"closed_loop_solve": [], "inverse_solve": []}
-    solve_seconds: dict[str, list[float]] = {"closed_loop_solve": [], "inverse_solve": []}
-    solve_cpu: dict[str, list[float]] = {"closed_loop_solve": [], "inverse_solve": []}
+    names = ("closed_loop_solve", "closed_loop_solve_2_cores", "inverse_solve")
+    outcomes: dict[str, list] = {name: [] for name in names}
+    solve_seconds: dict[str, list[float]] = {name: [] for name in names}
+    solve_cpu: dict[str, list[float]] = {name: [] for name in names}
     for k in range(max(n_closed, n_inverse)):
-        for name, built, count in (
-            ("inverse_solve", inverse, n_inverse),
-            ("closed_loop_solve", closed, n_closed),
+        for name, built, count, runner in (
+            ("inverse_solve", inverse, n_inverse, None),
+            ("closed_loop_solve", closed, n_closed, None),
+            ("closed_loop_solve_2_cores", closed, n_closed, Runner(2)),
         ):
             if k >= count:
                 continue
             common.log(f"{NAME}: {name} ({k + 1}/{count})")
-            wall, cpu, outcome = _timed(lambda built=built: plan(built))
+            wall, cpu, outcome = _timed(lambda built=built, runner=runner: plan(built,
+                                                                               runner=runner))
             outcomes[name].append(outcome)
             solve_seconds[name].append(wall)
             solve_cpu[name].append(cpu)
     for name in outcomes:
         record.update(_solve_record(name, outcomes[name], solve_seconds[name], solve_cpu[name]))
     solution = outcomes["closed_loop_solve"][-1]
+    record["closed_loop_solve_2_cores_same_plan"] = bool(np.array_equal(
+        outcomes["closed_loop_solve_2_cores"][-1].result.control_points,
+        solution.result.control_points,
+    ))  # fmt: skip
     ours_iterations = _uncertain_iterations(solution)
     record["closed_loop_uncertain_iterations"] = ours_iterations
 
@@ -262,14 +293,20 @@ def rows(record: dict) -> list[tuple[str, str, str]]:
         (
             "closed-loop value+gradient",
             common.cell(record, "closed_loop_gradient"),
-            f"{record['n_samples']} robots, {record['n_variables']} directions, "
+            f"1 core: {record['n_samples']} robots, {record['n_variables']} directions, "
             f"{record['closed_loop_stages']} {record['closed_loop_method']} stages, CPU "
-            f"{record['closed_loop_gradient_cpu_median_s'] * 1e3:.0f} ms; "
-            + common.verdict(record, "closed_loop_gradient"),
+            f"{record['closed_loop_gradient_cpu_median_s'] * 1e3:.0f} ms",
+        ),
+        (
+            "closed-loop value+gradient, 2 cores",
+            common.cell(record, "closed_loop_gradient_2_cores"),
+            "the robots' motion in two processes; "
+            + common.verdict(record, "closed_loop_gradient_2_cores"),
         ),
     ]
     for name, label in (
         ("closed_loop_solve", "closed-loop solve"),
+        ("closed_loop_solve_2_cores", "closed-loop solve, 2 cores"),
         ("inverse_solve", "inverse solve"),
     ):
         objective = record[f"{name}_objective"]

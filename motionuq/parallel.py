@@ -1,4 +1,5 @@
-"""Serial and joblib runners: the only joblib (and dask) user.
+"""Serial and joblib runners: the only joblib (and dask) user but for `resident.py`,
+which starts its one worker process with joblib's loky.
 
 A runner maps a picklable function over items and returns the results in item order.
 Work is always split and seeded before it is dispatched, so results never depend on the

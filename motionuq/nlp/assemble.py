@@ -59,6 +59,9 @@ class Built:
     spline: ClampedSpline
     grid: NDArray
     gpc: GpcSetup | None
+    sample_workers: int = 1
+    """Cores an uncertain formulation may split its batch's motion over (`solve --workers`;
+    `motionuq.models.split`: the same numbers, sooner)."""
 
     @property
     def is_uncertain(self) -> bool:
@@ -228,6 +231,7 @@ def formulation(
             feedback=built.feedback,
             method=built.problem.numerics.method,
             max_step=max_step(built.problem),
+            workers=1 if nominal else built.sample_workers,
         )
     if built.is_inverse:
         return InverseFormulation(
@@ -249,6 +253,7 @@ def formulation(
         built.environment,
         method=built.problem.numerics.method,
         max_step=max_step(built.problem),
+        workers=1 if nominal else built.sample_workers,
     )
 
 

@@ -106,7 +106,8 @@ class ClosedLoopFormulation(PathPlanFormulation):
     rad/s]; feedback: the PD gains; method, max_step: the fixed-step integration, its
     step also at most `stable_step`: 0.8 of the method's stability limit along every
     eigenvalue of the closed loop linearised at the `stability_poses`
-    (`closed_loop_rates`; `motionuq.models.integrate.stable_step`).
+    (`closed_loop_rates`; `motionuq.models.integrate.stable_step`); workers: cores the
+    batch's motion may be split over (`sample_systems`).
     """
 
     name = "closed-loop"
@@ -125,12 +126,13 @@ class ClosedLoopFormulation(PathPlanFormulation):
         feedback: JointFeedback,
         method: str = "rk45",
         max_step: float | None = None,
+        workers: int = 1,
     ) -> None:
         self.model = model
         self.spline = spline
         self.joint_path = JointPath(spline, q0, qd0, qf, qdf)
         self.grid = np.asarray(grid, dtype=float)
-        self.theta, self.systems = sample_systems(model, theta)
+        self.theta, self.systems = sample_systems(model, theta, workers)
         self.environment = environment
         self.feedback = JointFeedback(
             np.asarray(feedback.kp, dtype=float), np.asarray(feedback.kd, dtype=float)

@@ -34,6 +34,7 @@ from motionuq.dual import Dual
 from motionuq.errors import SimulationError
 from motionuq.models.base import ArmModel, Systems
 from motionuq.models.integrate import FixedStepIntegrator
+from motionuq.models.split import SplitSystems
 from motionuq.nlp.splines import ClampedSpline
 
 
@@ -109,13 +110,21 @@ class SampleTangents(_OutputViews):
         return self.obstacles_dual.complex_step()
 
 
-def sample_systems(model: ArmModel, theta: NDArray) -> tuple[NDArray, Systems]:
+def sample_systems(
+    model: ArmModel, theta: NDArray, workers: int = 1
+) -> tuple[NDArray, Systems]:
     """theta as floats (n_s, n_p) and the model's batch of arms for it: one arm per sample,
-    or the nominal arm when n_p = 0 (then exactly one sample)."""
+    or the nominal arm when n_p = 0 (then exactly one sample). workers >= 2: a batch of two
+    or more arms integrates its motion in up to that many parts on as many cores once a
+    motion is expensive (`motionuq.models.split`; the numbers are the same)."""
     theta = np.atleast_2d(np.asarray(theta, dtype=float))
     if not theta.shape[1] and theta.shape[0] != 1:
         raise ValueError("a deterministic problem has exactly one sample")
-    return theta, model.systems(theta) if theta.shape[1] else model.nominal()
+    if not theta.shape[1]:
+        return theta, model.nominal()
+    if workers >= 2 and len(theta) >= 2:
+        return theta, SplitSystems(model, theta, workers)
+    return theta, model.systems(theta)
 
 
 def inverse_dynamics_dual(systems: Systems, q: Dual, qd: Dual, qdd: Dual) -> Dual:

@@ -44,7 +44,9 @@ class ForwardFormulation:
 
     model: the family of arms; spline: the torque spline; theta (n_s, n_p): the samples of
     the uncertain parameters in physical units (n_p = 0 with n_s = 1 for the nominal arm);
-    grid (n_t,) [s]; environment: what the arms must stay clear of.
+    grid (n_t,) [s]; environment: what the arms must stay clear of; method, max_step: the
+    fixed-step integration; workers: cores the batch's motion may be split over
+    (`sample_systems`).
     """
 
     name = "forward"
@@ -59,11 +61,12 @@ class ForwardFormulation:
         environment: Environment,
         method: str = "rk45",
         max_step: float | None = None,
+        workers: int = 1,
     ) -> None:
         self.model = model
         self.spline = spline
         self.grid = np.asarray(grid, dtype=float)
-        self.theta, self.systems = sample_systems(model, theta)
+        self.theta, self.systems = sample_systems(model, theta, workers)
         self.environment = environment
         self.integrator = FixedStepIntegrator(self.grid, spline.breakpoints, method, max_step)
         # Torque design matrices, computed once: on the stage times (n_steps, n_stages,

@@ -48,6 +48,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import os
 import time
 from dataclasses import dataclass, field
 
@@ -354,8 +355,15 @@ def plan(
     warm_start: control points (n_ctrl, n) to start the uncertain problem from instead of
     the deterministic warm start (the plan of a lower order, `motionuq.planning.order`);
     runner: where certify-and-tighten integrates its true-dynamics systems (default: this
-    process; the numbers do not depend on it).
+    process); with n_workers >= 2, also how many of this machine's cores (at most
+    os.cpu_count()) an uncertain formulation may split its batch's motion over
+    (`Built.sample_workers`). The numbers do not depend on it.
     """
+    cores = min(runner.n_workers, os.cpu_count() or 1) if runner is not None else 1
+    if cores >= 2 and built.sample_workers < 2:
+        # The uncertain phase may integrate its batch on as many of this machine's cores
+        # (the same numbers; `motionuq.models.split`).
+        built = dataclasses.replace(built, sample_workers=cores)
     solver = built.solver
     candidates = start_candidates(built)
     started = time.perf_counter()
