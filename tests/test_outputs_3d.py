@@ -231,13 +231,16 @@ def test_certify_reports_a_three_dimensional_terminal_error():
 
 def test_a_solve_writes_the_spatial_figures(solved):
     """The command's figures: four valid PNGs of a sensible size (the workspace: a 3-D
-    view and three projections, 13 x 11 in at 150 dpi before cropping)."""
+    view and three projections, 13 x 11 in at 150 dpi before cropping) and the scene's
+    HTML page (tests/test_workspace_html.py checks its content)."""
     _, output = solved
     assert output.record.status == "converged", output.record.message
     names = {path.name for path in output.figures}
     assert names == {f"panda-table-{kind}.png" for kind in ("joints", "tip", "workspace",
-                                                             "torques")}  # fmt: skip
-    sizes = {path.name.split("-")[-1]: _png_size(path) for path in output.figures}
+                                                             "torques")} | {
+        "panda-table-workspace.html"}  # fmt: skip
+    pngs = [path for path in output.figures if path.suffix == ".png"]
+    sizes = {path.name.split("-")[-1]: _png_size(path) for path in pngs}
     width, height = sizes["workspace.png"]
     assert 1200 <= width <= 2100 and 1100 <= height <= 1800
     for kind in ("joints.png", "tip.png", "torques.png"):
@@ -251,8 +254,9 @@ def test_uncertain_figures_draw_the_band(open_loop, tmp_path):
     panel per coordinate."""
     _, _, record = open_loop
     written = plot_plan(record, tmp_path, "open")
-    assert len(written) == 5  # with the Sobol figure: two uncertain parameters
-    for path in written:
+    assert len(written) == 6  # with the Sobol figure (two uncertain parameters), the page
+    assert sum(path.suffix == ".html" for path in written) == 1
+    for path in (path for path in written if path.suffix == ".png"):
         width, height = _png_size(path)
         assert width >= 800 and height >= 400
     problem = load_problem(PANDA, overrides=OPEN_LOOP)

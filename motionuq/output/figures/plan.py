@@ -6,7 +6,8 @@ show k = 1). They are drawn only where std > 0, so a deterministic record (std =
 gives plain curves. Geometry (link lengths, wall, obstacles, torque limits, target) comes
 from the record's resolved problem YAML. The workspace figure follows the record's tip
 dimension: the plane of a planar arm (`workspace`), or for a spatial robot (a tip of
-three coordinates) a 3-D view with three projections (`workspace3d`). Joints and
+three coordinates) a 3-D view with three projections (`workspace3d`), and the same scene
+as an interactive self-contained HTML page (`workspace_html`). Joints and
 torques are numbered from 1 in labels, as in the paper (q_1, q_2, tau_1, tau_2).
 """
 
@@ -17,6 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
+from motionuq.output.atomic import write_text
 from motionuq.output.figures.joints import joints_figure
 from motionuq.output.figures.sobol import sobol_figure
 from motionuq.output.figures.style import save
@@ -24,6 +26,7 @@ from motionuq.output.figures.tip import tip_figure
 from motionuq.output.figures.torques import torques_figure
 from motionuq.output.figures.workspace import workspace_figure
 from motionuq.output.figures.workspace3d import workspace3d_figure
+from motionuq.output.figures.workspace_html import workspace_html
 from motionuq.records import PlanRecord
 from motionuq.spec import load_problem_text
 
@@ -39,6 +42,9 @@ def plot_plan(record: PlanRecord, out_dir: str | os.PathLike[str], stem: str) ->
                          trajectory at `workspace.ARM_INSTANTS` times, start and target
                          poses; for a spatial robot the 3-D view and the x-y, x-z and y-z
                          projections of the same (`workspace3d`)
+    STEM-workspace.html  spatial robots only: the same scene as one self-contained page (no
+                         URL; drag to turn, wheel to zoom, a slider moves the robot along
+                         its mean joint trajectory) (`workspace_html`)
     STEM-torques.png     tau_i(t) [N m] with the finite torque limits dashed
     STEM-sobol.png       only if ``record.sections["sobol"]`` exists (layout below)
 
@@ -64,6 +70,9 @@ def plot_plan(record: PlanRecord, out_dir: str | os.PathLike[str], stem: str) ->
         save(workspace(record, problem, k), out / f"{stem}-workspace.png", crop=True),
         save(torques_figure(record, problem), out / f"{stem}-torques.png"),
     ]
+    if spatial:
+        page = workspace_html(record, problem, k)
+        written.append(write_text(out / f"{stem}-workspace.html", page))
     sobol = record.sections.get("sobol")
     if sobol is not None:
         figure = sobol_figure(sobol, tuple(record.gpc.paths), problem)

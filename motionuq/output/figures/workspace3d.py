@@ -104,6 +104,24 @@ def half_space_patch(half_space: HalfSpace, centre: NDArray, side: float) -> NDA
                                                                     (-1, 1))])
 
 
+def view_cube(
+    tip_low: NDArray, tip_high: NDArray, target: NDArray, poses: NDArray | None,
+    spheres: list[Sphere], boxes: list[NDArray], reach: float,
+) -> tuple[NDArray, float]:
+    """The centre (3,) and half side [m] of the one cube every panel shows: the band's ends
+    tip_low, tip_high (n_t, 3), the target pose, the snapshot poses (or None), the base,
+    the balls and the box edges, padded by PAD * reach."""
+    cloud = [tip_low, tip_high, target.reshape(-1, 3), np.zeros((1, 3))]
+    if poses is not None:
+        cloud.append(poses.reshape(-1, 3))
+    cloud += [np.asarray(s.center) + np.array([[-s.radius] * 3, [s.radius] * 3]) for s in spheres]
+    cloud += [edges.reshape(-1, 3) for edges in boxes]
+    points = np.concatenate(cloud)
+    low = np.nanmin(points, axis=0) - PAD * reach
+    high = np.nanmax(points, axis=0) + PAD * reach
+    return (low + high) / 2, float(np.max(high - low)) / 2
+
+
 def workspace3d_figure(record: PlanRecord, problem: Problem, k: float) -> Figure:
     """The spatial workspace figure of `record` (module docstring); bands of k·std."""
     model = build_model(problem)
@@ -122,15 +140,8 @@ def workspace3d_figure(record: PlanRecord, problem: Problem, k: float) -> Figure
     spheres = [o for o in environment.obstacles if isinstance(o, Sphere)]
     boxes = [box_edges(o) for o in environment.obstacles if isinstance(o, Box)]
 
-    cloud = [tip_mean - tip_band, tip_mean + tip_band, target.reshape(-1, 3), np.zeros((1, 3))]
-    if poses is not None:
-        cloud.append(poses.reshape(-1, 3))
-    cloud += [np.asarray(s.center) + np.array([[-s.radius] * 3, [s.radius] * 3]) for s in spheres]
-    cloud += [edges.reshape(-1, 3) for edges in boxes]
-    points = np.concatenate(cloud)
-    low = np.nanmin(points, axis=0) - PAD * reach
-    high = np.nanmax(points, axis=0) + PAD * reach
-    centre, half = (low + high) / 2, float(np.max(high - low)) / 2  # one cube for all panels
+    centre, half = view_cube(tip_mean - tip_band, tip_mean + tip_band, target, poses, spheres,
+                             boxes, reach)  # fmt: skip
 
     fig = figure(13.0, 11.0)
     grid = fig.add_gridspec(2, 2)
