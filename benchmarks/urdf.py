@@ -150,15 +150,16 @@ def _accuracy(built, control_points) -> dict:
 
 def run(quick: bool = False, out_dir: Path | None = None, repeats: int | None = None) -> dict:
     """Measure, write `out_dir/urdf.json`, return the record (module docstring). Full:
-    value + gradient 5 repeats, the closed-loop solve 2, the inverse solve 3, the port's
-    propagation 2 and its gradient measured; quick: 3, 1, 1, 1 and the port's gradient
-    estimated from its propagation (quick: ~2 minutes of CPU)."""
+    value + gradient in 2 blocks of 5 on each core count, the closed-loop solves 2, the
+    inverse solve 3, the port's propagation 2 and its gradient measured; quick: blocks of
+    3, 1, 1, 1 and the port's gradient estimated from its propagation (quick: ~4 minutes)."""
     from benchmarks.urdf_port import finite_difference_gradient, port_problem
     from motionuq.nlp import assemble
     from motionuq.parallel import Runner
     from motionuq.planning.planner import plan
 
     n_evaluations = 3 if quick else 5
+    n_blocks = 2
     n_closed = repeats or (1 if quick else 2)
     n_inverse = repeats or (1 if quick else 3)
     record = common.machine()
@@ -170,23 +171,24 @@ def run(quick: bool = False, out_dir: Path | None = None, repeats: int | None = 
     record["inverse_overrides"] = list(INVERSE)
     closed, inverse = build(CLOSED_LOOP), build(INVERSE)
 
-    # One uncertain value + gradient of the closed loop, on one core and on two,
-    # alternating.
+    # One uncertain value + gradient of the closed loop, on one core and on two: blocks
+    # of n_evaluations, each after two warm-up evaluations, alternating block by block
+    # (evaluation by evaluation, each problem's ~80 MB of fresh arrays evict the other's
+    # and both run ~1.5x slower than in a solve, which evaluates one problem in a row).
     problem = assemble.planning_problem(closed)
     split = assemble.planning_problem(dataclasses.replace(closed, sample_workers=2))
+    split.formulation.systems.start()
     start = assemble.initial_plan(closed)
     formulation = problem.formulation
-    common.log(f"{NAME}: closed-loop value + gradient x{n_evaluations}, 1 and 2 cores")
-    for _ in range(2):  # warm-up (the first evaluations fault in their memory)
-        problem.evaluate(start, True)
-        split.evaluate(start, True)
-    if not split.formulation.systems.splitting:
-        split.formulation.systems.start()
-    split.evaluate(start, True)
+    common.log(f"{NAME}: closed-loop value + gradient, {n_blocks} blocks of {n_evaluations} "
+               "each on 1 and 2 cores")  # fmt: skip
     timed, timed_split = [], []
-    for _ in range(n_evaluations):
-        timed.append(_timed(lambda: problem.evaluate(start, True)))
-        timed_split.append(_timed(lambda: split.evaluate(start, True)))
+    for _ in range(n_blocks):
+        for nlp, times in ((problem, timed), (split, timed_split)):
+            for _ in range(2):
+                nlp.evaluate(start, True)
+            times += [_timed(lambda nlp=nlp: nlp.evaluate(start, True))
+                      for _ in range(n_evaluations)]  # fmt: skip
     split.formulation.systems.close()
     record.update(common.timings("closed_loop_gradient", [t[0] for t in timed]))
     record.update(common.timings("closed_loop_gradient_cpu", [t[1] for t in timed]))

@@ -114,3 +114,45 @@ def test_nothing_integrated_nothing_to_replay():
     built = build(load_problem(TEST_ARM, overrides=(*SMALL, "formulation=inverse")))
     record = plan_record(built, initial_plan(built), "converged", "")
     assert record.attrs["replay_state_error"] == 0.0
+
+
+def test_open_loop_torques_of_the_nominal_payload_fail_every_other_payload():
+    """Why the Panda needs a path plan: the torques exact for a 1.5 kg payload (the
+    nominal inverse dynamics of the rest-to-rest path, on a 1 ms grid, a C2 cubic between)
+    run open loop by DOP853 (rtol 1e-10) over Pinocchio's ABA. The nominal robot arrives
+    (measured 6e-5 m off: the cubic's torque error, amplified by the upright arm's unstable
+    modes); 0.5 and 2.5 kg end 0.58 and 1.05 m off target with collision spheres 0.53 and
+    0.43 m through the table. The issue's independent-engine figures: 0.48-1.26 m."""
+    from scipy.interpolate import CubicSpline
+
+    from benchmarks.urdf import BASE_PROBLEM, problem_text
+    from motionuq.dual import Dual
+    from motionuq.spec.load import load_problem_text
+
+    text = problem_text().replace("payload: {mass: 1.0", "payload: {mass: 1.5")
+    built = build(load_problem_text(text, str(BASE_PROBLEM), ("formulation=inverse",)))
+    path = planning_problem(built, deterministic=True).formulation.joint_path
+    fine = np.linspace(0.0, built.duration, 2001)
+    q, qd, qdd = path.at(initial_plan(built), path.designs(fine), None)
+    nominal = built.model.nominal()
+    tau = nominal.inverse_dynamics(q.value[:, None], qd.value[:, None], qdd.value[:, None])
+    torque = CubicSpline(fine, tau[:, 0], axis=0)
+    masses = np.array([0.5, 1.5, 2.5])
+    systems = built.model.systems(masses[:, None])
+    target = nominal.tip(np.asarray(built.problem.task.qf, dtype=float)[None, None])[0, 0]
+    n = built.model.n_joints
+    misses, depths = [], []
+    for s in range(len(masses)):
+        def rhs(t: float, x: np.ndarray, s: int = s) -> np.ndarray:
+            return systems.state_derivative(np.tile(x, (len(masses), 1)), torque(t)[None])[s]
+
+        solution = solve_ivp(rhs, (0.0, built.duration), systems.x0[s], method="DOP853",
+                             t_eval=fine, rtol=1e-10, atol=1e-10)  # fmt: skip
+        assert solution.success
+        angles = solution.y[:n].T[None]
+        misses.append(float(np.linalg.norm(nominal.tip(angles)[0, -1] - target)))
+        clearances = built.environment.clearances(Dual(nominal.points(angles)))
+        depths.append(float(clearances.wall.value.min()))
+    assert misses[1] < 1e-3 and depths[1] > 0.0
+    for k in (0, 2):
+        assert misses[k] > 0.3 and depths[k] < -0.1, (masses[k], misses[k], depths[k])
