@@ -199,9 +199,14 @@ def solve(
             for file in files:
                 typer.echo(f"{file}: {summary_line(load_problem(file, overrides))[2:]}", err=True)
         if len(files) == 1:
-            with progress_display.for_command(quiet) as progress:
+            # One file: --workers splits an expensive batch's motion and a worst-case or
+            # chance design's certification (the same numbers on any number of workers).
+            with progress_display.for_command(quiet) as progress, workflows.command_runner(
+                None, workers, backend, scheduler
+            ) as runner:
                 output = workflows.solve(
-                    files[0], out, overrides, figures=not no_figures, progress=progress.solver
+                    files[0], out, overrides, figures=not no_figures, progress=progress.solver,
+                    runner=runner,
                 )
             record = output.record
             if as_json:

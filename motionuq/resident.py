@@ -34,14 +34,17 @@ STOP_SECONDS = 2.0
 
 def _serve(connection: Any, factory: Callable[..., Any], args: tuple) -> None:
     """The worker's loop: build the object, answer ("name", args) requests with (True,
-    value) or (False, exception), stop on None or when the caller's end closes."""
+    value) or (False, exception), stop on None or when the caller's end closes. If the
+    object cannot be built, the handshake and every request are answered with that error
+    (the worker keeps reading, so a caller sending a large request is not cut off)."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     try:
         target = factory(*args)
-    except BaseException as error:  # reported to the caller at its first result
-        connection.send((False, error))
+        failure = None
+    except BaseException as error:
+        target, failure = None, error
+    if not _send(connection, (failure is None, failure)):
         return
-    connection.send((True, None))
     while True:
         try:
             request = connection.recv()
@@ -50,15 +53,31 @@ def _serve(connection: Any, factory: Callable[..., Any], args: tuple) -> None:
         if request is None:
             return
         name, call_args = request
+        if failure is not None:
+            reply = (False, failure)
+        else:
+            try:
+                reply = (True, getattr(target, name)(*call_args))
+            except BaseException as error:
+                reply = (False, error)
+        if not _send(connection, reply):
+            return
+
+
+def _send(connection: Any, reply: tuple[bool, Any]) -> bool:
+    """Send a reply (an unpicklable one as a RuntimeError); False when the caller is gone."""
+    try:
+        connection.send(reply)
+        return True
+    except (BrokenPipeError, EOFError, ConnectionError):
+        return False
+    except Exception as error:  # an unpicklable result or exception
         try:
-            reply = (True, getattr(target, name)(*call_args))
-        except BaseException as error:
-            reply = (False, error)
-        try:
-            connection.send(reply)
-        except Exception as error:  # an unpicklable result or exception
             connection.send((False, RuntimeError(f"the resident worker cannot send its "
-                                                 f"answer to {name}: {error}")))
+                                                 f"answer: {error}")))
+            return True
+        except OSError:
+            return False
 
 
 def _stop(connection: Any, process: Any) -> None:
@@ -102,17 +121,23 @@ class Resident:
 
     def result(self) -> Any:
         """The answer to the oldest unanswered request: its value, or its exception raised
-        here; `BrokenRunError` if the worker died."""
+        here; `BrokenRunError` if the worker died. An interrupted wait (or any failure to
+        read) stops the worker, since its answers could no longer be matched to requests;
+        so does a worker whose object could not be built (its error is raised)."""
         if self._pending == 0:
             raise RuntimeError("no request is waiting for its result")
-        if not self._ready:
-            ok, error = self._receive()
-            if not ok:
-                self._pending = 0
-                raise error
-            self._ready = True
+        try:
+            if not self._ready:
+                ok, error = self._receive()
+                if not ok:
+                    raise error
+                self._ready = True
+            ok, value = self._receive()
+        except BaseException:
+            self.close()
+            self._pending = 0
+            raise
         self._pending -= 1
-        ok, value = self._receive()
         if not ok:
             raise value
         return value

@@ -179,7 +179,8 @@ def fake_solve(tmp_path: Path):
     plan, so that no optimisation runs here)."""
     real_simulate = workflows.simulate
 
-    def solve(problem_path, out_dir, overrides=(), figures=True, progress=None, problem=None):
+    def solve(problem_path, out_dir, overrides=(), figures=True, progress=None, problem=None,
+              runner=None):
         for k in range(3):
             if progress is not None:
                 progress({**SOLVER_INFO, "iteration": k + 1})

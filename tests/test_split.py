@@ -10,9 +10,12 @@ move numbers if it changes what is computed.
 
 from __future__ import annotations
 
+import _thread
 import dataclasses
 import os
 import signal
+import threading
+import time
 from pathlib import Path
 
 import numpy as np
@@ -42,11 +45,14 @@ def _same_outputs(whole, parts) -> None:
 
 @pytest.mark.parametrize(
     ("path", "overrides"),
-    [(TEST_ARM, CLOSED_LOOP), (PAPER, ("uncertainty.order=2",))],
-    ids=["urdf-closed-loop", "planar-open-loop"],
+    [(TEST_ARM, CLOSED_LOOP), (PAPER, ("uncertainty.order=2",)),
+     (PAPER, ("uncertainty.order=2", "formulation=inverse", "controller.kind=pd",
+              "controls.control_points=8"))],
+    ids=["urdf-closed-loop", "planar-open-loop", "planar-closed-loop"],
 )
 def test_split_motion_is_the_whole_batch_bit_for_bit(path, overrides, monkeypatch):
     monkeypatch.setattr(split, "SPLIT_MIN_SECONDS", 0.0)
+    monkeypatch.setattr(split, "SLOW_MOTIONS", 1)
     built = build(load_problem(path, overrides))
     x = initial_plan(built)
     whole = planning_problem(built).formulation
@@ -74,6 +80,7 @@ def test_a_cheap_batch_never_splits():
 
 def test_a_solve_on_two_workers_is_the_solve_on_one(monkeypatch):
     monkeypatch.setattr(split, "SPLIT_MIN_SECONDS", 0.0)
+    monkeypatch.setattr(split, "SLOW_MOTIONS", 1)
     started = []
     original = SplitSystems.start
     monkeypatch.setattr(SplitSystems, "start", lambda self: (started.append(1), original(self)))
@@ -148,3 +155,81 @@ def test_a_dead_resident_is_a_broken_run():
     with pytest.raises(BrokenRunError, match="died unexpectedly"):
         resident.submit("echo", 1)
         resident.result()
+
+
+class _Sleeper:
+    def sleep(self, seconds):
+        time.sleep(seconds)
+        return seconds
+
+    def echo(self, value):
+        return value
+
+
+def _refuse(*_args):
+    raise ValueError("cannot build the target")
+
+
+def test_an_interrupted_wait_stops_the_worker_and_a_split_restarts():
+    """Ctrl-C while waiting for an answer: the worker is stopped (its answer could not be
+    matched to its request any more), never read one call late."""
+    resident = Resident(_Sleeper)
+    resident.submit("echo", 0)
+    assert resident.result() == 0
+    resident.submit("sleep", 1.0)
+    threading.Timer(0.2, _thread.interrupt_main).start()
+    with pytest.raises(KeyboardInterrupt):
+        resident.result()
+    assert not resident.alive
+    with pytest.raises(BrokenRunError):
+        resident.submit("echo", 1)
+        resident.result()
+
+
+def test_a_target_that_cannot_be_built_raises_its_error():
+    """Even after a request larger than the pipe's buffer (the worker keeps reading)."""
+    resident = Resident(_refuse)
+    resident.submit("echo", np.zeros(2_000_000))
+    with pytest.raises(ValueError, match="cannot build the target"):
+        resident.result()
+    assert not resident.alive
+
+
+def test_a_batch_that_does_not_integrate_per_sample_is_not_split():
+    """The generic integrator's batch products round by position: such a batch stays whole."""
+    from motionuq.nlp.formulation import sample_systems
+
+    class Plain:
+        n_samples = 4
+
+    class Model:
+        def systems(self, theta):
+            return Plain()
+
+    _, systems = sample_systems(Model(), np.ones((4, 1)), workers=2)
+    assert isinstance(systems, Plain)
+
+
+def test_the_command_line_solve_splits_with_workers(monkeypatch, tmp_path):
+    """`motionuq solve FILE --workers 2` reaches the planner's runner: the batch splits and
+    the result file holds the one-worker plan."""
+    from typer.testing import CliRunner
+
+    from motionuq import cli
+    from motionuq.output import hdf5
+
+    monkeypatch.setattr(split, "SPLIT_MIN_SECONDS", 0.0)
+    monkeypatch.setattr(split, "SLOW_MOTIONS", 1)
+    started = []
+    original = SplitSystems.start
+    monkeypatch.setattr(SplitSystems, "start", lambda self: (started.append(1), original(self)))
+    sets = [a for o in (*CLOSED_LOOP, "solver.max_iterations=15") for a in ("--set", o)]
+    plans = []
+    for workers in ("1", "2"):
+        out = tmp_path / workers
+        result = CliRunner().invoke(cli.app, ["solve", str(TEST_ARM), "-o", str(out), *sets,
+                                              "--workers", workers, "--no-figures", "--quiet"])
+        assert result.exit_code in (0, 1), result.output
+        plans.append(hdf5.read_plan(out / "test-arm.h5").control_points)
+        assert bool(started) == (workers == "2")
+    assert np.array_equal(plans[0], plans[1])

@@ -92,6 +92,15 @@ def joint_limits_of(model: Any) -> JointLimits | None:
     return limits
 
 
+def integrates_per_sample(systems: Any) -> bool:
+    """Whether the batch's `motion` is every sample's own arithmetic, so that any part of
+    the batch integrates to the same bits as it does in the whole (what
+    `motionuq.models.split` needs): the Systems' optional attribute `integrates_per_sample`,
+    False when absent (the generic `FixedStepIntegrator` forms its stages by BLAS products
+    over the whole flattened batch, whose rounding depends on where a sample sits)."""
+    return bool(getattr(systems, "integrates_per_sample", False))
+
+
 @runtime_checkable
 class HasJointOrigins(Protocol):
     """A model that can place its joints (optional; the spatial model has it): the 3-D

@@ -6,13 +6,16 @@ the motions of contiguous parts of it; the values and tangents are bit for bit t
 the whole batch (tests/test_split.py). `SplitSystems` runs the parts in resident worker
 processes (`motionuq.resident.Resident`: each builds its part once from the model and its
 samples' parameters) and the last, smallest part in this process, then joins them
-(`JoinedMotion`). A call ships the drive (the same for every sample) and returns the
-part's raw motion; its geometry is derived here on first access.
+(`JoinedMotion`). A call ships the integrator, the drive (the same for every sample) and
+the feedback gains, and returns the part's raw motion; its geometry is derived here on
+first access.
 
 Splitting pays only where a motion is expensive (a URDF robot's closed loop: ~0.5 s for
 15 Panda robots with 42 directions) and costs a process start (~1 s) and two copies of the
-drive per call. So the batch integrates whole, here, until a motion takes longer than
-SPLIT_MIN_SECONDS; from then on it splits. The numbers do not depend on it.
+drive per call. So the batch integrates whole, here, until SLOW_MOTIONS motions have taken
+longer than SPLIT_MIN_SECONDS; from then on it splits. The numbers do not depend on it.
+Only a batch that integrates sample by sample (`models.base.integrates_per_sample`: the
+planar kernel, the URDF robots) is split; another integrates whole.
 
 Everything but `motion` (inverse dynamics, geometry, x0, ...) is the whole batch's.
 """
@@ -33,10 +36,13 @@ from motionuq.models.base import ArmModel, JointFeedback, Motion, Systems
 from motionuq.models.integrate import FixedStepIntegrator
 from motionuq.resident import Resident
 
-__all__ = ["SPLIT_MIN_SECONDS", "JoinedMotion", "SplitSystems"]
+__all__ = ["SLOW_MOTIONS", "SPLIT_MIN_SECONDS", "JoinedMotion", "SplitSystems"]
 
 SPLIT_MIN_SECONDS = 0.15
-"""A batch starts splitting after a whole motion took at least this long [s]."""
+"""A whole motion this long [s] is slow; SLOW_MOTIONS of them and the batch splits."""
+SLOW_MOTIONS = 2
+"""Slow whole motions before the batch splits (two: one slow first call, a cache load or
+a busy moment, does not decide)."""
 
 
 def _join(parts: list[Dual]) -> Dual:
@@ -72,15 +78,19 @@ def _part_systems(model: ArmModel, theta: NDArray) -> Systems:
 
 
 class SplitSystems:
-    """The model's batch for the samples theta (n_s, n_p), its motion split into
-    min(workers, n_s) contiguous parts once it is expensive (module docstring)."""
+    """The model's batch for the samples theta (n_s, n_p) (`whole`, when already made), its
+    motion split into min(workers, n_s) contiguous parts once it is expensive (module
+    docstring). Only for a batch that `integrates_per_sample` (`sample_systems` checks)."""
 
-    def __init__(self, model: ArmModel, theta: NDArray, workers: int) -> None:
+    def __init__(
+        self, model: ArmModel, theta: NDArray, workers: int, whole: Systems | None = None
+    ) -> None:
         if workers < 2:
             raise ValueError(f"a split needs at least 2 workers, got {workers}")
         self._model = model
         self._theta = np.asarray(theta, dtype=float)
-        self._whole = model.systems(self._theta)
+        self._whole = whole if whole is not None else model.systems(self._theta)
+        self._slow = 0
         n_s = len(self._theta)
         bounds = np.cumsum([0] + [len(p) for p in np.array_split(np.arange(n_s), workers)])
         # Parts (begin, end) in sample order, empty ones dropped; the last is the smallest
@@ -137,30 +147,32 @@ class SplitSystems:
             started = time.perf_counter()
             motion = self._whole.motion(integrator, torque, feedback)
             if time.perf_counter() - started >= SPLIT_MIN_SECONDS:
-                self.start()
+                self._slow += 1
+                if self._slow >= SLOW_MOTIONS:
+                    self.start()
             return motion
         torque = np.ascontiguousarray(torque, dtype=float)
-        for resident in self._residents:
-            resident.submit("motion", integrator, torque, feedback)
-        parts: list[Motion | None] = []
-        errors: list[tuple[SimulationError, int]] = []
-        failure: BaseException | None = None
         *remote, (local_begin, _) = self.parts
+        parts: list[Motion] = []
+        errors: list[tuple[SimulationError, int]] = []
+        local: Motion | None = None
         try:
-            local = self._local.motion(integrator, torque, feedback)  # type: ignore[union-attr]
-        except SimulationError as error:
-            local, errors = None, [(error, local_begin)]
-        except BaseException as error:  # the workers' answers are still collected
-            local, failure = None, error
-        for resident, (begin, _) in zip(self._residents, remote, strict=True):
+            for resident in self._residents:
+                resident.submit("motion", integrator, torque, feedback)
             try:
-                parts.append(resident.result())
+                local = self._local.motion(integrator, torque, feedback)  # type: ignore[union-attr]
             except SimulationError as error:
-                errors.append((error, begin))
-            except BaseException as error:
-                failure = failure or error
-        if failure is not None:
-            raise failure
+                errors.append((error, local_begin))
+            for resident, (begin, _) in zip(self._residents, remote, strict=True):
+                try:
+                    parts.append(resident.result())
+                except SimulationError as error:
+                    errors.append((error, begin))
+        except BaseException:
+            # An interrupt, a dead worker, any other failure: a worker's answers may be out
+            # of step with its requests. Stop them; an expensive motion restarts them.
+            self.close()
+            raise
         if errors:
             raise _first(errors)
         return JoinedMotion([*parts, local])  # type: ignore[list-item]

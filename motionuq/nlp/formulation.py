@@ -32,7 +32,7 @@ from numpy.typing import NDArray
 
 from motionuq.dual import Dual
 from motionuq.errors import SimulationError
-from motionuq.models.base import ArmModel, Systems
+from motionuq.models.base import ArmModel, Systems, integrates_per_sample
 from motionuq.models.integrate import FixedStepIntegrator
 from motionuq.models.split import SplitSystems
 from motionuq.nlp.splines import ClampedSpline
@@ -115,16 +115,18 @@ def sample_systems(
 ) -> tuple[NDArray, Systems]:
     """theta as floats (n_s, n_p) and the model's batch of arms for it: one arm per sample,
     or the nominal arm when n_p = 0 (then exactly one sample). workers >= 2: a batch of two
-    or more arms integrates its motion in up to that many parts on as many cores once a
-    motion is expensive (`motionuq.models.split`; the numbers are the same)."""
+    or more arms that integrates sample by sample (`integrates_per_sample`) integrates its
+    motion in up to that many parts on as many cores once motions are expensive
+    (`motionuq.models.split`; the numbers are the same, bit for bit)."""
     theta = np.atleast_2d(np.asarray(theta, dtype=float))
     if not theta.shape[1] and theta.shape[0] != 1:
         raise ValueError("a deterministic problem has exactly one sample")
     if not theta.shape[1]:
         return theta, model.nominal()
-    if workers >= 2 and len(theta) >= 2:
-        return theta, SplitSystems(model, theta, workers)
-    return theta, model.systems(theta)
+    systems = model.systems(theta)
+    if workers >= 2 and len(theta) >= 2 and integrates_per_sample(systems):
+        return theta, SplitSystems(model, theta, workers, systems)
+    return theta, systems
 
 
 def inverse_dynamics_dual(systems: Systems, q: Dual, qd: Dual, qdd: Dual) -> Dual:

@@ -359,7 +359,9 @@ def plan(
     os.cpu_count()) an uncertain formulation may split its batch's motion over
     (`Built.sample_workers`). The numbers do not depend on it.
     """
-    cores = min(runner.n_workers, os.cpu_count() or 1) if runner is not None else 1
+    cores = 1
+    if runner is not None and runner.backend != "serial":
+        cores = min(runner.n_workers, os.cpu_count() or 1)
     if cores >= 2 and built.sample_workers < 2:
         # The uncertain phase may integrate its batch on as many of this machine's cores
         # (the same numbers; `motionuq.models.split`).

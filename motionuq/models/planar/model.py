@@ -116,6 +116,12 @@ class PlanarSystems:
         return self.x0.shape[0]
 
     @property
+    def integrates_per_sample(self) -> bool:
+        """The compiled kernel integrates sample by sample (`models.base.integrates_per_sample`);
+        the numpy fallback does not (the generic integrator's batch products)."""
+        return KERNELS is not None
+
+    @property
     def n_joints(self) -> int:
         return self.arm.n_joints
 

@@ -372,6 +372,9 @@ def _gather(addresses, strides, count, begin, vector, matrices):
 class UrdfSystems:
     """A batch of n_s realised robots (`RobotBatch`) behind the `Systems` interface."""
 
+    integrates_per_sample = True
+    """`_Stepper` runs every robot's stages on its own (`models.base.integrates_per_sample`)."""
+
     def __init__(self, robot: Robot, batch: RobotBatch) -> None:
         self.robot = robot
         self.batch = batch
