@@ -172,9 +172,10 @@ def run(quick: bool = False, out_dir: Path | None = None, repeats: int | None = 
     closed, inverse = build(CLOSED_LOOP), build(INVERSE)
 
     # One uncertain value + gradient of the closed loop, on one core and on two: blocks
-    # of n_evaluations, each after two warm-up evaluations, alternating block by block
-    # (evaluation by evaluation, each problem's ~80 MB of fresh arrays evict the other's
-    # and both run ~1.5x slower than in a solve, which evaluates one problem in a row).
+    # of n_evaluations, each after three warm-up evaluations, alternating block by block
+    # (evaluation by evaluation, both ran ~1.5x slower than in a solve, which evaluates
+    # one problem in a row). Every timing is recorded (`*_all_s`): on this VM some
+    # evaluations take twice the others (memory faults), so the minimum is reported too.
     problem = assemble.planning_problem(closed)
     split = assemble.planning_problem(dataclasses.replace(closed, sample_workers=2))
     split.formulation.systems.start()
@@ -185,7 +186,7 @@ def run(quick: bool = False, out_dir: Path | None = None, repeats: int | None = 
     timed, timed_split = [], []
     for _ in range(n_blocks):
         for nlp, times in ((problem, timed), (split, timed_split)):
-            for _ in range(2):
+            for _ in range(3):
                 nlp.evaluate(start, True)
             times += [_timed(lambda nlp=nlp: nlp.evaluate(start, True))
                       for _ in range(n_evaluations)]  # fmt: skip
@@ -193,6 +194,8 @@ def run(quick: bool = False, out_dir: Path | None = None, repeats: int | None = 
     record.update(common.timings("closed_loop_gradient", [t[0] for t in timed]))
     record.update(common.timings("closed_loop_gradient_cpu", [t[1] for t in timed]))
     record.update(common.timings("closed_loop_gradient_2_cores", [t[0] for t in timed_split]))
+    record["closed_loop_gradient_all_s"] = [t[0] for t in timed]
+    record["closed_loop_gradient_2_cores_all_s"] = [t[0] for t in timed_split]
     integrator = formulation.integrator
     record.update(
         {
