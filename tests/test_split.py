@@ -10,7 +10,6 @@ move numbers if it changes what is computed.
 
 from __future__ import annotations
 
-import _thread
 import dataclasses
 import os
 import signal
@@ -176,8 +175,11 @@ def test_an_interrupted_wait_stops_the_worker_and_a_split_restarts():
     resident = Resident(_Sleeper)
     resident.submit("echo", 0)
     assert resident.result() == 0
-    resident.submit("sleep", 1.0)
-    threading.Timer(0.2, _thread.interrupt_main).start()
+    resident.submit("sleep", 2.0)
+    # A real SIGINT to the main thread (interrupt_main would only flag it, to be raised
+    # once the blocking read had returned): the read is interrupted, as by Ctrl-C.
+    main = threading.main_thread().ident
+    threading.Timer(0.3, signal.pthread_kill, (main, signal.SIGINT)).start()
     with pytest.raises(KeyboardInterrupt):
         resident.result()
     assert not resident.alive
