@@ -116,7 +116,14 @@ Overrides = Annotated[
         show_default=False,
     ),
 ]
-Workers = Annotated[int, typer.Option("--workers", "-w", min=1, help="Parallel workers.")]
+Workers = Annotated[
+    int,
+    typer.Option(
+        "--workers", "-w", min=1,
+        help="Parallel workers (batches, sweeps, certification, Monte Carlo; one expensive "
+        "solve also splits its collocation systems over them). Same numbers for any N.",
+    ),
+]
 Backend = Annotated[
     str, typer.Option("--backend", help="Parallel backend: loky, threading, dask, serial.")
 ]
