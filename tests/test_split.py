@@ -177,11 +177,19 @@ def test_an_interrupted_wait_stops_the_worker_and_a_split_restarts():
     assert resident.result() == 0
     resident.submit("sleep", 2.0)
     # A real SIGINT to the main thread (interrupt_main would only flag it, to be raised
-    # once the blocking read had returned): the read is interrupted, as by Ctrl-C.
-    main = threading.main_thread().ident
-    threading.Timer(0.3, signal.pthread_kill, (main, signal.SIGINT)).start()
-    with pytest.raises(KeyboardInterrupt):
-        resident.result()
+    # once the blocking read had returned): the read is interrupted, as by Ctrl-C. With
+    # Python's own handler and SIGINT unblocked, whatever the process inherited or an
+    # earlier test left (a clean-clone run of the suite did not raise without them).
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    blocked = signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
+    try:
+        main = threading.main_thread().ident
+        threading.Timer(0.3, signal.pthread_kill, (main, signal.SIGINT)).start()
+        with pytest.raises(KeyboardInterrupt):
+            resident.result()
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, blocked)
+        signal.signal(signal.SIGINT, previous)
     assert not resident.alive
     with pytest.raises(BrokenRunError):
         resident.submit("echo", 1)
