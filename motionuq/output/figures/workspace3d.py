@@ -25,6 +25,7 @@ band, obstacles) padded by 10 % of the reach.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -122,26 +123,58 @@ def view_cube(
     return (low + high) / 2, float(np.max(high - low)) / 2
 
 
-def workspace3d_figure(record: PlanRecord, problem: Problem, k: float) -> Figure:
-    """The spatial workspace figure of `record` (module docstring); bands of k·std."""
+@dataclass(frozen=True)
+class Scene:
+    """What the spatial workspace shows, from a record and its problem (`scene_of`), for
+    the figure and its HTML page alike: the grid t (n_t,) [s]; the tip mean and its band
+    half-lengths k·std (n_t, 3) [m]; the snapshot grid indices (m,) and the robot's stick
+    figures there (m, n + 2, 3) (None without `joint_origins`); the target pose (n + 2, 3)
+    or its tip alone (1, 3); the balls and the box edges (n_box, 12, 2, 3); the view
+    cube's centre (3,) and half side [m]."""
+
+    model: ArmModel
+    t: NDArray
+    tip_mean: NDArray
+    tip_band: NDArray
+    instants: NDArray
+    poses: NDArray | None
+    target: NDArray
+    spheres: list[Sphere]
+    boxes: list[NDArray]
+    centre: NDArray
+    half: float
+
+
+def scene_of(record: PlanRecord, problem: Problem, k: float) -> Scene:
+    """The `Scene` of `record` (module docstring); bands of k·std."""
     model = build_model(problem)
-    reach = float(model.reach)
     t = np.asarray(record.time, dtype=float)
     tip_mean = np.asarray(record.tip_mean, dtype=float)
     tip_band = k * np.asarray(record.tip_std, dtype=float)
-    band = is_uncertain(record.tip_std)
     instants = np.unique(np.linspace(0, len(t) - 1, min(ARM_INSTANTS, len(t))).round())
     instants = instants.astype(int)
     poses = robot_points(model, np.asarray(record.q_mean, dtype=float)[instants])
-    target = robot_points(model, np.asarray(problem.task.qf, dtype=float))
+    qf = np.asarray(problem.task.qf, dtype=float)
+    target = robot_points(model, qf)
     if target is None:
-        target = np.asarray(model.tip_at(np.asarray(problem.task.qf, dtype=float)))[None]
-    environment = problem.environment
-    spheres = [o for o in environment.obstacles if isinstance(o, Sphere)]
-    boxes = [box_edges(o) for o in environment.obstacles if isinstance(o, Box)]
-
+        target = np.asarray(model.tip_at(qf))[None]
+    obstacles = problem.environment.obstacles
+    spheres = [o for o in obstacles if isinstance(o, Sphere)]
+    boxes = [box_edges(o) for o in obstacles if isinstance(o, Box)]
     centre, half = view_cube(tip_mean - tip_band, tip_mean + tip_band, target, poses, spheres,
-                             boxes, reach)  # fmt: skip
+                             boxes, float(model.reach))  # fmt: skip
+    return Scene(model, t, tip_mean, tip_band, instants, poses, target, spheres, boxes, centre,
+                 half)  # fmt: skip
+
+
+def workspace3d_figure(record: PlanRecord, problem: Problem, k: float) -> Figure:
+    """The spatial workspace figure of `record` (module docstring); bands of k·std."""
+    scene = scene_of(record, problem, k)
+    t, tip_mean, tip_band = scene.t, scene.tip_mean, scene.tip_band
+    instants, poses, target = scene.instants, scene.poses, scene.target
+    spheres, boxes, centre, half = scene.spheres, scene.boxes, scene.centre, scene.half
+    band = is_uncertain(record.tip_std)
+    environment = problem.environment
 
     fig = figure(13.0, 11.0)
     grid = fig.add_gridspec(2, 2)

@@ -35,7 +35,6 @@ import numpy as np
 from matplotlib.colors import to_hex
 from numpy.typing import ArrayLike
 
-from motionuq.models import build_model
 from motionuq.output.figures.style import (
     ARM_COLOR,
     OBSTACLE_COLOR,
@@ -45,16 +44,9 @@ from motionuq.output.figures.style import (
     is_uncertain,
     tint,
 )
-from motionuq.output.figures.workspace3d import (
-    ARM_INSTANTS,
-    box_edges,
-    half_space_patch,
-    robot_points,
-    view_cube,
-)
+from motionuq.output.figures.workspace3d import half_space_patch, robot_points, scene_of
 from motionuq.records import PlanRecord
 from motionuq.spec import Problem
-from motionuq.spec.schema import Box, Sphere
 
 DIGITS = 6  # significant digits of every number written
 ELEVATION, AZIMUTH = 25.0, -60.0  # [deg] the opening view: workspace3d's view_init
@@ -62,24 +54,12 @@ ELEVATION, AZIMUTH = 25.0, -60.0  # [deg] the opening view: workspace3d's view_i
 
 def workspace_html(record: PlanRecord, problem: Problem, k: float) -> str:
     """The HTML page (module docstring) of `record`'s scene; bands of k·std."""
-    model = build_model(problem)
-    reach = float(model.reach)
-    t = np.asarray(record.time, dtype=float)
-    tip_mean = np.asarray(record.tip_mean, dtype=float)
-    tip_band = k * np.asarray(record.tip_std, dtype=float)
-    instants = np.unique(np.linspace(0, len(t) - 1, min(ARM_INSTANTS, len(t))).round())
-    instants = instants.astype(int)
-    robot = robot_points(model, np.asarray(record.q_mean, dtype=float))  # every grid time
-    poses = None if robot is None else robot[instants]
-    target = robot_points(model, np.asarray(problem.task.qf, dtype=float))
-    if target is None:
-        target = np.asarray(model.tip_at(np.asarray(problem.task.qf, dtype=float)))[None]
+    shown = scene_of(record, problem, k)  # the figure's scene
+    t, tip_mean, tip_band, instants = shown.t, shown.tip_mean, shown.tip_band, shown.instants
+    target, spheres, boxes = shown.target, shown.spheres, shown.boxes
+    centre, half = shown.centre, shown.half
+    robot = robot_points(shown.model, np.asarray(record.q_mean, dtype=float))  # every grid time
     environment = problem.environment
-    spheres = [o for o in environment.obstacles if isinstance(o, Sphere)]
-    boxes = [box_edges(o) for o in environment.obstacles if isinstance(o, Box)]
-
-    centre, half = view_cube(tip_mean - tip_band, tip_mean + tip_band, target, poses, spheres,
-                             boxes, reach)  # fmt: skip
     planes = [half_space_patch(h, centre, 2 * half) for h in environment.half_spaces]
 
     scene = {
