@@ -411,23 +411,34 @@ class PlanningProblem:
         only the joints with a finite limit. Chance mode takes the sigma rows (as
         `statistic_with_tangent` does)."""
         low, high = self.torque_limits
+        blocks = [(np.flatnonzero(np.isfinite(bound)), sign, bound)
+                  for sign, bound in ((1.0, low), (-1.0, high))]  # fmt: skip
+        return self._limit_rows(torque, blocks)
+
+    def _limit_rows(self, quantity: Dual, blocks: list[tuple[NDArray, float, NDArray]]) -> Dual:
+        """The statistic (`statistic_with_tangent`) of sign * (quantity[..., columns] -
+        bound[finite]) for every block (columns (k,) the finite entries of bound, sign,
+        bound) of a per-sample quantity (n_cp, n_t, m) [with tangents (..., n_dir)], block
+        after block, each time-major: (rows,) with the Jacobian (rows, n_x) when quantity
+        has tangents. Blocks without a column are left out."""
         values, jacobians = [], []
-        for sign, bound in ((1.0, low), (-1.0, high)):
-            finite = np.isfinite(bound)
-            if not finite.any():
+        for columns, sign, bound in blocks:
+            if not columns.size:
                 continue
-            value = sign * (torque.value[..., finite] - bound[finite])
-            if torque.tangent is None:
+            finite = bound[np.isfinite(bound)]
+            value = sign * (quantity.value[..., columns] - finite)
+            if quantity.tangent is None:
                 tangent = np.zeros((*value.shape, 1))  # a placeholder direction
             else:
-                tangent = sign * torque.tangent[..., finite, :]
+                tangent = sign * quantity.tangent[..., columns, :]
             statistic = self.statistic_with_tangent(Dual(value, tangent))
             values.append(statistic.value.reshape(-1))
             jacobians.append(statistic.tangent.reshape(values[-1].size, -1))
         if not values:
-            return Dual(np.zeros(0), None if torque.tangent is None else np.zeros((0, self.n_x)))
+            return Dual(np.zeros(0),
+                        None if quantity.tangent is None else np.zeros((0, self.n_x)))  # fmt: skip
         value = np.concatenate(values)
-        if torque.tangent is None:
+        if quantity.tangent is None:
             return Dual(value)
         return Dual(value, np.concatenate(jacobians, axis=0))
 
@@ -459,26 +470,11 @@ class PlanningProblem:
         statistic (`statistic_with_tangent`) of q - lower, upper - q, qd + v_max, v_max -
         qd, each block time-major (row t * n_finite + j), only finite limits. Chance mode
         takes the sigma rows (as `statistic_with_tangent` does)."""
-        values, jacobians = [], []
-        for offset, sign, bound in self._joint_bounds():
-            finite = np.isfinite(bound)
-            if not finite.any():
-                continue
-            columns = offset + np.flatnonzero(finite)
-            value = sign * (states.value[:, 1:, columns] - bound[finite])
-            if states.tangent is None:
-                tangent = np.zeros((*value.shape, 1))  # a placeholder direction
-            else:
-                tangent = sign * states.tangent[:, 1:, columns, :]
-            statistic = self.statistic_with_tangent(Dual(value, tangent))
-            values.append(statistic.value.reshape(-1))
-            jacobians.append(statistic.tangent.reshape(values[-1].size, -1))
-        if not values:
-            return Dual(np.zeros(0), None if states.tangent is None else np.zeros((0, self.n_x)))
-        value = np.concatenate(values)
-        if states.tangent is None:
-            return Dual(value)
-        return Dual(value, np.concatenate(jacobians, axis=0))
+        after_start = Dual(states.value[:, 1:],
+                           None if states.tangent is None else states.tangent[:, 1:])  # fmt: skip
+        blocks = [(offset + np.flatnonzero(np.isfinite(bound)), sign, bound)
+                  for offset, sign, bound in self._joint_bounds()]  # fmt: skip
+        return self._limit_rows(after_start, blocks)
 
     # ------------------------------------------------------------------ constraints
     def _constraint_rows(self, values: Dual) -> Dual:
