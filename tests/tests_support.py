@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
+
 from motionuq.spec import Problem, load_problem
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -24,3 +26,16 @@ SMALL = (
 
 def small_paper_problem() -> Problem:
     return load_problem(PAPER, overrides=SMALL)
+
+
+# The tolerance policy (tests/README.md): no tolerance below this, relative to the size of
+# the operands (about 450 ulps of 1).
+ROUNDING_FLOOR = 1e-13
+UNIT_ROUNDOFF = float(np.finfo(float).eps)  # 2**-52: one ulp of 1.0
+
+
+def rounding_tolerance(scale: float = 1.0, operations: int = 1) -> float:
+    """Rounding allowance of a chain of `operations` floating-point operations on operands
+    of size `scale` (units of the quantity): scale · max(ROUNDING_FLOOR, 4u · operations),
+    u = 2⁻⁵², each operation or library function counted as 4 ulps (tests/README.md)."""
+    return float(scale) * max(ROUNDING_FLOOR, 4.0 * UNIT_ROUNDOFF * operations)
