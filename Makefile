@@ -20,7 +20,7 @@ $(STAMP): pyproject.toml $(LOCK)
 test: $(STAMP)
 	$(PY) -m ruff check motionuq tests benchmarks
 	$(VENV)/bin/lint-imports
-	OPENBLAS_NUM_THREADS=1 $(PY) -m pytest -q
+	MOTIONUQ_LOCK='$(LOCK)' OPENBLAS_NUM_THREADS=1 $(PY) -m pytest -q
 
 lint: $(STAMP)
 	$(PY) -m ruff check motionuq tests benchmarks

@@ -11,7 +11,6 @@ import tokenize
 from pathlib import Path
 
 import pytest
-
 from tests_support import ROUNDING_FLOOR
 
 TESTS = Path(__file__).resolve().parent

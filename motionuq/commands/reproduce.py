@@ -25,6 +25,7 @@ import numpy as np
 from motionuq import __version__
 from motionuq.checks.certify import CertifyResult, certify
 from motionuq.checks.montecarlo import MonteCarloComparison, compare, monte_carlo
+from motionuq.commands.lockfile import LockCheck, check_lock, lock_line
 from motionuq.commands.pareto import sweep
 from motionuq.commands.workflows import command_runner, pareto_arrays, pareto_figure, solve
 from motionuq.nlp.assemble import build, planning_problem
@@ -122,6 +123,7 @@ def run(
     workers: int = 2,
     setup_seconds: float | None = None,
     runner: Runner | None = None,
+    lock: LockCheck | None = None,
 ) -> Path:
     """The reproduction of the module docstring into `out_dir`; returns summary.md's path.
     The Monte Carlo checks, the certifications and the sweep run on `runner` (the
@@ -169,7 +171,7 @@ def run(
     compute_seconds = time.perf_counter() - started
     text = summary_markdown(
         records, checks, pareto, evaluation, sweep_seconds, compute_seconds, setup_seconds, workers,
-        kernel_seconds,
+        kernel_seconds, lock,
     )
     _say(f"wrote {forms_figure.name}")
     summary = write_text(out_dir / "summary.md", text)
@@ -257,10 +259,11 @@ def summary_markdown(
     setup_seconds,
     workers,
     kernel_seconds: float | None = None,
+    lock: LockCheck | None = None,
 ) -> str:
     """summary.md: its sections in order, a blank line between them."""
     sections = (
-        _header_section(compute_seconds, setup_seconds, kernel_seconds),
+        _header_section(compute_seconds, setup_seconds, kernel_seconds, lock),
         _choices_section(),
         _designs_section(records),
         _monte_carlo_section(checks),
@@ -272,8 +275,11 @@ def summary_markdown(
     return "\n\n".join("\n".join(lines) for lines in sections) + "\n"
 
 
-def _header_section(compute_seconds, setup_seconds, kernel_seconds) -> list[str]:
-    """Title, versions, this machine beside the paper's, and how long the run took."""
+def _header_section(
+    compute_seconds, setup_seconds, kernel_seconds, lock: LockCheck | None = None
+) -> list[str]:
+    """Title, versions, the lock file installed from (when the caller checked one), this
+    machine beside the paper's, and how long the run took."""
     setup = (
         _f(setup_seconds, 3) + " s"
         if setup_seconds is not None
@@ -292,6 +298,7 @@ def _header_section(compute_seconds, setup_seconds, kernel_seconds) -> list[str]
         "below except the paper's own is computed by that run. Do not edit by hand.",
         "",
         f"- motionuq {__version__}, Python {platform.python_version()}, numpy {np.__version__}",
+        *([lock_line(lock)] if lock is not None else []),
         f"- machine: {platform.platform()}, {os.cpu_count()} cores ({platform.processor() or 'cpu'})",
         f"- paper: {PAPER_MACHINE}",
         f"- environment set-up: {setup}; computing part of this run: {_f(compute_seconds, 3)} s{kernel}",
@@ -537,9 +544,13 @@ def main() -> None:
     parser.add_argument("--out", default="results/paper")
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--setup-seconds", type=float, default=None)
+    parser.add_argument(
+        "--lock", default=None, help="the constraints file make installed from ('' for none)"
+    )
     args = parser.parse_args()
+    lock = None if args.lock is None else check_lock(Path(args.lock) if args.lock else None)
     try:
-        run(Path(args.out), args.workers, args.setup_seconds)
+        run(Path(args.out), args.workers, args.setup_seconds, lock=lock)
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         raise SystemExit(130) from None
