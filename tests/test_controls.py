@@ -5,10 +5,17 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from scipy.interpolate import BSpline
+from tests_support import rounding_tolerance
 
 from motionuq.nlp.splines import ClampedSpline, rest_to_rest_path
 
 CASES = [(1.5, 3, 12), (2.0, 1, 5), (1.0, 2, 7), (3.0, 5, 9)]  # (duration, degree, n_ctrl)
+
+
+def basis_operations(degree: int) -> int:
+    """Operations behind one basis value B_c(t) <= 1: degree levels of Cox-de Boor, each
+    two differences, two quotients, two products and a sum (7), and one more for t."""
+    return 7 * degree + 1
 
 
 def fine_grid(duration: float) -> np.ndarray:
@@ -20,13 +27,18 @@ def test_knot_vector_is_clamped_and_uniform(duration, degree, n_ctrl):
     spline = ClampedSpline(duration, degree, n_ctrl)
     # scipy's convention: n_ctrl + degree + 1 knots, ends repeated degree + 1 times.
     assert spline.knots.shape == (n_ctrl + degree + 1,)
+    # exact: the end knots are np.zeros / np.full(duration) and linspace's end points,
+    # which numpy sets to start and stop themselves (no arithmetic).
     np.testing.assert_array_equal(spline.knots[: degree + 1], 0.0)
     np.testing.assert_array_equal(spline.knots[-degree - 1 :], duration)
     breakpoints = spline.breakpoints
     assert breakpoints.shape == (n_ctrl - degree + 1,)
-    # Uniform interior knots from linspace: spacing equal to rounding (1e-14 relative).
+    # Uniform interior knots from linspace: spacing equal up to rounding. linspace's
+    # start + i * step and the difference of two knots are rounded at the knots' size (up
+    # to the duration): rounding_tolerance(duration, 4) absolute, on top of rtol 1e-12.
     np.testing.assert_allclose(
-        np.diff(breakpoints), duration / (n_ctrl - degree), rtol=1e-12, atol=1e-15
+        np.diff(breakpoints), duration / (n_ctrl - degree), rtol=1e-12,
+        atol=rounding_tolerance(duration, 4),
     )
 
 
@@ -35,9 +47,13 @@ def test_partition_of_unity_and_nonnegativity(duration, degree, n_ctrl):
     design = ClampedSpline(duration, degree, n_ctrl).design_matrix(fine_grid(duration))
     assert design.shape == (1001, n_ctrl)
     # Cox-de Boor builds the basis from products and sums of nonnegative ratios, so
-    # B >= 0 exactly, and the rows sum to one up to rounding of <= degree+1 terms.
+    # B >= 0 exactly, and the rows sum to one up to rounding: degree + 1 values of
+    # basis_operations each, and their sum, on operands <= 1.
     assert np.all(design >= 0)
-    np.testing.assert_allclose(design.sum(axis=1), 1.0, rtol=1e-14, atol=1e-14)
+    np.testing.assert_allclose(
+        design.sum(axis=1), 1.0, rtol=0,
+        atol=rounding_tolerance(1.0, (degree + 1) * (basis_operations(degree) + 1)),
+    )
     # Local support: at most degree + 1 nonzero basis functions at any time.
     assert np.all(np.count_nonzero(design, axis=1) <= degree + 1)
 
@@ -61,6 +77,8 @@ def test_design_matrix_keeps_the_shape_of_times():
     times = np.random.default_rng(0).uniform(0, 1.5, (7, 4))  # e.g. (n_steps, n_stages)
     design = spline.design_matrix(times)
     assert design.shape == (7, 4, 12)
+    # identity: design_matrix ravels the times itself, so both calls evaluate the same flat
+    # array on the same path; the claim is the reshape.
     np.testing.assert_array_equal(design.reshape(28, 12), spline.design_matrix(times.ravel()))
 
 
@@ -68,6 +86,8 @@ def test_stage_time_rounding_past_the_end_is_clamped():
     """A stage time one ulp past t_f (node + h * c with c = 1) must give tau(t_f)."""
     spline = ClampedSpline(1.5, 3, 12)
     past_end = np.nextafter(1.5, 2.0)
+    # identity: the claim is that the time is clamped to t_f itself, so both calls then
+    # evaluate the same input on the same path.
     np.testing.assert_array_equal(spline.design_matrix(np.array([past_end])),
                                   spline.design_matrix(np.array([1.5])))
 
@@ -96,12 +116,15 @@ def test_clamped_ends(duration, degree, n_ctrl):
     spline = ClampedSpline(duration, degree, n_ctrl)
     control_points = np.random.default_rng(20 + degree).uniform(-5, 5, (n_ctrl, 3))
     ends = spline.design_matrix(np.array([0.0, duration])) @ control_points
-    # Clamping makes B_0(0) = B_last(t_f) = 1 exactly; only rounding remains.
-    np.testing.assert_allclose(ends[0], control_points[0], rtol=1e-14, atol=1e-14)
-    np.testing.assert_allclose(ends[1], control_points[-1], rtol=1e-14, atol=1e-14)
+    # Clamping makes B_0(0) = B_last(t_f) = 1 exactly; only rounding remains: a basis value
+    # (basis_operations) times a control point of size <= 5, summed over n_ctrl terms
+    # (de Boor's recursion in BSpline has as many) -> rounding_tolerance(5, ...).
+    end_atol = rounding_tolerance(5.0, basis_operations(degree) + n_ctrl)
+    np.testing.assert_allclose(ends[0], control_points[0], rtol=0, atol=end_atol)
+    np.testing.assert_allclose(ends[1], control_points[-1], rtol=0, atol=end_atol)
     curve = spline.spline(control_points)
-    np.testing.assert_allclose(curve(0.0), control_points[0], rtol=1e-14, atol=1e-14)
-    np.testing.assert_allclose(curve(duration), control_points[-1], rtol=1e-14, atol=1e-14)
+    np.testing.assert_allclose(curve(0.0), control_points[0], rtol=0, atol=end_atol)
+    np.testing.assert_allclose(curve(duration), control_points[-1], rtol=0, atol=end_atol)
 
 
 @pytest.mark.parametrize(("duration", "degree", "n_ctrl"), CASES)
@@ -111,10 +134,12 @@ def test_convex_hull(duration, degree, n_ctrl):
     for _ in range(20):
         control_points = rng.uniform(-10, 10, (n_ctrl, 2))
         torque = spline.design_matrix(fine_grid(duration)) @ control_points
-        # Convex combinations of the control points: bounds hold up to the rounding of
-        # a sum of <= degree + 1 terms of size 10 (1e-13).
-        assert np.all(torque >= control_points.min(axis=0) - 1e-13)
-        assert np.all(torque <= control_points.max(axis=0) + 1e-13)
+        # Convex combinations of the control points: an exact bound, plus the rounding of
+        # a sum of <= degree + 1 products (basis value x control point of size <= 10)
+        # and of the basis values themselves (they sum to 1 only up to rounding).
+        allowance = rounding_tolerance(10.0, (degree + 1) * (basis_operations(degree) + 2))
+        assert np.all(torque >= control_points.min(axis=0) - allowance)
+        assert np.all(torque <= control_points.max(axis=0) + allowance)
 
 
 @pytest.mark.parametrize(("duration", "degree", "n_ctrl"), CASES)

@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 import sympy as sp
 from scipy.interpolate import BSpline
+from tests_support import rounding_tolerance
 
 from motionuq.models.integrate import FixedStepIntegrator
 from motionuq.models.planar import kinematics
@@ -56,12 +57,15 @@ def test_broadcast_defaults_are_uniform_rods_per_sample():
     params = ArmParameters.broadcast(3, [[1.0, 2.0], [0.5, 1.0], [2.0, 4.0]], [1.0, 3.0])
     assert params.lengths.shape == params.masses.shape == (3, 2)
     assert params.payload.shape == params.gravity.shape == (3,)
-    # Exact arithmetic on exactly representable inputs: no rounding tolerance needed
-    # beyond a few ulps (rtol 1e-15), and atol 0 because nothing is near zero.
-    np.testing.assert_allclose(params.com, params.lengths / 2, rtol=1e-15, atol=0)
+    # rounding: l/2 is one operation, m l^2 / 12 three, on exactly representable inputs,
+    # each correctly rounded -> relative rounding_tolerance(1, 3) (the floor); atol 0
+    # because nothing is near zero.
+    rod_rtol = rounding_tolerance(1.0, 3)
+    np.testing.assert_allclose(params.com, params.lengths / 2, rtol=rod_rtol, atol=0)
     np.testing.assert_allclose(
-        params.inertia, params.masses * params.lengths**2 / 12, rtol=1e-15, atol=0
+        params.inertia, params.masses * params.lengths**2 / 12, rtol=rod_rtol, atol=0
     )
+    # exact: the defaults are the literals 9.81 and 0.0, broadcast with no arithmetic.
     np.testing.assert_array_equal(params.gravity, 9.81)
     np.testing.assert_array_equal(params.damping, 0.0)
 
@@ -80,18 +84,21 @@ def test_joint_positions_closed_form_two_link():
         [l2 * np.cos(q[:, 0] + q[:, 1]), l2 * np.sin(q[:, 0] + q[:, 1])], axis=-1
     )
     points = arm.joint_positions(q)
-    # Positions of size ~2 m from a few sin/cos and sums: rounding ~1e-15; atol guards the
-    # coordinates that happen to be near zero.
+    # rounding: coordinates are sums of l cos(phi) / l sin(phi) over two links (operands up
+    # to l1 + l2 <= 3 m): an angle sum, a cos or sin (4 ulps), a product and a sum per link,
+    # both sides -> rounding_tolerance(3 m, 10), absolute (coordinates cross zero).
+    position_atol = rounding_tolerance(3.0, 10)
+    # exact: the base is the origin, built as zeros with no arithmetic.
     np.testing.assert_allclose(points[:, 0], 0.0, rtol=0, atol=0)
-    np.testing.assert_allclose(points[:, 1], elbow, rtol=1e-13, atol=1e-14)
-    np.testing.assert_allclose(points[:, 2], tip, rtol=1e-13, atol=1e-14)
-    np.testing.assert_allclose(arm.tip_position(q), tip, rtol=1e-13, atol=1e-14)
+    np.testing.assert_allclose(points[:, 1], elbow, rtol=0, atol=position_atol)
+    np.testing.assert_allclose(points[:, 2], tip, rtol=0, atol=position_atol)
+    np.testing.assert_allclose(arm.tip_position(q), tip, rtol=0, atol=position_atol)
     # The free-function kinematics module agrees with the arm's own method.
     np.testing.assert_allclose(
-        kinematics.joint_positions(q, params.lengths), points, rtol=1e-13, atol=1e-14
+        kinematics.joint_positions(q, params.lengths), points, rtol=0, atol=position_atol
     )
     np.testing.assert_allclose(
-        kinematics.tip_position(q, params.lengths), tip, rtol=1e-13, atol=1e-14
+        kinematics.tip_position(q, params.lengths), tip, rtol=0, atol=position_atol
     )
 
 
@@ -102,9 +109,15 @@ def test_link_lengths_preserved(n_joints):
     arm = PlanarArm(params)
     points = arm.joint_positions(rng.uniform(-np.pi, np.pi, (4, n_joints)))
     segment = np.linalg.norm(np.diff(points, axis=-2), axis=-1)
-    # Rigid links: joint-to-joint distances equal the lengths up to rounding of
-    # accumulated sums of O(1) coordinates (1e-13 relative).
-    np.testing.assert_allclose(segment, params.lengths, rtol=1e-13, atol=1e-14)
+    # Rigid links: joint-to-joint distances equal the lengths up to rounding. The angle's
+    # own rounding does not change a step's length; what remains is cos/sin and the product
+    # (~10 ulps of l), the cumulative sum of n steps and the difference (rounded at the size
+    # of the coordinates, up to the arm's total length), and the norm: rounding_tolerance
+    # (total length, 2n + 12).
+    total = params.lengths.sum(-1).max()
+    np.testing.assert_allclose(
+        segment, params.lengths, rtol=0, atol=rounding_tolerance(total, 2 * n_joints + 12)
+    )
 
 
 # ---------------------------------------------------------------------------- mass matrix
@@ -119,8 +132,12 @@ def test_mass_matrix_symmetric_positive_definite(n_joints):
     mass = arm.mass_matrix(q)
     assert mass.shape == (6, n_samples, n_joints, n_joints)
     # M is assembled by cumulative sums of a symmetric H; asymmetry can only come from
-    # summation order, i.e. rounding of entries of size ~10 (rtol 1e-13).
-    np.testing.assert_allclose(mass, np.swapaxes(mass, -1, -2), rtol=1e-13, atol=1e-13)
+    # summation order: rounding of at most n^2 additions on entries up to max|M| (the
+    # operands, also for the small off-diagonal entries) -> rounding_tolerance(max|M|, n^2).
+    np.testing.assert_allclose(
+        mass, np.swapaxes(mass, -1, -2), rtol=0,
+        atol=rounding_tolerance(np.abs(mass).max(), n_joints**2),
+    )
     eigenvalues = np.linalg.eigvalsh(mass)
     # Each eigenvalue must be positive by more than the rounding of the decomposition
     # (~eps * largest eigenvalue): a real PD margin, not a rounding accident.
@@ -306,9 +323,14 @@ def test_absolute_form_matches_relative_form(n_joints, damped):
     q, qd, tau = random_state(rng, n_samples, n_joints)
     x = np.concatenate([q, qd], -1)
     x_abs = arm.to_absolute(x)
-    # The maps are exact inverses up to one rounding per cumulative sum.
-    np.testing.assert_allclose(arm.to_relative(x_abs), x, rtol=1e-14, atol=1e-14)
-    np.testing.assert_allclose(x_abs[..., :n_joints], np.cumsum(q, -1), rtol=0, atol=0)
+    # rounding: the maps are inverses up to the rounding of the cumulative sum (n additions)
+    # and the difference (one), on operands up to the largest cumulative angle or rate
+    # (n pi rad, 3 n rad/s) -> rounding_tolerance(n pi, n + 1), absolute.
+    cumulative_atol = rounding_tolerance(n_joints * np.pi, n_joints + 1)
+    np.testing.assert_allclose(arm.to_relative(x_abs), x, rtol=0, atol=cumulative_atol)
+    np.testing.assert_allclose(
+        x_abs[..., :n_joints], np.cumsum(q, -1), rtol=0, atol=cumulative_atol
+    )
     relative = arm.state_derivative(x, tau)
     absolute = arm.absolute_state_derivative(x_abs, arm.generalised_torque(tau))
     # to_absolute is linear, so d/dt x_abs = to_absolute(d/dt x) (cumsum of the relative
@@ -352,6 +374,18 @@ def test_power_balance(n_joints):
 # ---------------------------------------------------------------------------- complex step
 
 
+def solve_tolerance(arm: PlanarArm, q, qdd, operations: int) -> float:
+    """Rounding allowance of an acceleration qdd solved from the absolute-angle inertia
+    matrix H(q) by a backward-stable solve: |error| <= cond(H) (|phidd| + |rhs| / |H|) c u
+    <= 2 cond(H) c u |phidd|, with c u from rounding_tolerance of `operations` and
+    |phidd| <= n max|qdd| (phidd = cumsum(qdd))."""
+    phi = np.cumsum(q, -1)
+    inertia_matrix = arm.D * np.cos(phi[..., :, None] - phi[..., None, :])
+    condition = float(np.linalg.cond(inertia_matrix).max())
+    phidd_size = q.shape[-1] * float(np.abs(qdd).max())
+    return 2.0 * condition * rounding_tolerance(phidd_size, operations)
+
+
 def test_complex_step_derivative_in_torque_is_inverse_mass_matrix():
     rng = np.random.default_rng(6)
     n_samples, n_joints = 5, 3
@@ -375,8 +409,14 @@ def test_complex_step_derivative_in_torque_is_inverse_mass_matrix():
         # Exact linearity: d qdd / d tau_j is the j-th column of M^-1, and the real part
         # of the complex evaluation is the real acceleration (step^2 terms vanish).
         np.testing.assert_allclose(derivative, inverse_mass[..., j], rtol=1e-10, atol=1e-12)
+        # a solve: the right-hand sides agree (tau's imaginary part, 1e-20, is far below an
+        # ulp of the real parts), but the complex and the real solve take different LAPACK
+        # kernels. Each is backward stable, so within 2 cond(H) x the rounding of its ~n
+        # operations per entry relative to |phidd| (H the absolute-angle inertia matrix);
+        # 10 n operations also cover the difference phidd -> qdd.
+        real = arm.acceleration(q, qd, tau)
         np.testing.assert_allclose(
-            complex_step.real, arm.acceleration(q, qd, tau), rtol=1e-14, atol=1e-12
+            complex_step.real, real, rtol=0, atol=solve_tolerance(arm, q, real, 10 * n_joints)
         )
 
 

@@ -11,7 +11,7 @@ import functools
 
 import numpy as np
 import pytest
-from tests_support import PAPER
+from tests_support import PAPER, rounding_tolerance
 
 from motionuq.errors import SimulationError
 from motionuq.models.integrate import TABLEAUS, FixedStepIntegrator, step_nodes
@@ -61,14 +61,24 @@ def test_tableau_consistency(method):
     assert tab.a.shape == (tab.n_stages, tab.n_stages)
     assert np.all(np.triu(tab.a) == 0)  # explicit
     # Order >= 1 needs sum(b) = 1; row sums of a equal c for the stage times passed to
-    # the caller to be the times the stages are really evaluated at. Rational
-    # coefficients in floating point: a few ulps.
-    np.testing.assert_allclose(tab.b.sum(), 1.0, rtol=1e-14, atol=1e-14)
-    np.testing.assert_allclose(tab.a.sum(axis=1), tab.c, rtol=1e-13, atol=1e-13)
-    # Order >= 2 and >= 3 conditions, same rounding argument.
-    np.testing.assert_allclose(tab.b @ tab.c, 0.5, rtol=1e-13, atol=1e-13)
-    np.testing.assert_allclose(tab.b @ tab.c**2, 1 / 3, rtol=1e-13, atol=1e-13)
-    np.testing.assert_allclose(tab.b @ tab.a @ tab.c, 1 / 6, rtol=1e-13, atol=1e-13)
+    # the caller to be the times the stages are really evaluated at. rounding: rational
+    # coefficients stored as floats (half an ulp each) and a sum of n_stages terms, sized
+    # by the terms' absolute sum (DOP853's a has entries up to 43, rows summing to 96 in
+    # absolute value) -> rounding_tolerance(sum |terms|, n_stages + 2), absolute.
+    n = tab.n_stages
+
+    def atol(terms) -> float:
+        return rounding_tolerance(float(np.abs(terms).sum(axis=-1).max()), n + 2)
+
+    np.testing.assert_allclose(tab.b.sum(), 1.0, rtol=0, atol=atol(tab.b))
+    np.testing.assert_allclose(tab.a.sum(axis=1), tab.c, rtol=0, atol=atol(tab.a))
+    # Order >= 2 and >= 3 conditions, same rounding argument (b A c: two products of n).
+    np.testing.assert_allclose(tab.b @ tab.c, 0.5, rtol=0, atol=atol(tab.b * tab.c))
+    np.testing.assert_allclose(tab.b @ tab.c**2, 1 / 3, rtol=0, atol=atol(tab.b * tab.c**2))
+    np.testing.assert_allclose(
+        tab.b @ tab.a @ tab.c, 1 / 6, rtol=0,
+        atol=2 * atol(np.abs(tab.b) * (np.abs(tab.a) @ np.abs(tab.c))),
+    )
 
 
 def test_unknown_method_lists_valid_names():
@@ -85,10 +95,15 @@ def test_step_nodes_merge_grid_and_knots(max_step):
     steps = np.diff(nodes)
     assert np.all(steps > 0)
     # Grid times are step boundaries exactly (bitwise), so outputs need no interpolation.
+    # identity: the nodes copy the grid times (np.unique of the concatenation, and each
+    # interval's linspace ends on its stop itself); the claim is that no arithmetic
+    # touches them.
     np.testing.assert_array_equal(nodes[grid_index], GRID)
-    # Every knot is a step boundary (to rounding of linspace), so no step straddles one.
+    # Every knot is a step boundary, so no step straddles one. A knot that equals a grid
+    # time in real arithmetic is dropped for it, so it is off by the rounding of the two
+    # linspace values (start + i * step, two operations each, on times up to DURATION).
     for knot in SPLINE.breakpoints:
-        assert np.min(np.abs(nodes - knot)) <= 4 * np.finfo(float).eps * DURATION
+        assert np.min(np.abs(nodes - knot)) <= rounding_tolerance(DURATION, 4)
     if max_step is not None:
         # A step can exceed max_step only by the rounding of an even split (1e-12 rel).
         assert steps.max() <= max_step * (1 + 1e-12)
@@ -107,12 +122,15 @@ def test_step_nodes_drop_near_duplicates_and_outside_points():
     nodes, grid_index = step_nodes(grid, np.array([-0.5, 0.3 + 1e-12, 0.35, 2.0]), None)
     # 0.3 + 1e-12 is within 1e-9 of a grid time (dropped: no 1e-12 s step), -0.5 and 2.0
     # lie outside the grid; only 0.35 is added.
+    # identity: the nodes are copies of the grid times and of the kept knot (no split:
+    # max_step None), sorted; the claim is which points are kept.
     np.testing.assert_array_equal(nodes, np.sort(np.append(grid, 0.35)))
     np.testing.assert_array_equal(nodes[grid_index], grid)
 
 
 def test_an_evenly_divisible_interval_is_not_over_split():
     nodes, _ = step_nodes(np.array([0.0, 1.0]), np.empty(0), 0.25)
+    # exact: linspace(0, 1, 5) is 0 + i * 0.25, dyadic values computed without rounding.
     np.testing.assert_array_equal(nodes, [0.0, 0.25, 0.5, 0.75, 1.0])
 
 
@@ -124,9 +142,16 @@ def test_outputs_land_on_grid_times(method):
     times = integrator.stage_times[..., None]  # input u = t at every stage, shape (.., 1)
     out = integrator.integrate(lambda x, t: np.broadcast_to(t**3, x.shape), np.zeros(1), times)
     assert out.shape == (len(grid), 1)
-    # Exact quadrature of a cubic: only rounding of ~30 steps remains (1e-15 absolute);
+    # Exact quadrature of a cubic: only rounding remains. Each step adds h sum b_i k_i
+    # (k_i = t^3 <= 1, h <= 0.13) to x <= 1/4: n_stages + 2 operations on operands up to
+    # 1/4 + 0.13 sum |b_i|, over n_steps steps -> rounding_tolerance(that, n_steps (s + 2));
     # an output recorded one step early or late would be off by ~1e-3.
-    np.testing.assert_allclose(out[:, 0], grid**4 / 4, rtol=1e-13, atol=1e-15)
+    tableau = integrator.tableau
+    operand = 0.25 + 0.13 * float(np.abs(tableau.b).sum())
+    operations = integrator.n_steps * (tableau.n_stages + 2)
+    np.testing.assert_allclose(
+        out[:, 0], grid**4 / 4, rtol=0, atol=rounding_tolerance(operand, operations)
+    )
 
 
 # ---------------------------------------------------------------------------- accuracy
@@ -154,6 +179,8 @@ def test_the_default_step_is_the_products():
     assert assemble.max_step(problem) == DEFAULT_STEP
     product = assemble.planning_problem(assemble.build(problem)).formulation.integrator
     ours = FixedStepIntegrator(GRID, SPLINE.breakpoints, product.method, DEFAULT_STEP)
+    # identity: the same step_nodes on the same grid, breakpoints and step (asserted equal
+    # above): the claim is that the product passes these inputs.
     np.testing.assert_array_equal(ours.nodes, product.nodes)
     assert product.n_steps == 208
 
@@ -260,9 +287,9 @@ def test_non_finite_state_raises_with_time_and_sample():
     with pytest.raises(SimulationError, match=r"non-finite.*sample 2.*t = 0\.6 s") as info:
         integrator.integrate(rhs, np.ones((4, 2)), times)
     # The first grid time whose state is non-finite: the step (0.5, 0.6] evaluates
-    # t > 0.5 at its later stages. Grid times are exact linspace values, so a tight
-    # tolerance for float rounding only.
-    np.testing.assert_allclose(info.value.time, 0.6, rtol=1e-15, atol=1e-15)
+    # t > 0.5 at its later stages. rounding: the grid time is linspace's 0 + 6 * 0.1 (two
+    # operations on times up to 1 s) -> rounding_tolerance(1.0, 2).
+    np.testing.assert_allclose(info.value.time, 0.6, rtol=0, atol=rounding_tolerance(1.0, 2))
     assert info.value.sample == 2
 
 
@@ -274,16 +301,19 @@ def test_singular_mass_matrix_raises_simulation_error():
     torques = np.zeros((integrator.n_steps, integrator.tableau.n_stages, 2))
     with pytest.raises(SimulationError, match=r"could not be evaluated.*t = 0 s") as info:
         integrator.integrate(arm.state_derivative, np.zeros((2, 4)), torques)
-    assert info.value.time == 0.0
+    assert info.value.time == 0.0  # exact: the first grid time, linspace's start itself
 
 
 @pytest.mark.parametrize("method", sorted(TABLEAUS))
 def test_stability_polynomial_is_the_stability_function(method):
     """The coefficients b^T A^(k-1) 1 against the same products in exact rational
-    arithmetic of the tableau's floats (to 1e-14 relative: the float products' rounding);
-    and the polynomial against R(z) = 1 + z b^T (I - z A)^-1 1 by a linear solve, to the
-    solve's rounding: relative to the largest terms sum_k |c_k| |z|^k, measured up to
-    2.3e3 machine epsilons for DOP853's 12 stages (the bound: 1e4)."""
+    arithmetic of the tableau's floats (to the float products' rounding: k products of n
+    terms, sized by |b|^T |A|^(k-1) 1, the operands); and the polynomial against
+    R(z) = 1 + z b^T (I - z A)^-1 1 by a linear solve, to the rounding of both: the
+    solve's operands are bounded by the Neumann series |(I - z A)^-1| <= sum_k |z|^k
+    |A|^k (A strictly lower triangular), so both sides are sums of terms of size at most
+    sum_k |z|^k |b|^T |A|^(k-1) 1; Horner's s complex multiply-adds and the solve's
+    s-term substitutions are 4 s operations on them."""
     from fractions import Fraction
 
     from motionuq.models.integrate import stability_function, stability_polynomial
@@ -298,13 +328,17 @@ def test_stability_polynomial_is_the_stability_function(method):
         exact.append(sum((bi * pi for bi, pi in zip(b, power, strict=True)), Fraction(0)))
         power = [sum((aij * pj for aij, pj in zip(row, power, strict=True)), Fraction(0))
                  for row in a]  # fmt: skip
-    for got, want in zip(coefficients[::-1], exact, strict=True):
-        assert abs(got - float(want)) <= 1e-14 * max(abs(float(want)), 1e-300)
+    sizes, absolute = [1.0], np.ones(tableau.n_stages)
+    for _ in range(tableau.n_stages):
+        sizes.append(float(np.abs(tableau.b) @ absolute))
+        absolute = np.abs(tableau.a) @ absolute
+    for k, (got, want, size) in enumerate(zip(coefficients[::-1], exact, sizes, strict=True)):
+        assert abs(got - float(want)) <= rounding_tolerance(size, (k + 1) * tableau.n_stages)
     rng = np.random.default_rng(3)
     for z in rng.normal(0.0, 2.0, 20) + 1j * rng.normal(0.0, 2.0, 20):
-        scale = np.polyval(np.abs(coefficients), abs(z))
+        scale = np.polyval(np.array(sizes[::-1]), abs(z))
         error = abs(np.polyval(coefficients, z) - stability_function(tableau, complex(z)))
-        assert error <= 1e4 * np.finfo(float).eps * scale
+        assert error <= rounding_tolerance(scale, 4 * tableau.n_stages)
 
 
 def test_stable_step_takes_the_tightest_rate_of_many():
@@ -315,6 +349,14 @@ def test_stable_step_takes_the_tightest_rate_of_many():
     tableau = TABLEAUS["rk4"]
     rates = np.array([-50.0, -3.0 + 40.0j, -3.0 - 40.0j, -900.0 + 10.0j, 0.0])
     singles = [stable_step(tableau, [rate]) for rate in rates[:-1]]
-    assert stable_step(tableau, rates) == min(singles)
+    # All rays at once vs one at a time: another evaluation order of |R|, which can flip a
+    # bisection decision only where |R| is within rounding of its threshold, i.e. next to
+    # the limit itself. Either way the bisection ends within its final bracket, 0.01 / 2^30
+    # in |z|, of the same limit: both within that bracket (x safety 0.8 / |lambda|, the
+    # smallest |lambda| the widest) of each other.
+    bracket = 0.8 * 0.01 * 2.0**-30 / np.abs(rates[:-1]).min()
+    assert stable_step(tableau, rates) == pytest.approx(min(singles), rel=0, abs=2 * bracket)
+    # identity: stable_step folds a rate onto its conjugate with positive imaginary part
+    # before anything is computed, so both calls run on the same input.
     assert stable_step(tableau, [-3.0 + 40.0j]) == stable_step(tableau, [-3.0 - 40.0j])
-    assert stable_step(tableau, [0.0]) == np.inf
+    assert stable_step(tableau, [0.0]) == np.inf  # exact: no rate, the literal inf

@@ -5,10 +5,15 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from tests_support import rounding_tolerance
 
 from motionuq.models.planar.family import ArmFamily
 
 N_SAMPLES = 6
+# rounding: m l^2 / 12 is three correctly rounded operations on exact inputs (a square,
+# a product, a quotient), each within 1 ulp of its result -> a relative rounding_tolerance
+# of 3 operations (the floor, 1e-13, applies).
+ROD_RTOL = rounding_tolerance(1.0, 3)
 
 
 def family(uncertain_paths: tuple[str, ...] = ()) -> ArmFamily:
@@ -35,13 +40,19 @@ def test_nominal_is_a_batch_of_one():
     fam = family()
     params, x0 = fam.nominal()
     assert params.n_samples == 1 and params.n_joints == 3
+    # identity: lengths, payload, gravity, damping and x0 are copies of the nominal values
+    # (np.tile / np.full / np.concatenate), no arithmetic.
     np.testing.assert_array_equal(params.lengths[0], fam.lengths)
-    np.testing.assert_array_equal(params.com[0], fam.com)
-    np.testing.assert_array_equal(params.inertia[0], fam.inertia)
-    np.testing.assert_array_equal(params.payload, [1.0])
-    np.testing.assert_array_equal(params.gravity, [9.81])
-    np.testing.assert_array_equal(params.damping[0], fam.damping)
-    np.testing.assert_array_equal(x0, np.concatenate([fam.q0, fam.qd0])[None])
+    np.testing.assert_array_equal(params.payload, [1.0])  # identity: a copy
+    np.testing.assert_array_equal(params.gravity, [9.81])  # identity: a copy
+    np.testing.assert_array_equal(params.damping[0], fam.damping)  # identity: a copy
+    np.testing.assert_array_equal(x0, np.concatenate([fam.q0, fam.qd0])[None])  # identity: copy
+    # Links 1 and 2 are uniform rods, so their com (l/2) and inertia (m l^2/12) are
+    # recomputed from the length and mass, a different computation from the literals in
+    # family(): com l/2 is one operation (exact in binary, but held to the floor here), the
+    # inertia three (ROD_RTOL). Link 0 is explicit and copied.
+    np.testing.assert_allclose(params.com[0], fam.com, rtol=rounding_tolerance(1.0, 1), atol=0)
+    np.testing.assert_allclose(params.inertia[0], fam.inertia, rtol=ROD_RTOL, atol=0)
 
 
 def test_uncertain_columns_land_in_place():
@@ -60,7 +71,8 @@ def test_uncertain_columns_land_in_place():
     )
     params, x0 = fam.batch(theta)
     assert x0.shape == (N_SAMPLES, 6)
-    # Values are copied, not computed: exact equality.
+    # identity: the values below are copied from theta or the nominal arrays (np.tile,
+    # column assignment, np.concatenate), not computed: exact equality is the claim.
     np.testing.assert_array_equal(params.payload, theta[:, 0])
     np.testing.assert_array_equal(params.gravity, theta[:, 1])
     np.testing.assert_array_equal(params.lengths[:, 1], theta[:, 2])
@@ -75,6 +87,7 @@ def test_uncertain_columns_land_in_place():
                                                                      (N_SAMPLES, 1)))
     np.testing.assert_array_equal(params.masses, np.tile(fam.masses, (N_SAMPLES, 1)))
     # The family's own nominal arrays are not modified by a batch.
+    # identity: the same literals, and the same expression np.pi / 6, as in family().
     np.testing.assert_array_equal(fam.lengths, [0.8, 1.0, 1.2])
     np.testing.assert_array_equal(fam.q0, [np.pi / 6, np.pi / 6, 0.0])
 
@@ -83,21 +96,25 @@ def test_uniform_rod_stays_uniform_when_its_length_varies():
     fam = family(("links.1.length", "links.2.mass"))
     theta = np.column_stack([np.linspace(0.9, 1.1, N_SAMPLES), np.linspace(0.4, 0.6, N_SAMPLES)])
     params, _ = fam.batch(theta)
-    # One multiplication/division of exact inputs: a few ulps (rtol 1e-15); atol 0 since
-    # all values are far from zero.
-    np.testing.assert_allclose(params.com[:, 1], theta[:, 0] / 2, rtol=1e-15, atol=0)
+    # rounding: l/2 is one operation, m l^2 / 12 three (ROD_RTOL), on exact inputs, both
+    # sides; relative tolerances with atol 0 since all values are far from zero.
+    np.testing.assert_allclose(params.com[:, 1], theta[:, 0] / 2,
+                               rtol=rounding_tolerance(1.0, 1), atol=0)
     np.testing.assert_allclose(params.inertia[:, 1], fam.masses[1] * theta[:, 0] ** 2 / 12,
-                               rtol=1e-15, atol=0)
+                               rtol=ROD_RTOL, atol=0)
     # A uniform rod whose mass varies keeps com = l/2 and I = m l^2 / 12 with the new m.
-    np.testing.assert_allclose(params.com[:, 2], fam.lengths[2] / 2, rtol=1e-15, atol=0)
+    np.testing.assert_allclose(params.com[:, 2], fam.lengths[2] / 2,
+                               rtol=rounding_tolerance(1.0, 1), atol=0)
     np.testing.assert_allclose(params.inertia[:, 2], theta[:, 1] * fam.lengths[2] ** 2 / 12,
-                               rtol=1e-15, atol=0)
+                               rtol=ROD_RTOL, atol=0)
 
 
 def test_explicit_com_and_inertia_stay_when_length_varies():
     fam = family(("links.0.length", "links.0.mass"))
     theta = np.column_stack([np.linspace(0.7, 0.9, N_SAMPLES), np.linspace(1.5, 2.5, N_SAMPLES)])
     params, _ = fam.batch(theta)
+    # identity: sampled values and explicit com/inertia are copied (column assignment,
+    # np.tile, np.where), never recomputed: exact equality is the claim.
     np.testing.assert_array_equal(params.lengths[:, 0], theta[:, 0])
     np.testing.assert_array_equal(params.masses[:, 0], theta[:, 1])
     np.testing.assert_array_equal(params.com[:, 0], fam.com[0])
@@ -109,23 +126,27 @@ def test_uncertain_com_becomes_explicit_and_inertia_stays_a_rod():
     theta = np.column_stack([np.linspace(0.3, 0.7, N_SAMPLES), np.linspace(0.9, 1.1, N_SAMPLES)])
     params, _ = fam.batch(theta)
     # The sampled com is used as is (not overwritten by l/2)...
+    # identity: a copy of the sample.
     np.testing.assert_array_equal(params.com[:, 1], theta[:, 0])
-    # ...while the inertia, nominally a rod's, follows the sampled length (few ulps).
+    # ...while the inertia, nominally a rod's, follows the sampled length (ROD_RTOL).
     np.testing.assert_allclose(params.inertia[:, 1], fam.masses[1] * theta[:, 1] ** 2 / 12,
-                               rtol=1e-15, atol=0)
+                               rtol=ROD_RTOL, atol=0)
 
 
 def test_uncertain_inertia_becomes_explicit():
     fam = family(("links.2.inertia", "links.2.length"))
     theta = np.column_stack([np.linspace(0.05, 0.1, N_SAMPLES), np.linspace(1.1, 1.3, N_SAMPLES)])
     params, _ = fam.batch(theta)
-    np.testing.assert_array_equal(params.inertia[:, 2], theta[:, 0])
-    np.testing.assert_allclose(params.com[:, 2], theta[:, 1] / 2, rtol=1e-15, atol=0)
+    np.testing.assert_array_equal(params.inertia[:, 2], theta[:, 0])  # identity: a copy
+    # rounding: l/2, one operation.
+    np.testing.assert_allclose(params.com[:, 2], theta[:, 1] / 2,
+                               rtol=rounding_tolerance(1.0, 1), atol=0)
 
 
 def test_explicit_paths_override_family_paths():
     fam = family(("payload_mass",))
     params, _ = fam.batch(np.array([[9.0]]), paths=("gravity",))
+    # identity: both values are copies (of the sample and of the nominal payload).
     np.testing.assert_array_equal(params.gravity, [9.0])
     np.testing.assert_array_equal(params.payload, [1.0])
 
