@@ -240,9 +240,12 @@ def test_objective_term_gradient(name, seed, term):
 def test_deterministic_terminal_variance_is_exactly_flat():
     """n_b = 1: the std is 0 for every plan, and so is its gradient (no rounding noise)."""
     c = check("deterministic", 0)
+    # exact: with n_b = 1 the coefficients c_j, j >= 1, are an empty array, so the variance
+    # and its gradient are sums over no terms, 0.0 with no rounding, and so is each
+    # difference quotient (0 - 0) / 2h.
     assert c.values["terminal_variance"] == 0.0
-    np.testing.assert_array_equal(c.exact_terms["terminal_variance"], 0.0)
-    np.testing.assert_array_equal(c.fd_terms["terminal_variance"], 0.0)
+    np.testing.assert_array_equal(c.exact_terms["terminal_variance"], 0.0)  # exact: see above
+    np.testing.assert_array_equal(c.fd_terms["terminal_variance"], 0.0)  # exact: see above
 
 
 @pytest.mark.parametrize(("name", "seed"), CASES, ids=IDS)

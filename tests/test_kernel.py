@@ -211,6 +211,9 @@ def test_numpy_path_selected_by_environment_gives_same_propagation(tmp_path):
     assert json.loads(completed.stdout.strip().splitlines()[-1]) == {"kernels": False}
     numpy_path = np.load(out)
     built = build(load_problem(PAPER))
+    # identity: initial_plan runs no kernel (numpy inverse dynamics and lstsq), so the
+    # subprocess ran the same code on the same file; MOTIONUQ_NUMBA does not reach it,
+    # and the npz round trip is bit-exact. The claim: both propagations start from it.
     np.testing.assert_array_equal(numpy_path["control_points"], initial_plan(built))
     compiled = formulation(built).outputs(numpy_path["control_points"], with_directions=True)
     # Complex layout value + i h tangent (h = 1e-30): compare values and tangents apart.
@@ -254,6 +257,7 @@ def test_default_integration_meets_reference(paper, label, control_points):
         control_points = initial_plan(built)
         low, high = -10.0, 10.0
         # The default plan is the clipped inverse-dynamics torque: it saturates.
+        # exact: np.clip returns the bound itself where it clips.
         assert np.any(control_points == high) or np.any(control_points == low)
     assert control_points.shape == (built.spline.n_ctrl, built.model.n_joints)
     states = prop.outputs(control_points).states  # (n_s, n_t, 2n)

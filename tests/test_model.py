@@ -71,21 +71,22 @@ def test_uncertain_columns_land_in_place():
     )
     params, x0 = fam.batch(theta)
     assert x0.shape == (N_SAMPLES, 6)
-    # identity: the values below are copied from theta or the nominal arrays (np.tile,
-    # column assignment, np.concatenate), not computed: exact equality is the claim.
+    # identity: each call below compares values copied from theta or the nominal arrays
+    # (np.tile, column assignment, np.concatenate), not computed: exact equality is the
+    # claim.
     np.testing.assert_array_equal(params.payload, theta[:, 0])
-    np.testing.assert_array_equal(params.gravity, theta[:, 1])
-    np.testing.assert_array_equal(params.lengths[:, 1], theta[:, 2])
+    np.testing.assert_array_equal(params.gravity, theta[:, 1])  # identity: a copy
+    np.testing.assert_array_equal(params.lengths[:, 1], theta[:, 2])  # identity: a copy
     np.testing.assert_array_equal(params.lengths[:, [0, 2]], np.tile(fam.lengths[[0, 2]],
-                                                                     (N_SAMPLES, 1)))
-    np.testing.assert_array_equal(x0[:, 0], theta[:, 3])
-    np.testing.assert_array_equal(x0[:, 1:3], np.tile(fam.q0[1:], (N_SAMPLES, 1)))
-    np.testing.assert_array_equal(x0[:, 5], theta[:, 4])
-    np.testing.assert_array_equal(x0[:, 3:5], np.tile(fam.qd0[:2], (N_SAMPLES, 1)))
-    np.testing.assert_array_equal(params.damping[:, 1], theta[:, 5])
+                                                                     (N_SAMPLES, 1)))  # identity
+    np.testing.assert_array_equal(x0[:, 0], theta[:, 3])  # identity: a copy
+    np.testing.assert_array_equal(x0[:, 1:3], np.tile(fam.q0[1:], (N_SAMPLES, 1)))  # identity
+    np.testing.assert_array_equal(x0[:, 5], theta[:, 4])  # identity: a copy
+    np.testing.assert_array_equal(x0[:, 3:5], np.tile(fam.qd0[:2], (N_SAMPLES, 1)))  # identity
+    np.testing.assert_array_equal(params.damping[:, 1], theta[:, 5])  # identity: a copy
     np.testing.assert_array_equal(params.damping[:, [0, 2]], np.tile(fam.damping[[0, 2]],
-                                                                     (N_SAMPLES, 1)))
-    np.testing.assert_array_equal(params.masses, np.tile(fam.masses, (N_SAMPLES, 1)))
+                                                                     (N_SAMPLES, 1)))  # identity
+    np.testing.assert_array_equal(params.masses, np.tile(fam.masses, (N_SAMPLES, 1)))  # identity
     # The family's own nominal arrays are not modified by a batch.
     # identity: the same literals, and the same expression np.pi / 6, as in family().
     np.testing.assert_array_equal(fam.lengths, [0.8, 1.0, 1.2])
@@ -117,8 +118,8 @@ def test_explicit_com_and_inertia_stay_when_length_varies():
     # np.tile, np.where), never recomputed: exact equality is the claim.
     np.testing.assert_array_equal(params.lengths[:, 0], theta[:, 0])
     np.testing.assert_array_equal(params.masses[:, 0], theta[:, 1])
-    np.testing.assert_array_equal(params.com[:, 0], fam.com[0])
-    np.testing.assert_array_equal(params.inertia[:, 0], fam.inertia[0])
+    np.testing.assert_array_equal(params.com[:, 0], fam.com[0])  # identity: a copy
+    np.testing.assert_array_equal(params.inertia[:, 0], fam.inertia[0])  # identity: a copy
 
 
 def test_uncertain_com_becomes_explicit_and_inertia_stays_a_rod():

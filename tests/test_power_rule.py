@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from tests_support import PAPER
+from tests_support import PAPER, rounding_tolerance
 
 from motionuq.dual import Dual
 from motionuq.nlp import assemble, program
@@ -100,5 +100,10 @@ def test_small_problems_keep_the_tensor_gauss_rule() -> None:
     planning = assemble.planning_problem(built)
     psi, weights = planning._power_rule
     assert psi.shape == (7**2, built.gpc.basis.n_b)
-    np.testing.assert_allclose(weights.sum(), 1.0, rtol=1e-14)
+    # rounding: tensor_gauss normalises the 49 products of 1-D weights by their sum (a sum
+    # and a quotient each, on weights <= 1) and the test sums them again -> 3 operations
+    # per weight.
+    np.testing.assert_allclose(
+        weights.sum(), 1.0, rtol=0, atol=rounding_tolerance(1.0, 3 * len(weights))
+    )
     assert len(np.unique(weights)) > 1  # Gauss weights, not the equal weights of a Sobol set

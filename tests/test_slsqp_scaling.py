@@ -87,20 +87,28 @@ def test_scaled_jacobians_match_central_differences_of_the_scaled_values(limits)
 def test_the_scaled_values_are_the_physical_ones_rescaled():
     scaled, x = _scaled(PER_JOINT)
     evaluation = scaled.problem.evaluate(scaled.plan(x), with_gradient=True)
+    # identity: the plan is x times the joint's scale, one correctly rounded product of
+    # the same two doubles on either side, then a reshape.
     np.testing.assert_array_equal(scaled.plan(x)[0], x[:2] * [12.0, 8.0])
+    # identity: with eager_gradients on, fun / ineq / eq evaluate the same plan with
+    # gradients, the same path as `evaluation` above, then divide by the same scales (the
+    # forward problem has no torque or joint rows: every row's scale is length_scale).
     assert scaled.fun(x) == evaluation.total / scaled.objective_scale
+    # identity: as for fun.
     np.testing.assert_array_equal(scaled.ineq(x), evaluation.inequality / scaled.length_scale)
-    np.testing.assert_array_equal(scaled.eq(x), evaluation.equality)
+    np.testing.assert_array_equal(scaled.eq(x), evaluation.equality)  # identity: as for fun
 
 
 def _check_solve(limits: str, low: np.ndarray, high: np.ndarray):
     built = _built(limits)
+    # exact: the limits are the override's literals, parsed with no arithmetic.
     np.testing.assert_array_equal(built.torque_limits[0], low)
     np.testing.assert_array_equal(built.torque_limits[1], high)
     result = plan(built).result
     assert result.status == "converged", result.message
     assert result.max_violation <= FEASIBILITY_TOLERANCE
     points = result.control_points
+    # exact: run_slsqp clips the solution to the limits (np.clip), no rounding after it.
     assert np.all(points >= low) and np.all(points <= high)
     # The spline between the control points (convex hull) on a fine grid: within the
     # limits up to rounding.

@@ -82,6 +82,8 @@ def test_deterministic_design_converges_and_touches_the_obstacle(deterministic):
     outcome, record = deterministic
     _assert_converged_and_feasible(outcome, record)
     assert record.attrs["deterministic"] and record.attrs["n_b"] == 1
+    # exact: n_b = 1, so the std is the square root of a sum over no coefficients, which
+    # mean_std sets to 0.0 (below its floor) with no arithmetic.
     np.testing.assert_array_equal(record.tip_std, 0.0)
     # Active: the smallest constraint value (the obstacle's rows) sits at zero ...
     inequality = outcome.result.evaluation.inequality

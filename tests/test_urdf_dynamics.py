@@ -19,6 +19,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 from scipy.integrate import solve_ivp
+from tests_support import rounding_tolerance
 
 from motionuq.dual import Dual
 from motionuq.errors import SimulationError
@@ -40,6 +41,22 @@ INERTIA = np.array([0.09, 0.05])
 PLANAR_DAMPING = np.array([0.3, 0.2])
 PANDA_JOINTS = tuple(f"panda_joint{i}" for i in range(1, 8))
 PANDA_Q0 = np.array([0.1, -0.785, 0.2, -2.356, 0.1, 1.571, 0.785])
+# rounding: placing a point through one joint composes a rotation (a sin and a cos, 4 ulps
+# each) with a 3x3 rotation and a translation (three-term sums): ~20 operations per joint
+# on coordinates up to the chain's reach.
+OPERATIONS_PER_JOINT = 20
+# rounding: RNEA / CRBA / ABA make a forward pass of motion transforms and a backward pass
+# of force transforms, ~30 chained roundings per body in each.
+OPERATIONS_PER_BODY = 60
+
+
+def dynamics_tolerance(model, torque_size: float) -> float:
+    """Rounding allowance of a joint torque computed by two of Pinocchio's algorithms
+    (or one in two orders) on the Panda: OPERATIONS_PER_BODY per body, on operands up to
+    the larger of the largest torque and the robot's weight (the backward pass carries
+    forces of that size)."""
+    weight = pin.computeTotalMass(model) * 9.81
+    return rounding_tolerance(max(torque_size, weight), OPERATIONS_PER_BODY * model.nv)
 
 
 def robots_dir() -> Path:
@@ -160,12 +177,17 @@ def test_planar_urdf_geometry_is_the_planar_one_in_the_xz_plane(planar_model):
     points = systems.points(q)
     tip = systems.tip(q)
     # The spheres sit at the origins of "upper" (the shoulder), "fore" (the elbow) and
-    # "tip": the planar joint positions, planar y being z.
-    np.testing.assert_allclose(points[..., 1], 0.0, atol=1e-15)  # the plane y = 0
-    np.testing.assert_allclose(points[..., [0, 2]], planar, rtol=1e-13, atol=1e-15)
-    np.testing.assert_allclose(tip[..., [0, 2]], planar[..., -1, :], rtol=1e-13, atol=1e-15)
-    np.testing.assert_allclose(planar_model.tip_at(q[0]), tip[0], rtol=1e-15, atol=1e-15)
-    assert planar_model.reach == pytest.approx(np.sum(LENGTHS), rel=1e-15)
+    # "tip": the planar joint positions, planar y being z. rounding: two joints and the
+    # tip's offset on coordinates up to the reach, both sides.
+    atol = rounding_tolerance(np.sum(LENGTHS), 2 * 3 * OPERATIONS_PER_JOINT)
+    np.testing.assert_allclose(points[..., 1], 0.0, rtol=0, atol=atol)  # the plane y = 0
+    np.testing.assert_allclose(points[..., [0, 2]], planar, rtol=0, atol=atol)
+    np.testing.assert_allclose(tip[..., [0, 2]], planar[..., -1, :], rtol=0, atol=atol)
+    # identity: q[0] (4, 2) and q (1, 4, 2) both enter Chain.locate as the same (4, 2)
+    # batch (it reshapes before any arithmetic), on the same robot.
+    np.testing.assert_array_equal(planar_model.tip_at(q[0]), tip[0])
+    # rounding: a sum of two norms of the URDF's translations (a square root each).
+    assert planar_model.reach == pytest.approx(np.sum(LENGTHS), rel=rounding_tolerance(1.0, 8))
 
 
 def test_planar_urdf_motion_with_tangents_equals_the_planar_kind(planar_model):
@@ -231,7 +253,13 @@ def test_link_inertias_of_the_urdf_add_up_to_pinocchios_joint_bodies():
     robot = build_robot(panda_spec(payload_mass=0.0))
     for joint in range(1, 8):
         total = sum(p for j, p in robot.link_parameters.values() if j == joint)
-        np.testing.assert_allclose(total, robot.body_parameters[joint - 1], rtol=0, atol=1e-14)
+        # rounding: the parser's sum and ours of each link's inertia moved into the joint's
+        # frame (a rotation R I R^T and the parallel-axis term: ~50 operations) on
+        # dynamic parameters up to the body's largest (its mass) -> rounding_tolerance.
+        expected = robot.body_parameters[joint - 1]
+        np.testing.assert_allclose(
+            total, expected, rtol=0, atol=rounding_tolerance(np.abs(expected).max(), 50)
+        )
 
 
 def test_link_mass_sample_equals_a_urdf_with_that_link_edited(panda_model, tmp_path):
@@ -366,11 +394,17 @@ def test_geometry_matches_pinocchio_frames_and_frame_jacobians(panda_model):
             jac = pin.getFrameJacobian(model, data, frame, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
             jac_point = jac[:3] - pin.skew(data.oMf[frame].rotation @ centre) @ jac[3:]
             got = tip if p == len(spec.collision) else points[..., p, :]
-            # Positions of order 1 m composed along 7 joints: rounding only.
-            np.testing.assert_allclose(got.value[0, k], position, rtol=1e-13, atol=1e-14)
+            # Positions of order 1 m composed along 7 joints: rounding only, on coordinates
+            # up to the reach, both sides.
+            np.testing.assert_allclose(
+                got.value[0, k], position, rtol=0,
+                atol=rounding_tolerance(panda_model.reach, 2 * 8 * OPERATIONS_PER_JOINT),
+            )
             np.testing.assert_allclose(
                 got.tangent[0, k], jac_point @ dq[0, k], rtol=1e-12, atol=1e-13
             )
+    # identity: Chain.locate and Chain.locate_dual place the points by the same _poses and
+    # _points on the same q; the tangents are the only other work locate_dual does.
     np.testing.assert_allclose(systems.points(q), points.value, rtol=0, atol=0)
     np.testing.assert_allclose(systems.tip(q), tip.value, rtol=0, atol=0)
 
@@ -424,8 +458,12 @@ def test_inverse_dynamics_dual_tangents_equal_central_differences(panda_systems)
     q, qd, qdd = (rng.uniform(-1, 1, (n_t, n_s, n)) for _ in range(3))
     dq, dqd, dqdd = (rng.normal(size=(n_t, n_s, n, n_dir)) for _ in range(3))
     tau = panda_systems.inverse_dynamics_dual(Dual(q, dq), Dual(qd, dqd), Dual(qdd, dqdd))
+    # The values come from Pinocchio's RNEA derivatives pass, the plain values from
+    # pin.rnea: two orders of the same sums (dynamics_tolerance).
+    values = panda_systems.inverse_dynamics(q, qd, qdd)
     np.testing.assert_allclose(
-        tau.value, panda_systems.inverse_dynamics(q, qd, qdd), rtol=1e-14, atol=1e-13
+        tau.value, values, rtol=0,
+        atol=dynamics_tolerance(panda_systems.models[0], np.abs(values).max()),
     )
     h = 1e-5
     for d in range(n_dir):
@@ -447,7 +485,14 @@ def test_inverse_dynamics_dual_tangents_equal_central_differences(panda_systems)
     full = panda_systems.inverse_dynamics_dual(
         Dual(np.array(path.value), np.array(path.tangent)), Dual(qd, 0 * dqd), Dual(qdd, dqdd)
     )
-    np.testing.assert_allclose(partial.tangent, full.tangent, rtol=0, atol=0)
+    # rounding: the same Jacobians times tangents, but a matmul over a zero-stride operand
+    # may take another kernel than over a copy: 3 n products summed, on terms up to
+    # |J| |dq| (adding the zero tangent's 0 products is exact).
+    _, j_q, _, j_qdd = panda_systems.inverse_dynamics_jacobians(np.array(path.value), qd, qdd)
+    terms = np.abs(j_q) @ np.abs(path.tangent) + np.abs(j_qdd) @ np.abs(dqdd)
+    np.testing.assert_allclose(
+        partial.tangent, full.tangent, rtol=0, atol=rounding_tolerance(terms.max(), 3 * n)
+    )
 
 
 def test_inverse_dynamics_jacobians_shapes_and_mass_matrix(panda_systems):
@@ -455,16 +500,22 @@ def test_inverse_dynamics_jacobians_shapes_and_mass_matrix(panda_systems):
     q, qd, qdd = (rng.uniform(-1, 1, (3, 2, 7)) for _ in range(3))
     tau, j_q, j_qd, j_qdd = panda_systems.inverse_dynamics_jacobians(q, qd, qdd)
     assert tau.shape == (3, 2, 7) and j_q.shape == j_qd.shape == j_qdd.shape == (3, 2, 7, 7)
-    # RNEA and its derivative pass compute tau in different orders: rounding of ~50 N m.
+    # RNEA and its derivative pass compute tau in different orders: rounding of ~50 N m
+    # (dynamics_tolerance).
+    values = panda_systems.inverse_dynamics(q, qd, qdd)
     np.testing.assert_allclose(
-        tau, panda_systems.inverse_dynamics(q, qd, qdd), rtol=1e-13, atol=1e-12
+        tau, values, rtol=0, atol=dynamics_tolerance(panda_systems.models[0], np.abs(values).max())
     )
     for k in range(3):
         for s, model in enumerate(panda_systems.models):
             mass = pin.crba(model, model.createData(), q[k, s])
             mass = np.triu(mass) + np.triu(mass, 1).T  # CRBA fills the upper triangle
-            # d tau / d qdd is the mass matrix (CRBA, another algorithm): rounding only.
-            np.testing.assert_allclose(j_qdd[k, s], mass, rtol=1e-12, atol=1e-13)
+            # d tau / d qdd is the mass matrix (CRBA, another algorithm): rounding only, of
+            # OPERATIONS_PER_BODY per body on composite inertias up to the largest entry.
+            np.testing.assert_allclose(
+                j_qdd[k, s], mass, rtol=1e-12,
+                atol=rounding_tolerance(np.abs(mass).max(), OPERATIONS_PER_BODY * model.nv),
+            )
 
 
 def test_forward_of_inverse_dynamics_is_the_identity(panda_systems):
@@ -498,6 +549,8 @@ def test_geometry_dual_tangents_equal_central_differences(panda_systems):
         np.testing.assert_allclose(points.tangent[..., d], fd_points, rtol=1e-7, atol=1e-9)
         np.testing.assert_allclose(tip.tangent[..., d], fd_tip, rtol=1e-7, atol=1e-9)
     # The base sphere (panda_link0) does not move.
+    # exact: a point carried by the world (carrier 0) gets W_0 x x - T_0 with W_0 = T_0 = 0,
+    # products of zeros with finite values: 0.0 with no rounding.
     np.testing.assert_array_equal(points.tangent[:, :, 3], 0.0)
 
 
@@ -581,6 +634,7 @@ def test_locate_dual_is_the_jacobian_times_the_tangents(panda_systems):
     dq = rng.normal(size=(3, 4, 7, 5))
     located, jac = chain.locate(q, jacobian=True)
     points, tangent = chain.locate_dual(q, dq)
+    # identity: both place the points by the same _poses and _points on the same q.
     np.testing.assert_array_equal(points, located)
     expected = np.einsum("...kin,...nd->...kid", jac, dq)
     np.testing.assert_allclose(tangent, expected, rtol=1e-12, atol=1e-13)
@@ -612,11 +666,17 @@ def test_inverse_dynamics_at_repeated_and_many_points_is_pinocchios(panda_system
         data = model.createData()
         for k in range(n_points):
             d_q, d_v, mass = pin.computeRNEADerivatives(model, data, q[k, s], qd[k, s], qdd[k, s])
+            # identity: the same Pinocchio call on the same point (that is the claim: one
+            # evaluation per distinct point, copied out), then the same correctly rounded
+            # elementwise product and sum for the damping.
             np.testing.assert_array_equal(tau[k, s], data.tau + damping[s] * qd[k, s])
-            np.testing.assert_array_equal(j_q[k, s], d_q)
-            np.testing.assert_array_equal(j_qd[k, s], d_v + np.diag(damping[s]))
-            np.testing.assert_array_equal(j_qdd[k, s], mass)
+            np.testing.assert_array_equal(j_q[k, s], d_q)  # identity: the same call
+            np.testing.assert_array_equal(
+                j_qd[k, s], d_v + np.diag(damping[s])
+            )  # identity: the same call and elementwise sum
+            np.testing.assert_array_equal(j_qdd[k, s], mass)  # identity: the same call
             expected = pin.rnea(model, data, q[k, s], qd[k, s], qdd[k, s])
+            # identity: as above, pin.rnea on the same point.
             np.testing.assert_array_equal(values[k, s], expected + damping[s] * qd[k, s])
 
 
@@ -636,11 +696,15 @@ def test_a_blown_up_sample_raises_simulation_error_naming_it(panda_model):
 def test_model_interface_and_limits(panda_model, panda_systems):
     assert panda_model.n_joints == 7 and panda_model.n_dim == 3
     assert panda_systems.n_samples == 2
+    # exact: the limits are the URDF's decimal literals, each parsed (correctly rounded)
+    # to the same double as the literal here, with no arithmetic.
     np.testing.assert_array_equal(panda_model.effort_limits, [87, 87, 87, 87, 12, 12, 12])
     np.testing.assert_array_equal(panda_model.velocity_limits, [2.175] * 4 + [2.61] * 3)
+    # exact: the URDF's literals, parsed.
     np.testing.assert_array_equal(
         panda_model.lower_position_limits[[1, 3, 5]], [-1.7628, -3.0718, -0.0175]
     )
+    # exact: the URDF's literals, parsed.
     np.testing.assert_array_equal(
         panda_model.upper_position_limits[[1, 3, 5]], [1.7628, -0.0698, 3.7525]
     )
@@ -649,12 +713,15 @@ def test_model_interface_and_limits(panda_model, panda_systems):
     expected = 0.316 + 0.0825 + np.hypot(0.0825, 0.384) + 0.088 + 0.107 + 0.1
     assert panda_model.reach == pytest.approx(expected, rel=1e-12)
     # Samples replace the nominal values at their paths: qd0.1, joint_damping.3.
+    # identity: the samples and the nominal values are copied, not computed.
     np.testing.assert_array_equal(panda_systems.x0[:, 8], [0.1, -0.2])
     np.testing.assert_array_equal(panda_systems.x0[:, :7], np.tile(PANDA_Q0, (2, 1)))
-    np.testing.assert_array_equal(panda_systems.damping[:, 3], [0.2, 0.05])
+    np.testing.assert_array_equal(panda_systems.damping[:, 3], [0.2, 0.05])  # identity: copy
     nominal = panda_model.nominal()
+    # identity: panda_spec's damping is this np.linspace, copied into the nominal.
     np.testing.assert_allclose(nominal.damping[0], np.linspace(0.1, 0.4, 7), rtol=0, atol=0)
     q = np.tile(PANDA_Q0, (1, 1))
+    # identity: (7,) and (1, 7) enter Chain.locate as the same (1, 7) batch.
     np.testing.assert_allclose(panda_model.tip_at(PANDA_Q0), nominal.tip(q)[0], rtol=0, atol=0)
 
 
@@ -688,9 +755,11 @@ def test_urdf_model_of_a_problem_has_its_nominal_at_the_means():
     )
     model = urdf_model(problem)
     assert model.uncertain_paths == ("payload.mass", "q0.1")
+    # exact: q0.0 is the task's literal, q0.1 the normal's mean, its loc -0.5 (scipy's
+    # loc + scale * 0); the rates are the literal zeros. No rounding anywhere.
     np.testing.assert_array_equal(model.q0, [0.3, -0.5])
     nominal = model.nominal()
-    np.testing.assert_array_equal(nominal.x0, [[0.3, -0.5, 0.0, 0.0]])
+    np.testing.assert_array_equal(nominal.x0, [[0.3, -0.5, 0.0, 0.0]])  # exact: as q0 above
     x = np.array([[0.2, 0.9, -1.0, 2.0]])
     tau = np.array([3.0, -1.0])
     # The nominal payload is the mean 1.5 kg: the planar closed form with it (rounding).
@@ -709,10 +778,11 @@ def test_systems_pickle_without_their_workspaces(panda_systems):
     before = panda_systems.inverse_dynamics(q, q, q)  # makes the Data pool
     loaded = pickle.loads(pickle.dumps(panda_systems))
     x = rng.uniform(-1, 1, (2, 14))
+    # identity: a pickle round trip, then the same code on the same inputs.
     np.testing.assert_array_equal(
         loaded.state_derivative(x, 1.0), panda_systems.state_derivative(x, 1.0)
     )
-    np.testing.assert_array_equal(loaded.inverse_dynamics(q, q, q), before)
+    np.testing.assert_array_equal(loaded.inverse_dynamics(q, q, q), before)  # identity: same
 
 
 @pytest.mark.parametrize(
