@@ -17,6 +17,7 @@ from motionuq.uq import (
     total_degree_indices,
 )
 from motionuq.uq.basis import Hermite, Jacobi, Laguerre, Legendre
+from tests_support import rounding_tolerance
 
 DISTRIBUTIONS = {
     "uniform": ("uniform", {"low": 0.5, "high": 1.5}),
@@ -42,6 +43,7 @@ def test_family_is_orthonormal_up_to_order_8(key: str) -> None:
     psi = family.evaluate(nodes, ORDER)
     gram = psi.T @ (weights[:, None] * psi)
     np.testing.assert_allclose(gram, np.eye(ORDER + 1), rtol=0, atol=1e-12)
+    # exact: psi_0 is the literal 1.0 the recurrence starts from.
     np.testing.assert_allclose(psi[:, 0], 1.0, rtol=0, atol=0)
 
 
@@ -50,8 +52,8 @@ def test_gauss_weights_sum_to_one_and_match_the_density(key: str) -> None:
     dist = make_distribution(*DISTRIBUTIONS[key])
     nodes, weights = dist.family.gauss(6)
     assert np.all(weights > 0.0)
-    # Sums of 6 positive weights: rounding only.
-    np.testing.assert_allclose(weights.sum(), 1.0, rtol=1e-14, atol=0)
+    # rounding: 6 positive weights normalised by their sum (a division each) and summed.
+    np.testing.assert_allclose(weights.sum(), 1.0, rtol=rounding_tolerance(1.0, 2 * 6), atol=0)
     # The rule's mean and variance of xi are exact (degree 2 <= 11); compare with scipy's
     # moments of the standard variable, accurate to rounding.
     std_dist = dist.standard_scipy()
@@ -92,7 +94,12 @@ def test_evaluate_accepts_complex_points() -> None:
     z = np.array([0.3 + 1e-20j, -0.2 + 0j])
     values = Legendre().evaluate(z, 4)
     assert values.dtype == np.complex128
-    np.testing.assert_allclose(values.real, Legendre().evaluate(z.real, 4), rtol=1e-15)
+    # rounding: the complex recurrence's real part carries 1e-40-sized cross terms and
+    # complex arithmetic's own rounding: 4 steps of ~5 operations on values <= sqrt(9) = 3
+    # (|psi_4| on [-1, 1]).
+    np.testing.assert_allclose(
+        values.real, Legendre().evaluate(z.real, 4), rtol=0, atol=rounding_tolerance(3.0, 20)
+    )
 
 
 @pytest.mark.parametrize(("n_p", "order"), [(1, 0), (1, 7), (2, 5), (3, 5), (4, 3), (6, 2)])
@@ -105,16 +112,19 @@ def test_total_degree_count_and_grading(n_p: int, order: int) -> None:
     assert np.all(np.diff(degree) >= 0)  # graded
     assert np.all(alpha[0] == 0)
     if order >= 1:
+        # exact: integer multi-indices.
         np.testing.assert_array_equal(alpha[1 : n_p + 1], np.eye(n_p, dtype=int))
 
 
 def test_total_degree_order_within_a_degree_is_descending_lexicographic() -> None:
     expected = [[0, 0], [1, 0], [0, 1], [2, 0], [1, 1], [0, 2]]
+    # exact: integer multi-indices.
     np.testing.assert_array_equal(total_degree_indices(2, 2), expected)
 
 
 def test_hyperbolic_truncation() -> None:
     full = total_degree_indices(3, 6)
+    # exact: integer multi-indices.
     np.testing.assert_array_equal(hyperbolic_indices(3, 6, 1.0), full)
     hyper = hyperbolic_indices(3, 6, 0.5)
     assert hyper.shape[0] < full.shape[0]
@@ -147,6 +157,7 @@ def test_multivariate_basis_is_orthonormal() -> None:
     # Psi_i Psi_j has degree <= 8 per variable; 5 points per variable are exact to 9.
     nodes, weights = tensor_gauss(basis.distribution, 5)
     psi = basis.evaluate(nodes)
+    # exact: Psi_0 is a product of literal 1.0s.
     np.testing.assert_allclose(psi[:, 0], 1.0, rtol=0, atol=0)
     gram = psi.T @ (weights[:, None] * psi)
     # Exact quadrature: rounding of a 125-term sum of O(10) products only.
@@ -161,7 +172,9 @@ def test_basis_terms_are_products_of_univariate_values() -> None:
     psi_1 = basis.families[0].evaluate(xi[:, 0], 1)[:, 1]
     psi_3 = basis.families[2].evaluate(xi[:, 2], 2)[:, 2]
     expected = psi_1 * psi_3
-    np.testing.assert_allclose(psi[:, j], expected, rtol=1e-15, atol=0)
+    # rounding: the same univariate recurrences; the basis multiplies 3 factors (one is
+    # psi_0 = 1) in its own order: 3 products.
+    np.testing.assert_allclose(psi[:, j], expected, rtol=rounding_tolerance(1.0, 3), atol=0)
     assert (basis.n_b, basis.n_p, basis.order) == (20, 3, 3)
 
 
@@ -178,4 +191,5 @@ def test_basis_rejects_bad_multi_indices() -> None:
 def test_deterministic_basis_has_one_term() -> None:
     basis = OrthonormalBasis.total_degree(JointDistribution([]), 5)
     assert basis.n_b == 1
+    # exact: the one term Psi_0 is the literal 1.0.
     np.testing.assert_array_equal(basis.evaluate(np.zeros((3, 0))), np.ones((3, 1)))

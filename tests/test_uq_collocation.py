@@ -15,6 +15,7 @@ from motionuq.uq import (
     tensor_gauss,
 )
 from motionuq.uq.collocation import UNBOUNDED_CDF_CLIP
+from tests_support import rounding_tolerance
 
 UNIFORM = make_distribution("uniform", {"low": 0.5, "high": 1.5})
 NORMAL = make_distribution("normal", {"mean": 0.0, "std": 1.0})
@@ -32,8 +33,15 @@ def test_tensor_gauss_is_exact_for_polynomials_of_degree_2n_minus_1() -> None:
     # E[xi1^2] = 1/3, E[xi2^4] = 3; a 2-point rule is exact to degree 3 in xi1, a 3-point
     # one to degree 5 in xi2: rounding only.
     np.testing.assert_allclose(weights @ (nodes[:, 0] ** 2 * nodes[:, 1] ** 4), 1.0, rtol=1e-13)
-    np.testing.assert_allclose(weights @ (nodes[:, 0] ** 3 * nodes[:, 1] ** 5), 0.0, atol=1e-14)
-    np.testing.assert_allclose(weights.sum(), 1.0, rtol=1e-15)
+    # rounding: an odd moment that cancels to 0 over 6 terms; each term carries its nodes'
+    # few-ulp errors amplified by the powers (3 + 5), 2 powers, 2 products and the sum:
+    # ~20 operations on terms of total size sum_j w_j |f_j|.
+    odd = nodes[:, 0] ** 3 * nodes[:, 1] ** 5
+    np.testing.assert_allclose(
+        weights @ odd, 0.0, rtol=0, atol=rounding_tolerance(weights @ np.abs(odd), 20)
+    )
+    # rounding: 6 weights normalised by their sum (1 division each) and summed again.
+    np.testing.assert_allclose(weights.sum(), 1.0, rtol=rounding_tolerance(1.0, 2 * 6))
 
 
 @pytest.mark.parametrize("rule", ["auto", "gauss", "qr-gauss", "sobol"])
@@ -44,13 +52,16 @@ def test_rules_return_points_in_the_support(rule: str) -> None:
     assert np.all(nodes > 0.0) and np.unique(nodes).size == 15
     if weights is not None:
         assert weights.shape == (15,) and np.all(weights > 0)
-        np.testing.assert_allclose(weights.sum(), 1.0, rtol=1e-14)
+        # rounding: 15 weights normalised by their sum (1 division each) and summed again.
+        np.testing.assert_allclose(weights.sum(), 1.0, rtol=rounding_tolerance(1.0, 2 * 15))
 
 
 def test_gauss_rule_is_the_gauss_rule_and_1d_only() -> None:
     basis = _basis([NORMAL], 3)
     nodes, weights = collocation_nodes(basis, 12, "gauss")
     expected_nodes, expected_weights = NORMAL.family.gauss(12)
+    # identity: the rule hands back the family's own 12-point Gauss rule (the same call on
+    # the same inputs), not a recomputation of it.
     np.testing.assert_array_equal(nodes[:, 0], expected_nodes)
     np.testing.assert_array_equal(weights, expected_weights)
     with pytest.raises(ValueError, match="1-D only"):
@@ -61,10 +72,13 @@ def test_qr_gauss_is_deterministic_and_from_the_tensor_grid() -> None:
     basis = _basis([UNIFORM, NORMAL, GAMMA], 3)
     first = collocation_nodes(basis, 3 * basis.n_b, "qr-gauss")
     second = collocation_nodes(basis, 3 * basis.n_b, "qr-gauss")
+    # identity: a rerun of the same selection on the same inputs (the rule is deterministic).
     np.testing.assert_array_equal(first[0], second[0])
     np.testing.assert_array_equal(first[1], second[1])
     assert np.unique(first[0], axis=0).shape[0] == 3 * basis.n_b
     # Every coordinate is a node of that variable's Gauss rule (a grid point).
+    # identity: the candidates are this same tensor_gauss(distribution, 4) call, so isin
+    # compares copies of the same values.
     # m = max(order + 1, ceil(n_cp^(1/3))) = max(4, ceil(60^(1/3))) = 4 points per variable.
     grid, _ = tensor_gauss(basis.distribution, 4)
     for i in range(3):
@@ -77,7 +91,11 @@ def test_qr_gauss_falls_back_to_sobol_candidates_in_many_dimensions() -> None:
     nodes, weights = collocation_nodes(basis, 2 * basis.n_b, "qr-gauss")
     assert nodes.shape == (2 * basis.n_b, 10)
     assert weights is not None
-    np.testing.assert_allclose(weights, 1.0 / nodes.shape[0], rtol=1e-14)
+    # rounding: equal candidate weights 2^-14 normalised by their sum (n additions and a
+    # division).
+    np.testing.assert_allclose(
+        weights, 1.0 / nodes.shape[0], rtol=rounding_tolerance(1.0, nodes.shape[0] + 1)
+    )
     fit = LSCMFit(basis, nodes, weights)
     # A D-optimal subset of 16384 quasi-random candidates: measured cond 20.
     assert fit.condition_number < 50
@@ -90,6 +108,7 @@ def test_sobol_rule_needs_rng_is_reproducible_and_clips_unbounded_tails() -> Non
     a, w = collocation_nodes(basis, 30, "sobol", rng=np.random.default_rng(5))
     b, _ = collocation_nodes(basis, 30, "sobol", rng=np.random.default_rng(5))
     assert w is None
+    # identity: a rerun with the same seed draws the same scrambled points.
     np.testing.assert_array_equal(a, b)
     limit = NORMAL.ppf(1.0 - UNBOUNDED_CDF_CLIP)
     assert np.all(np.abs(a[:, 0]) <= limit) and np.all(np.abs(a[:, 1]) <= 1.0)

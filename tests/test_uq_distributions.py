@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from motionuq.uq import JointDistribution, make_distribution
+from tests_support import rounding_tolerance
 
 CASES = [
     ("uniform", {"low": 0.5, "high": 1.5}),
@@ -27,8 +28,12 @@ def test_mapped_standard_variable_has_scipy_moments(name: str, params: dict) -> 
     theta = dist.to_physical(nodes)
     mean = weights @ theta
     np.testing.assert_allclose(mean, frozen.mean(), rtol=1e-12, atol=0)
-    np.testing.assert_allclose(weights @ (theta - mean) ** 2, frozen.var(), rtol=1e-10, atol=0)
-    np.testing.assert_allclose([dist.mean, dist.std], [frozen.mean(), frozen.std()], rtol=1e-14)
+    variance = weights @ (theta - mean) ** 2
+    np.testing.assert_allclose(variance, frozen.var(), rtol=1e-10, atol=0)
+    # The properties against the quadrature (they read scipy's moments; comparing them
+    # with frozen.mean() would compare a value with itself).
+    np.testing.assert_allclose(dist.mean, mean, rtol=1e-12, atol=0)
+    np.testing.assert_allclose(dist.std, np.sqrt(variance), rtol=1e-10, atol=0)
 
 
 @pytest.mark.parametrize(("name", "params"), CASES, ids=IDS)
@@ -44,8 +49,11 @@ def test_standard_cdf_agrees_with_physical_cdf(name: str, params: dict) -> None:
 
 def test_beta_orientation_low_end_is_xi_minus_one() -> None:
     dist = make_distribution("beta", {"alpha": 2.0, "beta": 5.0, "low": 0.8, "high": 1.2})
-    assert dist.to_physical(np.array(-1.0)) == pytest.approx(0.8, abs=1e-15)
-    assert dist.physical_support == pytest.approx((0.8, 1.2), abs=1e-15)
+    # rounding: shift (low + high) / 2 and scale (high - low) / 2 of operands <= 1.2, then
+    # shift + scale * xi: 5 operations.
+    bound = rounding_tolerance(1.2, 5)
+    assert dist.to_physical(np.array(-1.0)) == pytest.approx(0.8, abs=bound)
+    assert dist.physical_support == pytest.approx((0.8, 1.2), abs=bound)
     # Beta(2, 5) leans towards low: its standard mean is below 0 (-3/7).
     assert dist.standard_scipy().mean() == pytest.approx(-3.0 / 7.0, rel=1e-13)
 
@@ -83,14 +91,22 @@ def test_sampling_matches_the_standard_distribution() -> None:
     se = np.array([np.sqrt(1 / 3), np.sqrt(3.0)]) / np.sqrt(xi.shape[0])
     assert np.all(np.abs(xi.mean(axis=0) - [0.0, 3.0]) < 5 * se)
     theta = joint.to_physical(xi)
-    np.testing.assert_allclose(theta[:, 0], 0.5 + 0.5 * xi[:, 0], rtol=1e-15)
-    np.testing.assert_allclose(joint.to_standard(theta), xi, rtol=1e-14, atol=1e-15)
+    # rounding: a product and a sum on operands <= 1 (near theta = 0 the ulp of the operands
+    # sets the error, hence atol).
+    np.testing.assert_allclose(
+        theta[:, 0], 0.5 + 0.5 * xi[:, 0], rtol=0, atol=rounding_tolerance(1.0, 2)
+    )
+    # rounding: the map and its inverse, 4 operations on operands <= 1 (uniform column;
+    # the gamma column's map loc 0, scale 1 is exact, its values up to ~20 get rtol).
+    bound = rounding_tolerance(1.0, 4)
+    np.testing.assert_allclose(joint.to_standard(theta), xi, rtol=bound, atol=bound)
 
 
 def test_gamma_loc_defaults_to_zero() -> None:
     dist = make_distribution("gamma", {"shape": 400, "scale": 0.0025})
     assert dist.param_dict == {"shape": 400.0, "scale": 0.0025, "loc": 0.0}
-    assert dist.mean == pytest.approx(1.0, rel=1e-14)
+    # rounding: scipy's loc + shape * scale, 2 operations.
+    assert dist.mean == pytest.approx(1.0, rel=rounding_tolerance(1.0, 2))
 
 
 @pytest.mark.parametrize(

@@ -19,6 +19,7 @@ from motionuq.uq import (
     surrogate,
     variance,
 )
+from tests_support import rounding_tolerance
 
 UNIFORM = make_distribution("uniform", {"low": 0.5, "high": 1.5})
 NORMAL = make_distribution("normal", {"mean": 1.0, "std": 0.1})
@@ -66,9 +67,15 @@ def test_coefficients_are_linear_for_complex_values_and_any_trailing_shape() -> 
     imag = rng.normal(size=real.shape)
     c = fit.coefficients(real + 1j * imag)
     assert c.shape == (fit.n_b, 4, 5, 2) and c.dtype == np.complex128
-    # Linearity: exact up to rounding of the same tensordot.
-    np.testing.assert_allclose(c.real, fit.coefficients(real), rtol=0, atol=1e-14)
-    np.testing.assert_allclose(c.imag, fit.coefficients(imag), rtol=0, atol=1e-14)
+    # Linearity: exact up to rounding, but the complex tensordot is another BLAS kernel
+    # (zgemm vs dgemm) that may sum in another order. rounding: each coefficient is an
+    # n_cp-term sum of products of size (|A^#| |Q|).
+    size = np.abs(fit.pseudo_inverse) @ np.abs(np.stack([real, imag])).max(axis=0).reshape(
+        fit.n_cp, -1
+    )
+    bound = rounding_tolerance(float(size.max()), fit.n_cp)
+    np.testing.assert_allclose(c.real, fit.coefficients(real), rtol=0, atol=bound)
+    np.testing.assert_allclose(c.imag, fit.coefficients(imag), rtol=0, atol=bound)
     with pytest.raises(ValueError, match="n_cp"):
         fit.coefficients(real[1:])
 
@@ -77,10 +84,11 @@ def test_surrogate_reproduces_the_samples_of_a_basis_polynomial() -> None:
     fit = _fit(MIXED, 2)
     c = np.random.default_rng(1).normal(size=(fit.n_b, 2))
     xi = np.random.default_rng(2).normal(size=(7, 3)) * 0.3
-    # surrogate = Psi(xi) c by definition; rounding only.
-    np.testing.assert_allclose(
-        surrogate(fit.basis, c, xi), fit.basis.evaluate(xi) @ c, rtol=1e-14, atol=1e-14
-    )
+    # surrogate = Psi(xi) c by definition; rounding only: an n_b-term sum of products of
+    # size (|Psi| |c|), tensordot and @ possibly summing in another order.
+    psi = fit.basis.evaluate(xi)
+    bound = rounding_tolerance(float((np.abs(psi) @ np.abs(c)).max()), fit.n_b)
+    np.testing.assert_allclose(surrogate(fit.basis, c, xi), psi @ c, rtol=0, atol=bound)
 
 
 def _exp_uniform(a: float) -> tuple[float, float]:
@@ -120,10 +128,12 @@ def test_moments_converge_spectrally(key: str) -> None:
         fit = _fit([dist], order)
         c = fit.coefficients(f(fit.nodes[:, 0]))
         errors.append(max(abs(mean(c) - m_exact), abs(std(c) - s_exact)))
-    # Spectral: each step of 2 in order gains at least a factor 10 until rounding
-    # (~1e-15) is reached; measured factors are 1e2 to 1e4.
+    # Spectral: each step of 2 in order gains at least a factor 10 until rounding is
+    # reached; measured factors are 1e2 to 1e4. rounding: a moment at order 10 is a
+    # 33-term weighted sum of 4-ulp exp/cos values of mean size <= 1.2 through a
+    # pseudo-inverse of condition 1 (plus the closed form's few operations).
     for coarse, fine in itertools.pairwise(errors):
-        assert fine < max(coarse / 10, 1e-14)
+        assert fine < max(coarse / 10, rounding_tolerance(1.2, 33 + 4 + 4))
     # Order 10 within 1e-9 (measured <= 2e-10, the gamma case being the slowest).
     assert errors[-1] < 1e-9
 
@@ -195,6 +205,8 @@ def test_loo_is_zero_for_a_representable_function() -> None:
 
 def test_loo_of_a_constant_output_is_zero() -> None:
     fit = _fit([UNIFORM], 3)
+    # exact: for an output constant over the nodes the error is defined as 0 (a literal
+    # chosen by np.where), not computed.
     np.testing.assert_array_equal(fit.loo_error(np.full((fit.n_cp, 3), 2.5)), 0.0)
 
 
@@ -263,6 +275,9 @@ def test_condition_numbers_stay_modest() -> None:
 
 def test_std_is_complex_step_safe_and_sums_j_ge_1_only() -> None:
     c = np.array([5.0, 3.0, 4.0])
-    assert std(c) == pytest.approx(5.0, rel=1e-15)  # c_0 is the mean, not in the variance
+    # rounding: two squares, a sum and a sqrt (of integers: exact in practice).
+    assert std(c) == pytest.approx(5.0, rel=rounding_tolerance(1.0, 4))  # c_0 is the mean
     cz = c + 1e-30j * np.array([0.0, 1.0, 0.0])
-    assert std(cz).imag / 1e-30 == pytest.approx(3.0 / 5.0, rel=1e-15)  # d std / d c_1
+    # rounding: complex squares, a sum, a complex sqrt (4 ulps) and a division.
+    d_std = std(cz).imag / 1e-30
+    assert d_std == pytest.approx(3.0 / 5.0, rel=rounding_tolerance(1.0, 8))  # d std / d c_1
