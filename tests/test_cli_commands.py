@@ -19,6 +19,7 @@ from pathlib import Path
 import h5py
 import numpy as np
 import pytest
+from tests_support import rounding_tolerance
 from typer.testing import CliRunner
 
 from motionuq import cli
@@ -132,9 +133,15 @@ def test_simulate_a_solved_plan(solved, tmp_path):
     assert result.exit_code == EXIT_OK, result.output
     simulated = hdf5.read_plan(tmp_path / "paper-uncertain-effort-simulation.h5")
     solved_record = hdf5.read_plan(plan)
+    # identity: the plan read from the file, written again (HDF5 round trips).
     np.testing.assert_array_equal(simulated.control_points, solved_record.control_points)
-    # Same plan, same propagation: the same statistics.
-    np.testing.assert_allclose(simulated.tip_std, solved_record.tip_std, rtol=1e-12, atol=1e-15)
+    # Same plan, same propagation: the same statistics, up to the order of the fit's sums
+    # (the solve may reuse an evaluation made with its directions). rounding: tip
+    # coordinates <= 2 m (two 1 m links), each gPC coefficient an n_cp = 18-term sum, the
+    # std 1-Lipschitz in its n_b - 1 = 5 coefficients; atol for t = 0, where the std is 0.
+    np.testing.assert_allclose(
+        simulated.tip_std, solved_record.tip_std, rtol=1e-12, atol=rounding_tolerance(2.0, 18 + 6)
+    )
 
 
 # ---------------------------------------------------------------------------- solve
@@ -207,6 +214,7 @@ def test_certify_prints_table_and_writes_section(solved, solved_copy):
     assert record.status == "converged"
     original = hdf5.read_plan(solved[1] / "paper-uncertain-effort.h5")
     assert "certify" not in original.sections
+    # identity: certify rewrites the file; the plan's values are an HDF5 round trip.
     np.testing.assert_array_equal(record.control_points, original.control_points)
 
 

@@ -113,6 +113,7 @@ def test_nothing_integrated_nothing_to_replay():
     """The inverse formulation's states are its planned path: the replay error is 0."""
     built = build(load_problem(TEST_ARM, overrides=(*SMALL, "formulation=inverse")))
     record = plan_record(built, initial_plan(built), "converged", "")
+    # exact: with no integrator the error is the literal 0.0, not a computed difference.
     assert record.attrs["replay_state_error"] == 0.0
 
 

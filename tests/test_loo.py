@@ -13,7 +13,7 @@ import functools
 
 import numpy as np
 import pytest
-from tests_support import small_paper_problem
+from tests_support import rounding_tolerance, small_paper_problem
 
 from motionuq.nlp.assemble import build, initial_plan, planning_problem
 from motionuq.output import report
@@ -59,6 +59,34 @@ def _ratio(fit: LSCMFit, values: np.ndarray, e: np.ndarray, axes) -> np.ndarray:
     return np.sum(w * e**2, axis=axes) / np.sum(w * centred**2, axis=axes)
 
 
+def _agreement(fit: LSCMFit, values: np.ndarray, e: np.ndarray, axes) -> np.ndarray:
+    """Relative rounding bound on the difference of two computations of `_ratio`.
+
+    rounding: a residual is a sample minus its fitted value, n_cp + n_b operations on
+    operands of size max|v|, amplified by the fit's condition number; leaving row k out
+    leaves cond <= cond(A) / sqrt(1 - h_k), and e_k = r_k / (1 - h_k), so the absolute
+    error of e_k is at most rounding_tolerance(max|v| cond / (1 - h)^1.5, n_cp + n_b).
+    The centred values carry a weighted mean of n_cp terms. A sum of squares w x^2 with
+    errors dx moves by 2 sum w |x| dx, so the ratio's relative error is at most
+    2 de sum w|e| / sum w e^2 + 2 dc sum w|c| / sum w c^2, for each of the two
+    computations (hence a factor 2)."""
+    w = np.ones(fit.n_cp) if fit.weights is None else fit.weights
+    w = (w / w.sum()).reshape((-1,) + (1,) * (values.ndim - 1))
+    centred = values - np.sum(w * values, axis=0)
+    size = np.max(np.abs(values), axis=axes)
+    amplification = fit.condition_number / (1.0 - np.max(fit.leverage)) ** 1.5
+    de = rounding_tolerance(1.0, fit.n_cp + fit.n_b) * amplification * size
+    dc = rounding_tolerance(1.0, fit.n_cp + 1) * size
+    relative_e = np.sum(w * np.abs(e), axis=axes) / np.sum(w * e**2, axis=axes)
+    relative_c = np.sum(w * np.abs(centred), axis=axes) / np.sum(w * centred**2, axis=axes)
+    return 2.0 * (2.0 * de * relative_e + 2.0 * dc * relative_c)
+
+
+def _assert_relative(actual, desired, bound) -> None:
+    """|actual - desired| < bound |desired| elementwise (bound an array, unlike rtol)."""
+    np.testing.assert_array_less(np.abs(actual - desired), bound * np.abs(desired))
+
+
 CASES = [
     ([UNIFORM], 4, "gauss"),  # weighted (Gauss-Legendre weights), the product's 1-D fit
     ([NORMAL], 4, "gauss"),  # weighted, very unequal weights (Gauss-Hermite)
@@ -78,10 +106,10 @@ def test_loo_error_equals_brute_force_refits(marginals, order, rule):
     brute = _ratio(fit, values, e, 0)
     assert np.all(brute > 1e-8)  # not representable: the errors are not rounding
     # One quantity two ways, through well conditioned factorisations (cond <= 2.3 here).
-    # Measured relative difference <= 8.1e-13 (the gauss-uniform exp, whose LOO error of
-    # 5.5e-7 comes from residuals cancelling to 1e-3.5 of the spread), <= 1.2e-14 for the
-    # others; tolerance 2.5e-12.
-    np.testing.assert_allclose(fit.loo_error(values), brute, rtol=2.5e-12, atol=0)
+    # rounding: `_agreement` (measured relative differences 1e-16 .. 8e-13, the largest for
+    # the gauss-uniform exp, whose LOO error of 5.5e-7 comes from residuals cancelling to
+    # 1e-3.5 of the spread; the bound is 1e-12 .. 6e-9).
+    _assert_relative(fit.loo_error(values), brute, _agreement(fit, values, e, 0))
 
 
 @pytest.mark.parametrize(("marginals", "order", "rule"), CASES,
@@ -100,10 +128,11 @@ def test_pooled_loo_error_equals_brute_force_refits(marginals, order, rule):
     brute = _ratio(fit, values, e, (0, 1))
     pooled = pooled_loo_error(fit, values)
     assert pooled.shape == (7, 2)
+    # identity: one pooled value per state, copied along time.
     np.testing.assert_array_equal(pooled, np.broadcast_to(pooled[0], (7, 2)))
-    # Measured relative difference <= 6.0e-13 (gauss-uniform, LOO 2.8e-7), <= 3e-13 for
-    # the others; tolerance 2e-12.
-    np.testing.assert_allclose(pooled[0], brute, rtol=2e-12, atol=0)
+    # rounding: `_agreement` (measured relative differences <= 6e-13, gauss-uniform with
+    # LOO 2.8e-7).
+    _assert_relative(pooled[0], brute, _agreement(fit, values, e, (0, 1)))
     # t = 0 has no spread (every sample is 1): per time its ratio is rounding over
     # rounding (inf or ~1e2 measured); pooled it adds nothing, and the result is finite.
     assert np.all(np.isfinite(pooled)) and np.all(pooled > 0)
@@ -127,16 +156,26 @@ def test_pooled_loo_of_the_paper_states_equals_brute_force():
     states = np.asarray(outputs.states)
     e = _brute_force_residuals(fit, states)
     brute = _ratio(fit, states, e, (0, 1))
-    # Measured relative difference <= 4.0e-15 (LOO errors 0.0045 .. 0.32); tolerance 1.5e-14.
-    np.testing.assert_allclose(pooled_loo_error(fit, states)[0], brute, rtol=1.5e-14, atol=0)
-    np.testing.assert_allclose(record.gpc.loo_error[0], brute, rtol=1.5e-14, atol=0)
-    assert record.attrs["max_loo_error"] == pytest.approx(np.max(brute), rel=1.5e-14)
+    # rounding: `_agreement` (measured relative difference <= 4e-15, LOO errors
+    # 0.0045 .. 0.32; the bound is 1e-11 .. 6e-11).
+    agreement = _agreement(fit, states, e, (0, 1))
+    _assert_relative(pooled_loo_error(fit, states)[0], brute, agreement)
+    _assert_relative(record.gpc.loo_error[0], brute, agreement)
+    top = int(np.argmax(brute))
+    assert record.attrs["max_loo_error"] == pytest.approx(brute[top], rel=agreement[top])
     # The outputs' maximum covers the tip and the distances too, so it is at least that.
+    # identity: the record's attribute is this same max_output_loo_error on the same
+    # outputs, and its states' pooled errors are the same pooled_loo_error of the same
+    # states, so the maximum over the superset is >= exactly.
     worst = max_output_loo_error(fit, outputs)
     assert worst == record.attrs["max_loo_error_outputs"] >= record.attrs["max_loo_error"]
     tip = np.asarray(outputs.tip)
-    tip_brute = _ratio(fit, tip, _brute_force_residuals(fit, tip), (0, 1))
-    assert worst >= np.max(tip_brute) * (1 - 1.5e-14)
+    tip_e = _brute_force_residuals(fit, tip)
+    tip_brute = _ratio(fit, tip, tip_e, (0, 1))
+    # An exact bound (a maximum over a superset) against the brute force: rounding of
+    # both computations, `_agreement`.
+    tip_top = int(np.argmax(tip_brute))
+    assert worst >= tip_brute[tip_top] * (1 - _agreement(fit, tip, tip_e, (0, 1))[tip_top])
 
 
 # ---------------------------------------------------------------------------- the warning

@@ -34,7 +34,8 @@ def test_sweep_on_a_local_dask_cluster_matches_one_worker(tmp_path):
     _, dask = sweep(problem, tmp_path / "dask", n_points=4, workers=2, backend="dask")
     assert sorted(dask.points) == sorted(serial.points) == [0, 1, 2, 3]
     for k in serial.points:
-        # Same tasks, same deterministic numerics: identical to the last bit.
+        # identity: the split over processes vs one process. Same tasks, same
+        # deterministic numerics: identical to the last bit.
         np.testing.assert_array_equal(
             dask.points[k].plan.control_points, serial.points[k].plan.control_points
         )
@@ -55,4 +56,6 @@ def test_certify_on_a_local_dask_cluster_matches_one_process():
     serial, distributed = serial.as_section(), distributed.as_section()
     assert serial.keys() == distributed.keys()
     for key, value in serial.items():
+        # identity: the split over processes vs one process; the chunks are fixed (CHUNK
+        # systems each), so both integrate the same chunks and combine them in order.
         np.testing.assert_array_equal(np.asarray(distributed[key]), np.asarray(value), key)

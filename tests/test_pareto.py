@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from tests_support import SMALL
+from tests_support import SMALL, rounding_tolerance
 
 from motionuq.commands.pareto import sweep
 from motionuq.output import hdf5
@@ -27,7 +27,10 @@ def small_problem():
 
 def test_weights_and_chains_cover_every_point_once():
     weights = sweep_weights(7)
-    np.testing.assert_allclose(weights, [1, 5 / 6, 4 / 6, 3 / 6, 2 / 6, 1 / 6, 0], atol=1e-15)
+    # rounding: an evenly spaced grid on [0, 1], a step and a product and a sum per value.
+    np.testing.assert_allclose(
+        weights, [1, 5 / 6, 4 / 6, 3 / 6, 2 / 6, 1 / 6, 0], rtol=0, atol=rounding_tolerance(1.0, 3)
+    )
     up, down = chains(7)
     assert sorted([0, 6, *up, *down]) == list(range(7))
     assert up == sorted(up) and down == sorted(down, reverse=True)
@@ -49,8 +52,9 @@ def test_sweep_is_the_same_for_one_and_two_workers(tmp_path):
     _, two = sweep(problem, tmp_path / "w2", n_points=5, workers=2)
     assert sorted(one.points) == sorted(two.points) == list(range(5))
     for k in range(5):
-        # The chain split does not depend on the workers, and the numerics are
-        # deterministic, so the plans agree to the last bit.
+        # identity: the split over processes vs one process. The chain split does not
+        # depend on the workers, and the numerics are deterministic, so the plans agree
+        # to the last bit.
         np.testing.assert_array_equal(one.points[k].plan.control_points,
                                       two.points[k].plan.control_points)
     efforts = np.array([one.points[k].effort for k in range(5)])
@@ -99,6 +103,8 @@ def test_killed_sweep_resumes_and_keeps_finished_points(tmp_path):
     after = hdf5.read_pareto(path)
     assert sorted(after.points) == list(range(5))
     for k, plan in kept.items():
+        # identity: a finished point is kept, not solved again: the HDF5 round trip of
+        # the same record.
         np.testing.assert_array_equal(after.points[k].plan.control_points, plan)
     # Nothing but the sweep file (and no temporary file) is left in the folder.
     assert [p.name for p in out.iterdir()] == [path.name]

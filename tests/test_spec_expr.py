@@ -33,7 +33,8 @@ from motionuq.spec.expr import MAX_EXPRESSION_LENGTH, parse_number
     ],
 )
 def test_expressions(text: str, expected: float) -> None:
-    # Exact: the walk applies the same float operations Python would.
+    # identity: the walk applies the same float operations, in the same order and with the
+    # same libm pow, that Python applies to the expression.
     assert parse_number(text) == expected
 
 
@@ -45,7 +46,8 @@ def test_plain_numbers_pass_through(value: float, expected: float) -> None:
 
 
 def test_decimal_literal_is_correctly_rounded() -> None:
-    # The dump writes repr(float); reading it back must give the same float.
+    # identity: the dump writes repr(float), which round-trips: reading it back must give
+    # the same float.
     for value in (0.1, 1 / 3, math.pi / 6, 1e-308, 1.7976931348623157e308):
         assert parse_number(repr(value)) == value
 

@@ -68,6 +68,9 @@ def test_paper_deterministic() -> None:
     assert problem.n_joints == 2 and not problem.is_uncertain
     assert problem.uncertainty is None
     assert problem.system.gravity == 1.0 and problem.system.payload_mass == 1.0
+    # identity: the default inertia mass * length**2 / 12 is the same operations on the
+    # same values (1.0 * 1.0**2 / 12: products with 1.0 are exact), the com length / 2
+    # is exact; the angles are the parsed expression pi/6, one division as here.
     assert problem.system.links == (Link(1.0, 1.0, 0.5, 1 / 12), Link(1.0, 1.0, 0.5, 1 / 12))
     assert problem.system.joint_damping == (0.0, 0.0)
     assert problem.task.duration == 1.5
@@ -128,6 +131,7 @@ def test_defaults_filled() -> None:
     assert problem.system.gravity == 9.81
     assert problem.system.payload_mass == 0.0
     assert problem.system.joint_damping == (0.0, 0.0)
+    # identity: the default inertia 2.0 * 1.0**2 / 12 (exact products with 1.0) and com.
     assert problem.system.links[0] == Link(1.0, 2.0, 0.5, 2.0 / 12)
     assert problem.system.links[1].com == 0.25
     assert problem.task.qd0 == (0.0, 0.0) and problem.task.qdf == (0.0, 0.0)
@@ -171,6 +175,8 @@ def test_nominal_value_and_with_values() -> None:
     assert problem.nominal_value("payload_mass") == 0.0
     assert problem.nominal_value("gravity") == 9.81
     assert problem.nominal_value("links.0.com") == 0.25
+    # identity: the default inertia mass * length**2 / 12, the same operations in the same
+    # order on the same values.
     assert problem.nominal_value("links.1.inertia") == 0.8 * 0.5**2 / 12
     assert problem.nominal_value("joint_damping.2") == 0.01
     assert problem.nominal_value("q0.0") == 0.52

@@ -38,8 +38,11 @@ CLOSED_LOOP = ("formulation=inverse", "controller.kind=pd", "task.time_points=11
 def _same_outputs(whole, parts) -> None:
     for name in ("states_dual", "points_dual", "tip_dual", "wall_dual", "obstacles_dual"):
         a, b = getattr(whole, name), getattr(parts, name)
+        # identity: the split over processes vs one process; a split batch integrates
+        # sample by sample (models.base.integrates_per_sample), so each part runs the same
+        # per-sample code on the same inputs as the whole batch.
         assert np.array_equal(a.value, b.value), name
-        assert np.array_equal(a.tangent, b.tangent), name
+        assert np.array_equal(a.tangent, b.tangent), name  # identity: as the values
 
 
 @pytest.mark.parametrize(
@@ -63,6 +66,7 @@ def test_split_motion_is_the_whole_batch_bit_for_bit(path, overrides, monkeypatc
     _same_outputs(whole.outputs(x, with_directions=True), first)
     _same_outputs(whole.outputs(x, with_directions=True), parted.outputs(x, True))
     values = parted.outputs(x)
+    # identity: the split over processes vs one process (as in _same_outputs).
     assert np.array_equal(values.states, whole.outputs(x).states)
     parted.systems.close()
 
@@ -89,6 +93,7 @@ def test_a_solve_on_two_workers_is_the_solve_on_one(monkeypatch):
     two = plan(built, runner=Runner(2))
     assert started  # the uncertain phase did integrate in parts
     assert two.result.status == one.result.status
+    # identity: the split over processes vs one process, for the whole solve.
     assert np.array_equal(two.result.control_points, one.result.control_points)
     assert two.result.iterations == one.result.iterations
 
@@ -137,6 +142,7 @@ def test_a_resident_answers_in_order_and_re_raises():
     for value in (1, "two", np.arange(3)):
         resident.submit("echo", value)
     assert resident.result() == 1 and resident.result() == "two"
+    # identity: a copy of integers through the worker and back.
     assert np.array_equal(resident.result(), np.arange(3))
     resident.submit("fail")
     with pytest.raises(ValueError, match="a method failed"):
@@ -242,4 +248,5 @@ def test_the_command_line_solve_splits_with_workers(monkeypatch, tmp_path):
         assert result.exit_code in (0, 1), result.output
         plans.append(hdf5.read_plan(out / "test-arm.h5").control_points)
         assert bool(started) == (workers == "2")
+    # identity: the split over processes vs one process, through the CLI and HDF5.
     assert np.array_equal(plans[0], plans[1])

@@ -95,6 +95,7 @@ def _assert_same(actual: Any, expected: Any, where: str = "record") -> None:
         assert isinstance(actual, np.ndarray), f"{where}: {type(actual)}"
         assert actual.dtype == expected.dtype, f"{where}: {actual.dtype} != {expected.dtype}"
         assert actual.shape == expected.shape, f"{where}: {actual.shape} != {expected.shape}"
+        # identity: an HDF5 round trip (or a copy) returns the stored bits.
         np.testing.assert_array_equal(actual, expected, err_msg=where)
     elif isinstance(expected, dict):
         assert isinstance(actual, dict), f"{where}: {type(actual)}"
@@ -110,6 +111,7 @@ def _assert_same(actual: Any, expected: Any, where: str = "record") -> None:
         assert isinstance(actual, float) and math.isnan(actual), f"{where}: {actual!r}"
     else:
         assert type(actual) is type(expected), f"{where}: {type(actual)} != {type(expected)}"
+        # identity: an HDF5 round trip of a scalar.
         assert actual == expected, f"{where}: {actual!r} != {expected!r}"
 
 
@@ -166,6 +168,7 @@ def test_plan_file_has_the_spec_layout(tmp_path: Path) -> None:
         assert h5["gpc/coefficients"].shape == (4, 11, 4)
         assert h5["gpc/loo_error"].shape == (11, 4)
         assert list(h5["gpc"].attrs["paths"]) == ["links[0].mass"]
+        # identity: HDF5 round trips of the written scalars.
         assert h5["objective"].attrs["effort"] == plan.objective["effort"]
         assert h5["constraints"].attrs["max_violation"] == plan.constraints["max_violation"]
         assert h5["timing"].attrs["iterations"] == plan.timing["iterations"]
@@ -450,6 +453,7 @@ def test_pareto_round_trip_with_three_points(tmp_path: Path) -> None:
     _assert_same(hdf5.read_any(path), record)
     with h5py.File(path, "r") as h5:
         assert h5.attrs["kind"] == "pareto" and h5.attrs["format_version"] == 1
+        # identity: HDF5 round trips of the written values (here and in the loop).
         np.testing.assert_array_equal(h5.attrs["weights"], record.weights)
         assert list(h5["points"]) == ["000", "001", "002"]
         for i, point in record.points.items():
@@ -457,6 +461,7 @@ def test_pareto_round_trip_with_three_points(tmp_path: Path) -> None:
             assert node.attrs["weight"] == point.weight
             assert node.attrs["effort"] == point.effort
             assert node.attrs["terminal_variance"] == point.terminal_variance
+            # identity: an HDF5 round trip.
             np.testing.assert_array_equal(
                 node.attrs["terminal_error_std"], point.plan.terminal_error_std
             )
@@ -476,6 +481,7 @@ def test_pareto_points_added_one_by_one(tmp_path: Path) -> None:
     back = hdf5.read_pareto(path)
     assert list(back.points) == [0, 3, 4]  # 1 and 2 not solved: no group
     _assert_same(back.points, record.points)
+    # identity: an HDF5 round trip.
     np.testing.assert_array_equal(back.weights, weights)
     assert re.fullmatch(r"\d{4}-\d\d-\d\dT\d\d:\d\d:\d\dZ", back.attrs["created"])
     with h5py.File(path, "r") as h5:

@@ -55,6 +55,7 @@ def assert_is_generation(plan: PlanRecord, n_bulk: int) -> int:
     expected = make_plan(generation, n_bulk)
     values = plan.sections["bulk"].pop("values")
     # The bulk is compared with plain array_equal: the generic comparison costs seconds.
+    # identity: an HDF5 round trip of the values this same make_plan computes.
     assert values.dtype == np.float64 and values.shape == (n_bulk,)
     assert np.array_equal(values, expected.sections["bulk"].pop("values"))
     _assert_same(plan, expected)

@@ -7,6 +7,7 @@ from math import comb, factorial
 import numpy as np
 import pytest
 from scipy import special
+from tests_support import rounding_tolerance
 
 from motionuq.uq import (
     JointDistribution,
@@ -17,7 +18,6 @@ from motionuq.uq import (
     total_degree_indices,
 )
 from motionuq.uq.basis import Hermite, Jacobi, Laguerre, Legendre
-from tests_support import rounding_tolerance
 
 DISTRIBUTIONS = {
     "uniform": ("uniform", {"low": 0.5, "high": 1.5}),

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from tests_support import rounding_tolerance
 
 from motionuq.uq import (
     COLLOCATION_RULES,
@@ -15,7 +16,6 @@ from motionuq.uq import (
     tensor_gauss,
 )
 from motionuq.uq.collocation import UNBOUNDED_CDF_CLIP
-from tests_support import rounding_tolerance
 
 UNIFORM = make_distribution("uniform", {"low": 0.5, "high": 1.5})
 NORMAL = make_distribution("normal", {"mean": 0.0, "std": 1.0})

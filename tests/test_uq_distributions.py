@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from tests_support import rounding_tolerance
 
 from motionuq.uq import JointDistribution, make_distribution
-from tests_support import rounding_tolerance
 
 CASES = [
     ("uniform", {"low": 0.5, "high": 1.5}),

@@ -7,6 +7,7 @@ import itertools
 import numpy as np
 import pytest
 from scipy import special
+from tests_support import rounding_tolerance
 
 from motionuq.uq import (
     JointDistribution,
@@ -19,7 +20,6 @@ from motionuq.uq import (
     surrogate,
     variance,
 )
-from tests_support import rounding_tolerance
 
 UNIFORM = make_distribution("uniform", {"low": 0.5, "high": 1.5})
 NORMAL = make_distribution("normal", {"mean": 1.0, "std": 0.1})

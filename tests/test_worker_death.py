@@ -104,9 +104,10 @@ def test_batch_keeps_every_finished_problem_when_a_worker_dies(tmp_path: Path) -
     assert [rows[n]["skipped"] for n in ("doomed", "first", "last")] == [False, True, False]
     assert (out / "first.h5").read_bytes() == first_bytes  # kept, not solved again
     for name in ("doomed", "last"):
-        # The same problem solved in another run: identical to the last bit.
         record = hdf5.read_plan(out / f"{name}.h5")
         assert record.status == "converged"
+        # identity: a rerun, the same problem solved in another run: identical to the
+        # last bit.
         np.testing.assert_array_equal(record.control_points, first.control_points)
         assert record.objective == first.objective
     assert sorted(p.name for p in out.iterdir()) == [
@@ -141,12 +142,15 @@ def test_sweep_keeps_every_finished_point_when_a_worker_dies(tmp_path: Path) -> 
     after = hdf5.read_pareto(path)
     assert sorted(after.points) == [0, 1, 2, 3]
     for k, point in before.points.items():  # kept as they were, not solved again
+        # identity: an HDF5 round trip of the kept point.
         np.testing.assert_array_equal(after.points[k].plan.control_points,
                                       point.plan.control_points)
         assert after.points[k].plan.timing == point.plan.timing
     # The same numbers as a sweep that was never broken off.
     _, reference = sweep(small_paper_problem(), tmp_path / "reference", n_points=4, workers=1)
     for k in range(4):
+        # identity: the split over processes vs one process (the chains do not depend on
+        # the workers): a rerun of the same solves.
         np.testing.assert_array_equal(after.points[k].plan.control_points,
                                       reference.points[k].plan.control_points)
     assert [p.name for p in out.iterdir()] == [path.name]
