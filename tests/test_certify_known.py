@@ -15,12 +15,44 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from tests_support import rounding_tolerance
 
 from motionuq.checks.certify import FINE_FACTOR, certify
 from motionuq.checks.montecarlo import true_trajectories
-from motionuq.nlp.assemble import build
+from motionuq.nlp.assemble import build, planning_problem
 from motionuq.planning.record import plan_record
 from motionuq.spec import load_problem_text
+
+# ------------------------------------------------------------------- rounding bounds
+
+# Both motions are polynomials of degree <= 2 in t, which every Runge-Kutta method of order
+# >= 2 integrates exactly: only rounding remains (tests/README.md). A step of an s-stage
+# method rounds the state (size x) in its s stage sums and its final sum: counted as
+# 2 (s + 1) operations per step on x. The reference (scipy's DOP853, 12 stages, restarted
+# at each of the spline's 3 knot intervals) starts every interval at a step >= 1e-6 s
+# (scipy's initial-step rule) and, its error estimate being rounding only, grows it by its
+# maximal factor 10 per step: <= 8 steps per 1/3 s interval, 24 in all; its dense output
+# adds a degree-7 polynomial (16 operations).
+REFERENCE_OPS = 3 * 8 * 2 * (12 + 1) + 16
+# Link positions follow the angles with a lever arm of at most the reach (1 m the rod, 2 m
+# the two-link arm); a signed distance is ~30 operations on coordinates of that size
+# (forward kinematics with 4-ulp sin/cos, the projection onto a segment, a square root).
+GEOMETRY_OPS = 30
+
+
+def _fixed_step_ops(built) -> int:
+    """Rounding operations of the planner's fixed-step propagation, as above."""
+    integrator = planning_problem(built).formulation.integrator
+    return integrator.n_steps * 2 * (integrator.tableau.n_stages + 1)
+
+
+def _distance_rounding(reach: float, state_size: float, integration_ops: int) -> float:
+    """Rounding bound [m] of a signed distance of a link of the given reach [m] whose
+    angles (state of size state_size) carry the integration's rounding."""
+    return reach * rounding_tolerance(state_size, integration_ops) + rounding_tolerance(
+        reach, GEOMETRY_OPS
+    )
+
 
 # ------------------------------------------------------------------- constant torque
 
@@ -56,13 +88,17 @@ def _rod(environment: str):
 
 def test_the_rod_moves_as_computed_by_hand():
     """The premise: q(t) = tau t^2 / (2 J) on the true dynamics. A quadratic in t is
-    integrated exactly by DOP853, so only rounding remains (measured max error 8e-17
-    rad; tolerance 3e-16)."""
+    integrated exactly by DOP853, so only rounding remains."""
     built = _rod(OBSTACLE)
     plan = np.full((N_CTRL, 1), TAU)
     motion = true_trajectories(built, plan, np.empty((1, 0)), built.grid)
+    # rounding: the reference's operations (above) on a state of size 0.4 (q <= 0.2 rad,
+    # qd <= 0.4 rad/s).
     np.testing.assert_allclose(
-        motion.states[0, :, 0], TAU * built.grid**2 / (2 * J), rtol=0, atol=3e-16
+        motion.states[0, :, 0],
+        TAU * built.grid**2 / (2 * J),
+        rtol=0,
+        atol=rounding_tolerance(0.4, REFERENCE_OPS),
     )
 
 
@@ -81,9 +117,11 @@ def test_certify_reports_the_known_penetration_depth(environment, expected):
     assert result.share_violating == 1.0 and result.share_violating_beyond_tolerance == 1.0
     assert result.worst_parameters == {}
     assert result.torque_violation == -np.inf  # no limits
-    # The motion is exact to rounding (above), so is the depth: measured |error| 3.5e-17
-    # m (obstacle) and 5.6e-17 m (wall); tolerance 2e-16 m.
-    np.testing.assert_allclose(result.worst_violation, expected, rtol=0, atol=2e-16)
+    # The motion is exact to rounding (above), so is the depth: rounding of the angle
+    # (state size 0.4) moved by the 1 m rod, and of the geometry on 1 m coordinates.
+    np.testing.assert_allclose(
+        result.worst_violation, expected, rtol=0, atol=_distance_rounding(1.0, 0.4, REFERENCE_OPS)
+    )
 
 
 def test_the_rod_clear_of_the_obstacle_certifies_clean():
@@ -92,9 +130,12 @@ def test_the_rod_clear_of_the_obstacle_certifies_clean():
     built = _rod(OBSTACLE)
     result = certify(built, np.full((N_CTRL, 1), TAU / 2), n_samples=50, seed=1)
     assert result.share_violating == 0.0
-    # Measured |error| 0 (to the last bit); tolerance 2e-16 m as above.
+    # rounding: as above.
     np.testing.assert_allclose(
-        result.worst_violation, -(RHO * np.sin(PHI - Q_FINAL / 2) - R), rtol=0, atol=2e-16
+        result.worst_violation,
+        -(RHO * np.sin(PHI - Q_FINAL / 2) - R),
+        rtol=0,
+        atol=_distance_rounding(1.0, 0.4, REFERENCE_OPS),
     )
 
 
@@ -131,16 +172,23 @@ def test_a_collision_between_task_grid_times_is_reported():
         true_trajectories(built, plan, np.empty((1, 0)), built.grid).points
     )
     # Rotation at a constant rate (q linear in t) is integrated exactly by both
-    # integrators: measured |error| 8.6e-16 m (fixed step), 2.8e-16 m (reference);
-    # tolerances 3e-15 m and 1e-15 m.
+    # integrators: rounding only, of angles and rates of size 1 (q1 <= 1 rad, qd1 = 1
+    # rad/s) moved by the 2 m arm, then of the geometry on 2 m coordinates.
     np.testing.assert_allclose(
-        record.constraints["min_obstacle_statistic"], TASK_CLEARANCE, rtol=0, atol=3e-15
+        record.constraints["min_obstacle_statistic"],
+        TASK_CLEARANCE,
+        rtol=0,
+        atol=_distance_rounding(2.0, 1.0, _fixed_step_ops(built)),
     )
-    np.testing.assert_allclose(np.min(task_truth), TASK_CLEARANCE, rtol=0, atol=1e-15)
+    np.testing.assert_allclose(
+        np.min(task_truth), TASK_CLEARANCE, rtol=0, atol=_distance_rounding(2.0, 1.0, REFERENCE_OPS)
+    )
     assert np.min(task_truth[..., 0, :]) > 0.3  # link 1 never comes near
     # certify's 10x finer grid lands on t = 0.55 s: link 2 through the centre, depth r.
     result = certify(built, plan, n_samples=50, seed=1)
     assert result.fine_grid_points == FINE_FACTOR * (TASK_POINTS - 1) + 1
     assert result.share_violating == 1.0
-    # Measured |worst - r| 1.7e-16 m; tolerance 5e-16 m.
-    np.testing.assert_allclose(result.worst_violation, SPIN_R, rtol=0, atol=5e-16)
+    # rounding: the reference's, as for the task grid above.
+    np.testing.assert_allclose(
+        result.worst_violation, SPIN_R, rtol=0, atol=_distance_rounding(2.0, 1.0, REFERENCE_OPS)
+    )

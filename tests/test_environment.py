@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from tests_support import rounding_tolerance
 
 from motionuq.dual import Dual
 from motionuq.models.planar.environment import Environment
@@ -68,23 +69,31 @@ def test_link_circle_distances_match_brute_force_over_dense_points():
     assert exact.shape == (3, 4, 3, 5)
     brute, spacing = _brute_force(joints, env)
     excess = brute - exact
-    # Rounding of the two formulas: 1e-15 m on O(1) numbers; 1e-13 allows it.
-    assert np.all(excess >= -1e-13), np.min(excess)
-    assert np.all(excess <= spacing / 2 + 1e-13), np.max(excess - spacing / 2)
+    # rounding: ~20 operations (differences, a projection, squares, a square root) on
+    # coordinates up to the arms' reach plus the circles' offsets.
+    scale = np.abs(joints).max() + np.abs(env.centers).max()
+    tolerance = rounding_tolerance(scale, 20)
+    assert np.all(excess >= -tolerance), np.min(excess)
+    assert np.all(excess <= spacing / 2 + tolerance), np.max(excess - spacing / 2)
     # Both signs occur (links through circles and clear of them): the check means something.
     assert np.any(exact < 0) and np.any(exact > 0)
     # clearances gives the same values, with and without tangents.
+    # identity: without tangents clearances calls obstacle_distances on the same joints.
     np.testing.assert_array_equal(env.clearances(Dual(joints)).obstacles.value, exact)
+    # With tangents it takes another formula of the same distance (np.sum and np.clip
+    # instead of explicit sums and np.where): rounding, as above.
     with_tangent = env.clearances(Dual(joints, np.zeros((*joints.shape, 1)))).obstacles.value
-    np.testing.assert_allclose(with_tangent, exact, rtol=0, atol=1e-14)
+    np.testing.assert_allclose(with_tangent, exact, rtol=0, atol=tolerance)
 
 
 def test_point_obstacle_distances_are_centre_distances_minus_radius():
     env = _env([[0.0, 0.0], [3.0, 4.0]], [1.0, 2.0])
     points = np.array([[0.0, 2.0], [3.0, 0.0]])
+    # rounding: a difference, two squares, a sum, a square root and the radius on
+    # coordinates up to 4 m.
     np.testing.assert_allclose(
         env.point_obstacle_distances(points), [[1.0, np.hypot(3, 2) - 2], [2.0, 2.0]],
-        rtol=0, atol=1e-15,
+        rtol=0, atol=rounding_tolerance(4.0, 6),
     )  # fmt: skip
 
 
@@ -122,12 +131,14 @@ def _one_link(a, b) -> np.ndarray:
 def test_hand_cases(a, b, center, radius, expected):
     env = _env([center], [radius])
     joints = _one_link(a, b)
-    # Square roots and one division of O(1) numbers: a few ulps.
+    # rounding: ~20 operations (a projection with one division, squares, a square root)
+    # on coordinates up to the largest given here (5 m).
+    tolerance = rounding_tolerance(max(np.abs([*a, *b, *center])), 20)
     np.testing.assert_allclose(
-        env.obstacle_distances(joints)[0, 0, 0, 0], expected, rtol=0, atol=1e-15
+        env.obstacle_distances(joints)[0, 0, 0, 0], expected, rtol=0, atol=tolerance
     )
     np.testing.assert_allclose(
-        env.clearances(Dual(joints)).obstacles.value[0, 0, 0, 0], expected, rtol=0, atol=1e-15
+        env.clearances(Dual(joints)).obstacles.value[0, 0, 0, 0], expected, rtol=0, atol=tolerance
     )
 
 
@@ -135,10 +146,11 @@ def test_each_link_gets_its_own_distance():
     """Three links of an L-shaped chain against one circle near the middle link only."""
     joints = np.array([[[[0, 0], [2, 0], [2, 2], [0, 2]]]], dtype=float)
     env = _env([[2.5, 1.0]], [0.25])
+    # rounding: as in the hand cases, on coordinates up to 2.5 m.
     np.testing.assert_allclose(
         env.obstacle_distances(joints)[0, 0, :, 0],
         [np.hypot(0.5, 1.0) - 0.25, 0.25, np.hypot(0.5, 1.0) - 0.25],
-        rtol=0, atol=1e-15,
+        rtol=0, atol=rounding_tolerance(2.5, 20),
     )  # fmt: skip
 
 
@@ -150,7 +162,9 @@ def test_wall_distance_sign_and_moving_joints_only():
     deliberately on the wrong side) has no distance."""
     env = _env(np.empty((0, 2)), np.empty(0), wall_point=[0.0, 0.0], wall_normal=[1.0, 0.0])
     joints = np.array([[[[-5.0, 0.0], [0.3, 7.0], [-0.2, -1.0]]]])
+    # exact: x - 0, times 1, plus y times 0: every operation is exact.
     np.testing.assert_array_equal(env.wall_distances(joints), [[[0.3, -0.2]]])
+    # exact: the same, through clearances.
     np.testing.assert_array_equal(env.clearances(Dual(joints)).wall.value, [[[0.3, -0.2]]])
 
 
@@ -160,9 +174,11 @@ def test_wall_distance_of_an_oblique_wall():
     normal = np.array([1.0, 1.0]) / np.sqrt(2.0)
     env = _env(np.empty((0, 2)), np.empty(0), wall_point=[1.0, 0.0], wall_normal=normal)
     joints = np.array([[[[9.0, 9.0], [2.0, 1.0], [0.0, 0.0], [1.0, 0.0]]]])
+    # rounding: the normal (a square root, a division), a difference and a 2-term dot
+    # product on coordinates up to 2 m (the base at 9 m has no distance).
     np.testing.assert_allclose(
         env.wall_distances(joints), [[[np.sqrt(2.0), -1 / np.sqrt(2.0), 0.0]]],
-        rtol=0, atol=1e-15,
+        rtol=0, atol=rounding_tolerance(2.0, 6),
     )  # fmt: skip
 
 
@@ -182,7 +198,11 @@ def test_a_non_unit_wall_normal_in_a_file_gives_metric_distances():
     """normal [3, 0] in the file: the distances are in metres, not three times them."""
     env = build(load_problem_text(PROBLEM)).environment
     joints = np.array([[[[0.0, 0.0], [1.0, 0.0], [0.25, 2.0]]]])
-    np.testing.assert_allclose(env.wall_distances(joints), [[[1.5, 0.75]]], rtol=0, atol=1e-15)
+    # rounding: normalising the file's normal, a difference and a 2-term dot product on
+    # coordinates up to 2 m.
+    np.testing.assert_allclose(
+        env.wall_distances(joints), [[[1.5, 0.75]]], rtol=0, atol=rounding_tolerance(2.0, 6)
+    )
 
 
 def test_no_wall_gives_empty_wall_distances():
@@ -233,6 +253,11 @@ def test_clearance_tangent_at_an_end_point_is_the_unit_vector_from_the_end():
     tangent[0, 0, 0, 0, 0] = tangent[0, 0, 0, 1, 1] = 1.0  # a_x, a_y
     tangent[0, 0, 1, 0, 2] = tangent[0, 0, 1, 1, 3] = 1.0  # b_x, b_y
     derivative = env.clearances(Dual(joints, tangent)).obstacles.tangent[0, 0, 0, 0]
+    # rounding: ~10 operations (the gap, its norm, a division, the chain rule) on
+    # coordinates up to 2 m, for a unit vector.
     np.testing.assert_allclose(
-        derivative, [0.0, 0.0, -1 / np.sqrt(2.0), -1 / np.sqrt(2.0)], rtol=0, atol=1e-15
+        derivative,
+        [0.0, 0.0, -1 / np.sqrt(2.0), -1 / np.sqrt(2.0)],
+        rtol=0,
+        atol=rounding_tolerance(2.0, 10),
     )

@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 from scipy.spatial import cKDTree
 from scipy.spatial.transform import Rotation
+from tests_support import rounding_tolerance
 
 from motionuq.dual import Dual
 from motionuq.models.urdf.environment import SpatialEnvironment, rotation_from_rpy
@@ -129,8 +130,9 @@ def test_box_hand_cases_on_a_unit_cube():
     )
     _, distance = env.point_distances(points)
     expected = [0.0, -0.5, np.linalg.norm([0.5, 0.7, 0.4]), 0.4]
-    # Exact decimal cases: a few ulps.
-    np.testing.assert_allclose(distance[:, 0], expected, rtol=0, atol=1e-15)
+    # rounding: ~15 operations (the rotation, excesses, squares, a sum, a square root) on
+    # coordinates up to 1.2 m.
+    np.testing.assert_allclose(distance[:, 0], expected, rtol=0, atol=rounding_tolerance(1.2, 15))
 
 
 def test_half_space_and_ball_distances_match_the_explicit_formulas():
@@ -145,16 +147,20 @@ def test_half_space_and_ball_distances_match_the_explicit_formulas():
     points = rng.normal(size=(7, n_pts, 3))
     wall, obstacles = env.point_distances(points)
     assert wall.shape == (7, n_pts * 3) and obstacles.shape == (7, n_pts, 2)
+    # rounding: ~15 operations (normalising, a difference, a 3-term dot product or a norm)
+    # on operands up to the largest coordinate plus the largest offset and radius.
+    scale = np.abs(points).max() + max(np.abs(a).max(), np.abs(b).max()) + 1.0
+    tolerance = rounding_tolerance(scale, 15)
     for s in range(7):
         for p in range(n_pts):
             for h in range(3):
                 unit = n[h] / np.linalg.norm(n[h])
                 expected = unit @ (points[s, p] - a[h]) - radii[p]
-                # Same dot product, different association: a few ulps.
-                assert wall[s, p * 3 + h] == pytest.approx(expected, abs=1e-14)
+                # Same dot product, different association: rounding only.
+                assert wall[s, p * 3 + h] == pytest.approx(expected, abs=tolerance)
             for k in range(2):
                 expected = np.linalg.norm(points[s, p] - b[k]) - big_r[k] - radii[p]
-                assert obstacles[s, p, k] == pytest.approx(expected, abs=1e-14)
+                assert obstacles[s, p, k] == pytest.approx(expected, abs=tolerance)
 
 
 # --- tangents ------------------------------------------------------------------------
@@ -223,7 +229,9 @@ def test_box_tangent_regions_of_a_unit_cube():
         [np.sqrt(0.5), np.sqrt(0.5), 0.0],  # edge region (+x, +y)
         [1 / np.sqrt(3), -1 / np.sqrt(3), 1 / np.sqrt(3)],  # corner region
     ]
-    np.testing.assert_allclose(grad, expected, rtol=0, atol=1e-15)
+    # rounding: ~10 operations (excesses, a norm, a division, the rotation) on coordinates
+    # up to 2 m, for unit vectors.
+    np.testing.assert_allclose(grad, expected, rtol=0, atol=rounding_tolerance(2.0, 10))
 
 
 # --- shapes, orderings and empty environments ----------------------------------------
@@ -241,7 +249,15 @@ def test_shapes_and_orderings():
     assert got.wall.tangent.shape == (n_s, n_t, n_pts * 2, n_dir)
     assert got.obstacles.value.shape == (n_s, n_t, n_pts, 5)
     assert got.obstacles.tangent.shape == (n_s, n_t, n_pts, 5, n_dir)
-    # Sphere-major wall: index p * n_h + h is sphere p against half-space h.
+    # Sphere-major wall: index p * n_h + h is sphere p against half-space h. One sphere
+    # alone takes a matmul of another shape than the batch (other kernels, other rounding):
+    # rounding of a 3-term dot product and two subtractions on the coordinates, the
+    # plane offsets and the radii; tangents: a 3-term dot product of a unit normal with
+    # the directions.
+    value_tolerance = rounding_tolerance(
+        np.abs(points).max() + np.abs(env.plane_points).max() + env.sphere_radii.max(), 6
+    )
+    tangent_tolerance = rounding_tolerance(3 * np.abs(directions).max(), 3)
     for p in range(n_pts):
         for h in range(2):
             alone = SpatialEnvironment.create(
@@ -250,9 +266,14 @@ def test_shapes_and_orderings():
                 plane_normals=env.plane_normals[h],
             )
             one = alone.clearances(Dual(points[:, :, p : p + 1], directions[:, :, p : p + 1]))
-            np.testing.assert_array_equal(one.wall.value[..., 0], got.wall.value[..., p * 2 + h])
             np.testing.assert_allclose(
-                one.wall.tangent[..., 0, :], got.wall.tangent[..., p * 2 + h, :], atol=1e-15
+                one.wall.value[..., 0], got.wall.value[..., p * 2 + h], rtol=0, atol=value_tolerance
+            )
+            np.testing.assert_allclose(
+                one.wall.tangent[..., 0, :],
+                got.wall.tangent[..., p * 2 + h, :],
+                rtol=0,
+                atol=tangent_tolerance,
             )
     # Balls first, then boxes, each in the order given.
     balls = SpatialEnvironment.create(
@@ -270,16 +291,26 @@ def test_shapes_and_orderings():
     )
     for part, columns in ((balls, slice(0, 2)), (boxes, slice(2, 5))):
         alone = part.clearances(Dual(points, directions))
+        # identity: the same element-wise arithmetic (and einsum of the same shapes) on
+        # the same centres and obstacles; only the concatenation differs.
         np.testing.assert_array_equal(alone.obstacles.value, got.obstacles.value[..., columns])
-        np.testing.assert_array_equal(
-            alone.obstacles.tangent, got.obstacles.tangent[..., columns, :]
+        # The tangents are a matmul over 2 or 3 obstacles instead of 5 (another shape):
+        # rounding of a 3-term dot product of a unit gradient with the directions.
+        np.testing.assert_allclose(
+            alone.obstacles.tangent,
+            got.obstacles.tangent[..., columns, :],
+            rtol=0,
+            atol=tangent_tolerance,
         )
     # Without tangents: the same values, no tangents; point_distances agrees.
     plain = env.clearances(Dual(points))
     assert plain.wall.tangent is None and plain.obstacles.tangent is None
+    # identity: both paths call the same _wall, _balls and _boxes on the same centres; the
+    # tangents are computed apart from the values.
     np.testing.assert_array_equal(plain.wall.value, got.wall.value)
     np.testing.assert_array_equal(plain.obstacles.value, got.obstacles.value)
     wall, obstacles = env.point_distances(points)
+    # identity: point_distances is that same value path.
     np.testing.assert_array_equal(wall, got.wall.value)
     np.testing.assert_array_equal(obstacles, got.obstacles.value)
 
@@ -307,20 +338,24 @@ def test_sphere_count_mismatch_is_rejected():
 
 def test_rotation_from_rpy_matches_explicit_rotations():
     quarter = np.pi / 2
-    # Exact quarter turns up to cos(pi/2) ~ 6e-17.
-    np.testing.assert_allclose(rotation_from_rpy(0, 0, quarter) @ [1, 0, 0], [0, 1, 0], atol=1e-15)
-    np.testing.assert_allclose(rotation_from_rpy(0, quarter, 0) @ [1, 0, 0], [0, 0, -1], atol=1e-15)
-    np.testing.assert_allclose(rotation_from_rpy(quarter, 0, 0) @ [0, 1, 0], [0, 0, 1], atol=1e-15)
+    # Exact quarter turns up to cos(pi/2) ~ 6e-17. rounding: 4-ulp sin/cos and up to two
+    # products and a sum per entry, then a 3-term dot product, on unit-size operands.
+    tolerance = rounding_tolerance(1.0, 10)
+    for rpy, axis, image in (((0, 0, quarter), [1, 0, 0], [0, 1, 0]),
+                             ((0, quarter, 0), [1, 0, 0], [0, 0, -1]),
+                             ((quarter, 0, 0), [0, 1, 0], [0, 0, 1])):  # fmt: skip
+        np.testing.assert_allclose(rotation_from_rpy(*rpy) @ axis, image, rtol=0, atol=tolerance)
     rng = np.random.default_rng(5)
     for rpy in rng.uniform(-np.pi, np.pi, (20, 3)):
         r = rotation_from_rpy(*rpy)
         rz = Rotation.from_euler("z", rpy[2]).as_matrix()
         ry = Rotation.from_euler("y", rpy[1]).as_matrix()
         rx = Rotation.from_euler("x", rpy[0]).as_matrix()
-        # Products of a few unit-scale terms: round-off of a few ulps.
-        np.testing.assert_allclose(r, rz @ ry @ rx, atol=1e-14)
-        np.testing.assert_allclose(r.T @ r, np.eye(3), atol=1e-14)
-        assert np.linalg.det(r) == pytest.approx(1.0, abs=1e-14)
+        # rounding: products of unit-scale terms, ~30 operations in all (4-ulp sin/cos, two
+        # 3x3 products, scipy's own formula), ~15 for r^T r and the determinant.
+        np.testing.assert_allclose(r, rz @ ry @ rx, rtol=0, atol=rounding_tolerance(1.0, 30))
+        np.testing.assert_allclose(r.T @ r, np.eye(3), rtol=0, atol=rounding_tolerance(1.0, 30))
+        assert np.linalg.det(r) == pytest.approx(1.0, abs=rounding_tolerance(1.0, 15))
 
 
 def test_factory_normalises_and_stores_half_sizes():
@@ -331,11 +366,17 @@ def test_factory_normalises_and_stores_half_sizes():
         box_centers=[[0, 0, 0]],
         box_sizes=[[0.2, 0.4, 0.6]],
     )
+    # exact: sqrt(4) = 2 is correctly rounded, 0 / 2 and 2 / 2 are exact.
     np.testing.assert_array_equal(env.plane_normals, [[0, 0, 1]])
+    # exact: halving a double is exact, fl(0.2) / 2 = fl(0.1) and so on.
     np.testing.assert_array_equal(env.box_half_sizes, [[0.1, 0.2, 0.3]])
-    np.testing.assert_array_equal(env.box_rotations, [np.eye(3)])
+    # rounding: rpy 0 gives products of 4-ulp cos(0) and sin(0) values.
+    np.testing.assert_allclose(
+        env.box_rotations, [np.eye(3)], rtol=0, atol=rounding_tolerance(1.0, 4)
+    )
     wall, _ = env.point_distances(np.array([[0.0, 0.0, 3.0]]))
-    assert wall[0] == pytest.approx(1.9, abs=1e-15)
+    # rounding: a dot product, the offset and two subtractions on operands up to 3 m.
+    assert wall[0] == pytest.approx(1.9, abs=rounding_tolerance(3.0, 6))
 
 
 @pytest.mark.parametrize(
