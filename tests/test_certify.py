@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from tests_support import PAPER, SMALL
+from tests_support import PAPER, SMALL, rounding_tolerance
 from typer.testing import CliRunner
 
 from motionuq import cli
@@ -100,6 +100,8 @@ def _assert_split_adds_up(result: CertifyResult) -> None:
     n = result.random_systems
     n_out = result.random_systems_outside
     n_in = n - n_out
+    # exact: a mean of booleans is an exact integer sum and one correctly rounded division,
+    # the same as n_out / n.
     assert result.share_random_outside == n_out / n
     counts = [0, 0]
     for k, (count, key) in enumerate(((n_in, "inside"), (n_out, "outside"))):
@@ -111,7 +113,11 @@ def _assert_split_adds_up(result: CertifyResult) -> None:
             assert math.isnan(share)
     assert round(counts[0]) + round(counts[1]) == round(result.share_violating_random * n)
     weighted = sum(c / n for c in counts)
-    assert weighted == pytest.approx(result.share_violating_random, rel=1e-12, abs=1e-15)
+    # rounding: a product, a division and a sum of two shares (each <= 1) against one
+    # division: a few operations on operands of size 1.
+    assert weighted == pytest.approx(
+        result.share_violating_random, rel=1e-12, abs=rounding_tolerance(1.0, 6)
+    )
 
 
 def test_the_section_is_the_certify_group_format(control_points):
@@ -140,6 +146,8 @@ def test_the_section_is_the_certify_group_format(control_points):
 
 def test_bounded_inputs_have_no_system_outside(control_points):
     result = _certify(control_points, COVERAGE, samples=300)
+    # exact: every input bounded, so no system is outside (a mean of all-False masks is
+    # 0.0, 1 - P(box) is 1.0 - 1.0) and the inside share is the same mean of the same mask.
     assert result.unbounded_inputs == 0
     assert result.random_systems_outside == 0
     assert result.share_random_outside == 0.0
@@ -212,9 +220,11 @@ def test_stored_read_back_and_old_files_still_shown(control_points, tmp_path):
     again = workflows.certify_result(path, samples=200, seed=3, runner=runner)
     assert runner.maps == 1 and not runner.closed
     for key, value in result.as_section().items():
+        # identity: a rerun of the same certification (same file, samples and seed).
         np.testing.assert_equal(getattr(again, key), value, err_msg=key)
     for key in NEW_KEYS:
         assert key in section, key
+        # identity: the HDF5 round trip of the numbers certify_result stored.
         np.testing.assert_equal(section[key], getattr(result, key))
     runner = CliRunner()
     shown = runner.invoke(cli.app, ["show", str(path)])
@@ -245,6 +255,7 @@ def test_certify_on_two_workers_gives_the_same_numbers(control_points):
     serial, parallel = serial.as_section(), parallel.as_section()
     assert serial.keys() == parallel.keys()
     for key, value in serial.items():
+        # identity: the same chunks on two processes against one process.
         np.testing.assert_array_equal(np.asarray(parallel[key]), np.asarray(value), err_msg=key)
 
 
@@ -258,13 +269,16 @@ def test_torque_rounding_is_not_a_broken_constraint():
     built = build(load_problem(PAPER.with_name("deterministic.yaml")))
     optimum = plan(built).result.control_points
     high = torque_bounds(built.problem)[1]
-    # The effort optimum ends on joint 1's limit; a clamped spline's end value is its last
-    # control point, so a bump of that point is an overshoot of exactly that size at t_f.
-    assert optimum[-1, 1] == high[1]
+    # The effort optimum ends on joint 1's limit (to the rounding of SLSQP's scaling, a
+    # division and a product on the 10 N m limit); a clamped spline's end value is its last
+    # control point, so moving that point past the limit is an overshoot of that size (to
+    # an ulp of the limit, 1.8e-15 N m) at t_f.
+    assert optimum[-1, 1] == pytest.approx(high[1], abs=rounding_tolerance(abs(high[1]), 2))
     for overshoot, broken in ((1e-13, 0.0), (1e-3, 1.0)):
         bumped = optimum.copy()
-        bumped[-1, 1] += overshoot
+        bumped[-1, 1] = high[1] + overshoot
         result = certify(built, bumped, 10, seed=0)
+        # 1e-13 N m is ~56 ulps of the limit: above the spline's end-value rounding.
         assert result.torque_violation > 0
         assert result.share_violating == broken, overshoot
 

@@ -105,6 +105,7 @@ def test_the_limits_are_the_urdfs(path):
     problem = load_problem(path)
     limits = build(problem).joint_limits
     lower, upper, velocity = _urdf_limits(problem.system.urdf, problem.system.joints)
+    # exact: the same decimal text, each parsed to the nearest double (all three).
     np.testing.assert_array_equal(limits.lower, lower)
     np.testing.assert_array_equal(limits.upper, upper)
     np.testing.assert_array_equal(limits.velocity, velocity)
@@ -250,15 +251,21 @@ def test_row_order_scale_and_record():
 
     scaled = _Scaled(problem, np.ones(problem.n_x), 0.05, cp.shape)
     scale = scaled.row_scale(evaluation)
+    # exact: the length scale given, copied into the rows.
     np.testing.assert_array_equal(scale[:n_geometric], 0.05)
+    # identity: the problem's own torque row scale, copied into the rows.
     np.testing.assert_array_equal(scale[torque], problem.torque_row_scale())
     positions = np.ones(2 * 2 * 10)  # lower and upper rows, 2 joints, 10 times: 1 rad
     rates = np.tile([2.0, 2.5], 2 * 10)  # each joint's velocity limit [rad/s]
+    # exact: ones and the URDF's limits 2.0 and 2.5 (dyadic), copied.
     np.testing.assert_array_equal(scale[joint], np.concatenate([positions, rates]))
     assert scale[-1] == 0.05  # the terminal std row [m]
 
     record = plan_record(built, cp, "converged", "", problem=problem)
     inequality = evaluation.inequality
+    # Equal (identity): the record evaluates the same problem at the same control points
+    # (the extra objective terms it asks for leave the rows alone), and a minimum and a
+    # negation are exact.
     assert record.constraints["joint_violation"] == -np.min(inequality[joint])
     assert record.constraints["torque_violation"] == -np.min(inequality[torque])
     assert record.constraints["geometric_violation"] == -np.min(inequality[:n_geometric])
@@ -317,6 +324,9 @@ def test_certify_checks_every_system_on_the_fine_grid():
     fine = np.linspace(0.0, built.duration, FINE_FACTOR * (len(built.grid) - 1) + 1)
     worst, _, _, joints = _check_chunk(CertifyChunk(built, cp, theta, fine))
     states = true_trajectories(built, cp, theta, fine).states
+    # identity: the same true_trajectories call on the same systems; each excess is one
+    # correctly rounded subtraction of the same operands (lower - q, q - upper, |qd| - v)
+    # and maxima, exact in any order.
     np.testing.assert_array_equal(joints, _excess_by_hand(states, built))
     assert np.all(joints > 0.1)  # every system runs the shoulder well past 2 rad/s
     assert np.all(worst < joints)  # and that, not a collision, is the worst it does
@@ -333,14 +343,19 @@ def test_certify_counts_a_path_past_its_limits():
     states = np.concatenate([spline(fine), spline.derivative()(fine)], axis=-1)[None]
     excess = float(_excess_by_hand(states, built)[0])
     assert excess > 0.3
+    # Two evaluations of the path's rate (certify's replay, scipy's derivative spline):
+    # rounding of differences of control points of ~2 rad over knot spacings of ~0.1 s,
+    # ~20 operations on terms of ~60 rad/s: rel 1e-12 of the 0.3 rad/s excess bounds it.
     assert result.joint_limit_violation == pytest.approx(excess, rel=1e-12)
     assert result.share_joint_limit_exceeding == 1.0
     assert result.share_violating == result.share_violating_beyond_tolerance == 1.0
-    assert result.worst_violation >= excess
+    # exact: the worst violation is a maximum over the excesses, this one included.
+    assert result.worst_violation >= result.joint_limit_violation
     section = result.as_section()
-    assert section["joint_limit_violation"] == result.joint_limit_violation
+    assert section["joint_limit_violation"] == result.joint_limit_violation  # identity: a copy
     rows = dict(line.split("  ", 1) for line in certify_table(section).splitlines())
-    assert float(rows["joint limit excess [rad or rad/s]"]) == float(f"{excess:.6g}")
+    # Printed to 6 significant digits: within half a unit of the 6th, rel 5e-6.
+    assert float(rows["joint limit excess [rad or rad/s]"]) == pytest.approx(excess, rel=5e-6)
     assert float(rows["share leaving a joint limit"]) == 1.0
     assert "worst violation [m; rad or rad/s]" in rows
 
@@ -358,7 +373,8 @@ def test_the_verdict_treats_a_joint_excess_like_a_geometric_one():
         assert (verdict.certified, verdict.broken) == (certified, broken), excess
         assert verdict.increment == 0.0 and verdict.torque_increment == 0.0
         expected = excess + JOINT_TOLERANCE / 2 if not certified else 0.0
-        assert verdict.joint_increment == pytest.approx(expected, rel=1e-15)
+        # rounding: one addition and a halving of positive terms, 1 ulp: the floor 1e-13.
+        assert verdict.joint_increment == pytest.approx(expected, rel=1e-13)
         if not certified:
             assert "joint limit" in verdict.reason
     no_limits = dataclasses.replace(clear, joint_limit_violation=-math.inf)
@@ -376,7 +392,7 @@ def test_worst_case_tightening_repairs_a_joint_limit():
     assert first.joint_margin == 0.0 and first.worst_violation > JOINT_TOLERANCE / 2
     assert later and later[-1].joint_margin == pytest.approx(
         first.worst_violation + JOINT_TOLERANCE / 2, rel=1e-12)  # fmt: skip
-    assert outcome.joint_margin == later[-1].joint_margin
+    assert outcome.joint_margin == later[-1].joint_margin  # identity: the same margin
     assert outcome.certification.joint_limit_violation <= JOINT_TOLERANCE
 
 
@@ -388,4 +404,6 @@ def test_a_dual_without_tangents_gives_value_rows():
     with_tangent = problem._joint_rows(states)
     alone = problem._joint_rows(Dual(states.value))
     assert alone.tangent is None
+    # identity: both go through the same statistic_with_tangent on the same values (a
+    # placeholder tangent without one); the value does not depend on the tangents.
     np.testing.assert_array_equal(alone.value, with_tangent.value)

@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from tests_support import rounding_tolerance
 from typer.testing import CliRunner
 
 from motionuq import cli, models
@@ -105,7 +106,8 @@ def test_urdf_file_relative_to_the_problem_file() -> None:
         ("upper", 2.0), ("fore", 1.0), ("hand", 0.5), ("tool", 0.0), ("side", 0.2),
     )  # fmt: skip
     assert system.effort_limits == (40.0, 20.0)
-    # A normal of length 2 is normalised; the box keeps its rotation.
+    # A normal of length 2 is normalised; the box keeps its rotation. exact: sqrt(4) = 2
+    # is correctly rounded and 2 / 2, 0 / 2 exact; pi/4 is pi scaled by a power of two.
     assert problem.environment.half_spaces[0].normal == (0.0, 0.0, 1.0)
     assert problem.environment.obstacles[1] == Box(
         center=(-0.5, 0.0, 0.3), size=(0.2, 0.4, 0.6), rpy=(0.0, 0.0, math.pi / 4)
@@ -120,13 +122,23 @@ def test_derived_cover_of_primitive_shapes() -> None:
     upper = [s for s in collision if s.frame == "upper"]
     fore = [s for s in collision if s.frame == "fore"]
     hand = [s for s in collision if s.frame == "hand"]
+    # rounding: a centre is ~6 operations (the slice's offset, the axis, the element's
+    # translation) on lengths up to 0.5 m; a radius ~6 (squares, a sum, a square root),
+    # relative: both within the floor.
     np.testing.assert_allclose(
-        [s.center[2] for s in upper], [0.05, 0.15, 0.25, 0.35, 0.45], rtol=0, atol=1e-15
+        [s.center[2] for s in upper],
+        [0.05, 0.15, 0.25, 0.35, 0.45],
+        rtol=0,
+        atol=rounding_tolerance(0.5, 6),
     )
-    np.testing.assert_allclose([s.radius for s in upper], math.sqrt(2) * 0.05, rtol=1e-15)
+    np.testing.assert_allclose(
+        [s.radius for s in upper], math.sqrt(2) * 0.05, rtol=rounding_tolerance(1.0, 6)
+    )
     assert len(fore) == description.MAX_SPHERES_PER_ELEMENT
     np.testing.assert_allclose(
-        [s.radius for s in fore], math.sqrt((0.25 / 6) ** 2 + 2 * 0.04**2), rtol=1e-15
+        [s.radius for s in fore],
+        math.sqrt((0.25 / 6) ** 2 + 2 * 0.04**2),
+        rtol=rounding_tolerance(1.0, 6),
     )
     assert hand == [CollisionSphere(frame="hand", center=(0.0, 0.0, 0.0), radius=0.04)]
 
@@ -347,10 +359,13 @@ def test_sphere_centres_by_forward_kinematics() -> None:
     # (0.5, 0, 0.6) with the elbow at pi/2 about y (z turns to x).
     system = load_problem(ARM).system
     hand = [i for i, s in enumerate(system.collision) if s.frame == "hand"]
+    # rounding: Pinocchio's chain of a few rigid transforms (4-ulp sin/cos, 3x3 products
+    # and sums), ~30 operations on translations up to 1.1 m.
+    tolerance = rounding_tolerance(1.1, 30)
     np.testing.assert_allclose(sphere_centers(system, [0.0, 0.0])[hand], [[0.0, 0.0, 1.1]],
-                               rtol=0, atol=1e-15)  # fmt: skip
+                               rtol=0, atol=tolerance)  # fmt: skip
     np.testing.assert_allclose(sphere_centers(system, [0.0, np.pi / 2])[hand],
-                               [[0.5, 0.0, 0.6]], rtol=0, atol=1e-15)  # fmt: skip
+                               [[0.5, 0.0, 0.6]], rtol=0, atol=tolerance)  # fmt: skip
 
 
 def test_pose_clearances_follow_the_file_order() -> None:
@@ -362,6 +377,8 @@ def test_pose_clearances_follow_the_file_order() -> None:
     ahead = urdf_pose_clearances(problem.system, problem.environment, problem.task.q0)
     behind = urdf_pose_clearances(problem.system, environment, problem.task.q0)
     assert ahead is not None and behind is not None
+    # identity: the same distances of the same sphere centres to the same ball and box,
+    # only put back into another file order.
     np.testing.assert_array_equal(ahead.obstacles.value, behind.obstacles.value[:, ::-1])
     assert ahead.wall.value.shape == (len(problem.system.collision), 1)
 
