@@ -274,13 +274,19 @@ def test_torque_rounding_is_not_a_broken_constraint():
     # control point, so moving that point past the limit is an overshoot of that size (to
     # an ulp of the limit, 1.8e-15 N m) at t_f.
     assert optimum[-1, 1] == pytest.approx(high[1], abs=rounding_tolerance(abs(high[1]), 2))
-    for overshoot, broken in ((1e-13, 0.0), (1e-3, 1.0)):
+    for overshoot, broken in ((1e-13, False), (1e-3, True)):
         bumped = optimum.copy()
         bumped[-1, 1] = high[1] + overshoot
         result = certify(built, bumped, 10, seed=0)
         # 1e-13 N m is ~56 ulps of the limit: above the spline's end-value rounding.
         assert result.torque_violation > 0
-        assert result.share_violating == broken, overshoot
+        assert result.share_torque_exceeding == float(broken), overshoot
+        # The optimum also touches an obstacle: its true clearance is ~0 (-6e-12 m here),
+        # a sign set by the integration's error, not by the plan. So the torque's part is
+        # asserted: not counted, a system breaks exactly when its geometry does (the same
+        # mask); counted, every system breaks.
+        expected = 1.0 if broken else result.share_geometric_violating
+        assert result.share_violating == expected, overshoot
 
 
 def test_the_box_is_named_for_what_the_design_used(control_points):
