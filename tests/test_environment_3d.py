@@ -148,8 +148,10 @@ def test_half_space_and_ball_distances_match_the_explicit_formulas():
     wall, obstacles = env.point_distances(points)
     assert wall.shape == (7, n_pts * 3) and obstacles.shape == (7, n_pts, 2)
     # rounding: ~15 operations (normalising, a difference, a 3-term dot product or a norm)
-    # on operands up to the largest coordinate plus the largest offset and radius.
-    scale = np.abs(points).max() + max(np.abs(a).max(), np.abs(b).max()) + 1.0
+    # on operands up to the largest centre's norm plus the largest plane point's or ball
+    # centre's norm and radius.
+    norm = np.linalg.norm
+    scale = norm(points, axis=-1).max() + max(norm(a, axis=-1).max(), norm(b, axis=-1).max()) + 1.0
     tolerance = rounding_tolerance(scale, 15)
     for s in range(7):
         for p in range(n_pts):
@@ -254,9 +256,9 @@ def test_shapes_and_orderings():
     # rounding of a 3-term dot product and two subtractions on the coordinates, the
     # plane offsets and the radii; tangents: a 3-term dot product of a unit normal with
     # the directions.
-    value_tolerance = rounding_tolerance(
-        np.abs(points).max() + np.abs(env.plane_points).max() + env.sphere_radii.max(), 6
-    )
+    norm = np.linalg.norm
+    largest = norm(points, axis=-1).max() + norm(env.plane_points, axis=-1).max()
+    value_tolerance = rounding_tolerance(largest + env.sphere_radii.max(), 6)
     tangent_tolerance = rounding_tolerance(3 * np.abs(directions).max(), 3)
     for p in range(n_pts):
         for h in range(2):
