@@ -34,7 +34,13 @@ from motionuq.spec.sections.name import default_name, read_name
 from motionuq.spec.sections.numerics import NUMERICS_KEYS, read_numerics
 from motionuq.spec.sections.objective import OBJECTIVE_KEYS, read_objective
 from motionuq.spec.sections.solver import SOLVER_KEYS, read_solver
-from motionuq.spec.sections.system import LINK_KEYS, SYSTEM_KEYS, count_links, read_system
+from motionuq.spec.sections.system import (
+    LINK_KEYS,
+    SYSTEM_KEYS,
+    count_links,
+    peek_kind,
+    read_system,
+)
 from motionuq.spec.sections.task import TASK_KEYS, peek_time_points, read_task
 from motionuq.spec.sections.uncertainty import (
     COLLOCATION_KEYS,
@@ -70,7 +76,7 @@ def read_problem(r: Reader, overrides: tuple[str, ...]) -> Problem:
                          time_points)
     environment = r.attempt(read_environment, ("environment",), data.get("environment"))
     uncertainty = r.attempt(read_uncertainty, ("uncertainty",), data.get("uncertainty"),
-                            system)
+                            system, peek_kind(data["system"]), n_joints)
     objective = r.attempt(read_objective, ("objective",), data.get("objective"), uncertainty)
     constraints = r.attempt(read_constraints, ("constraints",), data.get("constraints"))
     solver = r.attempt(read_solver, ("solver",), data.get("solver"))

@@ -15,6 +15,7 @@ from collections.abc import Callable, Iterable, Sequence
 from typing import Any
 
 from motionuq.errors import SpecError
+from motionuq.spec import roots
 from motionuq.spec.expr import is_number, parse_number
 from motionuq.spec.schema import MAX_MAGNITUDE
 from motionuq.spec.yaml_source import KeyPath, YamlDocument
@@ -37,9 +38,13 @@ class Reader:
         self.doc = document
         self.errors: list[SpecError] = []
 
-    def error(self, path: KeyPath, message: str) -> SpecError:
-        """A SpecError at ``path`` (file, line or override, key path)."""
-        return self.doc.error(path, message)
+    def error(self, path: KeyPath, message: str, follows: str | None = None) -> SpecError:
+        """A SpecError at ``path`` (file, line or override, key path). ``follows``: the
+        root (`motionuq.spec.roots.ROOTS`) the failed check compared the value with; the
+        error is dropped when that root is itself in error."""
+        error = self.doc.error(path, message)
+        error.follows = follows  # type: ignore[attr-defined]
+        return error
 
     def note(self, path: KeyPath, message: str) -> None:
         """Record an error at ``path`` and go on."""
@@ -69,13 +74,16 @@ class Reader:
         return any(value is FAILED for value in values)
 
     def raise_errors(self) -> None:
-        """Raise the first recorded error in file order, ``.errors`` holding all of them."""
+        """Raise the first recorded error, ``.errors`` holding all that are reported and
+        ``.dropped`` those that follow from another (`motionuq.spec.roots.arrange`: the
+        errors at keys other keys are read against first, then file order; errors from
+        overrides, which have no line, last in each)."""
         if not self.errors:
             return
-        # The first error in file order leads; errors from overrides (no line) come last.
-        ordered = sorted(self.errors, key=lambda e: (e.line is None, e.line or 0))
-        first = ordered[0]
-        first.errors = tuple(ordered)  # type: ignore[attr-defined]
+        reported, dropped = roots.arrange(self.errors)
+        first = reported[0]
+        first.errors = tuple(reported)  # type: ignore[attr-defined]
+        first.dropped = tuple(dropped)  # type: ignore[attr-defined]
         raise first
 
 
@@ -222,14 +230,18 @@ def choice(r: Reader, path: KeyPath, raw: Any, choices: Sequence[str]) -> str:
     return raw
 
 
-def vector(r: Reader, path: KeyPath, raw: Any, n: int, what: str, **limits: Any
-           ) -> tuple[float, ...]:
-    """A list of exactly n numbers; ``limits`` as for number()."""
+def vector(r: Reader, path: KeyPath, raw: Any, n: int, what: str,
+           follows: str | None = None, **limits: Any) -> tuple[float, ...]:
+    """A list of exactly n numbers; ``limits`` as for number(). ``follows``: the root n is
+    (`motionuq.spec.roots`), which a wrong length then follows from; the entries are then
+    checked even when the length is wrong (its error may be dropped, theirs stand)."""
     if not isinstance(raw, list):
         raise r.error(path, f"expected a list of {n} numbers ({what}), found {describe(raw)}")
-    if len(raw) != n:
+    if len(raw) != n and follows is None:
         raise r.error(path, f"expected {n} values ({what}), found {len(raw)}")
     values = [r.attempt(number, (*path, i), item, **limits) for i, item in enumerate(raw)]
+    if len(raw) != n:
+        raise r.error(path, f"expected {n} values ({what}), found {len(raw)}", follows)
     if r.failed(*values):
         raise Failed
     return tuple(values)

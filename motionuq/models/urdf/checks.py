@@ -7,7 +7,9 @@ row of `motionuq.models.MODEL_KINDS`:
 - ``check_system(system)``: what only the robot can tell, as (key path, message) pairs the
   spec reports with their lines: no such robot or file, a joint or frame the URDF lacks, a
   planned joint that is not revolute (with position limits) or not on one chain from the
-  base, a locked joint outside its limits, a collision sphere on an unknown frame;
+  base, a locked joint outside its limits, a collision sphere on an unknown frame. A value
+  the spec found in error is left out of the record (``locked`` or ``end_effector`` None,
+  ``collision`` empty) and not checked, so that the planned joints still are;
 - ``derive_system(system)``: what the resolved problem takes from the URDF (only after
   ``check_system`` found nothing): the file of a named robot, every other joint's locked
   value (default 0), the collision spheres when the file gives none (`description.
@@ -89,13 +91,13 @@ def check_system(system: Any) -> list[Issue]:
             issue = _chain_issue(robot, planned, i)
             if issue is not None:
                 issues.append(((*SYSTEM, "joints", i), issue))
-    given = dict(system.locked)
-    for name, value in system.locked:
+    given = dict(system.locked or ())
+    for name, value in system.locked or ():
         issue = _locked_issue(robot, planned, name, value)
         if issue is not None:
             issues.append(((*SYSTEM, "locked", name), issue))
-    for joint in robot.moving_joints:  # locked at 0 by default
-        if joint.name not in planned and joint.name not in given:
+    for joint in robot.moving_joints if system.locked is not None else ():
+        if joint.name not in planned and joint.name not in given:  # locked at 0 by default
             issue = _default_lock_issue(system, joint)
             if issue is not None:
                 issues.append(issue)
@@ -207,9 +209,9 @@ def _chain_issue(robot: RobotDescription, planned: list[str], i: int) -> str | N
 
 def _frames(system: Any) -> list[tuple[tuple[str | int, ...], str]]:
     """(key path, frame name) of every frame the record names."""
-    frames: list[tuple[tuple[str | int, ...], str]] = [
-        ((*SYSTEM, "end_effector", "frame"), system.end_effector.frame)
-    ]
+    frames: list[tuple[tuple[str | int, ...], str]] = []
+    if system.end_effector is not None:
+        frames.append(((*SYSTEM, "end_effector", "frame"), system.end_effector.frame))
     if system.payload.frame is not None:
         frames.append(((*SYSTEM, "payload", "frame"), system.payload.frame))
     for i, sphere in enumerate(system.collision or ()):

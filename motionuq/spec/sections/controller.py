@@ -9,6 +9,7 @@ from __future__ import annotations
 from typing import Any
 
 from motionuq.spec.readers import Failed, Reader, choice, mapping, number, vector
+from motionuq.spec.roots import N_JOINTS
 from motionuq.spec.schema import CONTROLLER_KINDS, Controller
 from motionuq.spec.yaml_source import KeyPath
 
@@ -45,7 +46,8 @@ def read_gains(
             if r.failed(*values):
                 raise Failed
             return tuple(values)
-        return vector(r, path, raw, n_joints, f"one gain per joint, {unit}", ge=0.0)
+        return vector(r, path, raw, n_joints, f"one gain per joint, {unit}", N_JOINTS,
+                      ge=0.0)
     return number(r, path, raw, ge=0.0, what=f"gain [{unit}]")
 
 

@@ -19,6 +19,7 @@ from motionuq.spec.readers import (
     number,
     vector,
 )
+from motionuq.spec.roots import N_JOINTS
 from motionuq.spec.schema import Controls
 from motionuq.spec.yaml_source import KeyPath
 
@@ -70,7 +71,8 @@ def read_torque_limits(
     if not all(isinstance(item, list) for item in raw):
         raise r.error(path, f"expected {shape}; found a list mixing numbers and lists")
     if len(raw) != n_joints:
-        raise r.error(path, f"expected {n_joints} pairs (one per joint), found {len(raw)}")
+        raise r.error(path, f"expected {n_joints} pairs (one per joint), found {len(raw)}",
+                      N_JOINTS)
     pairs = [r.attempt(read_pair, (*path, i), item) for i, item in enumerate(raw)]
     if r.failed(*pairs):
         raise Failed
@@ -101,7 +103,7 @@ def read_initial(
     if len(raw) != n_ctrl:
         raise r.error(path, f"expected {n_ctrl} rows (control_points x n_joints = "
                             f"{n_ctrl} x {n_joints}), found {len(raw)}")
-    rows = [r.attempt(vector, (*path, i), row, n_joints, "one torque per joint")
+    rows = [r.attempt(vector, (*path, i), row, n_joints, "one torque per joint", N_JOINTS)
             for i, row in enumerate(raw)]
     if r.failed(*rows):
         raise Failed

@@ -34,8 +34,10 @@ from motionuq.spec.readers import (
     number,
     vector,
 )
+from motionuq.spec.roots import N_JOINTS
 from motionuq.spec.schema import (
     DEFAULT_SPATIAL_GRAVITY,
+    DEFAULT_SYSTEM_KIND,
     MAX_MAGNITUDE,
     MIN_LINK_LENGTH,
     SYSTEM_KINDS,
@@ -75,6 +77,15 @@ def count_links(raw: Any) -> int | None:
     return None
 
 
+def peek_kind(raw: Any) -> str | None:
+    """The kind of a raw ``system`` mapping (the default when it names none), None when it
+    is not a mapping or names an unknown kind (`read_system` reports it)."""
+    if not isinstance(raw, dict):
+        return None
+    kind = raw.get("kind", DEFAULT_SYSTEM_KIND)
+    return kind if isinstance(kind, str) and kind in SYSTEM_KINDS else None
+
+
 def read_system(r: Reader, path: KeyPath, raw: Any) -> System | UrdfSystem:
     if isinstance(raw, dict) and raw.get("kind") == URDF_KIND:
         return read_urdf_system(r, path, raw)
@@ -89,14 +100,10 @@ def read_system(r: Reader, path: KeyPath, raw: Any) -> System | UrdfSystem:
                          what="payload mass [kg]")
     links = r.attempt(read_links, (*path, "links"), raw["links"])
     damping = FAILED
-    if not r.failed(links):
-        damping = r.optional(raw, "joint_damping", None, vector, path, len(links),
-                             "one per joint, N m s/rad", ge=0.0)
-    elif "joint_damping" in raw:
-        n = count_links(raw)
-        if n is not None:
-            r.optional(raw, "joint_damping", None, vector, path, n,
-                       "one per joint, N m s/rad", ge=0.0)
+    n = count_links(raw)
+    if n is not None:  # the raw count: its errors are dropped if a link is in error
+        damping = r.optional(raw, "joint_damping", None, vector, path, n,
+                             "one per joint, N m s/rad", follows=N_JOINTS, ge=0.0)
     if r.failed(kind, gravity, payload, links, damping):
         raise Failed
     return System(kind=kind, gravity=gravity, links=links, payload_mass=payload,
@@ -162,20 +169,25 @@ def _read_urdf_system(r: Reader, path: KeyPath, raw: dict[str, Any]) -> UrdfSyst
     n = count_links(raw)
     if n is not None:
         damping = r.optional(raw, "joint_damping", None, vector, path, n,
-                             "one per planned joint, N m s/rad", ge=0.0)
+                             "one per planned joint, N m s/rad", follows=N_JOINTS, ge=0.0)
     collision = r.optional(raw, "collision", None, read_collision, path)
-    if r.failed(source, joints, locked, end_effector, gravity, payload, damping, collision):
+    if r.failed(source, joints):
         raise Failed
     robot, urdf = source
     kind = models.kind(URDF_KIND)
+    # The file's values, before the robot fills in the rest; what is in error is left out
+    # (None: not checked), so that the robot still checks the joints, which other keys
+    # are read against (motionuq.spec.roots).
     read = types.SimpleNamespace(
-        robot=robot, urdf=urdf, joints=joints, locked=locked, end_effector=end_effector,
-        payload=payload, collision=collision,
-    )  # the file's values, before the robot fills in the rest
+        robot=robot, urdf=urdf, joints=joints, locked=None if r.failed(locked) else locked,
+        end_effector=None if r.failed(end_effector) else end_effector,
+        payload=Payload() if r.failed(payload) else payload,
+        collision=() if r.failed(collision) else collision,
+    )
     issues = kind.check_system(read) if kind.check_system is not None else []
     for at, message in issues:
         r.note(at, message)
-    if issues:
+    if issues or r.failed(locked, end_effector, gravity, payload, damping, collision):
         raise Failed
     derived = kind.derive_system(read) if kind.derive_system is not None else {}
     system = UrdfSystem(
@@ -257,10 +269,14 @@ def read_joints(r: Reader, path: KeyPath, raw: Any) -> tuple[str, ...]:
              for i, name in enumerate(raw)]
     if r.failed(*names):
         raise Failed
+    twice = False
     for i, name in enumerate(names):
         if name in names[:i]:
             r.note((*path, i), f"joint {name!r} is listed twice (also at "
                                f"{'.'.join(map(str, path))}.{names.index(name)})")
+            twice = True
+    if twice:  # not a list of joints to check against the robot (nor out of its chain)
+        raise Failed
     return tuple(names)
 
 

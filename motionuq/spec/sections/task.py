@@ -7,6 +7,7 @@ from typing import Any
 
 from motionuq.errors import SpecError
 from motionuq.spec.readers import FAILED, Failed, Reader, integer, mapping, number, vector
+from motionuq.spec.roots import N_JOINTS
 from motionuq.spec.schema import Task
 from motionuq.spec.yaml_source import KeyPath
 
@@ -39,7 +40,7 @@ def read_task(r: Reader, path: KeyPath, raw: Any, n_joints: int | None) -> Task:
             values[key] = FAILED  # reported with the links
         else:
             values[key] = r.optional(raw, key, None, vector, path, n_joints,
-                                     f"one per joint, {_UNITS[key]}")
+                                     f"one per joint, {_UNITS[key]}", follows=N_JOINTS)
     if r.failed(duration, time_points, *values.values()):
         raise Failed
     return Task(duration=duration, time_points=time_points, **values)

@@ -25,12 +25,12 @@ from motionuq.spec.readers import (
     mapping,
     number,
 )
+from motionuq.spec.roots import N_JOINTS
 from motionuq.spec.schema import (
     AUTO_START_ORDER,
     COLLOCATION_RULES,
     DEFAULT_COLLOCATION_RULE,
     DEFAULT_MAX_LOO_ERROR,
-    DEFAULT_SYSTEM_KIND,
     DEFAULT_TOLERANCE,
     DISTRIBUTIONS,
     MIN_LINK_LENGTH,
@@ -53,8 +53,12 @@ _POSITIVE = {"normal": ("std",), "beta": ("alpha", "beta"), "gamma": ("shape", "
 """Distribution parameters that must be > 0."""
 
 
-def read_uncertainty(r: Reader, path: KeyPath, raw: Any, system: Any) -> Uncertainty | None:
-    """``system``: the read System, or FAILED (then indices and supports are not checked)."""
+def read_uncertainty(r: Reader, path: KeyPath, raw: Any, system: Any, kind: str | None,
+                     n_joints: int | None) -> Uncertainty | None:
+    """``system``: the read System, or FAILED (then supports are not checked); ``kind``:
+    the system's kind, whose parameter paths are valid, even when the system is in error
+    (None: unknown, paths are not checked); ``n_joints``: the file's number of joints
+    (None: unknown, joint indices are not checked)."""
     if raw is None:
         return None
     raw = mapping(r, path, raw, UNCERTAINTY_KEYS, ("parameters",), null_is_empty=False)
@@ -74,7 +78,8 @@ def read_uncertainty(r: Reader, path: KeyPath, raw: Any, system: Any) -> Uncerta
                          what="pooled leave-one-out error")
     collocation = r.optional(raw, "collocation", Collocation(), read_collocation, path)
     truncation = r.optional(raw, "truncation", Truncation(), read_truncation, path)
-    parameters = r.attempt(read_parameters, (*path, "parameters"), raw["parameters"], system)
+    parameters = r.attempt(read_parameters, (*path, "parameters"), raw["parameters"], system,
+                           kind, n_joints)
     if r.failed(order, tolerance, max_loo, collocation, truncation, parameters):
         raise Failed
     return Uncertainty(order=order, collocation=collocation, parameters=parameters,
@@ -111,31 +116,34 @@ def read_truncation(r: Reader, path: KeyPath, raw: Any) -> Truncation:
 
 
 def read_parameters(
-    r: Reader, path: KeyPath, raw: Any, system: Any
+    r: Reader, path: KeyPath, raw: Any, system: Any, kind: str | None, n_joints: int | None
 ) -> tuple[UncertainParameter, ...]:
     if not isinstance(raw, dict) or not raw:
         raise r.error(path, "expected a mapping of parameter paths to distributions "
                             "(payload_mass: {distribution: uniform, low: 0.5, high: "
                             f"1.5}}), found {describe(raw)}; leave out 'uncertainty' "
                             "for a deterministic problem")
-    parameters = [r.attempt(read_parameter, (*path, key), key, value, system)
-                  for key, value in raw.items()]
+    parameters = [r.attempt(read_parameter, (*path, key), key, value, system, kind,
+                            n_joints) for key, value in raw.items()]
     if r.failed(*parameters):
         raise Failed
     return tuple(parameters)
 
 
-def read_parameter(r: Reader, path: KeyPath, key: str, raw: Any, system: Any
-                   ) -> UncertainParameter:
-    try:
-        kind = system.kind if not r.failed(system) else DEFAULT_SYSTEM_KIND
-        parsed = models.kind(kind).parse_path(key)
-    except ValueError as error:
-        raise r.error(path, str(error)) from None
-    index = parsed.index
-    if index is not None and not r.failed(system) and index >= system.n_joints:
+def read_parameter(r: Reader, path: KeyPath, key: str, raw: Any, system: Any,
+                   kind: str | None, n_joints: int | None) -> UncertainParameter:
+    """One parameter: its path (one of ``kind``'s, its joint index below ``n_joints``)
+    and its distribution; supports are checked against a read ``system``."""
+    parsed = None
+    if kind is not None:
+        try:
+            parsed = models.kind(kind).parse_path(key)
+        except ValueError as error:
+            raise r.error(path, str(error)) from None
+    index = None if parsed is None else parsed.index
+    if index is not None and n_joints is not None and index >= n_joints:
         raise r.error(path, f"index {index} out of range: the arm has "
-                            f"{system.n_joints} joints (valid 0..{system.n_joints - 1})")
+                            f"{n_joints} joints (valid 0..{n_joints - 1})", N_JOINTS)
     if not isinstance(raw, dict) or "distribution" not in raw:
         raise r.error(path, "expected a mapping with 'distribution' (one of "
                             f"{', '.join(DISTRIBUTIONS)}) and its parameters, "
@@ -151,7 +159,7 @@ def read_parameter(r: Reader, path: KeyPath, key: str, raw: Any, system: Any
     if r.failed(*params.values()):
         raise Failed
     check_distribution(r, path, distribution, params)
-    if not r.failed(system):
+    if not r.failed(system) and parsed is not None:
         check_support(r, path, parsed, distribution, params, system)
     return UncertainParameter(path=key, distribution=distribution, params=params,
                               line=r.doc.line(path))
