@@ -74,9 +74,10 @@ def read_problem(r: Reader, overrides: tuple[str, ...]) -> Problem:
     time_points = peek_time_points(r, data["task"])
     controls = r.attempt(read_controls, ("controls",), data.get("controls"), n_joints,
                          time_points)
-    environment = r.attempt(read_environment, ("environment",), data.get("environment"))
+    kind = peek_kind(data["system"])
+    environment = r.attempt(read_environment, ("environment",), data.get("environment"), kind)
     uncertainty = r.attempt(read_uncertainty, ("uncertainty",), data.get("uncertainty"),
-                            system, peek_kind(data["system"]), n_joints)
+                            system, kind, n_joints)
     objective = r.attempt(read_objective, ("objective",), data.get("objective"), uncertainty)
     constraints = r.attempt(read_constraints, ("constraints",), data.get("constraints"))
     solver = r.attempt(read_solver, ("solver",), data.get("solver"))

@@ -53,15 +53,18 @@ PER_JOINT: tuple[KeyPath, ...] = (
 ROOTS: dict[str, Root] = {
     root.name: root
     for root in (
-        Root("kind", "the system's kind (which keys and parameter paths are valid)",
-             keys=(SYSTEM, ("system", "kind"))),
+        Root("kind", "the system's kind (which keys, shapes and parameter paths are valid)",
+             keys=(SYSTEM, ("system", "kind")),
+             dependents=(("environment",), ("uncertainty", "parameters"))),
         Root("n_joints", "the number of joints (of a URDF robot: the planned joints)",
              keys=(SYSTEM, ("system", "kind"),
                    ("system", "joints"), ("system", "joints", ANY),
                    ("system", "links"), ("system", "links", ANY)),
              dependents=PER_JOINT),
         Root("robot", "the robot of a URDF system (its joints, frames, limits and links)",
-             keys=(("system", "robot"), ("system", "urdf"))),
+             keys=(("system", "robot"), ("system", "urdf")),
+             dependents=(("system",), ("task",), ("controls", "torque_limits"),
+                         ("uncertainty", "parameters"))),
     )
 }
 """Every root, by name: what the system section sets for the others. Only the number of

@@ -38,14 +38,12 @@ UNIT_NORMAL_TOLERANCE = 1e-15
 """A wall normal whose length is within this of 1 is taken as given (not re-normalised)."""
 
 
-def is_spatial(r: Reader) -> bool:
-    """True when the document's ``system.kind`` is ``urdf`` (a 3-D problem)."""
-    system = r.doc.data.get("system")
-    return isinstance(system, dict) and system.get("kind") == URDF_KIND
-
-
-def read_environment(r: Reader, path: KeyPath, raw: Any) -> Environment:
-    if is_spatial(r):
+def read_environment(r: Reader, path: KeyPath, raw: Any, kind: str | None) -> Environment:
+    """``kind``: the system's kind (``urdf``: a 3-D problem); None when it is in error (and
+    reported): which keys and shapes are valid is then unknown, nothing is read."""
+    if kind is None and raw is not None:
+        raise Failed
+    if kind == URDF_KIND:
         return read_spatial_environment(r, path, raw)
     if isinstance(raw, dict) and "half_spaces" in raw:
         r.note((*path, "half_spaces"), "half_spaces bound a 3-D robot (system.kind: urdf); a "

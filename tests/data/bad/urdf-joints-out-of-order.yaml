@@ -1,6 +1,7 @@
 # the planned joints listed tip first
 # expect: system\.joints\.0: joint 'elbow' lies below planned joint 'shoulder', listed after it: list the planned joints from the base to the tip
-# line: 8
+# line: 9
+# errors: 2
 name: bad-example
 system:
   kind: urdf
