@@ -141,6 +141,16 @@ def test_the_robot_checks_the_joints_when_other_system_keys_are_in_error(
     assert where(errors) == [JOINTS_7, other]
 
 
+def test_a_locked_value_in_error_is_not_taken_as_0() -> None:
+    # Joint 4 locked (its URDF range [-3.0718, -0.0698] rad leaves out 0) at a value that
+    # is not a number: one error, not also "locked at 0 by default, outside its limits".
+    text = edit("panda_joint4,\n", "\n")
+    text = edit("locked: {panda_finger_joint2: 0.0}",
+                "locked: {panda_joint4: -1.5x, panda_finger_joint2: 0.0}", text)
+    _, errors = errors_of(text)
+    assert where(errors) == [(11, "system.joints.6"), (12, "system.locked.panda_joint4")]
+
+
 PLANAR = """\
 system:
   links:
