@@ -34,7 +34,13 @@ from motionuq.spec.sections.name import default_name, read_name
 from motionuq.spec.sections.numerics import NUMERICS_KEYS, read_numerics
 from motionuq.spec.sections.objective import OBJECTIVE_KEYS, read_objective
 from motionuq.spec.sections.solver import SOLVER_KEYS, read_solver
-from motionuq.spec.sections.system import LINK_KEYS, SYSTEM_KEYS, count_links, read_system
+from motionuq.spec.sections.system import (
+    LINK_KEYS,
+    SYSTEM_KEYS,
+    count_links,
+    peek_kind,
+    read_system,
+)
 from motionuq.spec.sections.task import TASK_KEYS, peek_time_points, read_task
 from motionuq.spec.sections.uncertainty import (
     COLLOCATION_KEYS,
@@ -68,9 +74,10 @@ def read_problem(r: Reader, overrides: tuple[str, ...]) -> Problem:
     time_points = peek_time_points(r, data["task"])
     controls = r.attempt(read_controls, ("controls",), data.get("controls"), n_joints,
                          time_points)
-    environment = r.attempt(read_environment, ("environment",), data.get("environment"))
+    kind = peek_kind(data["system"])
+    environment = r.attempt(read_environment, ("environment",), data.get("environment"), kind)
     uncertainty = r.attempt(read_uncertainty, ("uncertainty",), data.get("uncertainty"),
-                            system)
+                            system, kind, n_joints)
     objective = r.attempt(read_objective, ("objective",), data.get("objective"), uncertainty)
     constraints = r.attempt(read_constraints, ("constraints",), data.get("constraints"))
     solver = r.attempt(read_solver, ("solver",), data.get("solver"))
