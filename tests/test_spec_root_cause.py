@@ -1,6 +1,6 @@
 """A bad file names its root cause, and only true errors (motionuq.spec.roots).
 
-The base is tests/data/bad/planned-finger-joint.yaml: the Panda's prismatic finger planned
+The base is tests/data/bad/urdf-finger-joint-planned.yaml: the Panda's prismatic finger planned
 as an eighth joint, every per-joint value given for the seven arm joints. The expected
 errors below are written out by hand from the file: what is wrong in it, at which line.
 """
@@ -17,7 +17,7 @@ from motionuq.errors import EXIT_BAD_INPUT, SpecError
 from motionuq.spec import load_problem_text, roots
 
 BAD = Path(__file__).resolve().parent / "data" / "bad"
-FINGER = (BAD / "planned-finger-joint.yaml").read_text()
+FINGER = (BAD / "urdf-finger-joint-planned.yaml").read_text()
 JOINTS_7 = (11, "system.joints.7")  # the finger: the root cause
 ARM_JOINTS = ("joints: [panda_joint1, panda_joint2, panda_joint3, panda_joint4,\n"
               "           panda_joint5, panda_joint6, panda_joint7,\n"
@@ -186,7 +186,7 @@ def test_an_override_in_error_names_the_override() -> None:
 
 
 def test_validate_prints_the_root_cause_only() -> None:
-    path = BAD / "planned-finger-joint.yaml"
+    path = BAD / "urdf-finger-joint-planned.yaml"
     result = CliRunner().invoke(cli.app, ["validate", str(path)])
     assert result.exit_code == EXIT_BAD_INPUT
     assert result.stderr.splitlines() == [

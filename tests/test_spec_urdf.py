@@ -230,7 +230,8 @@ COVERED = {
     # system: the robot and its file
     "robot-unknown", "file-missing", "robot-and-file", "no-robot", "collision-mesh-missing",
     # system: joints, frames, chain, locked joints
-    "joint-unknown", "joint-twice", "joint-prismatic", "joint-continuous", "joint-fixed",
+    "joint-unknown", "joint-twice", "joint-prismatic", "finger-joint-planned",
+    "joint-continuous", "joint-fixed",
     "joints-out-of-order", "joints-branch", "locked-outside-limits", "locked-planned",
     "locked-unknown", "frame-unknown", "payload-frame-unknown",
     # system: values
