@@ -9,7 +9,10 @@
    differences.
 4. gPC statistics of the closed loop against a Monte Carlo of the true closed loop
    (adaptive DOP853), within 4 standard errors, and the torque statistics too.
-5. Certify saturates at the torque limits and reports the share of systems that do.
+5. Saturation: the replay of a plan whose PD law hits the torque limits (its states and
+   the torque the law asks for) against an independent saturated closed loop (the
+   two-link arm's closed form, the law written out from the path's B-spline, solve_ivp);
+   certify reports the share of systems that saturate.
 6. The paper problem: the closed-loop design's terminal tip-error std is >= 10x smaller
    than the open-loop design's.
 7. Bad input, exit 2 with the key path.
@@ -17,22 +20,25 @@
 
 from __future__ import annotations
 
+import itertools
 from pathlib import Path
 
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
+from tests_support import rounding_tolerance
 from typer.testing import CliRunner
 
 from motionuq import cli
 from motionuq.checks.certify import certify
 from motionuq.checks.montecarlo import compare, monte_carlo
-from motionuq.checks.replay import tracking_law, true_trajectories
+from motionuq.checks.replay import true_trajectories
 from motionuq.commands import workflows
 from motionuq.models.base import JointFeedback
 from motionuq.models.integrate import FixedStepIntegrator
 from motionuq.models.planar.dynamics import ArmParameters, PlanarArm
 from motionuq.models.planar.model import PlanarSystems
+from motionuq.models.reference import REFERENCE_ATOL, REFERENCE_RTOL
 from motionuq.nlp.assemble import build, initial_plan, planning_problem
 from motionuq.nlp.closedloop import ClosedLoopFormulation
 from motionuq.planning.record import plan_record
@@ -187,20 +193,146 @@ def test_gpc_statistics_agree_with_monte_carlo_of_the_true_closed_loop():
     assert np.max(mc.tip_std) > 1e-3  # the payload moves the closed loop (not trivial)
 
 
+# ---------------------------------------------------------------------------- saturation
+#
+# An independent closed loop: the paper arm (two uniform 1 m / 1 kg rods, a point payload
+# m_p at the tip, gravity 1 m/s^2 along -y, no damping; relative angles) in the textbook
+# closed form of the two-link arm,
+#     M11 = I1 + m1 c1^2 + I2 + m2 (l1^2 + c2^2 + 2 l1 c2 cos q2)
+#           + m_p (l1^2 + l2^2 + 2 l1 l2 cos q2)
+#     M12 = I2 + m2 (c2^2 + l1 c2 cos q2) + m_p (l2^2 + l1 l2 cos q2)
+#     M22 = I2 + m2 c2^2 + m_p l2^2,      h = (m2 c2 + m_p l2) l1 sin q2
+#     bias1 = -h (2 qd1 qd2 + qd2^2) + g (m1 c1 + (m2 + m_p) l1) cos q1
+#             + g (m2 c2 + m_p l2) cos(q1 + q2)
+#     bias2 = h qd1^2 + g (m2 c2 + m_p l2) cos(q1 + q2)
+# (c = l/2, I = m l^2 / 12), and the PD law written out from the path's B-spline (scipy's
+# BSpline of the stored knots and control points): tau = clip(tau_ff + Kp (q_ref - q) +
+# Kd (qd_ref - qd), limits), tau_ff the nominal (m_p = 1 kg) inverse dynamics of the path.
+
+L, M, G = 1.0, 1.0, 1.0  # both links [m, kg]; gravity [m/s^2]
+C, I_ROD = L / 2, M * L**2 / 12
+
+
+def _two_link(q, qd, payload):
+    """M11, M12, M22 and the bias torques (..., 2) [N m] of the closed form above."""
+    q1, q2 = q[..., 0], q[..., 1]
+    cos2 = np.cos(q2)
+    m11 = (I_ROD + M * C**2 + I_ROD + M * (L**2 + C**2 + 2 * L * C * cos2)
+           + payload * (2 * L**2 + 2 * L**2 * cos2))  # fmt: skip
+    m12 = I_ROD + M * (C**2 + L * C * cos2) + payload * (L**2 + L**2 * cos2)
+    m22 = I_ROD + M * C**2 + payload * L**2
+    h = (M * C + payload * L) * L * np.sin(q2)
+    outer = G * (M * C + payload * L) * np.cos(q1 + q2)
+    bias1 = (-h * (2 * qd[..., 0] * qd[..., 1] + qd[..., 1] ** 2)
+             + G * (M * C + (M + payload) * L) * np.cos(q1) + outer)  # fmt: skip
+    bias2 = h * qd[..., 0] ** 2 + outer
+    return m11, m12, m22, np.stack([bias1, bias2], axis=-1)
+
+
+def _inverse(q, qd, qdd, payload):
+    m11, m12, m22, bias = _two_link(q, qd, payload)
+    inertial = np.stack([m11 * qdd[..., 0] + m12 * qdd[..., 1],
+                         m12 * qdd[..., 0] + m22 * qdd[..., 1]], axis=-1)  # fmt: skip
+    return inertial + bias
+
+
+def _forward(q, qd, tau, payload):
+    """qdd (..., 2): M^-1 (tau - bias) by Cramer's rule."""
+    m11, m12, m22, bias = _two_link(q, qd, payload)
+    r = tau - bias
+    det = m11 * m22 - m12**2
+    return np.stack([(m22 * r[..., 0] - m12 * r[..., 1]) / det,
+                     (m11 * r[..., 1] - m12 * r[..., 0]) / det], axis=-1)  # fmt: skip
+
+
+SATURATION_LIMIT = 17.0  # [N m]: the default path's feedforward peaks at 28.7 N m (joint 1)
+SATURATION_PAYLOADS = np.array([0.5, 1.5])  # [kg], the ends of the payload's support
+
+
+def test_the_saturated_closed_loop_matches_an_independent_integration():
+    """motionuq's replay of a closed-loop plan (its states on the grid, and the torque the
+    PD law asks for) against the closed form above integrated by solve_ivp (DOP853, rtol
+    1e-12, restarted at the knots), for the lightest and the heaviest payload, with limits
+    of +-17 N m that the law hits for a good part of the motion."""
+    from scipy.interpolate import BSpline
+
+    built = _built(f"controls.torque_limits=[{-SATURATION_LIMIT}, {SATURATION_LIMIT}]")
+    plan = initial_plan(built)
+    path = BSpline(built.spline.knots, plan, built.spline.degree)
+    rate, acceleration = path.derivative(1), path.derivative(2)
+    kp, kd = built.feedback.kp, built.feedback.kd
+    low, high = built.torque_limits
+    # exact: the limits are the file's literals, no arithmetic.
+    np.testing.assert_array_equal(low, -SATURATION_LIMIT)
+    np.testing.assert_array_equal(high, SATURATION_LIMIT)
+
+    def commanded(t, x):
+        q_ref, qd_ref = path(t), rate(t)
+        tau_ff = _inverse(q_ref, qd_ref, acceleration(t), 1.0)
+        return tau_ff + kp * (q_ref - x[..., :2]) + kd * (qd_ref - x[..., 2:])
+
+    # Three systems in one integration: the two payloads saturated, and the heavy one
+    # unsaturated (to show that the saturation changes the motion).
+    payloads = np.array([*SATURATION_PAYLOADS, SATURATION_PAYLOADS[1]])
+    clipped = np.array([True, True, False])[:, None]
+
+    def rhs(t, y):
+        x = y.reshape(3, 4)
+        tau = commanded(t, x)
+        tau = np.where(clipped, np.clip(tau, low, high), tau)
+        return np.concatenate([x[:, 2:], _forward(x[:, :2], x[:, 2:], tau, payloads)], 1).ravel()
+
+    grid = built.grid
+    breaks = np.unique(np.concatenate([built.spline.knots, [0.0, built.duration]]))
+    y = np.tile(np.concatenate([built.model.q0, built.model.qd0]), 3)
+    reference = np.empty((len(grid), 12))
+    steps = 0
+    for left, right in itertools.pairwise(breaks):
+        solution = solve_ivp(rhs, (left, right), y, method="DOP853", rtol=1e-12, atol=1e-13,
+                             dense_output=True)  # fmt: skip
+        assert solution.status == 0
+        inside = (grid >= left) & (grid <= right)
+        reference[inside] = solution.sol(grid[inside]).T
+        y = solution.y[:, -1]
+        steps += len(solution.t) - 1
+    reference = np.moveaxis(reference.reshape(len(grid), 3, 4), 1, 0)  # (3, n_t, 4)
+
+    motion = true_trajectories(built, plan, SATURATION_PAYLOADS[:, None], grid)
+    # Error bound of motionuq's replay (DOP853, rtol 1e-10, atol 1e-12): at most `steps`
+    # steps (the rtol-1e-12 reference takes more than a looser run), each with a local
+    # error within atol + rtol |x| in the RMS norm of the batch's 8 states (so sqrt(8) on
+    # one component), grown at most e^(T / 1 s) over T = 1.5 s (where the drives saturate
+    # the loop is open: gravity's rate sqrt(g / l) = 1 /s). The reference's own error is
+    # 100x smaller (rtol 1e-12).
+    scale = float(np.max(np.abs(reference)))
+    states_tolerance = (np.exp(built.duration) * steps * np.sqrt(8)
+                        * (REFERENCE_RTOL * scale + REFERENCE_ATOL))  # fmt: skip
+    assert states_tolerance < 1e-5  # a tolerance far below the saturation's effect (below)
+    np.testing.assert_allclose(motion.states, reference[:2], rtol=0, atol=states_tolerance)
+    # The torque the law asks for, from the reference states: the state errors through the
+    # gains, plus the feedforward table's error (1e-13 relative, `CHEBYSHEV_DEGREE`) and
+    # rounding, on torques up to 80 N m.
+    asked = commanded(grid, reference[:2])
+    torque_scale = float(np.max(np.abs(asked)))
+    torque_tolerance = (np.max(kp + kd) * states_tolerance
+                        + rounding_tolerance(torque_scale, 100) + 1e-13 * torque_scale)  # fmt: skip
+    np.testing.assert_allclose(motion.torque, asked, rtol=0, atol=torque_tolerance)
+    # Not vacuous: the law asks beyond the limits (joint 1) for 20-80 % of the grid times
+    # of each system, so the drives give exactly the limit there.
+    beyond = np.abs(asked[..., 0]) > SATURATION_LIMIT + torque_tolerance
+    share = np.mean(beyond, axis=1)
+    assert np.all((share > 0.2) & (share < 0.8)), share
+    applied = np.clip(asked, low, high)
+    assert np.all(np.abs(applied[..., 0][beyond]) == SATURATION_LIMIT)  # exact: clip's bound
+    # And the saturation matters: unclipped, the heavy arm moves 0.1 rad or more apart.
+    assert np.max(np.abs(reference[2] - reference[1])) > 0.1
+
+
 def test_certify_saturates_and_counts_the_systems_that_do():
     """The true closed loop clips the PD torque at the limits. With limits of +-3 N m the
-    default path cannot be tracked: every system saturates, and the saturated motion is
-    what the geometry is checked on (it differs from the unsaturated one)."""
+    default path cannot be tracked: every system saturates, and certify says so."""
     built = _built("controls.torque_limits=[-3, 3]")
     plan = initial_plan(built)
-    theta = np.array([[0.5], [1.5]])
-    motion = true_trajectories(built, plan, theta, built.grid)
-    law = tracking_law(built, plan)
-    np.testing.assert_allclose(motion.torque, law.commanded(built.grid, motion.states))
-    assert np.max(np.abs(motion.torque)) > 3.0  # asked for more than the drives give
-    wide = true_trajectories(_built("controls.torque_limits=[-1000, 1000]"), plan, theta,
-                             built.grid)  # fmt: skip
-    assert np.max(np.abs(wide.states - motion.states)) > 1e-2
     result = certify(built, plan, n_samples=20, seed=1)
     assert result.share_torque_exceeding == 1.0
     assert result.torque_violation > 0
