@@ -71,8 +71,10 @@ def _arms(n_samples: int, seed: int) -> PlanarArm:
 def test_feedback_integration_matches_an_independent_closed_loop(numba: bool, monkeypatch):
     """tau = drive(t) - kp q - kd qd with a smooth drive: the fixed-step propagation (the
     compiled kernel, or the numpy right-hand sides) against solve_ivp (rtol 1e-12) of the
-    relative-angle dynamics. DOP853 at duration / 400: measured 5e-13 (RK45 at the same
-    steps: 1.2e-7, falling 100x a halving, its order); held at 1e-10."""
+    relative-angle dynamics, within the error bound of both: the fixed-step run's error
+    estimated by halving its step (DOP853, order 8: the half-step run is 256x closer, so
+    |x_h - x_h/2| is the error of x_h to 1/255; doubled), the reference's by its step
+    count times its local tolerance, plus rounding over the steps."""
     from motionuq.models.planar import model as planar_model
 
     if not numba:
@@ -87,18 +89,33 @@ def test_feedback_integration_matches_an_independent_closed_loop(numba: bool, mo
         t = np.asarray(t)[..., None]
         return np.array([30.0, 12.0, 4.0]) * np.sin(3.0 * t + np.array([0.0, 1.0, 2.0]))
 
-    torque = drive(integrator.stage_times)[..., None]  # (n_steps, n_stages, n, 1)
-    motion = PlanarSystems(arm, x0).motion(integrator, torque, JointFeedback(kp, kd))
-    states = motion.states.value  # (n_s, n_t, 6)
+    def propagate(integrator):
+        torque = drive(integrator.stage_times)[..., None]  # (n_steps, n_stages, n, 1)
+        motion = PlanarSystems(arm, x0).motion(integrator, torque, JointFeedback(kp, kd))
+        return motion.states.value, torque  # (n_s, n_t, 6)
+
+    states, torque = propagate(integrator)
+    halved = FixedStepIntegrator(grid, None, "dop853", 1.0 / 800)
+    assert halved.n_steps == 2 * integrator.n_steps
+    fixed_step_error = 2.0 * float(np.max(np.abs(states - propagate(halved)[0])))
 
     def rhs(t, y):
         x = y.reshape(3, 6)
         tau = drive(t) - kp * x[:, :3] - kd * x[:, 3:]
         return arm.state_derivative(x, tau).ravel()
 
-    reference = solve_ivp(rhs, (0, 1), x0.ravel(), method="DOP853", rtol=1e-12, atol=1e-12,
-                          t_eval=grid).y.T.reshape(len(grid), 3, 6)
-    np.testing.assert_allclose(states, np.moveaxis(reference, 1, 0), rtol=0, atol=1e-10)
+    solution = solve_ivp(rhs, (0, 1), x0.ravel(), method="DOP853", rtol=1e-12, atol=1e-12,
+                         t_eval=grid)  # fmt: skip
+    reference = solution.y.T.reshape(len(grid), 3, 6)
+    scale = float(np.max(np.abs(reference)))
+    # The reference: each step's local error within atol + rtol |x| in the RMS norm of its
+    # 18 states (sqrt(18) on one component), summed over its steps (the loop is damped);
+    # rounding: u per operation, about 100 operations a step, over the fixed steps.
+    reference_error = (len(solution.t) - 1) * np.sqrt(18) * (1e-12 * scale + 1e-12)
+    rounding = rounding_tolerance(scale, 100 * halved.n_steps)
+    tolerance = fixed_step_error + reference_error + rounding
+    assert tolerance < 1e-9  # the bound is tight enough to mean something
+    np.testing.assert_allclose(states, np.moveaxis(reference, 1, 0), rtol=0, atol=tolerance)
     # The feedback matters: without it the same drive gives another motion.
     free = PlanarSystems(arm, x0).motion(integrator, torque).states.value
     assert np.max(np.abs(free - states)) > 0.1
@@ -127,6 +144,9 @@ def test_feedback_tangents_are_derivatives_of_the_values():
         plus = systems.motion(integrator, (base + h * shift)[..., None], feedback).states.value
         minus = systems.motion(integrator, (base - h * shift)[..., None], feedback).states.value
         fd = (plus - minus) / (2 * h)
+        # Central differences at h = 1e-6 of states of size ~1 (fixed steps: a smooth map of
+        # the drive): rounding u |x| / h = 2.2e-10, truncation h^2 |x'''| / 6 = 1.7e-13
+        # |x'''|; 1e-7 (1 + |fd|) covers both for |x'''| up to 1e5.
         np.testing.assert_allclose(tangents[..., d], fd, rtol=0, atol=1e-7 * (1 + np.abs(fd).max()))
 
 
@@ -134,19 +154,41 @@ def test_feedback_tangents_are_derivatives_of_the_values():
 
 
 def test_the_nominal_arm_tracks_its_planned_path():
+    """The feedforward is the nominal arm's own inverse dynamics, so the exact closed loop
+    of the nominal arm is the path: what is left is the fixed-step integration error,
+    estimated by halving the step (DOP853, order 8: |x_h - x_h/2| is x_h's error to 1/255;
+    doubled), plus rounding over the steps."""
     built = _built()
     plan = initial_plan(built)
-    formulation = ClosedLoopFormulation(
-        built.model, built.spline, built.grid, np.empty((1, 0)), built.environment,
-        built.model.q0, built.model.qd0, built.q_target, built.qd_target, built.feedback,
-        method="dop853", max_step=built.duration / 200,
-    )  # fmt: skip
-    outputs = formulation.outputs(plan)
-    q_ref, qd_ref, _ = formulation.path(plan)
-    # The fixed-step integration error only (DOP853 at duration / 200: ~1e-9 measured).
-    np.testing.assert_allclose(outputs.q[0], q_ref, rtol=0, atol=1e-7)
-    np.testing.assert_allclose(outputs.qd[0], qd_ref, rtol=0, atol=1e-6)
-    np.testing.assert_allclose(outputs.torque[0], formulation.torque_on_grid(plan), atol=1e-4)
+
+    def formulation(steps: int) -> ClosedLoopFormulation:
+        return ClosedLoopFormulation(
+            built.model, built.spline, built.grid, np.empty((1, 0)), built.environment,
+            built.model.q0, built.model.qd0, built.q_target, built.qd_target, built.feedback,
+            method="dop853", max_step=built.duration / steps,
+        )  # fmt: skip
+
+    coarse, fine = formulation(200), formulation(400)
+    # The longest step about halved (the integrator also stops at the grid and the knots).
+    longest = [float(np.max(f.integrator.steps)) for f in (coarse, fine)]
+    # Steps of at most 0.55 h: the finer run's order-8 error is <= 0.55^8 < 1 % of x_h's.
+    assert longest[1] <= 0.55 * longest[0]
+    outputs, halved = coarse.outputs(plan), fine.outputs(plan)
+    q_ref, qd_ref, _ = coarse.path(plan)
+    scale = max(1.0, float(np.max(np.abs(outputs.states))))
+    rounding = rounding_tolerance(scale, 100 * fine.integrator.n_steps)
+    q_tolerance = 2.0 * float(np.max(np.abs(outputs.q - halved.q))) + rounding
+    qd_tolerance = 2.0 * float(np.max(np.abs(outputs.qd - halved.qd))) + rounding
+    assert max(q_tolerance, qd_tolerance) < 1e-6  # a bound that means something
+    np.testing.assert_allclose(outputs.q[0], q_ref, rtol=0, atol=q_tolerance)
+    np.testing.assert_allclose(outputs.qd[0], qd_ref, rtol=0, atol=qd_tolerance)
+    # The realised torque is tau_ff + Kp (q_ref - q) + Kd (qd_ref - qd): the state errors
+    # through the gains, plus rounding on the torques.
+    feedforward = coarse.torque_on_grid(plan)
+    kp, kd = built.feedback.kp, built.feedback.kd
+    torque_tolerance = (np.max(kp) * q_tolerance + np.max(kd) * qd_tolerance
+                        + rounding_tolerance(float(np.max(np.abs(feedforward))), 100))  # fmt: skip
+    np.testing.assert_allclose(outputs.torque[0], feedforward, rtol=0, atol=torque_tolerance)
 
 
 @pytest.mark.parametrize("mode", ["sigma", "worst-case"])
@@ -168,10 +210,14 @@ def test_gradients_match_central_differences(mode: str):
         plus = problem.evaluate(formulation.plan_of(x + step * d))
         minus = problem.evaluate(formulation.plan_of(x - step * d))
         fd_total = (plus.total - minus.total) / (2 * step)
-        # Central differences of a smooth function at h = 1e-6: ~1e-8 relative.
+        # Central differences at h = 1e-6 of an objective of ~6e4 (terminal variance weighted
+        # 10): rounding u |J| / h = 1.3e-5, truncation h^2 |J'''| / 6 = 1.7e-13 |J'''|;
+        # 1e-6 of the directional derivatives (~1e5) is 0.1, far above both.
         np.testing.assert_allclose(evaluation.total_gradient @ d, fd_total, rtol=1e-6)
         fd_rows = (plus.inequality - minus.inequality) / (2 * step)
-        # Worst-case rows are minima over a point set: kinks where the minimiser switches.
+        # The rows (up to ~50): rounding u |g| / h = 1.1e-8, truncation as above, against
+        # 1e-6 (1 + |dg|) with |dg| ~ 2e3; worst-case rows are minima over a point set, with
+        # kinks where the minimiser switches, hence 1e-4 there.
         tolerance = 1e-6 if mode == "sigma" else 1e-4
         np.testing.assert_allclose(evaluation.inequality_jacobian @ d, fd_rows, rtol=0,
                                    atol=tolerance * (1 + np.max(np.abs(fd_rows))))
@@ -180,7 +226,10 @@ def test_gradients_match_central_differences(mode: str):
 def test_gpc_statistics_agree_with_monte_carlo_of_the_true_closed_loop():
     """A fixed path (the default guess, limits widened so nothing saturates): the gPC tip
     and torque statistics against 2,000 true closed-loop systems (DOP853, rtol 1e-10),
-    within 4 standard errors at every grid time."""
+    within 4 standard errors at every grid time. False alarms: P(|Z| > 4) = 6.3e-5 per
+    (time, coordinate), at most 1.3e-2 per statistic over the 202 of them (union bound);
+    the seed is fixed and numpy's Generator draws the same systems on every machine, so
+    a draw that passes here passes everywhere (only the last bits of the integration move)."""
     built = _built("controls.torque_limits=[-1000, 1000]")
     plan = initial_plan(built)
     record = plan_record(built, plan, "simulated", "test")
@@ -395,11 +444,13 @@ def test_stable_step_matches_the_known_stability_limits():
     )
 
 
-def test_stiff_gains_shorten_the_step_and_the_loop_stays_true(tmp_path: Path):
+def test_stiff_gains_shorten_the_step_and_the_loop_stays_true(tmp_path: Path, monkeypatch):
     """kp 2e4, kd 1e3 on the paper arm: closed-loop modes near 3e3 /s, beyond what the
     default step (duration / 200) keeps stable. The formulation shortens its step to the
-    closed loop's stability limit, and its nominal and sampled motions agree with the
-    true closed loop (DOP853 rtol 1e-10) to 1e-6 rad on the grid."""
+    closed loop's stability limit, and its sampled motions agree with the true closed
+    loop (adaptive DOP853, rtol 1e-10) within both errors' bounds: the fixed-step run's
+    estimated by halving its step (order 8; doubled), the reference's by its step count
+    (counted) times its local tolerance, plus rounding."""
     built = _built(
         "controller.kp=20000", "controller.kd=1000", "controls.torque_limits=[-1e4, 1e4]"
     )
@@ -410,11 +461,41 @@ def test_stiff_gains_shorten_the_step_and_the_loop_stays_true(tmp_path: Path):
     assert formulation.integrator.n_steps > 800
     plan = initial_plan(built)
     theta = np.array([[0.5], [1.5]])
-    sampled = ClosedLoopFormulation(
-        built.model, built.spline, built.grid, theta, built.environment, built.model.q0,
-        built.model.qd0, built.q_target, built.qd_target, built.feedback, method="dop853",
-        max_step=default_step,
-    )  # fmt: skip
+
+    def sampled_motion(max_step: float):
+        return ClosedLoopFormulation(
+            built.model, built.spline, built.grid, theta, built.environment, built.model.q0,
+            built.model.qd0, built.q_target, built.qd_target, built.feedback, method="dop853",
+            max_step=max_step,
+        )  # fmt: skip
+
+    sampled = sampled_motion(default_step)
     assert sampled.integrator.n_steps == formulation.integrator.n_steps
+    halved = sampled_motion(sampled.stable_step / 2)
+    longest = [float(np.max(f.integrator.steps)) for f in (sampled, halved)]
+    # Steps of at most 0.55 h: the finer run's order-8 error is <= 0.55^8 < 1 % of x_h's.
+    assert longest[1] <= 0.55 * longest[0]
+    states = sampled.outputs(plan).states
+    fixed_step_error = 2.0 * float(np.max(np.abs(states - halved.outputs(plan).states)))
+    # Count the reference's steps (scipy's solve_ivp as motionuq's reference calls it).
+    from motionuq.models import reference as reference_module
+
+    counted = []
+
+    def counting(*args, **kwargs):
+        solution = solve_ivp(*args, **kwargs)
+        counted.append(len(solution.t) - 1)
+        return solution
+
+    monkeypatch.setattr(reference_module, "solve_ivp", counting)
     truth = true_trajectories(built, plan, theta, built.grid)
-    np.testing.assert_allclose(sampled.outputs(plan).states, truth.states, rtol=0, atol=1e-6)
+    scale = float(np.max(np.abs(truth.states)))
+    # Each reference step's local error within atol + rtol |x| in the RMS norm of the 8
+    # states (sqrt(8) on one component), summed (the stiff loop damps errors); rounding:
+    # about 100 operations a step over the half-step run's steps.
+    reference_error = (sum(counted) * np.sqrt(8)
+                       * (REFERENCE_RTOL * scale + REFERENCE_ATOL))  # fmt: skip
+    rounding = rounding_tolerance(scale, 100 * halved.integrator.n_steps)
+    tolerance = fixed_step_error + reference_error + rounding
+    assert tolerance < 1e-5  # an unstable step would blow up by orders beyond it
+    np.testing.assert_allclose(states, truth.states, rtol=0, atol=tolerance)
