@@ -22,10 +22,15 @@ The shared-geometry shortcut: with no uncertain parameter that moves the geometr
 joint damping), `replay` places the path once and broadcasts it to every system
 (`points.strides[0] == 0`) and `certify._check_chunk` measures it once. The same plan with
 the geometry materialised per system (the model's `geometry_is_uncertain` patched to
-True) must give the same numbers, and both the closed forms.
+True) must give the same numbers, and both the closed forms. The URDF kind likewise: the
+paper arm as a URDF with one collision sphere on link 2, passing a ball between task
+times (its geometry never depends on an uncertain parameter, so it always takes the
+shortcut in the inverse formulation).
 """
 
 from __future__ import annotations
+
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -34,6 +39,7 @@ from tests_support import rounding_tolerance
 from motionuq.checks.certify import FINE_FACTOR, certify, support_grid
 from motionuq.checks.montecarlo import sample_parameters
 from motionuq.checks.replay import true_trajectories
+from motionuq.dual import Dual
 from motionuq.models.planar.model import PlanarModel
 from motionuq.nlp.assemble import build
 from motionuq.planning.record import plan_record
@@ -244,3 +250,67 @@ def test_an_uncertain_link_length_gives_each_system_its_own_depth():
     assert result.share_violating_random == np.mean(hits[:n_samples])
     # The worst system reaches past the centre.
     assert result.worst_parameters["links.1.length"] >= 0.5
+
+
+# ------------------------------------------------------------------- a URDF robot
+
+URDF = Path(__file__).resolve().parent / "data" / "urdf" / "paper_2link.urdf"
+# The paper arm as a URDF (1 m links in the vertical x-z plane: planar x is world x, planar
+# y is world z), one collision sphere of radius RHO_S at the middle of link 2, the same
+# spin. The sphere's centre is 1.5 m out at the arm's angle; a ball of radius R_BALL 1.5 m
+# out at the angle 0.55 rad is 2 (1.5) sin(|delta| / 2) from it: penetration R_BALL +
+# RHO_S at t = 0.55 s, and 3 sin(0.025) - R_BALL - RHO_S = 0.015 m clear at the task times.
+RHO_S, R_BALL = 0.02, 0.04
+BALL = [float(1.5 * np.cos(0.55)), 0.0, float(1.5 * np.sin(0.55))]
+URDF_TEXT = f"""\
+name: spin-path-urdf
+formulation: inverse
+system:
+  kind: urdf
+  urdf: {URDF}
+  joints: [joint1, joint2]
+  end_effector: {{frame: tip, offset: [0, 0, 0]}}
+  gravity: [0, 0, 0]
+  payload: {{mass: 1.0, com: [0, 0, 0], frame: tip}}
+  collision: [{{frame: link2, center: [0.5, 0, 0], radius: {RHO_S}}}]
+uncertainty:
+  order: 1
+  parameters:
+    payload.mass: {{distribution: uniform, low: 0.5, high: 1.5}}
+task: {{duration: {T_F}, q0: [0, 0], qd0: [{OMEGA}, 0], qf: [{OMEGA * T_F}, 0],
+        qdf: [{OMEGA}, 0], time_points: {TASK_POINTS}}}
+controls: {{control_points: {N_CTRL}, degree: 3}}
+environment:
+  obstacles: [{{shape: sphere, center: {BALL!r}, radius: {R_BALL}}}]
+"""
+
+
+def test_a_urdf_robot_between_task_grid_times_shared_and_per_system(monkeypatch):
+    """The URDF kind's shortcut (its geometry never depends on an uncertain parameter: the
+    payload mass here) against the geometry placed per system, and both against the
+    closed form. Tolerance: coordinates of 1.5 m through Pinocchio's frame placements
+    (a few tens of operations with 4-ulp sin and cos) and the distance: 1.5 m x 4u x 50."""
+    from motionuq.models.urdf.model import UrdfModel
+
+    built = build(load_problem_text(URDF_TEXT, "spin-path-urdf.yaml"))
+    plan = _spin_plan(built)
+    tolerance = rounding_tolerance(1.5, 50)
+    task_clearance = 3.0 * np.sin(0.025) - R_BALL - RHO_S
+    task_truth = built.environment.clearances(
+        Dual(true_trajectories(built, plan, np.empty((1, 0)), built.grid).points)
+    ).obstacles.value
+    np.testing.assert_allclose(np.min(task_truth), task_clearance, rtol=0, atol=tolerance)
+    theta = np.array([[0.5], [1.5]])
+    assert true_trajectories(built, plan, theta, built.grid).points.strides[0] == 0
+    shared = certify(built, plan, n_samples=20, seed=2)
+    monkeypatch.setattr(UrdfModel, "geometry_is_uncertain", property(lambda self: True))
+    assert true_trajectories(built, plan, theta, built.grid).points.strides[0] != 0
+    per_system = certify(built, plan, n_samples=20, seed=2)
+    for result in (shared, per_system):
+        np.testing.assert_allclose(result.worst_violation, R_BALL + RHO_S, rtol=0,
+                                   atol=tolerance)  # fmt: skip
+        np.testing.assert_allclose(result.geometric_violation, R_BALL + RHO_S, rtol=0,
+                                   atol=tolerance)  # fmt: skip
+        # exact: every system is 0.06 m deep, far beyond rounding: a share of 1.
+        assert result.share_violating == result.share_geometric_violating == 1.0
+        assert result.systems == 20 + len(support_grid(built))
