@@ -28,7 +28,7 @@ from scipy.stats import binom
 from tests_support import PAPER, SMALL
 
 from motionuq.checks.certify import TOLERANCE, certify
-from motionuq.nlp.assemble import build, planning_problem
+from motionuq.nlp.assemble import build, initial_plan, planning_problem
 from motionuq.planning import planner
 from motionuq.planning.order import solve_record
 from motionuq.planning.slsqp import SolveResult
@@ -242,3 +242,30 @@ def test_a_final_check_that_cannot_show_p_is_not_certified(monkeypatch):
     assert result.status == "not-certified"
     assert "found by the final check" in result.message
     assert not runs and len(rounds) == 1 and final.random_systems == n_final
+
+
+def test_probability_holds_exactly_when_the_upper_end_is_within_1_minus_p() -> None:
+    """certify's own verdict, on a plan that breaks constraints often (the inverse
+    formulation's default path asks the payloads above about 1.1 kg for more torque than
+    +-30 N m: no integration, so cheap): with 1 - p between the interval's ends p is not shown, with
+    1 - p above the upper end it is (the bounds computed here)."""
+    inverse = ("formulation=inverse", "controls.control_points=16", "constraints.mode=chance",
+               "controls.torque_limits=[-30, 30]")  # fmt: skip
+
+    def check(probability: float):
+        built = build(load_problem(PAPER, (*inverse, f"constraints.probability={probability}")))
+        plan = planning_problem(built).formulation.with_ends(initial_plan(built))
+        return certify(built, plan, n_samples=300, seed=5)
+
+    first = check(0.5)
+    k = _assert_interval(first, 0.5)
+    n = first.random_systems
+    low, high = lower_bound(k, n), upper_bound(k, n)
+    assert 0 < k < n and high < 0.99  # some systems break a constraint, not all
+    between = 1 - (low + high) / 2  # lower end < 1 - p < upper end: not shown
+    above = 1 - (high + 0.01)  # 1 - p above the upper end: shown
+    for probability, holds in ((between, False), (above, True)):
+        result = check(probability)
+        assert round(result.share_violating_random * n) == k  # the same systems
+        _assert_interval(result, probability)
+        assert result.probability_holds is holds

@@ -3,7 +3,9 @@
 End conditions exact by construction; with only the payload mass uncertain the torques
 are affine in it, so an order-1 gPC is exact (held to Gauss quadrature of the true inverse
 dynamics); exact gradients of the effort and the torque-limit rows; a solve of the paper
-problem; bad input.
+problem; bad input. The references are independent of the code under test
+(`tests/arm_reference.py`): scipy's BSpline on a knot vector written from its definition,
+the textbook two-link inverse dynamics in closed form.
 """
 
 from __future__ import annotations
@@ -12,7 +14,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from arm_reference import Arm, clamped_spline
 from scipy.interpolate import BSpline
+from tests_support import rounding_tolerance
 from typer.testing import CliRunner
 
 from motionuq import cli
@@ -43,10 +47,17 @@ def test_end_control_points_hold_the_end_conditions_exactly(degree: int) -> None
     points[0], points[1], points[-2], points[-1] = p0, p1, pm, pn
     curve = BSpline(spline.knots, points, degree)
     rate = curve.derivative()
-    np.testing.assert_allclose(curve(0.0), q0, rtol=0, atol=1e-14)
-    np.testing.assert_allclose(rate(0.0), qd0, rtol=0, atol=1e-13)
-    np.testing.assert_allclose(curve(1.5), qf, rtol=0, atol=1e-14)
-    np.testing.assert_allclose(rate(1.5), qdf, rtol=0, atol=1e-13)
+    # Rounding: de Boor's recursion (degree levels of one multiply-add) on control points
+    # of size `size`; a rate divides differences of them by the knot spacing h (and
+    # multiplies by the degree): size * degree / h.
+    size = float(np.max(np.abs(points)))
+    spacing = 1.5 / (9 - degree)
+    tol_q = rounding_tolerance(size, 4 * degree)
+    tol_qd = rounding_tolerance(size * degree / spacing, 8 * degree)
+    np.testing.assert_allclose(curve(0.0), q0, rtol=0, atol=tol_q)
+    np.testing.assert_allclose(rate(0.0), qd0, rtol=0, atol=tol_qd)
+    np.testing.assert_allclose(curve(1.5), qf, rtol=0, atol=tol_q)
+    np.testing.assert_allclose(rate(1.5), qdf, rtol=0, atol=tol_qd)
 
 
 def test_plan_of_fixes_the_ends_and_frees_the_interior() -> None:
@@ -58,13 +69,18 @@ def test_plan_of_fixes_the_ends_and_frees_the_interior() -> None:
     x = np.arange(problem.n_x, dtype=float)
     plan = formulation.plan_of(x)
     assert plan.shape == (built.spline.n_ctrl, 2)
+    # identity: plan_of places x's entries in the interior rows, decision_of reads them
+    # back (copies, no arithmetic).
     np.testing.assert_array_equal(formulation.decision_of(plan), x)
     q, qd, _ = formulation.path(plan)
     task = built.problem.task
-    np.testing.assert_allclose(q[0], task.q0, atol=1e-14)
-    np.testing.assert_allclose(qd[0], task.qd0, atol=1e-13)
-    np.testing.assert_allclose(q[-1], task.qf, atol=1e-14)
-    np.testing.assert_allclose(qd[-1], task.qdf, atol=1e-13)
+    # The path from the design matrices (rounding as in the test above: control points of
+    # size max |plan|, rates through the knot spacing 1.5 / 9 s and the degree 3).
+    size = float(np.max(np.abs(plan)))
+    np.testing.assert_allclose(q[0], task.q0, rtol=0, atol=rounding_tolerance(size, 12))
+    np.testing.assert_allclose(qd[0], task.qd0, rtol=0, atol=rounding_tolerance(size * 18, 24))
+    np.testing.assert_allclose(q[-1], task.qf, rtol=0, atol=rounding_tolerance(size, 12))
+    np.testing.assert_allclose(qd[-1], task.qdf, rtol=0, atol=rounding_tolerance(size * 18, 24))
     evaluation = problem.evaluate(plan)
     assert evaluation.equality.size == 0  # no terminal equalities left
 
@@ -77,16 +93,14 @@ def test_order_one_gpc_of_the_torques_is_exact() -> None:
     plan = formulation.with_ends(initial_plan(built) + 0.03)
     outputs = problem.formulation.outputs(plan)
     mean, std = problem.mean_std(problem.coefficients(outputs.torque))
-    # Exact expectation: Gauss-Legendre (5 points) of the true inverse dynamics.
-    joint = built.joint
-    nodes, weights = tensor_gauss(joint, 5)
-    systems = built.model.systems(joint.to_physical(nodes))
-    q, qd, qdd = formulation.path(plan)
-
-    def batch(v: np.ndarray) -> np.ndarray:
-        return np.broadcast_to(v[:, None, :], (v.shape[0], len(weights), v.shape[1]))
-
-    tau = systems.inverse_dynamics(batch(q), batch(qd), batch(qdd))  # (n_t, n_s, n)
+    # Exact expectation: Gauss-Legendre (5 points on U[0.5, 1.5] kg) of the closed-form
+    # inverse dynamics along the path (scipy's BSpline of the plan).
+    x, w = np.polynomial.legendre.leggauss(5)
+    masses, weights = 1.0 + 0.5 * x, w / 2
+    curve = clamped_spline(built.duration, 3, plan)
+    grid = built.grid[:, None]  # (n_t, 1) against the systems (n_s,)
+    q, qd, qdd = (curve.derivative(k)(grid) if k else curve(grid) for k in range(3))
+    tau = Arm(payload=masses).inverse_dynamics(q, qd, qdd)  # (n_t, n_s, n)
     exact_mean = np.einsum("s,tsi->ti", weights, tau)
     exact_std = np.sqrt(np.einsum("s,tsi->ti", weights, (tau - exact_mean[:, None]) ** 2))
     np.testing.assert_allclose(mean, exact_mean, rtol=0, atol=1e-10)
@@ -135,7 +149,11 @@ def test_forward_outputs_carry_the_deterministic_torque() -> None:
     evaluation = problem.evaluate(plan, with_gradient=True)
     torque = evaluation.outputs.torque_dual
     assert torque.value.shape == (1, len(built.grid), 2)  # the same for every sample
-    np.testing.assert_array_equal(torque.value[0], built.spline.design_matrix(built.grid) @ plan)
+    # The torque spline: scipy's BSpline (de Boor) against the code's design matrix, sums
+    # of degree + 1 = 4 products of control points of size max |plan| (rounding).
+    reference = clamped_spline(built.duration, 3, plan)(built.grid)
+    tol = rounding_tolerance(float(np.max(np.abs(plan))), 16)
+    np.testing.assert_allclose(torque.value[0], reference, rtol=0, atol=tol)
     assert evaluation.torque_rows is None
 
 
@@ -156,10 +174,15 @@ def test_solve_of_the_paper_problem_converges_inside_the_limits(tmp_path: Path) 
     assert np.max(record.torque_std) > 0.1
     # The end conditions hold exactly, for every payload: no terminal error at all.
     np.testing.assert_allclose(record.terminal_error_mean, 0.0, atol=1e-12)
-    np.testing.assert_allclose(record.q_mean[-1], [-np.pi / 6, -np.pi / 6], atol=1e-14)
+    # q(t_f) = P_(n-1) = q_f: the spline at its end (rounding on angles of size ~1 rad,
+    # the plan's interior points up to a few rad).
+    size = float(np.max(np.abs(record.control_points)))
+    np.testing.assert_allclose(record.q_mean[-1], [-np.pi / 6, -np.pi / 6], rtol=0,
+                               atol=rounding_tolerance(size, 16))  # fmt: skip
     assert 7000 < record.objective["effort"] < 10000
     # The file round-trips the torque statistics; show prints them.
     read = hdf5.read_plan(output.result_path)
+    # identity: an HDF5 round trip of the same arrays.
     np.testing.assert_array_equal(read.torque_mean, record.torque_mean)
     np.testing.assert_array_equal(read.torque_std, record.torque_std)
     assert read.control_points.shape == (16, 2)
@@ -189,28 +212,38 @@ def test_bad_input_exits_2_with_the_key_path(
 
 def test_certify_reports_the_torque_each_system_needs() -> None:
     """Position control: every system follows the path, and needs its own inverse
-    dynamics. With the payload the only uncertain input the torque is affine in it, so
-    the largest excess over the limits is at an end of the support (both in the support
-    grid): certify's torque excess is the larger of the two on the fine grid, and the
-    share exceeding is that of the systems whose own torque exceeds."""
-    from motionuq.checks.certify import FINE_FACTOR, certify
+    dynamics. Held to the closed-form inverse dynamics of every system certify checks
+    (its 200 random payloads, seed 3, and its support grid: the systems are inputs) along
+    scipy's BSpline of the path on the 10x finer grid: certify's largest torque excess is
+    the largest of theirs, and the number of systems exceeding a limit is the number
+    whose own torque does. The default path needs 20 N m (0.5 kg) to 37.5 N m (1.5 kg):
+    at +-30 N m the heavier part of the payloads exceeds."""
+    from motionuq.checks.certify import FINE_FACTOR, certify, support_grid
+    from motionuq.checks.montecarlo import sample_parameters
 
-    built = _built("controls.control_points=16")
+    built = _built("controls.control_points=16", "controls.torque_limits=[-30, 30]")
     plan = planning_problem(built).formulation.with_ends(initial_plan(built))
     result = certify(built, plan, n_samples=200, seed=3)
+    payloads = np.concatenate([
+        sample_parameters(built, 200, np.random.default_rng(3)), support_grid(built)
+    ])[:, 0]  # fmt: skip
+    assert result.systems == len(payloads)
     fine = np.linspace(0.0, built.duration, FINE_FACTOR * (len(built.grid) - 1) + 1)
-    curve = built.spline.spline(plan)
-    q, qd, qdd = curve(fine), curve.derivative(1)(fine), curve.derivative(2)(fine)
-    ends = built.model.systems(np.array([[0.5], [1.5]]))
-
-    def batch(v: np.ndarray) -> np.ndarray:
-        return np.broadcast_to(v[:, None, :], (len(fine), 2, 2))
-
-    tau = ends.inverse_dynamics(batch(q), batch(qd), batch(qdd))
-    excess = np.max(np.maximum(tau - 10.0, -10.0 - tau))
-    assert excess > 0  # the default path asks too much of the heavy payload
-    np.testing.assert_allclose(result.torque_violation, excess, rtol=1e-12)
-    assert 0 < result.share_torque_exceeding <= 1
+    curve = clamped_spline(built.duration, 3, plan)
+    times = fine[:, None]  # (n_f, 1) against the systems (n_s,)
+    q, qd, qdd = curve(times), curve.derivative(1)(times), curve.derivative(2)(times)
+    tau = Arm(payload=payloads).inverse_dynamics(q, qd, qdd)  # (n_f, n_s, 2)
+    excess = np.max(np.maximum(tau - 30.0, -30.0 - tau), axis=(0, 2))  # per system
+    # Torques of size <= 40 N m from ~60 operations (sin, cos, products, sums) in two
+    # different formulas (the code's recursion, the closed form here): rounding.
+    tol = rounding_tolerance(40.0, 60)
+    assert np.max(excess) > 0  # the path asks too much of the heavy payloads
+    np.testing.assert_allclose(result.torque_violation, np.max(excess), rtol=0, atol=tol)
+    # The count of systems exceeding, exact but for a system within rounding of a limit.
+    count = round(result.share_torque_exceeding * result.systems)
+    surely, maybe = int(np.sum(excess > tol)), int(np.sum(excess > -tol))
+    assert surely <= count <= maybe, (surely, count, maybe)
+    assert 0 < surely and maybe < len(payloads)  # some systems exceed, not all
     assert result.share_violating >= result.share_torque_exceeding
 
 
