@@ -52,7 +52,7 @@ def upper_bound(k: int, n: int) -> float:
     P(X <= k | n, u) = 2.5 % (1 when k = n)."""
     if k == n:
         return 1.0
-    return brentq(lambda u: binom.cdf(k, n, u) - TAIL, k / n, 1.0, xtol=1e-15, rtol=1e-15)
+    return brentq(lambda u: binom.cdf(k, n, u) - TAIL, k / n, 1.0, xtol=1e-15)
 
 
 def lower_bound(k: int, n: int) -> float:
@@ -60,7 +60,7 @@ def lower_bound(k: int, n: int) -> float:
     k = 0)."""
     if k == 0:
         return 0.0
-    return brentq(lambda u: binom.sf(k - 1, n, u) - TAIL, 0.0, k / n, xtol=1e-15, rtol=1e-15)
+    return brentq(lambda u: binom.sf(k - 1, n, u) - TAIL, 0.0, k / n, xtol=1e-15)
 
 
 def _assert_interval(check, probability: float) -> int:

@@ -6,6 +6,13 @@ eps_k = s_min + lambda_k (s_max - s_min), effort rises as eps falls, one and two
 give the same plans, a partial file is finished without touching its points; the file
 (method, epsilon attrs, older files without them), the CLI (`--method bogus` is exit 2,
 the figure with both methods, `show` printing eps).
+
+The std norms s_k and the bounds eps_k are computed here, not read from the record nor
+built by the code's formula: each point's plan is integrated on the true dynamics
+(`tests/arm_reference.py`: the closed-form two-link arm, scipy's solve_ivp) at the gPC's
+collocation payloads, the terminal tip is fitted by a least-squares Legendre expansion
+written here (the surrogate the NLP row constrains), and eps_k follows docs/method.md's
+definition from the two anchors' s.
 """
 
 from __future__ import annotations
@@ -17,7 +24,8 @@ from pathlib import Path
 import h5py
 import numpy as np
 import pytest
-from tests_support import PAPER, SMALL, small_paper_problem
+from arm_reference import Arm, clamped_spline, open_loop_states
+from tests_support import PAPER, SMALL, rounding_tolerance, small_paper_problem
 from typer.testing import CliRunner
 
 from motionuq import cli
@@ -26,19 +34,15 @@ from motionuq.commands.workflows import pareto_figure
 from motionuq.errors import EXIT_BAD_INPUT, EXIT_OK, SpecError
 from motionuq.nlp.assemble import build, planning_problem
 from motionuq.output import hdf5
-from motionuq.planning.pareto import (
-    PointTask,
-    epsilon_bounds,
-    point_problem,
-    solve_point,
-    sweep_weights,
-    terminal_std_norm,
-)
+from motionuq.planning.pareto import PointTask, point_problem, solve_point
 from motionuq.records import ParetoRecord
 
 POINTS = 5
+# lambda_k = 1 - k / (K - 1) at K = 5: dyadic, exact in floating point.
+LAMBDAS = [1.0, 0.75, 0.5, 0.25, 0.0]
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
-# SLSQP ends on an active bound within its tolerance; measured |s_k - eps_k| <= 2.2e-10.
+# A converged point keeps every row within 1e-6 (SLSQP success and max violation <= 1e-6,
+# README), and the bound is active (the claim): |s_k - eps_k| <= 1e-6 on the surrogate.
 ON_BOUND = 1e-6
 
 cli_runner = CliRunner()
@@ -72,7 +76,9 @@ def test_terminal_std_row_gradient_matches_finite_differences():
     evaluation = nlp.evaluate(plan, with_gradient=True)
     variance = evaluation.terms["terminal_variance"]
     assert variance > 0.0
-    assert evaluation.inequality[-1] == pytest.approx(0.3 - np.sqrt(variance), abs=1e-15)
+    # eps - sqrt(variance): a square root and a difference of operands of size <= 1 m.
+    row_tol = rounding_tolerance(max(0.3, np.sqrt(variance)), 8)
+    assert evaluation.inequality[-1] == pytest.approx(0.3 - np.sqrt(variance), abs=row_tol)
     gradient = evaluation.inequality_jacobian[-1]
     h = 1e-6 * float(np.max(np.abs(plan)))
     fd = np.empty(plan.size)
@@ -96,11 +102,13 @@ def test_terminal_std_row_is_one_extra_row_without_the_margin():
     ).evaluate(plan, with_gradient=True)
     bounded = _row_problem(0.3, margin=0.01).evaluate(plan, with_gradient=True)
     assert bounded.inequality.shape == (plain.inequality.size + 1,)
+    # identity: the same rows of the same plan by the same code path, one row appended.
     np.testing.assert_array_equal(bounded.inequality[:-1], plain.inequality)
     np.testing.assert_array_equal(bounded.inequality_jacobian[:-1], plain.inequality_jacobian)
     std = np.sqrt(bounded.terms["terminal_variance"])
-    assert bounded.inequality[-1] == pytest.approx(0.3 - std, abs=1e-15)  # no margin
-    assert bounded.total == plain.total
+    row_tol = rounding_tolerance(max(0.3, std), 8)  # as above
+    assert bounded.inequality[-1] == pytest.approx(0.3 - std, abs=row_tol)  # no margin
+    assert bounded.total == plain.total  # identity: the same objective terms
 
 
 def test_terminal_std_row_of_zero_variance_has_zero_gradient():
@@ -108,6 +116,7 @@ def test_terminal_std_row_of_zero_variance_has_zero_gradient():
     evaluation = nlp.evaluate(np.zeros((8, 2)), with_gradient=True)
     assert evaluation.terms["terminal_variance"] == 0.0
     assert evaluation.inequality[-1] == 0.25
+    # exact: a deterministic problem's variance is the literal 0, its gradient zeros.
     np.testing.assert_array_equal(evaluation.inequality_jacobian[-1], 0.0)
 
 
@@ -124,33 +133,79 @@ def swept(tmp_path_factory):
 
 
 def _norms(record: ParetoRecord) -> np.ndarray:
-    return np.array([terminal_std_norm(record.points[k]) for k in range(POINTS)])
+    """The record's own terminal std norms ||sigma_e(t_f)|| [m] (for the comparisons that
+    need only the record's numbers)."""
+    return np.array([np.linalg.norm(record.points[k].plan.terminal_error_std)
+                     for k in range(POINTS)])  # fmt: skip
+
+
+def _true_std_norm(plan) -> tuple[float, float]:
+    """||sigma_e(t_f)|| [m] of a point as the NLP row sees it, computed here, and a bound on
+    how far the planner's own number may be from it.
+
+    The surrogate: the plan's torque spline drives the true arm (closed form, solve_ivp)
+    from q0 at every collocation payload m_k = 1 + 0.5 xi_k (U[0.5, 1.5] kg on the gPC's
+    nodes xi_k, inputs); the tips at t_f are fitted by weighted least squares on the
+    orthonormal Legendre basis sqrt(2j + 1) P_j(xi), j <= 2 (order 2); the std of each
+    coordinate is the root sum of squares of its non-constant coefficients.
+
+    The bound: the planner's fixed-step states differ from the true ones by its record's
+    replay_state_error (the reference: DOP853 at rtol 1e-10), whose own error is estimated
+    by two runs here (rtol 1e-10, 1e-12); the tip moves by at most (l1 + l2) + l2 = 3 m per
+    rad; a fit moves by at most its pseudo-inverse's norm times the data's 2-norm."""
+    built = build(point_problem(small_paper_problem()))
+    fit = built.gpc.fit
+    xi = fit.nodes[:, 0]
+    weights = np.full(len(xi), 1.0 / len(xi)) if fit.weights is None else fit.weights
+    arm = Arm(payload=1.0 + 0.5 * xi)
+    torque = clamped_spline(built.duration, 3, plan.control_points)
+    q0, end = np.full(2, np.pi / 6), np.array([built.duration])
+    tight, loose = (open_loop_states(arm, torque, q0, np.zeros(2), end, len(xi), rtol)[:, -1]
+                    for rtol in (1e-12, 1e-10))  # fmt: skip
+    tip = arm.joints(tight[:, :2])[:, -1]  # (n_cp, 2)
+    design = np.polynomial.legendre.legvander(xi, 2) * np.sqrt(2 * np.arange(3) + 1)
+    root = np.sqrt(weights)[:, None]
+    pseudo_inverse = np.linalg.pinv(root * design) * root.T  # (n_b, n_cp)
+    coefficients = pseudo_inverse @ tip  # (n_b, 2)
+    norm = float(np.linalg.norm(np.sqrt(np.sum(coefficients[1:] ** 2, axis=0))))
+    state_error = plan.attrs["replay_state_error"] + np.max(np.abs(tight - loose))
+    tip_error = 3.0 * state_error * np.sqrt(len(xi))  # 2-norm over the nodes
+    bound = np.sqrt(2) * np.linalg.norm(pseudo_inverse[1:], 2) * tip_error
+    return norm, float(bound + rounding_tolerance(norm, 100))
 
 
 def test_interior_points_sit_on_their_evenly_spaced_bounds(swept):
+    """s_k computed here (`_true_std_norm`), eps_k = s_min + lambda_k (s_max - s_min) from
+    the anchors' s (docs/method.md): each interior point ends on its bound, its stored
+    bound is that eps_k, and the points are evenly spaced along the std."""
     (path, record), _ = swept
     assert path.name == "paper-uncertain-effort-pareto-epsilon.h5"
     assert record.method == "epsilon"
-    np.testing.assert_array_equal(record.weights, sweep_weights(POINTS))
+    # exact: the weights are the dyadic lambda_k.
+    np.testing.assert_array_equal(record.weights, LAMBDAS)
     assert sorted(record.points) == list(range(POINTS))
     assert all(p.plan.status == "converged" for p in record.points.values())
-    norms = _norms(record)
+    found = [_true_std_norm(record.points[k].plan) for k in range(POINTS)]
+    norms, bounds = np.array([f[0] for f in found]), np.array([f[1] for f in found])
     s_max, s_min = norms[0], norms[-1]
-    assert s_max > s_min
-    eps = s_min + (1.0 - np.arange(POINTS) / (POINTS - 1)) * (s_max - s_min)
-    np.testing.assert_allclose(eps, epsilon_bounds(record.weights, s_max, s_min), rtol=1e-15)
+    assert s_max - s_min > 100 * ON_BOUND  # a front, not a point
+    eps = s_min + np.array(LAMBDAS) * (s_max - s_min)
+    eps_bound = bounds[0] + bounds[-1]  # how far the planner's eps_k may be from these
     assert np.isnan(record.points[0].epsilon) and np.isnan(record.points[POINTS - 1].epsilon)
     for k in range(1, POINTS - 1):
         point = record.points[k]
-        assert point.weight == record.weights[k]
-        assert point.epsilon == pytest.approx(eps[k], rel=1e-14)
-        assert abs(norms[k] - point.epsilon) <= ON_BOUND, (k, norms[k], point.epsilon)
+        assert point.weight == LAMBDAS[k]  # exact: a dyadic literal
+        assert abs(point.epsilon - eps[k]) <= eps_bound, (k, point.epsilon, eps[k])
+        # On its bound: the std computed here is the bound computed here.
+        assert abs(norms[k] - eps[k]) <= ON_BOUND + bounds[k] + eps_bound, (k, norms[k], eps[k])
         constraints = point.plan.constraints
-        assert constraints["max_terminal_std"] == point.epsilon
+        assert constraints["max_terminal_std"] == point.epsilon  # identity: stored as given
         assert abs(constraints["terminal_std_slack"]) <= ON_BOUND  # active
-        assert point.plan.objective["epsilon"] == point.epsilon
+        assert point.plan.objective["epsilon"] == point.epsilon  # identity: stored as given
     # Evenly spaced along the std, anchors included.
-    np.testing.assert_allclose(np.diff(norms), -(s_max - s_min) / (POINTS - 1), atol=ON_BOUND)
+    spacing_bound = ON_BOUND + 2 * np.max(bounds) + eps_bound
+    np.testing.assert_allclose(np.diff(norms), -(s_max - s_min) / (POINTS - 1), rtol=0,
+                               atol=spacing_bound)  # fmt: skip
 
 
 def test_effort_rises_as_the_bound_falls(swept):
@@ -163,6 +218,7 @@ def test_one_and_two_workers_give_the_same_plans(swept):
     (_, one), (_, two) = swept
     assert sorted(one.points) == sorted(two.points) == list(range(POINTS))
     for k in range(POINTS):
+        # identity: the same solves split over two processes vs one.
         np.testing.assert_array_equal(
             one.points[k].plan.control_points, two.points[k].plan.control_points
         )
@@ -177,6 +233,7 @@ def test_an_epsilon_point_solved_alone_is_the_sweep_point(swept):
         problem, record.weights[1], effort0, variance0, record.points[0].plan.control_points,
         record.points[1].epsilon,
     )
+    # identity: a rerun of the same point's solve from the same inputs.
     np.testing.assert_array_equal(
         solve_point(task).control_points, record.points[1].plan.control_points
     )
@@ -199,6 +256,8 @@ def test_a_partial_file_is_finished_and_its_points_kept(swept, tmp_path):
     assert sorted(finished.points) == list(range(POINTS))
     for k in range(POINTS):
         plan = finished.points[k].plan
+        # identity: kept points read back from the file, the others a rerun of the same
+        # solves from the same neighbours.
         np.testing.assert_array_equal(plan.control_points, full.points[k].plan.control_points)
         assert (plan.message == f"kept {k}") == (k in kept)
         if k in (2, 3):  # solved by the rerun, from the kept neighbours: the same bound
