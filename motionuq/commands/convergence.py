@@ -84,6 +84,7 @@ class _TrueOutputs:
     tip: np.ndarray
     wall: np.ndarray
     obstacles: np.ndarray
+    torque: np.ndarray | None = None
 
     @property
     def qd(self) -> np.ndarray:
@@ -117,7 +118,9 @@ def auto_order_rows(problem: Problem, n_quad: int = 40) -> tuple[list[dict], dic
     nodes, weights = tensor_gauss(joint, n_quad)
     truth = true_trajectories(built, control_points, joint.to_physical(nodes), built.grid)
     clear = built.environment.clearances(Dual(truth.points))
-    true_outputs = _TrueOutputs(truth.states, truth.tip, clear.wall.value, clear.obstacles.value)
+    true_outputs = _TrueOutputs(
+        truth.states, truth.tip, clear.wall.value, clear.obstacles.value, truth.torque
+    )
     rule = _Weighted(weights)
     exact = quantity_statistics(rule, true_outputs, power)
     spread = spreads(rule, true_outputs, power)

@@ -9,9 +9,12 @@ compared with those of the same plan at order p + 1. The error estimate of order
 over the statistics s the objective and the constraints are built from (`QUANTITIES`):
 the mean and std of the tip at t_f (terminal error and variance, eqs. 19-20), the mean of
 the state at t_f (the terminal conditions), the mean and std of every wall and obstacle
-distance at t > 0 (the constraints, eqs. 23-24), and the mean and std of qd over the grid
-when the objective has the power term (18); spread_quantity is that quantity's largest
-std at order p + 1. The factor 2
+distance at t > 0 (the constraints, eqs. 23-24), the mean and std of qd over the grid
+when the objective has the power term (18), the mean and std of the torques over the grid
+when they differ between samples (a joint-path plan: its effort and its torque-limit
+rows), and the mean and std of q and qd at t > 0 of the joints with finite limits (the
+joint-limit rows); spread_quantity is that quantity's largest std at order p + 1. The
+factor 2
 turns the change into a bound on the error itself when the error falls at least by half
 per order (e_p = |s_p - s_exact| <= |s_p - s_p+1| + |s_p+1 - s_exact| <= 2 |s_p - s_p+1|;
 docs/gpc-convergence.md shows the paper problem's tip std falling 2x per order). The
@@ -30,6 +33,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
+from motionuq.models.base import JointLimits
 from motionuq.nlp.assemble import Built, build, planning_problem
 from motionuq.parallel import Runner
 from motionuq.planning.planner import PlanOutcome, plan
@@ -104,12 +108,17 @@ def _fits(problem: Problem, order: int) -> bool:
     return elements <= MAX_PROPAGATION_ELEMENTS
 
 
-QUANTITIES = ("terminal tip", "terminal state", "wall", "obstacles", "power")
+QUANTITIES = (
+    "terminal tip", "terminal state", "wall", "obstacles", "power", "torque", "joint limits"
+)  # fmt: skip
 
 
-def quantity_statistics(nlp, outputs, power: bool) -> dict[str, tuple[NDArray, NDArray]]:
+def quantity_statistics(
+    nlp, outputs, power: bool, joint_limits: JointLimits | None = None
+) -> dict[str, tuple[NDArray, NDArray]]:
     """The statistics (mean, std or None) of each quantity of `QUANTITIES` that the problem
-    has, from per-sample outputs of one plan."""
+    has, from per-sample outputs of one plan (joint_limits: the arm's, for the joint-limit
+    rows)."""
 
     def stats(values: NDArray) -> tuple[NDArray, NDArray]:
         return nlp.mean_std(nlp.coefficients(values))
@@ -124,14 +133,26 @@ def quantity_statistics(nlp, outputs, power: bool) -> dict[str, tuple[NDArray, N
         found["obstacles"] = stats(outputs.obstacles[:, 1:])
     if power:
         found["power"] = stats(outputs.qd)
+    torque = getattr(outputs, "torque", None)
+    if torque is not None and torque.shape[0] > 1:  # per sample, not the plan's own
+        found["torque"] = stats(torque)
+    if joint_limits is not None:
+        n = joint_limits.n_joints
+        limited = np.isfinite(joint_limits.lower) | np.isfinite(joint_limits.upper)
+        rates = n + np.flatnonzero(np.isfinite(joint_limits.velocity))
+        columns = np.concatenate([np.flatnonzero(limited), rates])
+        if columns.size:
+            found["joint limits"] = stats(outputs.states[:, 1:][..., columns])
     return found
 
 
-def spreads(nlp, outputs, power: bool) -> dict[str, float]:
+def spreads(
+    nlp, outputs, power: bool, joint_limits: JointLimits | None = None
+) -> dict[str, float]:
     """Each quantity's largest std (the terminal state: its std at t_f) [its unit]."""
     terminal = nlp.mean_std(nlp.coefficients(outputs.states[:, -1]))[1]
     spread = {"terminal state": float(np.max(terminal))}
-    for name, (_, std) in quantity_statistics(nlp, outputs, power).items():
+    for name, (_, std) in quantity_statistics(nlp, outputs, power, joint_limits).items():
         if std is not None:
             spread[name] = float(np.max(std))
     return spread
@@ -162,10 +183,11 @@ def order_accuracy(built: Built, finer: Built, control_points: NDArray) -> tuple
     coarse_nlp, fine_nlp = planning_problem(built), planning_problem(finer)
     coarse = coarse_nlp.formulation.outputs(control_points)
     fine = fine_nlp.formulation.outputs(control_points)
+    limits = built.joint_limits
     changes = relative_changes(
-        quantity_statistics(coarse_nlp, coarse, power),
-        quantity_statistics(fine_nlp, fine, power),
-        spreads(fine_nlp, fine, power),
+        quantity_statistics(coarse_nlp, coarse, power, limits),
+        quantity_statistics(fine_nlp, fine, power, limits),
+        spreads(fine_nlp, fine, power, limits),
     )
     estimate = CONVERGENCE_FACTOR * max(changes.values(), default=0.0)
     return estimate, max_output_loo_error(built.gpc.fit, coarse)
