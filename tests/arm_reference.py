@@ -30,8 +30,10 @@ def clamped_spline(duration: float, degree: int, control_points: np.ndarray) -> 
 
 @dataclass(frozen=True)
 class Arm:
-    """Two uniform rods (lengths [m], masses [kg]) with a tip payload [kg] under gravity
-    [m/s^2] along -y; every field may be an array over systems (broadcast)."""
+    """Two rods (lengths [m], masses [kg]; centre of mass of link 2 at lc2 [m] from its
+    joint, l2 / 2 when None; inertia about the centre of mass m l^2 / 12, a uniform rod's)
+    with a tip payload [kg] under gravity [m/s^2] along -y; every field may be an array
+    over systems (broadcast)."""
 
     payload: np.ndarray | float = 1.0
     gravity: np.ndarray | float = 1.0
@@ -39,11 +41,12 @@ class Arm:
     l2: np.ndarray | float = 1.0
     m1: np.ndarray | float = 1.0
     m2: np.ndarray | float = 1.0
+    lc2: np.ndarray | float | None = None
 
     def terms(self, q: np.ndarray, qd: np.ndarray):
         """M (..., 2, 2) and the bias C(q, qd) qd + G(q) (..., 2) of angles q (..., 2)."""
         l1, l2, m1, m2, mp, g = self.l1, self.l2, self.m1, self.m2, self.payload, self.gravity
-        lc1, lc2 = l1 / 2, l2 / 2
+        lc1, lc2 = l1 / 2, l2 / 2 if self.lc2 is None else self.lc2
         i1, i2 = m1 * l1**2 / 12, m2 * l2**2 / 12
         c1, c2, c12 = np.cos(q[..., 0]), np.cos(q[..., 1]), np.cos(q[..., 0] + q[..., 1])
         s2 = np.sin(q[..., 1])

@@ -1,21 +1,55 @@
 """`uncertainty.order: auto`: the order chosen for a requested accuracy meets it.
 
-Truth: exact quadrature (40-point Gauss rule) of the true dynamics at the chosen plan
-(`motionuq.commands.convergence.auto_order_rows`, the table of docs/gpc-auto-order.md).
+Truth, computed here (`tests/arm_reference.py`): the true dynamics on a Gauss rule of the
+uncertain inputs at the chosen plan (the closed-form two-link arm, integrated by scipy's
+solve_ivp for a torque plan; its inverse dynamics along scipy's BSpline of the path for a
+joint-path plan), the geometry written out, and the statistics as weighted sums. The
+quantities are those the objective and the constraints are built from: the terminal tip
+(mean and std), the terminal state (mean), the wall and obstacle distances after t = 0
+(mean and std) and, where they differ between systems, the torques over the grid (mean
+and std: the effort E[sum tau^2] = sum (mean^2 + variance) of a joint-path plan, and its
+torque-limit rows). The planar arm has no joint limits, hence no joint-limit rows. The
+error of an order: the largest |surrogate statistic - true statistic| over a quantity's
+entries relative to the quantity's true spread (its largest std), largest over the
+quantities; a quantity that no uncertain input moves has no spread and is left out.
 """
 
 from __future__ import annotations
 
 from pathlib import Path
 
-from motionuq.commands.convergence import auto_order_rows
+import numpy as np
+from arm_reference import (
+    Arm,
+    clamped_spline,
+    gauss_uniform,
+    link_circle_distances,
+    open_loop_states,
+    wall_distances,
+    weighted_mean_std,
+)
+from tests_support import rounding_tolerance
+
+from motionuq.nlp.assemble import build, planning_problem
 from motionuq.output.report import plan_summary
 from motionuq.planning import order as order_module
-from motionuq.planning.order import solve_record
+from motionuq.planning.order import plan_auto_order, solve_record
 from motionuq.spec import load_problem
 
 PAPER = Path(__file__).resolve().parents[1] / "configs" / "paper" / "uncertain-effort.yaml"
 TOLERANCE = 1e-3
+Q0 = np.full(2, np.pi / 6)  # the paper task's start, at rest [rad]
+OBSTACLE = ((0.75, 0.95), 0.23)  # the paper's circle: centre [m], radius [m]
+AUTO = ("uncertainty.order=auto", f"uncertainty.tolerance={TOLERANCE}")
+# An inverse-formulation problem whose geometry no uncertain input moves (link 2's mass and
+# centre of mass): its only uncertain outputs are the torques, cubic in the inputs
+# (m2 * lc2^2 in the mass matrix), so order 2 is not exact and order 3 is.
+INVERSE = (
+    "formulation=inverse", "task.time_points=41", "controls.control_points=10",
+    "controls.torque_limits=[-30, 30]",
+    "uncertainty.parameters={links.1.mass: {distribution: uniform, low: 0.5, high: 1.5}, "
+    "links.1.com: {distribution: uniform, low: 0.3, high: 0.7}}",
+)  # fmt: skip
 
 
 def _auto(tolerance: float = TOLERANCE):
@@ -24,17 +58,133 @@ def _auto(tolerance: float = TOLERANCE):
     )
 
 
+def _quantities(weights, states, joints, torque) -> dict:
+    """(mean, std or None) of each quantity over the systems (leading axis), weighted:
+    states (n_s, n_t, 4), joints (n_s, n_t, 3, 2), torque (n_s, n_t, 2) or None."""
+    found = {
+        "terminal tip": weighted_mean_std(weights, joints[:, -1, -1]),
+        "terminal state": (weighted_mean_std(weights, states[:, -1])[0], None),
+        "terminal state spread": (None, weighted_mean_std(weights, states[:, -1])[1]),
+        "wall": weighted_mean_std(weights, wall_distances(joints)[:, 1:]),
+        "obstacles": weighted_mean_std(weights, link_circle_distances(joints, *OBSTACLE)[:, 1:]),
+    }
+    if torque is not None:
+        found["torque"] = weighted_mean_std(weights, torque)
+    return found
+
+
+def _surrogate(overrides: tuple[str, ...], order: int, plan: np.ndarray) -> dict:
+    """The same quantities from the order's gPC surrogate at the plan (the code under test:
+    its propagation, its coefficients' mean and std)."""
+    nlp = planning_problem(build(load_problem(PAPER, (*overrides, f"uncertainty.order={order}"))))
+    outputs = nlp.formulation.outputs(plan)
+
+    def stats(values):
+        return nlp.mean_std(nlp.coefficients(values))
+
+    n_s, n_t = outputs.tip.shape[:2]
+    found = {
+        "terminal tip": stats(outputs.tip[:, -1]),
+        "terminal state": (stats(outputs.states[:, -1])[0], None),
+        "wall": stats(outputs.wall[:, 1:]),
+        "obstacles": stats(outputs.obstacles[:, 1:].reshape(n_s, n_t - 1, -1)),
+    }
+    if outputs.torque is not None and outputs.torque.shape[0] > 1:
+        found["torque"] = stats(outputs.torque)
+    return found
+
+
+def _errors(found: dict, truth: dict) -> dict[str, float]:
+    """Each quantity's largest error relative to its true spread (module docstring)."""
+    errors = {}
+    for name, (mean, std) in found.items():
+        if name == "terminal state spread":
+            continue
+        true_mean, true_std = truth[name]
+        spread_std = truth["terminal state spread"][1] if std is None else true_std
+        size = max(1.0, float(np.max(np.abs(true_mean))))
+        spread = float(np.max(spread_std))
+        # No input moves it: its true std is rounding (~1e-16 of its size), no spread.
+        if spread <= 1e-9 * size:
+            continue
+        error = np.max(np.abs(mean - true_mean))
+        if std is not None:
+            error = max(error, np.max(np.abs(std - true_std)))
+        errors[name] = float(error) / spread
+    return errors
+
+
+def _forward_truth(plan: np.ndarray, grid: np.ndarray, rtol: float) -> dict:
+    """The paper problem's truth: 40-point Gauss-Legendre payloads on U[0.5, 1.5] kg."""
+    payloads, weights = gauss_uniform(0.5, 1.5, 40)
+    arm = Arm(payload=payloads)
+    torque = clamped_spline(grid[-1], 3, plan)
+    states = open_loop_states(arm, torque, Q0, np.zeros(2), grid, len(payloads), rtol)
+    return _quantities(weights, states, arm.joints(states[..., :2]), None)
+
+
+def _check_orders(trials, true_errors: dict[int, float], allowance: float) -> None:
+    """The chosen (last) order meets the tolerance against the truth; every order's
+    estimate bounds its true error (the factor 2 of motionuq.planning.order), within the
+    truth's own error `allowance`; the lower orders did not meet the tolerance."""
+    chosen = trials[-1]
+    assert true_errors[chosen.order] < TOLERANCE, (chosen, true_errors)
+    for trial in trials:
+        assert trial.estimate + allowance >= true_errors[trial.order], (trial, true_errors)
+    assert all(trial.estimate > TOLERANCE for trial in trials[:-1])
+
+
 def test_the_chosen_order_meets_the_tolerance_against_quadrature() -> None:
-    rows, selection = auto_order_rows(_auto())
-    chosen = rows[-1]
-    assert selection["met"] and selection["chosen_order"] == chosen["order"]
-    # The requested accuracy holds against the truth (measured: order 5, 2.8e-4).
-    assert chosen["true_error"] < TOLERANCE, chosen
-    # The estimate bounds the true error at every order tried (the factor 2 of
-    # motionuq.planning.order), and the lower orders did not meet the tolerance.
-    for row in rows:
-        assert row["estimate"] >= row["true_error"], row
-    assert all(row["estimate"] > TOLERANCE for row in rows[:-1])
+    """The paper problem at tolerance 1e-3 (docs/gpc-auto-order.md: order 5, true error
+    2.8e-4)."""
+    built, outcome, selection = plan_auto_order(load_problem(PAPER, AUTO))
+    assert selection.met and outcome.result.status == "converged"
+    plan = outcome.result.control_points
+    tight = _forward_truth(plan, built.grid, 1e-12)
+    loose = _forward_truth(plan, built.grid, 1e-10)
+    # The truth's own error: DOP853 at rtol 1e-12 errs far less than at 1e-10, so their
+    # difference bounds it (in the error's units), plus the rounding of the statistics.
+    allowance = max(_errors(loose, tight).values()) + rounding_tolerance(1.0, 1000)
+    true_errors = {
+        trial.order: max(_errors(_surrogate((), trial.order, plan), tight).values())
+        for trial in selection.trials
+    }
+    assert set(_errors(_surrogate((), 2, plan), tight)) == {
+        "terminal tip", "terminal state", "wall", "obstacles"}  # fmt: skip
+    _check_orders(selection.trials, true_errors, allowance)
+
+
+def test_an_inverse_plan_meets_the_tolerance_in_its_torques() -> None:
+    """A joint-path plan: its objective and its torque rows are torque statistics, which the
+    chosen order must get right. Truth: a 12 x 12 Gauss-Legendre rule (exact for the
+    cubic torques) of link 2's mass on U[0.5, 1.5] kg and centre of mass on U[0.3, 0.7] m,
+    the closed-form inverse dynamics along the path."""
+    built, outcome, selection = plan_auto_order(load_problem(PAPER, (*INVERSE, *AUTO)))
+    assert outcome.result.status == "converged", outcome.result.message
+    plan = outcome.result.control_points
+    masses, mass_weights = gauss_uniform(0.5, 1.5, 12)
+    coms, com_weights = gauss_uniform(0.3, 0.7, 12)
+    arm = Arm(m2=np.repeat(masses, 12), lc2=np.tile(coms, 12))
+    weights = np.outer(mass_weights, com_weights).ravel()
+    curve = clamped_spline(built.duration, 3, plan)
+    grid = built.grid[:, None]  # (n_t, 1) against the systems (n_s,)
+    q, qd, qdd = curve(grid), curve.derivative(1)(grid), curve.derivative(2)(grid)
+    torque = np.moveaxis(arm.inverse_dynamics(q, qd, qdd), 1, 0)  # (n_s, n_t, 2)
+    n_s = len(weights)
+    states = np.broadcast_to(np.concatenate([q, qd], -1)[:, 0], (n_s, len(built.grid), 4))
+    joints = np.broadcast_to(Arm().joints(q[:, 0]), (n_s, len(built.grid), 3, 2))
+    truth = _quantities(weights, states, joints, torque)
+    true_errors = {
+        trial.order: max(_errors(_surrogate(INVERSE, trial.order, plan), truth).values())
+        for trial in selection.trials
+    }
+    assert set(_errors(_surrogate(INVERSE, 2, plan), truth)) == {"torque"}
+    assert true_errors[2] > TOLERANCE  # order 2 is not enough here
+    # The truth is a quadrature exact for these polynomials: its error is the rounding of
+    # torques of size ~30 N m relative to their spread (~5 N m), over ~1000 operations.
+    allowance = rounding_tolerance(30.0 / 5.0, 1000)
+    assert selection.met
+    _check_orders(selection.trials, true_errors, allowance)
 
 
 def test_the_record_says_which_order_and_why(tmp_path) -> None:
