@@ -85,19 +85,19 @@ class Arm:
         return np.stack([np.zeros_like(elbow), elbow, tip], axis=-2)
 
 
-def open_loop_states(arm: Arm, torque: BSpline, q0, qd0, times, n_systems: int, rtol: float):
+def states_under(arm: Arm, law, breaks, q0, qd0, times, n_systems: int, rtol: float):
     """States [q, qd] (n_systems, n_t, 4) of n_systems arms (the fields of `arm` of shape
-    (n_systems,) or scalars) under the same torque spline, from (q0, qd0), at `times`:
-    solve_ivp (DOP853, rtol, atol rtol * 1e-2) of the stacked systems, stopped at every
-    knot so that each step sees a polynomial torque."""
+    (n_systems,) or scalars) driven by tau = law(t, q, qd) (q, qd (n_systems, 2)), from
+    (q0, qd0), at `times`: solve_ivp (DOP853, rtol, atol rtol * 1e-2) of the stacked
+    systems, restarted at every breakpoint (the knots: each step sees a polynomial)."""
     state = np.tile(np.r_[q0, qd0], (n_systems, 1)).ravel()
 
     def rhs(t, y):
         x = y.reshape(n_systems, 4)
-        tau = np.broadcast_to(torque(t), (n_systems, 2))
+        tau = np.broadcast_to(law(t, x[:, :2], x[:, 2:]), (n_systems, 2))
         return np.concatenate([x[:, 2:], arm.acceleration(x[:, :2], x[:, 2:], tau)], 1).ravel()
 
-    breaks = np.unique(torque.t)
+    breaks = np.unique(breaks)
     out = np.empty((len(times), n_systems * 4))
     for index, (left, right) in enumerate(itertools.pairwise(breaks)):
         last = index == len(breaks) - 2
@@ -111,6 +111,25 @@ def open_loop_states(arm: Arm, torque: BSpline, q0, qd0, times, n_systems: int, 
         out[inside] = solution.y[:, : int(inside.sum())].T
         state = solution.y[:, -1]
     return out.reshape(len(times), n_systems, 4).transpose(1, 0, 2)
+
+
+def open_loop_states(arm: Arm, torque: BSpline, q0, qd0, times, n_systems: int, rtol: float):
+    """`states_under` the torque spline, the same for every system."""
+    return states_under(arm, lambda t, q, qd: torque(t), torque.t, q0, qd0, times, n_systems,
+                        rtol)  # fmt: skip
+
+
+def pd_law(path: BSpline, nominal: Arm, kp, kd):
+    """tau(t, q, qd) = tau_ff(t) + Kp (q_ref - q) + Kd (qd_ref - qd), tau_ff the nominal
+    arm's inverse dynamics of the path q_ref (unsaturated)."""
+    rate, acceleration = path.derivative(1), path.derivative(2)
+
+    def law(t, q, qd):
+        q_ref, qd_ref = path(t), rate(t)
+        feedforward = nominal.inverse_dynamics(q_ref, qd_ref, acceleration(t))
+        return feedforward + np.asarray(kp) * (q_ref - q) + np.asarray(kd) * (qd_ref - qd)
+
+    return law
 
 
 def wall_distances(joints: np.ndarray) -> np.ndarray:

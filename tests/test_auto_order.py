@@ -25,6 +25,8 @@ from arm_reference import (
     gauss_uniform,
     link_circle_distances,
     open_loop_states,
+    pd_law,
+    states_under,
     wall_distances,
     weighted_mean_std,
 )
@@ -206,3 +208,42 @@ def test_an_order_cap_below_the_need_is_inaccurate(monkeypatch) -> None:
     assert section["orders"] == [2, 3] and not section["met"]
     assert record.status == "inaccurate"
     assert "uncertainty.tolerance" in record.message
+
+
+CLOSED = (
+    "formulation=inverse", "controller.kind=pd", "task.time_points=41",
+    "controls.control_points=10", "controls.torque_limits=[-30, 30]",
+)  # fmt: skip
+GAINS = (100.0, 20.0)  # the default kp, kd of every joint
+
+
+def _closed_loop_truth(plan: np.ndarray, grid: np.ndarray, rtol: float) -> dict:
+    """The closed loop's truth: 40-point Gauss-Legendre payloads on U[0.5, 1.5] kg, each
+    arm under tau = tau_ff + Kp e + Kd e' (tau_ff: the nominal 1 kg arm's inverse dynamics
+    of the path; unsaturated, as planned), the torques those the law asks."""
+    payloads, weights = gauss_uniform(0.5, 1.5, 40)
+    arm = Arm(payload=payloads)
+    path = clamped_spline(grid[-1], 3, plan)
+    law = pd_law(path, Arm(), *GAINS)
+    states = states_under(arm, law, path.t, Q0, np.zeros(2), grid, len(payloads), rtol)
+    torque = np.stack([law(t, states[:, i, :2], states[:, i, 2:]) for i, t in enumerate(grid)],
+                      axis=1)  # fmt: skip
+    return _quantities(weights, states, arm.joints(states[..., :2]), torque)
+
+
+def test_a_closed_loop_plan_meets_the_tolerance_in_its_states_and_torques() -> None:
+    """A PD-tracked path (uncertain payload): its states, geometry and commanded torques
+    all vary, and the chosen order gets them right."""
+    built, outcome, selection = plan_auto_order(load_problem(PAPER, (*CLOSED, *AUTO)))
+    assert outcome.result.status == "converged", outcome.result.message
+    plan = outcome.result.control_points
+    tight = _closed_loop_truth(plan, built.grid, 1e-12)
+    loose = _closed_loop_truth(plan, built.grid, 1e-10)
+    allowance = max(_errors(loose, tight).values()) + rounding_tolerance(1.0, 1000)
+    true_errors = {
+        trial.order: max(_errors(_surrogate(CLOSED, trial.order, plan), tight).values())
+        for trial in selection.trials
+    }
+    assert "torque" in _errors(_surrogate(CLOSED, 2, plan), tight)
+    assert selection.met
+    _check_orders(selection.trials, true_errors, allowance)
