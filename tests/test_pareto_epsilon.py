@@ -132,13 +132,6 @@ def swept(tmp_path_factory):
     return one, two
 
 
-def _norms(record: ParetoRecord) -> np.ndarray:
-    """The record's own terminal std norms ||sigma_e(t_f)|| [m] (for the comparisons that
-    need only the record's numbers)."""
-    return np.array([np.linalg.norm(record.points[k].plan.terminal_error_std)
-                     for k in range(POINTS)])  # fmt: skip
-
-
 def _true_std_norm(plan) -> tuple[float, float]:
     """||sigma_e(t_f)|| [m] of a point as the NLP row sees it, computed here, and a bound on
     how far the planner's own number may be from it.
