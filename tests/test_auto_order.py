@@ -8,10 +8,12 @@ quantities are those the objective and the constraints are built from: the termi
 (mean and std), the terminal state (mean), the wall and obstacle distances after t = 0
 (mean and std) and, where they differ between systems, the torques over the grid (mean
 and std: the effort E[sum tau^2] = sum (mean^2 + variance) of a joint-path plan, and its
-torque-limit rows). The planar arm has no joint limits, hence no joint-limit rows. The
-error of an order: the largest |surrogate statistic - true statistic| over a quantity's
-entries relative to the quantity's true spread (its largest std), largest over the
-quantities; a quantity that no uncertain input moves has no spread and is left out.
+torque-limit rows). The planar arm has no joint limits, hence no joint-limit rows; the
+same arm written as a URDF (tests/data/urdf: +-2 pi rad, 100 rad/s) has them: q and qd
+after t = 0 (mean and std). The error of an order: the largest |surrogate statistic -
+true statistic| over a quantity's entries relative to the quantity's true spread (its
+largest std), largest over the quantities; a quantity that no uncertain input moves has
+no spread and is left out.
 """
 
 from __future__ import annotations
@@ -32,10 +34,10 @@ from arm_reference import (
 )
 from tests_support import rounding_tolerance
 
-from motionuq.nlp.assemble import build, planning_problem
+from motionuq.nlp.assemble import build, initial_plan, planning_problem
 from motionuq.output.report import plan_summary
 from motionuq.planning import order as order_module
-from motionuq.planning.order import plan_auto_order, solve_record
+from motionuq.planning.order import order_accuracy, plan_auto_order, solve_record
 from motionuq.spec import load_problem
 
 PAPER = Path(__file__).resolve().parents[1] / "configs" / "paper" / "uncertain-effort.yaml"
@@ -247,3 +249,41 @@ def test_a_closed_loop_plan_meets_the_tolerance_in_its_states_and_torques() -> N
     assert "torque" in _errors(_surrogate(CLOSED, 2, plan), tight)
     assert selection.met
     _check_orders(selection.trials, true_errors, allowance)
+
+
+URDF_PROBLEM = Path(__file__).resolve().parent / "data" / "urdf-problems" / "paper-2link.yaml"
+
+
+def test_the_estimate_bounds_the_joint_limit_rows_of_a_urdf_arm() -> None:
+    """The paper's arm as a URDF (the same dynamics in the x-z plane, tests/
+    test_planar_as_urdf.py), whose joint limits make q and qd after t = 0 constraint
+    statistics: at the default plan, order p's error estimate (order_accuracy, p vs
+    p + 1) bounds the true error of those statistics (the closed-form planar arm on a
+    40-point Gauss rule of the payload). A full `order: auto` solve of it is too slow for
+    the suite (orders up to 11 at tolerance 1e-3)."""
+    base = ("task.time_points=41", "controls.control_points=8")
+    builts = {p: build(load_problem(URDF_PROBLEM, (*base, f"uncertainty.order={p}")))
+              for p in (3, 4, 5)}  # fmt: skip
+    grid = builts[3].grid
+    plan = initial_plan(builts[3])
+    payloads, weights = gauss_uniform(0.5, 1.5, 40)
+    torque = clamped_spline(grid[-1], 3, plan)
+
+    def truth(rtol: float):
+        states = open_loop_states(Arm(payload=payloads), torque, Q0, np.zeros(2), grid,
+                                  len(payloads), rtol)  # fmt: skip
+        return weighted_mean_std(weights, states[:, 1:])
+
+    (true_mean, true_std), (loose_mean, loose_std) = truth(1e-12), truth(1e-10)
+    spread = float(np.max(true_std))
+    # The truth's own error: bounded by the difference of the two runs (as above).
+    allowance = float(np.max(np.maximum(np.abs(loose_mean - true_mean),
+                                        np.abs(loose_std - true_std)))) / spread  # fmt: skip
+    for order in (3, 4):
+        estimate, _ = order_accuracy(builts[order], builts[order + 1], plan)
+        nlp = planning_problem(builts[order])
+        mean, std = nlp.mean_std(nlp.coefficients(nlp.formulation.outputs(plan).states[:, 1:]))
+        error = float(np.max(np.maximum(np.abs(mean - true_mean), np.abs(std - true_std))))
+        error /= spread
+        assert error > TOLERANCE  # the joint-limit rows need more than these orders
+        assert estimate + allowance >= error, (order, estimate, error)
