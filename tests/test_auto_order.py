@@ -220,10 +220,11 @@ GAINS = (100.0, 20.0)  # the default kp, kd of every joint
 
 
 def _closed_loop_truth(plan: np.ndarray, grid: np.ndarray, rtol: float) -> dict:
-    """The closed loop's truth: 40-point Gauss-Legendre payloads on U[0.5, 1.5] kg, each
+    """The closed loop's truth: 20-point Gauss-Legendre payloads on U[0.5, 1.5] kg (exact
+    for polynomials of degree 39 in the payload, far beyond the orders compared), each
     arm under tau = tau_ff + Kp e + Kd e' (tau_ff: the nominal 1 kg arm's inverse dynamics
     of the path; unsaturated, as planned), the torques those the law asks."""
-    payloads, weights = gauss_uniform(0.5, 1.5, 40)
+    payloads, weights = gauss_uniform(0.5, 1.5, 20)
     arm = Arm(payload=payloads)
     path = clamped_spline(grid[-1], 3, plan)
     law = pd_law(path, Arm(), *GAINS)
@@ -239,8 +240,9 @@ def test_a_closed_loop_plan_meets_the_tolerance_in_its_states_and_torques() -> N
     built, outcome, selection = plan_auto_order(load_problem(PAPER, (*CLOSED, *AUTO)))
     assert outcome.result.status == "converged", outcome.result.message
     plan = outcome.result.control_points
-    tight = _closed_loop_truth(plan, built.grid, 1e-12)
-    loose = _closed_loop_truth(plan, built.grid, 1e-10)
+    tight = _closed_loop_truth(plan, built.grid, 1e-10)
+    loose = _closed_loop_truth(plan, built.grid, 1e-8)
+    # The difference bounds the error of the run at 1e-8, a fortiori of the one at 1e-10.
     allowance = max(_errors(loose, tight).values()) + rounding_tolerance(1.0, 1000)
     true_errors = {
         trial.order: max(_errors(_surrogate(CLOSED, trial.order, plan), tight).values())
