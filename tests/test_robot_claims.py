@@ -28,8 +28,8 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
-import pinocchio as pin
 import pytest
+from robots_support import IndependentRobot
 from scipy.interpolate import BSpline
 from typer.testing import CliRunner
 
@@ -82,50 +82,6 @@ def _solve(name: str, mode: str, out: Path):
         args += ["--set", override]
     result = CliRunner().invoke(cli.app, args)
     return result.exit_code, hdf5.read_plan(out / f"{name}.h5"), overrides, result.output
-
-
-class IndependentRobot:
-    """The example's robot rebuilt here from its URDF with Pinocchio (no motionuq code):
-    the planned joints free, the others locked, the payload a point mass on its frame."""
-
-    def __init__(self, problem, payload_mass: float | None = None,
-                 payload_lever: float | None = None) -> None:  # fmt: skip
-        system = problem.system
-        full = pin.buildModelFromUrdf(system.urdf)
-        locked = dict(system.locked)
-        lock_ids = [full.getJointId(name) for name in locked]
-        q_ref = pin.neutral(full)
-        for name, value in locked.items():
-            q_ref[full.idx_qs[full.getJointId(name)]] = value
-        model = pin.buildReducedModel(full, lock_ids, q_ref) if lock_ids else full
-        assert model.nq == system.n_joints  # every remaining joint is planned
-        assert [model.names[j] for j in range(1, model.njoints)] == list(system.joints)
-        payload = system.payload
-        mass = payload.mass if payload_mass is None else payload_mass
-        com = np.array(payload.com, dtype=float)
-        if payload_lever is not None:
-            com[2] = payload_lever
-        frame = model.frames[model.getFrameId(payload.frame)]
-        lever = frame.placement.act(com)
-        model.inertias[frame.parentJoint] += pin.Inertia(mass, lever, np.zeros((3, 3)))
-        model.gravity.linear = np.array(system.gravity, dtype=float)
-        self.model, self.data = model, model.createData()
-        self.spheres = [(model.getFrameId(s.frame), np.array(s.center), s.radius)
-                        for s in system.collision]  # fmt: skip
-        self.lower, self.upper = model.lowerPositionLimit, model.upperPositionLimit
-        self.velocity, self.effort = model.velocityLimit, model.effortLimit
-
-    def centres(self, q: np.ndarray) -> np.ndarray:
-        out = np.empty((len(q), len(self.spheres), 3))
-        for t, angles in enumerate(q):
-            pin.framesForwardKinematics(self.model, self.data, angles)
-            for k, (frame, centre, _) in enumerate(self.spheres):
-                out[t, k] = self.data.oMf[frame].act(centre)
-        return out
-
-    def torques(self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> np.ndarray:
-        return np.array([pin.rnea(self.model, self.data, a, b, c).copy()
-                         for a, b, c in zip(q, qd, qdd, strict=True)])  # fmt: skip
 
 
 def _smallest_clearance(problem, robot: IndependentRobot, q: np.ndarray) -> float:
