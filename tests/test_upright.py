@@ -1,8 +1,9 @@
 """configs/examples/upright-three-link.yaml: an arm above the horizontal that open loop
 cannot serve. Its inverse form (position control) solves in worst-case mode and certifies
-on the true dynamics with no system breaking a constraint by more than 0.1 mm. (The
-closed-loop form takes ~90 s, most of it certify's 2,400 closed-loop systems: measured in
-the README, not here.)"""
+on the true dynamics with no system breaking a constraint by more than 0.1 mm. The
+closed-loop form at full size takes ~90 s, most of it certify's 2,400 closed-loop systems
+(measured in the README and the example's comment block, not here); a reduced closed-loop
+design is solved and certified below, against our own integration of the loop."""
 
 from __future__ import annotations
 
