@@ -11,6 +11,7 @@ from motionuq.uq import (
     JointDistribution,
     LSCMFit,
     OrthonormalBasis,
+    collocation,
     collocation_nodes,
     make_distribution,
     tensor_gauss,
@@ -83,6 +84,45 @@ def test_qr_gauss_is_deterministic_and_from_the_tensor_grid() -> None:
     grid, _ = tensor_gauss(basis.distribution, 4)
     for i in range(3):
         assert np.all(np.isin(first[0][:, i], grid[:, i]))
+
+
+@pytest.mark.parametrize(
+    ("marginals", "order"),
+    [([UNIFORM, UNIFORM], 4), ([NORMAL, NORMAL, NORMAL], 3), ([UNIFORM, NORMAL, GAMMA], 3),
+     ([UNIFORM] * 4, 2)],
+    ids=["uniform-2", "normal-3", "mixed-3", "uniform-4"],
+)  # fmt: skip
+def test_qr_gauss_chooses_the_same_nodes_whatever_the_rounding(marginals, order) -> None:
+    """A symmetric tensor grid ties many candidates exactly (mirror images): the choice
+    among them must not follow the last bits of the arithmetic, which differ between CPUs
+    and BLAS kernels. Perturbing every weighted-design entry by a few ulps, as another
+    machine's rounding would, leaves the chosen points unchanged; the selection is still
+    greedy, each point of largest residual norm (pivots) or leverage (D-optimal phase) up
+    to the 1e-9 tie width."""
+    basis = _basis(marginals, order)
+    n_cp = 3 * basis.n_b
+    candidates, weights = collocation._candidates(basis, n_cp)
+    design = np.sqrt(weights)[:, None] * basis.evaluate(candidates)
+    chosen = collocation._select(design, basis.n_b, n_cp)
+    assert len(set(chosen.tolist())) == n_cp
+    rng = np.random.default_rng(7)
+    for _ in range(3):
+        ulps = rng.integers(-4, 5, size=design.shape)
+        rounded = design + ulps * np.spacing(design)
+        # exact: integer indices of the chosen candidates, in the order chosen.
+        np.testing.assert_array_equal(collocation._select(rounded, basis.n_b, n_cp), chosen)
+    # Greedy: each pivot has the largest residual norm left (within the tie width).
+    picked: list[int] = []
+    for k in chosen[: basis.n_b]:
+        if picked:
+            q, _ = np.linalg.qr(design[picked].T)
+            residual = design - (design @ q) @ q.T
+        else:
+            residual = design
+        norms = np.sum(residual**2, axis=1)
+        norms[picked] = 0.0
+        assert norms[k] >= norms.max() * (1.0 - 1e-8)
+        picked.append(int(k))
 
 
 def test_qr_gauss_falls_back_to_sobol_candidates_in_many_dimensions() -> None:

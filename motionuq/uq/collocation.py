@@ -12,8 +12,12 @@ fit weights to pass to ``LSCMFit`` (None: unweighted):
     with m^n_p capped at 20000 (m reduced); if the cap leaves m < order + 1, the
     candidates are 2^14 scrambled Sobol points (fixed seed) through the inverse CDF with
     equal weights. Selection on the weighted basis matrix B = W^1/2 Psi(candidates):
-    (1) the first n_b points are the pivots of a column-pivoted QR of B^T
-    (``scipy.linalg.qr(pivoting=True)``), a well-conditioned square subset;
+    (1) the first n_b points are those a column-pivoted QR of B^T would pivot on, a
+    well-conditioned square subset: one at a time, the candidate whose row of B has the
+    largest residual norm after projecting out the rows chosen so far (Gram-Schmidt,
+    orthogonalised twice); a symmetric grid has many exact ties there, and they resolve by
+    candidate index (within 1e-9 relative) rather than by the last bits of the BLAS, as
+    LAPACK's ``geqp3`` would: the nodes are the same on every CPU;
     (2) the remaining n_cp - n_b points are added one at a time, each the candidate that
     maximises det(M + b b^T) of the normal matrix M = sum_selected b_k b_k^T, i.e. the one
     of largest weighted leverage b^T M^-1 b (greedy D-optimal design, evaluated lazily;
@@ -41,7 +45,6 @@ order 10) in 1-D and by 5-1000x with ``qr-gauss`` in 2-3-D, and its condition nu
 
 from __future__ import annotations
 
-import heapq
 import math
 from collections.abc import Callable, Mapping
 
@@ -58,6 +61,10 @@ FloatArray = NDArray[np.float64]
 __all__ = ["COLLOCATION_RULES", "collocation_nodes", "condition_number"]
 
 MAX_CANDIDATES = 20000
+# Relative width of a near-tie in the selection: far above rounding (~1e-16 per operation,
+# a few hundred operations), far below any real difference between candidates.
+TIE = 1e-9
+UNIT_ROUNDOFF = float(np.finfo(np.float64).eps)
 """Largest tensor Gauss candidate grid of the ``qr-gauss`` rule."""
 SOBOL_CANDIDATES_LOG2 = 14
 """log2 of the Sobol candidate count when the ``qr-gauss`` grid would be too coarse."""
@@ -114,37 +121,69 @@ def _candidates(basis: OrthonormalBasis, n_cp: int) -> tuple[FloatArray, FloatAr
     return _to_standard(basis, u), np.full(n_cand, 1.0 / n_cand)
 
 
+def _first_tied(values: FloatArray) -> int:
+    """The lowest index whose value is within TIE (relative) of the largest: the choice
+    among near-ties is made by index, not by the last bits of the values."""
+    return int(np.flatnonzero(values >= values.max() * (1.0 - TIE))[0])
+
+
+def _pivots(b: FloatArray, n_b: int) -> list[int]:
+    """The n_b rows of B (N, n) a column-pivoted QR of B^T pivots on, each the row of
+    largest residual norm once the rows chosen before are projected out (near-ties to the
+    lowest index).
+
+    Every residual norm is downdated by (b_i.q)^2 a step, as LAPACK does; the rows whose
+    downdated norm lies within its rounding bound of the top (4 (n + 2) (j + 1) u |b_i|^2
+    after j steps) get their residual recomputed against the chosen directions Q, and the
+    choice among those is made on the recomputed norms."""
+    n = b.shape[1]
+    q = np.zeros((n, n_b))
+    norms = np.einsum("ij,ij->i", b, b)
+    size = norms.copy()
+    chosen: list[int] = []
+    for j in range(n_b):
+        slack = 4.0 * (n + 2) * (j + 1) * UNIT_ROUNDOFF * size
+        top = np.max(norms - slack)
+        near = np.flatnonzero(norms + slack >= top * (1.0 - TIE))
+        residual = b[near]
+        for _ in range(2):  # twice is enough to be orthogonal to working precision
+            residual = residual - (residual @ q[:, :j]) @ q[:, :j].T
+        k = _first_tied(np.einsum("ij,ij->i", residual, residual))
+        q[:, j] = residual[k] / np.linalg.norm(residual[k])
+        chosen.append(int(near[k]))
+        norms -= (b @ q[:, j]) ** 2
+        norms[chosen[-1]] = -np.inf
+    return chosen
+
+
 def _select(weighted_design: FloatArray, n_b: int, n_cp: int) -> NDArray[np.intp]:
     """Indices (n_cp,) of rows of B (N, n_b): pivoted QR for n_b, then greedy D-optimal."""
     b = weighted_design
     n_cand = b.shape[0]
     if n_cp > n_cand:
         raise ValueError(f"n_cp={n_cp} exceeds the {n_cand} candidate points")
-    _, pivots = scipy.linalg.qr(b.T, mode="r", pivoting=True)
-    selected = [int(k) for k in pivots[:n_b]]
-    chosen = np.zeros(n_cand, dtype=bool)
-    chosen[selected] = True
+    selected = _pivots(b, n_b)
     m_inv = scipy.linalg.inv(b[selected].T @ b[selected])
     # Adding row k multiplies det(M) by 1 + l_k, l_k = b_k^T M^-1 b_k (its weighted
-    # leverage), so greedy D-optimality adds the candidate of largest l_k. As M grows,
-    # every l_k can only shrink, so stale values are upper bounds: a heap of them gives
-    # the exact greedy choice while recomputing only the few leverages at its top
-    # ("lazy greedy"), O(n_b^2) each instead of O(N n_b) for all. The heap orders equal
-    # bounds by index; a recomputed value within 1e-9 of the next bound is taken, so
-    # near-ties do not depend on the rounding of the BLAS in use.
-    leverage = np.sum((b @ m_inv) * b, axis=1)
-    heap = [(-float(leverage[k]), k) for k in range(n_cand) if not chosen[k]]
-    heapq.heapify(heap)
-    for _ in range(n_cp - n_b):
-        while True:
-            _, k = heapq.heappop(heap)
-            v = m_inv @ b[k]
-            fresh = float(b[k] @ v)
-            if not heap or fresh >= -heap[0][0] * (1.0 - 1e-9):
-                break
-            heapq.heappush(heap, (-fresh, k))
+    # leverage), so greedy D-optimality adds the candidate of largest l_k. With
+    # v = M^-1 b_k, Sherman-Morrison updates M^-1 and every leverage, l_i -= (b_i.v)^2 /
+    # (1 + l_k): O(N n_b) a step, every candidate's value current, near-ties by index.
+    # The choice is made as in _pivots: on leverages recomputed for the rows whose
+    # downdated value lies within its rounding bound of the top.
+    leverage = np.einsum("ij,ij->i", b @ m_inv, b)
+    size = np.abs(leverage)
+    leverage[selected] = -np.inf
+    for step in range(n_cp - n_b):
+        slack = 4.0 * (b.shape[1] + 2) * (step + 1) * UNIT_ROUNDOFF * size
+        top = np.max(leverage - slack)
+        near = np.flatnonzero(leverage + slack >= top * (1.0 - TIE))
+        k = int(near[_first_tied(np.einsum("ij,ij->i", b[near] @ m_inv, b[near]))])
+        v = m_inv @ b[k]
+        gain = 1.0 + float(b[k] @ v)
+        m_inv -= np.outer(v, v / gain)
+        leverage -= (b @ v) ** 2 / gain
+        leverage[k] = -np.inf
         selected.append(k)
-        m_inv -= v[:, None] * (v / (1.0 + fresh))[None, :]  # Sherman-Morrison
     return np.asarray(selected, dtype=np.intp)
 
 
