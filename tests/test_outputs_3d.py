@@ -12,6 +12,8 @@ computation (Pinocchio's forward kinematics, a least-squares fit by lstsq, numpy
 
 from __future__ import annotations
 
+import dataclasses
+import itertools
 import json
 import struct
 from pathlib import Path
@@ -19,8 +21,14 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 import pytest
+from figure_support import assert_band_shows, captured, lines, match_segments
+from matplotlib.collections import LineCollection, PatchCollection
+from matplotlib.colors import to_rgb
+from matplotlib.patches import Circle, Polygon
+from mpl_toolkits.mplot3d.art3d import Line3DCollection, Poly3DCollection
 from scipy.integrate import solve_ivp
-from tests_support import ROOT
+from scipy.spatial.transform import Rotation
+from tests_support import ROOT, rounding_tolerance
 
 from motionuq.checks.certify import certify
 from motionuq.checks.montecarlo import compare, monte_carlo, sample_parameters
@@ -28,13 +36,19 @@ from motionuq.checks.replay import true_trajectories
 from motionuq.commands import workflows
 from motionuq.nlp.assemble import build, initial_plan, planning_problem
 from motionuq.output import hdf5
+from motionuq.output.figures import plan as plan_module
 from motionuq.output.figures import plot_plan
 from motionuq.output.figures.pareto import _std_norm
-from motionuq.output.figures.tip import tip_figure
-from motionuq.output.figures.workspace3d import box_edges, half_space_patch, robot_points
+from motionuq.output.figures.style import ARM_COLOR, OBSTACLE_COLOR, START_COLOR, TIP_COLOR
+from motionuq.output.figures.workspace3d import (
+    box_edges,
+    half_space_patch,
+    robot_points,
+    workspace3d_figure,
+)
 from motionuq.output.report import plan_summary, plan_summary_dict, summary_rows, tip_table
 from motionuq.planning.record import plan_record
-from motionuq.spec import load_problem
+from motionuq.spec import dump_problem, load_problem, load_problem_text
 from motionuq.spec.schema import Box, HalfSpace
 
 PANDA = ROOT / "tests" / "data" / "urdf-problems" / "panda.yaml"
@@ -57,10 +71,14 @@ def open_loop():
 
 @pytest.fixture(scope="module")
 def solved(tmp_path_factory):
-    """The end-to-end inverse solve: (its output folder, the command's output)."""
+    """The end-to-end inverse solve: (its output folder, the command's output, {file name:
+    the Figure handed to save})."""
     out = tmp_path_factory.mktemp("panda")
     overrides = ("formulation=inverse", "task.time_points=11", "uncertainty.order=1")
-    return out, workflows.solve(PANDA, out, overrides, figures=True)
+    output, figures = captured(
+        plan_module, lambda: workflows.solve(PANDA, out, overrides, figures=True)
+    )
+    return out, output, figures
 
 
 def _tip_by_pinocchio(built, q: np.ndarray) -> np.ndarray:
@@ -232,8 +250,9 @@ def test_certify_reports_a_three_dimensional_terminal_error():
 def test_a_solve_writes_the_spatial_figures(solved):
     """The command's figures: four valid PNGs of a sensible size (the workspace: a 3-D
     view and three projections, 13 x 11 in at 150 dpi before cropping) and the scene's
-    HTML page (tests/test_workspace_html.py checks its content)."""
-    _, output = solved
+    HTML page (tests/test_workspace_html.py checks its content); the workspace it wrote
+    draws the solved record (`_check_workspace_data`)."""
+    _, output, figures = solved
     assert output.record.status == "converged", output.record.message
     names = {path.name for path in output.figures}
     assert names == {f"panda-table-{kind}.png" for kind in ("joints", "tip", "workspace",
@@ -247,49 +266,262 @@ def test_a_solve_writes_the_spatial_figures(solved):
         width, height = sizes[kind]
         assert 800 <= width <= 2500 and 500 <= height <= 1800, (kind, width, height)
     assert output.record.tip_mean.shape[1] == 3
+    problem = load_problem_text(output.record.problem_yaml)
+    _check_workspace_data(figures["panda-table-workspace.png"], build(problem), output.record,
+                          problem, problem.constraints.sigma_factor)  # fmt: skip
 
 
-def test_uncertain_figures_draw_the_band(open_loop, tmp_path):
-    """The open-loop record (a band on every axis) draws as well; its tip figure has one
-    panel per coordinate."""
-    _, _, record = open_loop
-    written = plot_plan(record, tmp_path, "open")
-    assert len(written) == 6  # with the Sobol figure (two uncertain parameters), the page
-    assert sum(path.suffix == ".html" for path in written) == 1
-    for path in (path for path in written if path.suffix == ".png"):
-        width, height = _png_size(path)
-        assert width >= 800 and height >= 400
+def _pose_by_pinocchio(built, q: np.ndarray) -> np.ndarray:
+    """The stick figure (..., n + 2, 3) [m] at joint angles q (..., n): the base (world
+    origin), every planned joint's origin (Pinocchio's oMi) and the tip (`_tip_by_pinocchio`)."""
+    reduced = built.model.robot.model
+    data = reduced.createData()
+    flat = q.reshape(-1, q.shape[-1])
+    out = np.zeros((len(flat), reduced.njoints + 1, 3))
+    for k, pose in enumerate(flat):
+        pin.forwardKinematics(reduced, data, pose)
+        out[k, 1:-1] = [data.oMi[j].translation for j in range(1, reduced.njoints)]
+    out[:, -1] = _tip_by_pinocchio(built, flat)
+    return out.reshape(*q.shape[:-1], reduced.njoints + 1, 3)
+
+
+def _box_edges_by_scipy(box: Box) -> np.ndarray:
+    """A box's 12 edges (12, 2, 3) [m]: its corners centre + R·(±size/2), R from the rpy by
+    scipy's extrinsic x-y-z Euler angles (R = Rz(yaw) Ry(pitch) Rx(roll), URDF's rpy,
+    docs/problem-file.md), joined where they differ in one sign."""
+    rotation = Rotation.from_euler("xyz", box.rpy).as_matrix()
+    signs = np.array(list(itertools.product((-1.0, 1.0), repeat=3)))
+    corners = np.asarray(box.center) + (signs * np.asarray(box.size) / 2) @ rotation.T
+    return np.array([[corners[i], corners[j]] for i, j in itertools.combinations(range(8), 2)
+                     if np.sum(signs[i] != signs[j]) == 1])  # fmt: skip
+
+
+# A turned box and a band of 2 std, so that the figure's rotation and factor k show.
+TURNED = (0.3, -0.2, 0.7)
+K = 2.0
+# Coordinates of at most ~1.5 m through at most ~200 operations (7 chained joint
+# placements, each a few rotations of 4-ulp sin/cos) on either side.
+FIGURE_TOLERANCE = rounding_tolerance(1.5, 200)
+
+
+@pytest.fixture(scope="module")
+def drawn(open_loop, tmp_path_factory):
+    """The open-loop record (its box turned by TURNED, band k = K) drawn by `plot_plan`:
+    (built, record, problem, written paths, {file name: the Figure handed to save})."""
+    built, _, record = open_loop
     problem = load_problem(PANDA, overrides=OPEN_LOOP)
-    assert len(tip_figure(record, problem, 1.0).axes) == 3
+    sphere, box = problem.environment.obstacles
+    turned = dataclasses.replace(box, rpy=TURNED)
+    environment = dataclasses.replace(problem.environment, obstacles=(sphere, turned))
+    problem = dataclasses.replace(problem, environment=environment,
+                                  constraints=dataclasses.replace(problem.constraints,
+                                                                  sigma_factor=K))  # fmt: skip
+    record = dataclasses.replace(record, problem_yaml=dump_problem(problem))
+    out = tmp_path_factory.mktemp("open")
+    written, figures = captured(plan_module, lambda: plot_plan(record, out, "open"))
+    return built, record, load_problem_text(record.problem_yaml), written, figures
+
+
+def _check_workspace_data(fig, built, record, problem, k: float) -> None:
+    """The spatial workspace figure draws the record: in the 3-D view the tip mean path,
+    the per-time segments mean ± k·std along x, y and z, the robot (Pinocchio's stick
+    figure) at 5 grid times, the target pose at q_f, the ball (a mesh on its surface), the
+    boxes' edges (rotated by scipy's rpy), the half-space plane's patch (in its plane, as
+    wide as the view); in each projection the same path, the per-time ellipses of
+    semi-axes k·std, the poses, the boxes' projected edges, the ball's circle and an
+    edge-on plane as a line with its forbidden side shaded. Every panel shows one cube
+    holding all of that."""
+    tol = FIGURE_TOLERANCE
+    mean, band = record.tip_mean, k * record.tip_std
+    ax3, *panels = fig.axes
+    assert ax3.name == "3d"
+    assert [ax.get_title() for ax in panels] == ["top view (x-y)", "front view (x-z)",
+                                                 "side view (y-z)"]  # fmt: skip
+    (path,) = lines(ax3, color=TIP_COLOR)
+    np.testing.assert_allclose(np.column_stack(path.get_data_3d()), mean, rtol=0, atol=tol)
+    instants = [0, 2, 5, 8, 10]  # 5 times evenly spread over the 11 grid times
+    poses = lines(ax3, marker="o")
+    assert [to_rgb(p.get_color()) for p in poses] == [to_rgb(START_COLOR)] + [
+        to_rgb(ARM_COLOR)] * 4  # fmt: skip
+    expected_poses = _pose_by_pinocchio(built, record.q_mean[instants])
+    for line, pose in zip(poses, expected_poses, strict=True):
+        np.testing.assert_allclose(np.column_stack(line.get_data_3d()), pose, rtol=0, atol=tol)
+    target = _pose_by_pinocchio(built, np.asarray(problem.task.qf, dtype=float))
+    (dashed,) = lines(ax3, linestyle="--")
+    np.testing.assert_allclose(np.column_stack(dashed.get_data_3d()), target, rtol=0, atol=tol)
+    (cross,) = lines(ax3, marker="x")
+    np.testing.assert_allclose(np.column_stack(cross.get_data_3d())[0], target[-1], rtol=0,
+                               atol=tol)  # fmt: skip
+
+    # mplot3d keeps 3-D segments and faces in private attributes (no public getter).
+    collections = [c for c in ax3.collections if isinstance(c, Line3DCollection)]
+    orange = [c for c in collections if np.allclose(c.get_color()[0][:3], to_rgb(OBSTACLE_COLOR))]
+    uncertain = bool(np.any(record.tip_std > 0))  # else no band is drawn (and none checked)
+    if uncertain:
+        (band_lines,) = [c for c in collections if c not in orange]
+        expected = []
+        for axis in range(3):
+            offset = np.zeros_like(band)
+            offset[:, axis] = band[:, axis]
+            expected += list(np.stack([mean - offset, mean + offset], axis=1))
+        match_segments(np.asarray(band_lines._segments3d), np.array(expected), tol)
+    else:
+        assert len(collections) == len(orange)
+    sphere, box = problem.environment.obstacles
+    (box_lines,) = [c for c in orange if len(c._segments3d) == 12]
+    match_segments(np.asarray(box_lines._segments3d), _box_edges_by_scipy(box), tol)
+    (mesh,) = [c for c in orange if c is not box_lines]
+    surface = np.concatenate([np.asarray(s) for s in mesh._segments3d])
+    centre, radius = np.asarray(sphere.center), sphere.radius
+    np.testing.assert_allclose(np.linalg.norm(surface - centre, axis=1), radius, rtol=0,
+                               atol=tol)  # fmt: skip
+    assert np.all(np.ptp(surface, axis=0) >= 1.9 * radius)  # the whole ball, not a patch
+
+    limits = np.array([ax3.get_xlim(), ax3.get_ylim(), ax3.get_zlim()])  # (3, 2)
+    middle, side = limits.mean(axis=1), limits[:, 1] - limits[:, 0]
+    np.testing.assert_allclose(side, side[0], rtol=1e-12)  # one cube
+    (patch,) = [c for c in ax3.collections if isinstance(c, Poly3DCollection)]
+    (corners,) = patch._faces  # the table top z = 0, a square centred under the view's centre
+    np.testing.assert_allclose(corners[:, 2], 0.0, rtol=0, atol=tol)
+    np.testing.assert_allclose(np.linalg.norm(np.roll(corners, -1, axis=0) - corners, axis=1),
+                               side[0], rtol=1e-12)  # fmt: skip
+    np.testing.assert_allclose(corners.mean(axis=0), [middle[0], middle[1], 0.0], rtol=0,
+                               atol=tol)  # fmt: skip
+    shown = np.concatenate([mean - band, mean + band, expected_poses.reshape(-1, 3), target,
+                            _box_edges_by_scipy(box).reshape(-1, 3), centre - radius,
+                            centre + radius], axis=None).reshape(-1, 3)  # fmt: skip
+    assert np.all(shown >= limits[:, 0]) and np.all(shown <= limits[:, 1])
+
+    for ax, (a, b) in zip(panels, ((0, 1), (0, 2), (1, 2)), strict=True):
+        assert ax.get_xlim() == pytest.approx(tuple(limits[a]), rel=1e-12)
+        assert ax.get_ylim() == pytest.approx(tuple(limits[b]), rel=1e-12)
+        (path,) = lines(ax, color=TIP_COLOR)
+        np.testing.assert_allclose(path.get_xydata(), mean[:, [a, b]], rtol=0, atol=tol)
+        ellipses = [c for c in ax.collections if isinstance(c, PatchCollection)]
+        assert len(ellipses) == uncertain
+        for collection in ellipses:
+            boxes = np.array([p.get_extents().extents for p in collection.get_paths()])
+            np.testing.assert_allclose(boxes, np.column_stack([mean[:, [a, b]] - band[:, [a, b]],
+                                                               mean[:, [a, b]] + band[:, [a, b]]]),
+                                       rtol=0, atol=tol)  # fmt: skip
+        for line, pose in zip(lines(ax, marker="o"), expected_poses, strict=True):
+            np.testing.assert_allclose(line.get_xydata(), pose[:, [a, b]], rtol=0, atol=tol)
+        (edges,) = [c for c in ax.collections if type(c) is LineCollection]
+        match_segments(np.array(edges.get_segments()), _box_edges_by_scipy(box)[..., [a, b]], tol)
+        (circle,) = [p for p in ax.patches if isinstance(p, Circle)]
+        np.testing.assert_allclose(circle.center, centre[[a, b]], rtol=0, atol=tol)
+        assert circle.radius == pytest.approx(radius, rel=1e-12)
+        shaded = [p for p in ax.patches if isinstance(p, Polygon)]
+        if b != 2:  # seen face-on from above, the table top is left out
+            assert shaded == []
+            continue
+        (plane,) = lines(ax, color="0.2")  # edge-on: the line z = 0, the side z < 0 shaded
+        np.testing.assert_allclose(plane.get_xydata()[:, 1], 0.0, rtol=0, atol=tol)
+        (forbidden,) = shaded
+        assert np.all(forbidden.get_xy()[:, 1] <= tol) and np.min(forbidden.get_xy()[:, 1]) < 0
+
+
+def test_the_spatial_workspace_draws_the_record(drawn):
+    """The workspace figure `plot_plan` writes, as it hands it to save: its artists' data
+    against the record and independent geometry (`_check_workspace_data`); and the other
+    figures are written beside it (with the Sobol figure, two uncertain parameters, and
+    the page)."""
+    built, record, problem, written, figures = drawn
+    kinds = ("joints", "sobol", "tip", "torques", "workspace")
+    assert sorted(figures) == [f"open-{kind}.png" for kind in kinds]
+    assert sorted(p.name for p in written) == sorted([*figures, "open-workspace.html"])
+    _check_workspace_data(figures["open-workspace.png"], built, record, problem, K)
+
+
+def test_the_spatial_workspace_shows_the_band(drawn):
+    """Rendered, every projection shows the band's colour inside the per-time ellipses
+    wherever nothing else is drawn (`assert_band_shows`); a record without std draws no
+    band at all, and its mean path still."""
+    _, record, problem, _, figures = drawn
+    fig = figures["open-workspace.png"]
+    mean, band = record.tip_mean, K * record.tip_std
+    bands = []
+    for ax, (a, b) in zip(fig.axes[1:], ((0, 1), (0, 2), (1, 2)), strict=True):
+        (ellipses,) = [c for c in ax.collections if isinstance(c, PatchCollection)]
+        bands.append((ax, ellipses, mean[:, [a, b]], band[:, [a, b]]))
+    assert_band_shows(fig, bands)
+
+    certain = dataclasses.replace(record, tip_std=np.zeros_like(record.tip_std))
+    plain = workspace3d_figure(certain, problem, K)
+    assert not any(isinstance(c, PatchCollection) for ax in plain.axes for c in ax.collections)
+    assert len([c for c in plain.axes[0].collections if isinstance(c, Line3DCollection)]) == 2
+    (path,) = lines(plain.axes[0], color=TIP_COLOR)
+    np.testing.assert_allclose(np.column_stack(path.get_data_3d()), mean, rtol=0,
+                               atol=FIGURE_TOLERANCE)  # fmt: skip
+
+
+def test_the_tip_figure_draws_the_record(drawn):
+    """One panel a coordinate: the mean, its band mean ± k·std (filled, and its two edges
+    dashed), the target tip (Pinocchio's at q_f); rendered, the band's colour shows
+    between the edges wherever nothing else is drawn."""
+    built, record, problem, _, figures = drawn
+    fig = figures["open-tip.png"]
+    t, mean, band = record.time, record.tip_mean, K * record.tip_std
+    target = _tip_by_pinocchio(built, np.asarray(problem.task.qf, dtype=float))
+    assert len(fig.axes) == 3
+    bands = []
+    for c, ax in enumerate(fig.axes):
+        tol = FIGURE_TOLERANCE
+        (line,) = lines(ax, color=TIP_COLOR, linestyle="-")
+        np.testing.assert_allclose(line.get_xydata(), np.column_stack([t, mean[:, c]]), rtol=0,
+                                   atol=tol)  # fmt: skip
+        (upper,) = lines(ax, linestyle="--")
+        (lower,) = lines(ax, linestyle="-.")
+        np.testing.assert_allclose(upper.get_ydata(), mean[:, c] + band[:, c], rtol=0, atol=tol)
+        np.testing.assert_allclose(lower.get_ydata(), mean[:, c] - band[:, c], rtol=0, atol=tol)
+        (goal,) = lines(ax, linestyle=":")
+        np.testing.assert_allclose(goal.get_ydata(), target[c], rtol=0, atol=tol)
+        (fill,) = ax.collections
+        vertices = fill.get_paths()[0].vertices
+        for time, low, high in zip(t, mean[:, c] - band[:, c], mean[:, c] + band[:, c],
+                                   strict=True):  # fmt: skip
+            ys = vertices[np.abs(vertices[:, 0] - time) <= tol, 1]
+            assert ys.min() == pytest.approx(low, abs=tol)
+            assert ys.max() == pytest.approx(high, abs=tol)
+        bands.append((ax, fill, np.column_stack([t, mean[:, c]]),
+                      np.column_stack([np.zeros_like(t), band[:, c]])))  # fmt: skip
+    assert_band_shows(fig, bands)
 
 
 def test_geometry_of_the_spatial_figure():
-    """A rotated box's 12 edges: four of each edge length, each along one of the rotated
-    axes; a half-space's patch: a square of the given side in its plane, centred on the
-    projection of the centre; the stick figure: base, joint origins, tip."""
-    box = Box(center=(0.4, -0.2, 0.3), size=(0.2, 0.4, 0.6), rpy=(0.3, -0.2, 0.7))
+    """A rotated box's 12 edges against scipy's rotation of its rpy (the URDF convention,
+    R = Rz(yaw) Ry(pitch) Rx(roll)); a half-space's patch: a square of the given side in
+    its plane, centred on the projection of the centre; the stick figure: base, joint
+    origins, tip, against Pinocchio."""
+    box = Box(center=(0.4, -0.2, 0.3), size=(0.2, 0.4, 0.6), rpy=TURNED)
     edges = box_edges(box)
-    lengths = np.linalg.norm(edges[:, 1] - edges[:, 0], axis=1)
-    np.testing.assert_allclose(np.sort(lengths), np.repeat([0.2, 0.4, 0.6], 4), atol=1e-14)
-    np.testing.assert_allclose(edges.reshape(-1, 3).mean(axis=0), box.center, atol=1e-14)
+    # Corners of ~0.7 m through a 3x3 rotation of 4-ulp sin/cos and one sum: ~20 operations.
+    tol = rounding_tolerance(1.0, 20)
+    match_segments(edges, _box_edges_by_scipy(box), tol)
+    # The box's own axes: its x edges (length 0.2) run along R's first column.
+    x_edges = edges[np.isclose(np.linalg.norm(edges[:, 1] - edges[:, 0], axis=1), 0.2)]
+    along = Rotation.from_euler("xyz", TURNED).as_matrix()[:, 0]
+    np.testing.assert_allclose(np.abs((x_edges[:, 1] - x_edges[:, 0]) @ along), 0.2, rtol=0,
+                               atol=tol)  # fmt: skip
 
     plane = HalfSpace(point=(0.0, 0.0, 0.1), normal=(0.0, 1.0, 1.0))
     corners = half_space_patch(plane, np.array([0.3, 0.2, 0.5]), 2.0)
     normal = np.array([0.0, 1.0, 1.0]) / np.sqrt(2)
-    np.testing.assert_allclose((corners - plane.point) @ normal, 0.0, atol=1e-14)
+    tol = rounding_tolerance(2.0, 20)  # corners of ~1.5 m, a normalisation and two products
+    np.testing.assert_allclose((corners - plane.point) @ normal, 0.0, rtol=0, atol=tol)
     sides = np.linalg.norm(np.roll(corners, -1, axis=0) - corners, axis=1)
-    np.testing.assert_allclose(sides, 2.0, atol=1e-14)
+    np.testing.assert_allclose(sides, 2.0, rtol=0, atol=tol)
     centre = np.array([0.3, 0.2, 0.5])
     np.testing.assert_allclose(corners.mean(axis=0),
                                centre - np.dot(centre - plane.point, normal) * normal,
-                               atol=1e-14)  # fmt: skip
+                               rtol=0, atol=tol)  # fmt: skip
 
-    model = build(load_problem(PANDA)).model
-    q = np.asarray(load_problem(PANDA).task.q0, dtype=float)
-    points = robot_points(model, q)
+    built = build(load_problem(PANDA))
+    q = np.asarray(built.problem.task.q0, dtype=float)
+    points = robot_points(built.model, q)
     assert points.shape == (9, 3)
-    np.testing.assert_array_equal(points[0], 0.0)
-    np.testing.assert_allclose(points[-1], model.tip_at(q), atol=1e-12)
+    np.testing.assert_allclose(points, _pose_by_pinocchio(built, q), rtol=0,
+                               atol=FIGURE_TOLERANCE)  # fmt: skip
 
 
 def test_pareto_norms_of_three_dimensional_stds():
