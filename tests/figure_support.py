@@ -7,12 +7,14 @@ the record (or an independent computation), and pixel colours where a band must 
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Callable
 from pathlib import Path
 from types import ModuleType
 from typing import Any
 
 import numpy as np
+import pinocchio as pin
 import pytest
 from matplotlib.artist import Artist
 from matplotlib.axes import Axes
@@ -20,6 +22,7 @@ from matplotlib.colors import to_rgb, to_rgba
 from matplotlib.figure import Figure
 from numpy.typing import NDArray
 from scipy.optimize import linear_sum_assignment
+from scipy.spatial.transform import Rotation
 
 # One level of an 8-bit channel for the colour's own conversion and one for compositing.
 PIXEL_TOLERANCE = 2.0 / 255.0
@@ -40,6 +43,34 @@ def captured(module: ModuleType, call: Callable[[], Any]) -> tuple[Any, dict[str
         patch.setattr(module, "save", keep)
         result = call()
     return result, figures
+
+
+def stick_figure(model: Any, frame: str, offset: Any, q: NDArray) -> NDArray:
+    """A robot's stick figure (..., n + 2, 3) [m] at joint angles q (..., n), by Pinocchio:
+    the base (world origin), the origin of every joint of `model` (a pinocchio.Model of
+    the planned joints, its oMi) and the tip: `frame`'s placement applied to `offset`."""
+    data = model.createData()
+    frame_id = model.getFrameId(frame)
+    q = np.asarray(q, dtype=float)
+    flat = q.reshape(-1, q.shape[-1])
+    out = np.zeros((len(flat), model.njoints + 1, 3))
+    for k, pose in enumerate(flat):
+        pin.forwardKinematics(model, data, pose)
+        out[k, 1:-1] = [data.oMi[j].translation for j in range(1, model.njoints)]
+        placement = pin.updateFramePlacement(model, data, frame_id)
+        out[k, -1] = placement.translation + placement.rotation @ np.asarray(offset, dtype=float)
+    return out.reshape(*q.shape[:-1], model.njoints + 1, 3)
+
+
+def box_edges_by_scipy(box: Any) -> NDArray:
+    """A box's 12 edges (12, 2, 3) [m]: its corners centre + R·(±size/2), R from the rpy by
+    scipy's extrinsic x-y-z Euler angles (R = Rz(yaw) Ry(pitch) Rx(roll), URDF's rpy,
+    docs/problem-file.md), joined where they differ in one sign."""
+    rotation = Rotation.from_euler("xyz", box.rpy).as_matrix()
+    signs = np.array(list(itertools.product((-1.0, 1.0), repeat=3)))
+    corners = np.asarray(box.center) + (signs * np.asarray(box.size) / 2) @ rotation.T
+    return np.array([[corners[i], corners[j]] for i, j in itertools.combinations(range(8), 2)
+                     if np.sum(signs[i] != signs[j]) == 1])  # fmt: skip
 
 
 def match_segments(drawn: NDArray, expected: NDArray, tolerance: float) -> None:

@@ -13,7 +13,6 @@ computation (Pinocchio's forward kinematics, a least-squares fit by lstsq, numpy
 from __future__ import annotations
 
 import dataclasses
-import itertools
 import json
 import struct
 from pathlib import Path
@@ -21,7 +20,14 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 import pytest
-from figure_support import assert_band_shows, captured, lines, match_segments
+from figure_support import (
+    assert_band_shows,
+    box_edges_by_scipy,
+    captured,
+    lines,
+    match_segments,
+    stick_figure,
+)
 from matplotlib.collections import LineCollection, PatchCollection
 from matplotlib.colors import to_rgb
 from matplotlib.patches import Circle, Polygon
@@ -169,6 +175,7 @@ def test_reports_show_three_coordinates(open_loop):
 
     for key, values in (("terminal error mean [m]", record.terminal_error_mean),
                         ("terminal error std [m]", record.terminal_error_std)):  # fmt: skip
+        # exact: both sides parse the same 6-significant-digit decimal string
         np.testing.assert_array_equal(numbers(rows[key]), [float(f"{v:.6g}") for v in values])
 
     lines = tip_table(record, n_rows=3).splitlines()
@@ -180,9 +187,11 @@ def test_reports_show_three_coordinates(open_loop):
         expected = [record.time[index]]
         for d in range(3):
             expected += [record.tip_mean[index, d], record.tip_std[index, d]]
+        # exact: both sides parse the same 6-significant-digit decimal string
         np.testing.assert_array_equal(cells, [float(f"{v:.6g}") for v in expected])
 
     summary = json.loads(json.dumps(plan_summary_dict(record)))
+    # identity: a JSON round trip (a float's repr reads back to the same float)
     np.testing.assert_array_equal(summary["terminal_error_mean"], record.terminal_error_mean)
     assert summary["constraints"]["joint_violation"] == record.constraints["joint_violation"]
     text = plan_summary(record)
@@ -197,6 +206,7 @@ def test_the_result_file_keeps_three_coordinates(open_loop, tmp_path):
     _, _, record = open_loop
     back = hdf5.read_plan(hdf5.write_plan(tmp_path / "panda.h5", record))
     for name in ("tip_mean", "tip_std", "terminal_error_mean", "terminal_error_std"):
+        # identity: an HDF5 round trip
         np.testing.assert_array_equal(getattr(back, name), getattr(record, name))
     assert back.tip_mean.shape[1] == 3
     assert list(back.sections["sobol"]["outputs"]) == record.sections["sobol"]["outputs"]
@@ -219,7 +229,8 @@ def test_monte_carlo_is_three_dimensional(open_loop):
                                atol=1e-9 * spread)  # fmt: skip
     comparison = compare(record, mc)
     assert comparison.tip_mean_max_error == pytest.approx(
-        np.max(np.abs(record.tip_mean - mc.tip_mean)), rel=1e-15)  # fmt: skip
+        np.max(np.abs(record.tip_mean - mc.tip_mean)), rel=0,
+        abs=rounding_tolerance(1.0, 2))  # differences of ~1 m coordinates  # fmt: skip
 
 
 def test_certify_reports_a_three_dimensional_terminal_error():
@@ -272,28 +283,10 @@ def test_a_solve_writes_the_spatial_figures(solved):
 
 
 def _pose_by_pinocchio(built, q: np.ndarray) -> np.ndarray:
-    """The stick figure (..., n + 2, 3) [m] at joint angles q (..., n): the base (world
-    origin), every planned joint's origin (Pinocchio's oMi) and the tip (`_tip_by_pinocchio`)."""
-    reduced = built.model.robot.model
-    data = reduced.createData()
-    flat = q.reshape(-1, q.shape[-1])
-    out = np.zeros((len(flat), reduced.njoints + 1, 3))
-    for k, pose in enumerate(flat):
-        pin.forwardKinematics(reduced, data, pose)
-        out[k, 1:-1] = [data.oMi[j].translation for j in range(1, reduced.njoints)]
-    out[:, -1] = _tip_by_pinocchio(built, flat)
-    return out.reshape(*q.shape[:-1], reduced.njoints + 1, 3)
-
-
-def _box_edges_by_scipy(box: Box) -> np.ndarray:
-    """A box's 12 edges (12, 2, 3) [m]: its corners centre + R·(±size/2), R from the rpy by
-    scipy's extrinsic x-y-z Euler angles (R = Rz(yaw) Ry(pitch) Rx(roll), URDF's rpy,
-    docs/problem-file.md), joined where they differ in one sign."""
-    rotation = Rotation.from_euler("xyz", box.rpy).as_matrix()
-    signs = np.array(list(itertools.product((-1.0, 1.0), repeat=3)))
-    corners = np.asarray(box.center) + (signs * np.asarray(box.size) / 2) @ rotation.T
-    return np.array([[corners[i], corners[j]] for i, j in itertools.combinations(range(8), 2)
-                     if np.sum(signs[i] != signs[j]) == 1])  # fmt: skip
+    """The stick figure (..., n + 2, 3) [m] at joint angles q (..., n), by Pinocchio
+    (`figure_support.stick_figure`)."""
+    effector = built.problem.system.end_effector
+    return stick_figure(built.model.robot.model, effector.frame, effector.offset, q)
 
 
 # A turned box and a band of 2 std, so that the figure's rotation and factor k show.
@@ -369,7 +362,7 @@ def _check_workspace_data(fig, built, record, problem, k: float) -> None:
         assert len(collections) == len(orange)
     sphere, box = problem.environment.obstacles
     (box_lines,) = [c for c in orange if len(c._segments3d) == 12]
-    match_segments(np.asarray(box_lines._segments3d), _box_edges_by_scipy(box), tol)
+    match_segments(np.asarray(box_lines._segments3d), box_edges_by_scipy(box), tol)
     (mesh,) = [c for c in orange if c is not box_lines]
     surface = np.concatenate([np.asarray(s) for s in mesh._segments3d])
     centre, radius = np.asarray(sphere.center), sphere.radius
@@ -388,7 +381,7 @@ def _check_workspace_data(fig, built, record, problem, k: float) -> None:
     np.testing.assert_allclose(corners.mean(axis=0), [middle[0], middle[1], 0.0], rtol=0,
                                atol=tol)  # fmt: skip
     shown = np.concatenate([mean - band, mean + band, expected_poses.reshape(-1, 3), target,
-                            _box_edges_by_scipy(box).reshape(-1, 3), centre - radius,
+                            box_edges_by_scipy(box).reshape(-1, 3), centre - radius,
                             centre + radius], axis=None).reshape(-1, 3)  # fmt: skip
     assert np.all(shown >= limits[:, 0]) and np.all(shown <= limits[:, 1])
 
@@ -407,7 +400,7 @@ def _check_workspace_data(fig, built, record, problem, k: float) -> None:
         for line, pose in zip(lines(ax, marker="o"), expected_poses, strict=True):
             np.testing.assert_allclose(line.get_xydata(), pose[:, [a, b]], rtol=0, atol=tol)
         (edges,) = [c for c in ax.collections if type(c) is LineCollection]
-        match_segments(np.array(edges.get_segments()), _box_edges_by_scipy(box)[..., [a, b]], tol)
+        match_segments(np.array(edges.get_segments()), box_edges_by_scipy(box)[..., [a, b]], tol)
         (circle,) = [p for p in ax.patches if isinstance(p, Circle)]
         np.testing.assert_allclose(circle.center, centre[[a, b]], rtol=0, atol=tol)
         assert circle.radius == pytest.approx(radius, rel=1e-12)
@@ -497,7 +490,7 @@ def test_geometry_of_the_spatial_figure():
     edges = box_edges(box)
     # Corners of ~0.7 m through a 3x3 rotation of 4-ulp sin/cos and one sum: ~20 operations.
     tol = rounding_tolerance(1.0, 20)
-    match_segments(edges, _box_edges_by_scipy(box), tol)
+    match_segments(edges, box_edges_by_scipy(box), tol)
     # The box's own axes: its x edges (length 0.2) run along R's first column.
     x_edges = edges[np.isclose(np.linalg.norm(edges[:, 1] - edges[:, 0], axis=1), 0.2)]
     along = Rotation.from_euler("xyz", TURNED).as_matrix()[:, 0]
@@ -525,6 +518,7 @@ def test_geometry_of_the_spatial_figure():
 
 
 def test_pareto_norms_of_three_dimensional_stds():
+    # A norm of three numbers: a few operations and one sqrt, far below the floor 1e-13.
     np.testing.assert_allclose(_std_norm(np.array([[3.0, 4.0, 12.0], [0.0, 0.0, 1.0]])),
-                               [13.0, 1.0], rtol=1e-15)  # fmt: skip
-    np.testing.assert_allclose(_std_norm(np.array([[3.0, 4.0]])), [5.0], rtol=1e-15)
+                               [13.0, 1.0], rtol=1e-13)  # fmt: skip
+    np.testing.assert_allclose(_std_norm(np.array([[3.0, 4.0]])), [5.0], rtol=1e-13)
