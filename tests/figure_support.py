@@ -162,7 +162,15 @@ def assert_band_shows(fig: Figure, bands: list[tuple[Axes, Artist, NDArray, NDAr
     composited over the background, to `PIXEL_TOLERANCE` a channel, and each axes needs
     at least `minimum` clear probes (so that the check cannot pass by finding none).
     A blank figure, a band left out or drawn too small fails."""
+    # Constrained layout may move the axes on a second draw: draw until the view settles.
     full = render(fig)
+    for _ in range(3):
+        settled = [ax.transData.transform([[0.0, 0.0], [1.0, 1.0]]) for ax, *_ in bands]
+        full = render(fig)
+        moved = [ax.transData.transform([[0.0, 0.0], [1.0, 1.0]]) for ax, *_ in bands]
+        # identity: the same transform evaluated after two draws
+        if all(np.array_equal(a, b) for a, b in zip(settled, moved, strict=True)):
+            break
     points = [inside_points(ax, centres, halves) for ax, _, centres, halves in bands]
     where = [pixel_of(ax, p) for (ax, *_), p in zip(bands, points, strict=True)]
     shown = [band.get_visible() for _, band, *_ in bands]
