@@ -105,6 +105,19 @@ def lines(ax: Axes, *, color: Any = None, marker: str | None = None, linestyle: 
     return found
 
 
+def png_pixels(path: Path) -> NDArray:
+    """A PNG file's pixels: RGB (H, W, 3) in [0, 1] (matplotlib's reader, no pyplot)."""
+    from matplotlib.image import imread
+
+    return np.asarray(imread(path))[..., :3]
+
+
+def share_of(image: NDArray, color: Any) -> float:
+    """The share of an image's pixels (H, W, 3) that show `color` to `PIXEL_TOLERANCE`."""
+    close = np.all(np.abs(image - np.asarray(to_rgb(color))) <= PIXEL_TOLERANCE, axis=-1)
+    return float(close.mean())
+
+
 def render(fig: Figure) -> NDArray:
     """The figure drawn on its Agg canvas: RGB (H, W, 3) in [0, 1]."""
     fig.canvas.draw()

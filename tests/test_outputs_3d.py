@@ -26,6 +26,8 @@ from figure_support import (
     captured,
     lines,
     match_segments,
+    png_pixels,
+    share_of,
     stick_figure,
 )
 from matplotlib.collections import LineCollection, PatchCollection
@@ -228,9 +230,10 @@ def test_monte_carlo_is_three_dimensional(open_loop):
     np.testing.assert_allclose(mc.tip_std, tips.std(axis=0, ddof=1), rtol=0,
                                atol=1e-9 * spread)  # fmt: skip
     comparison = compare(record, mc)
-    assert comparison.tip_mean_max_error == pytest.approx(
-        np.max(np.abs(record.tip_mean - mc.tip_mean)), rel=0,
-        abs=rounding_tolerance(1.0, 2))  # differences of ~1 m coordinates  # fmt: skip
+    largest = np.max(np.abs(record.tip_mean - mc.tip_mean))
+    # A difference of coordinates of ~1 m: rounded at 1 m's ulp.
+    bound = rounding_tolerance(1.0, 2)
+    assert comparison.tip_mean_max_error == pytest.approx(largest, rel=0, abs=bound)
 
 
 def test_certify_reports_a_three_dimensional_terminal_error():
@@ -276,6 +279,9 @@ def test_a_solve_writes_the_spatial_figures(solved):
     for kind in ("joints.png", "tip.png", "torques.png"):
         width, height = sizes[kind]
         assert 800 <= width <= 2500 and 500 <= height <= 1800, (kind, width, height)
+    for path in pngs:  # not blank: no one colour covers 99 % of it
+        image = png_pixels(path)
+        assert share_of(image, image[0, 0]) < 0.99, f"{path.name} is blank"
     assert output.record.tip_mean.shape[1] == 3
     problem = load_problem_text(output.record.problem_yaml)
     _check_workspace_data(figures["panda-table-workspace.png"], build(problem), output.record,
@@ -430,7 +436,7 @@ def test_the_spatial_workspace_shows_the_band(drawn):
     """Rendered, every projection shows the band's colour inside the per-time ellipses
     wherever nothing else is drawn (`assert_band_shows`); a record without std draws no
     band at all, and its mean path still."""
-    _, record, problem, _, figures = drawn
+    _, record, problem, written, figures = drawn
     fig = figures["open-workspace.png"]
     mean, band = record.tip_mean, K * record.tip_std
     bands = []
@@ -438,6 +444,10 @@ def test_the_spatial_workspace_shows_the_band(drawn):
         (ellipses,) = [c for c in ax.collections if isinstance(c, PatchCollection)]
         bands.append((ax, ellipses, mean[:, [a, b]], band[:, [a, b]]))
     assert_band_shows(fig, bands)
+    # The file written is that figure: its pixels hold the band's tint too.
+    image = png_pixels(next(p for p in written if p.name == "open-workspace.png"))
+    count = share_of(image, bands[0][1].get_facecolor()[0][:3]) * image.shape[0] * image.shape[1]
+    assert count >= 1000, f"{count:.0f} pixels of the band's tint in the file"
 
     certain = dataclasses.replace(record, tip_std=np.zeros_like(record.tip_std))
     plain = workspace3d_figure(certain, problem, K)

@@ -13,7 +13,16 @@ from pathlib import Path
 import matplotlib as mpl
 import numpy as np
 import pytest
-from figure_support import PIXEL_TOLERANCE, assert_band_shows, captured, lines, pixel_of, render
+from figure_support import (
+    PIXEL_TOLERANCE,
+    assert_band_shows,
+    captured,
+    lines,
+    pixel_of,
+    png_pixels,
+    render,
+    share_of,
+)
 from matplotlib.collections import PatchCollection, PathCollection
 from matplotlib.colors import to_rgb
 from matplotlib.patches import Circle, Polygon
@@ -119,10 +128,23 @@ def assert_no_temporaries(folder: Path) -> None:
 
 
 def check_plan(record: PlanRecord, folder: Path, stem: str = "plan") -> list[Path]:
-    written = figures.plot_plan(record, folder, stem)
+    """plot_plan's files: the four figures first, each a PNG of what was drawn: not blank
+    (no colour covers 99 % of it), and where the record has a tip std, the workspace file
+    shows the band's tint (the file is the checked Figure rendered, see
+    test_the_workspace_and_torque_figures_draw_the_record)."""
+    written, drawn = captured(plan_module, lambda: figures.plot_plan(record, folder, stem))
     assert written[: len(PLAN_SUFFIXES)] == [folder / f"{stem}-{s}.png" for s in PLAN_SUFFIXES]
     for path in written:
         assert_png(path)
+        image = png_pixels(path)
+        assert share_of(image, image[0, 0]) < 0.99, f"{path.name} is blank"
+    (ellipses,) = [c for c in drawn[f"{stem}-workspace.png"].axes[0].collections
+                   if isinstance(c, PatchCollection)] or [None]  # fmt: skip
+    assert (ellipses is not None) == bool(np.any(record.tip_std > 0))
+    if ellipses is not None:
+        band = png_pixels(folder / f"{stem}-workspace.png")
+        pixels = share_of(band, ellipses.get_facecolor()[0][:3]) * band.shape[0] * band.shape[1]
+        assert pixels >= 100, f"{stem}-workspace.png: {pixels:.0f} pixels of the band's tint"
     assert_no_temporaries(folder)
     return written
 
