@@ -129,9 +129,9 @@ def assert_no_temporaries(folder: Path) -> None:
 
 def check_plan(record: PlanRecord, folder: Path, stem: str = "plan") -> list[Path]:
     """plot_plan's files: the four figures first, each a PNG of what was drawn: not blank
-    (no colour covers 99 % of it), and where the record has a tip std, the workspace file
-    shows the band's tint (the file is the checked Figure rendered, see
-    test_the_workspace_and_torque_figures_draw_the_record)."""
+    (no colour covers 99 % of it); bands (joints, tip, workspace) drawn exactly where the
+    record has a positive std, and then the workspace file shows the band's tint (the file
+    is the Figure test_the_workspace_and_torque_figures_draw_the_record checks, rendered)."""
     written, drawn = captured(plan_module, lambda: figures.plot_plan(record, folder, stem))
     assert written[: len(PLAN_SUFFIXES)] == [folder / f"{stem}-{s}.png" for s in PLAN_SUFFIXES]
     for path in written:
@@ -140,7 +140,11 @@ def check_plan(record: PlanRecord, folder: Path, stem: str = "plan") -> list[Pat
         assert share_of(image, image[0, 0]) < 0.99, f"{path.name} is blank"
     (ellipses,) = [c for c in drawn[f"{stem}-workspace.png"].axes[0].collections
                    if isinstance(c, PatchCollection)] or [None]  # fmt: skip
+    # Bands only where a std is positive: a deterministic record draws plain curves.
     assert (ellipses is not None) == bool(np.any(record.tip_std > 0))
+    assert bool(drawn[f"{stem}-joints.png"].axes[0].collections) == bool(np.any(record.q_std > 0))
+    tip_fills = [c for ax in drawn[f"{stem}-tip.png"].axes for c in ax.collections]
+    assert bool(tip_fills) == bool(np.any(record.tip_std > 0))
     if ellipses is not None:
         band = png_pixels(folder / f"{stem}-workspace.png")
         pixels = share_of(band, ellipses.get_facecolor()[0][:3]) * band.shape[0] * band.shape[1]
@@ -399,16 +403,6 @@ def test_the_workspace_and_torque_figures_draw_the_record(planar):
         np.testing.assert_allclose(line.get_xydata(), expected, rtol=0, atol=tol)
     limits = sorted(line.get_ydata()[0] for line in lines(ax, linestyle="--"))
     assert limits == [-10.0, 10.0]
-
-
-def test_a_deterministic_record_draws_no_band(tmp_path: Path) -> None:
-    """Std 0 everywhere: plain curves, no band artist in any figure (no fill, no ellipse)."""
-    record = realistic_plan(paper_yaml("deterministic"), std_at_end=0.0)
-    _, drawn = captured(plan_module, lambda: figures.plot_plan(record, tmp_path, "plan"))
-    for name in ("plan-joints.png", "plan-tip.png", "plan-workspace.png"):
-        assert not [c for ax in drawn[name].axes for c in ax.collections], name
-    (path,) = lines(drawn["plan-workspace.png"].axes[0], color=TIP_COLOR)
-    np.testing.assert_allclose(path.get_xydata(), record.tip_mean, rtol=0, atol=PLANAR_TOLERANCE)
 
 
 # --------------------------------------------------------------------------- Pareto
