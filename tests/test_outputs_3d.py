@@ -8,6 +8,9 @@ solved for (the record of a plan is what the outputs read, whatever its status).
 end-to-end `solve` of the inverse formulation (11 grid points) writes the file and
 the figures. Every number is checked against the record arrays or an independent
 computation (Pinocchio's forward kinematics, a least-squares fit by lstsq, numpy moments).
+The figures are checked by what they draw, as `plot_plan` hands them to save
+(tests/figure_support.py): their artists' data against the record, Pinocchio's stick
+figure and scipy's rotation of a box's rpy, and their pixels where the band must be.
 """
 
 from __future__ import annotations
