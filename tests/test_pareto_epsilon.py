@@ -29,7 +29,7 @@ from tests_support import PAPER, SMALL, rounding_tolerance, small_paper_problem
 from typer.testing import CliRunner
 
 from motionuq import cli
-from motionuq.commands.pareto import companion_path, sweep, sweep_figure, sweep_path
+from motionuq.commands.pareto import companion_path, sweep, sweep_path
 from motionuq.commands.workflows import pareto_figure
 from motionuq.errors import EXIT_BAD_INPUT, EXIT_OK, SpecError
 from motionuq.nlp.assemble import build, planning_problem
@@ -313,7 +313,7 @@ def test_cli_epsilon_sweep_beside_the_weighted_one(tmp_path):
     assert weighted_record.method == "weighted"
     # Without an epsilon file the weighted figure is the record's figure alone.
     alone = pareto_figure(weighted_record, tmp_path / "alone.png")
-    assert alone.read_bytes() == lone
+    assert alone.read_bytes() == lone  # identity: the same figure code on the same record
 
     result = invoke(*_small_args(*args, "--method", "epsilon"))
     assert result.exit_code == EXIT_OK, result.output
@@ -325,10 +325,8 @@ def test_cli_epsilon_sweep_beside_the_weighted_one(tmp_path):
     record = hdf5.read_pareto(path)
     assert companion_path(path, "epsilon") == weighted_path
     assert companion_path(weighted_path, "weighted") == path
-    # The epsilon figure carries the weighted points: not the figure of its record alone.
-    assert png.read_bytes() != pareto_figure(record, tmp_path / "e-alone.png").read_bytes()
-    # And the weighted figure, redrawn now, carries the epsilon points.
-    assert sweep_figure(weighted_path, weighted_record).read_bytes() != lone
+    # What each sweep's figure draws of the other (its companion's points, by data and by
+    # pixels) is checked in tests/test_pareto_figure.py, through the same sweep_figure.
 
     shown = invoke("show", path)
     assert shown.exit_code == EXIT_OK, shown.output
