@@ -71,6 +71,8 @@ def test_a_plan_the_reference_cannot_follow_is_inaccurate(tmp_path: Path,
     assert record.status == "inaccurate"
     assert record.attrs["replay_state_error"] == np.inf
     assert "replayed on the true dynamics" in record.message
+    assert "could not follow the planned systems" in record.message
+    assert "by up to inf" not in record.message
     starts = record.sections["starts"].values()
     assert [start["status"] for start in starts][-1] == "converged"  # SLSQP's own verdict
 
@@ -106,6 +108,8 @@ def test_a_closed_loop_on_a_coarse_step_is_inaccurate(tmp_path: Path) -> None:
     assert result.exit_code == 1, result.output
     assert record.status == "inaccurate", record.message
     assert "fixed-step propagation" in record.message
+    # A closed-loop plan already is a joint path: no hint to change the formulation.
+    assert "formulation: inverse" not in record.message
     assert [s["status"] for s in record.sections["starts"].values()][-1] == "converged"
     built = build(load_problem(PAPER, overrides))
     propagated = planning_problem(built).evaluate(record.control_points).outputs.states

@@ -405,13 +405,20 @@ def judge_accuracy(record: PlanRecord, max_loo_error: float) -> PlanRecord:
     replay = float(record.attrs.get("replay_state_error", 0.0))
     if record.status == "converged" and not replay <= REPLAY_TOLERANCE:
         record.status = "inaccurate"
+        found = (
+            f"the planned systems' states differ from the planner's fixed-step propagation "
+            f"by up to {replay:.3g} rad or rad/s (> {REPLAY_TOLERANCE:g})"
+            if np.isfinite(replay)
+            else "the reference integrator could not follow the planned systems (it failed "
+            "or their states left finite values)"
+        )
+        open_loop = record.attrs.get("formulation", "forward") == "forward"
         record.message = (
             f"{record.message}; inaccurate: replayed on the true dynamics (the reference "
-            f"integrator), the planned systems' states differ from the planner's fixed-step "
-            f"propagation by up to {replay:.3g} rad or rad/s (> {REPLAY_TOLERANCE:g}): the "
-            "plan's statistics and constraints do not describe the robot; lower "
-            "numerics.max_step (an open-loop plan of an unstable robot may need "
-            "formulation: inverse)"
+            f"integrator), {found}: the plan's statistics and constraints do not describe "
+            "the robot; lower numerics.max_step"
+            + (" (an open-loop plan of an unstable robot may need formulation: inverse)"
+               if open_loop else "")
         )
         return record
     loo = float(record.attrs.get("max_loo_error_outputs", 0.0))
