@@ -36,7 +36,7 @@ import numpy as np
 import pytest
 from tests_support import rounding_tolerance
 
-from motionuq.checks.certify import FINE_FACTOR, certify, support_grid
+from motionuq.checks.certify import FINE_FACTOR, RESOLUTION, certify, support_grid
 from motionuq.checks.montecarlo import sample_parameters
 from motionuq.checks.replay import true_trajectories
 from motionuq.dual import Dual
@@ -314,3 +314,29 @@ def test_a_urdf_robot_between_task_grid_times_shared_and_per_system(monkeypatch)
         # exact: every system is 0.06 m deep, far beyond rounding: a share of 1.
         assert result.share_violating == result.share_geometric_violating == 1.0
         assert result.systems == 20 + len(support_grid(built))
+
+
+@pytest.mark.parametrize(
+    ("overlap", "counted"),
+    [(0.0, False), (1e-12, False), (-1e-12, False), (1e-8, True)],
+    ids=["tangent", "below-resolution", "clear-by-1e-12", "beyond-resolution"],
+)
+def test_a_plan_on_a_constraint_is_counted_the_same_on_every_machine(overlap, counted):
+    """A circle just beyond the tip at t = 0.55 s, its centre 2 + r' m out along the arm,
+    radius r' + overlap: the tip touches it there (penetration `overlap` in real arithmetic)
+    and stays clear at every other time. A penetration at rounding level (the tangent case:
+    0 up to the last bits of cos, sin and sqrt on this CPU) or below RESOLUTION does not
+    count as breaking the constraint; one beyond it does. worst_violation reports the
+    penetration itself, within rounding."""
+    radius = 0.05
+    angle = 0.55
+    rho = 2.0 + radius
+    x, y = float(rho * np.cos(angle)), float(rho * np.sin(angle))
+    circle = f"{{shape: circle, center: [{x!r}, {y!r}], radius: {radius + overlap!r}}}"
+    text = _text([LINK]).replace(_circle(*LINK), circle)
+    built = build(load_problem_text(text, "touch.yaml"))
+    result = certify(built, _spin_plan(built), n_samples=10, seed=1)
+    np.testing.assert_allclose(result.geometric_violation, overlap, rtol=0, atol=DEPTH_TOLERANCE)
+    assert DEPTH_TOLERANCE < RESOLUTION / 100  # rounding cannot reach the resolution
+    # exact: shares of one system are 0 or 1.
+    assert result.share_violating == result.share_geometric_violating == float(counted)

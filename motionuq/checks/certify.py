@@ -14,6 +14,13 @@ of the check grid. Reported: the share of systems that break
 any constraint (and by more than `TOLERANCE`), the worst violation and where, and the
 spread of the terminal tip error.
 
+A system breaks a constraint when it passes it by more than certify resolves: RESOLUTION
+[m, rad or rad/s] for a distance or a joint limit, `torque_rounding` for a torque. Both lie
+far above rounding (~1e-15 of the operands) and far below TOLERANCE, so a plan that sits
+exactly on a constraint (an active row of a shared joint path: every system at the same
+distance, 0 up to the last bits of the CPU and SLSQP's last iterate) is counted the same on
+every machine.
+
 Coverage box: worst-case constraints cover bounded inputs over their support but unbounded
 ones only over the central box holding probability `constraints.coverage` (as a whole: each
 of the k unbounded inputs gets coverage**(1/k)). Random systems outside that box are
@@ -47,6 +54,7 @@ FINE_FACTOR = 10
 TOLERANCE = 1e-4  # [m] a violation beyond this counts as "broken by more than 0.1 mm"
 TORQUE_TOLERANCE = 1e-5  # of the largest finite torque limit: the torque counterpart
 JOINT_TOLERANCE = 1e-4  # [rad or rad/s] the joint-limit counterpart of TOLERANCE
+RESOLUTION = 1e-9  # [m, rad or rad/s] the smallest violation that counts (module docstring)
 SUPPORT_GRID_TOTAL = 400  # about this many support-grid systems in all
 CHUNK = 250  # systems integrated together; fixed, so results do not depend on workers
 
@@ -66,7 +74,8 @@ class CertifyResult:
     fine_grid_points : int
         Times of the check grid, FINE_FACTOR * (n_t - 1) + 1.
     share_violating, share_violating_random : float
-        Share of all systems, and of the random ones (0 if none), breaking any constraint.
+        Share of all systems, and of the random ones (0 if none), breaking any constraint
+        (by more than RESOLUTION, or `torque_rounding` for a torque).
     share_violating_beyond_tolerance : float
         Share of all systems breaking one by more than `tolerance` (a torque limit: by more
         than `torque_tolerance`; a joint limit: by more than JOINT_TOLERANCE).
@@ -86,7 +95,7 @@ class CertifyResult:
         The largest signed-distance violation alone [m] (-inf when nothing geometric is
         constrained).
     share_geometric_violating : float
-        Share of all systems breaking an obstacle or wall constraint.
+        Share of all systems breaking an obstacle or wall constraint (by > RESOLUTION).
     share_torque_exceeding : float
         Share of all systems whose torque exceeds a limit (closed loop: that saturate).
     joint_limit_violation : float
@@ -94,7 +103,8 @@ class CertifyResult:
         within) over all systems and check-grid times: max of lower - q, q - upper and
         |qd| - v_max; -inf when the arm has no joint limits.
     share_joint_limit_exceeding : float
-        Share of all systems whose joint angle or rate leaves its limits somewhere.
+        Share of all systems whose joint angle or rate leaves its limits somewhere (by more
+        than RESOLUTION).
     terminal_error_mean, terminal_error_std : ndarray (n_dim,)
         Mean and std (ddof 1; zeros for fewer than two) of e = tip_ref - tip(t_f) [m] over
         the random systems.
@@ -178,13 +188,14 @@ class CertifyChunk:
 
 
 def torque_rounding(low: NDArray, high: NDArray) -> float:
-    """Torque overshoot [N m] below which a plan respects its limits: control points are
-    clipped to the limits, so the spline (a convex combination of them) can pass a limit
-    by rounding only (~1e-14 N m measured on the paper's +-10 N m); 1e-9 of the largest
-    finite limit (at least 1e-9 N m) separates that from a real overshoot."""
+    """Torque excess [N m] below which a torque respects its limits: RESOLUTION of the
+    largest finite limit (at least RESOLUTION N m). An open-loop plan's control points are
+    clipped to the limits, so its spline (a convex combination of them) passes a limit by
+    rounding only (~1e-14 N m on the paper's +-10 N m); a joint path's torque sits on a
+    limit where its statistical row is active."""
     limits = np.abs(np.concatenate([np.ravel(low), np.ravel(high)]))
     finite = limits[np.isfinite(limits)]
-    return 1e-9 * max(1.0, float(np.max(finite)) if finite.size else 1.0)
+    return RESOLUTION * max(1.0, float(np.max(finite)) if finite.size else 1.0)
 
 
 def torque_tolerance(low: NDArray, high: NDArray) -> float:
@@ -336,11 +347,12 @@ def certify(
     # A torque over a limit breaks the plan: open loop, the plan's own torque (the same for
     # every system, over by rounding only when clipped); a joint path, the torque a system
     # needs to follow it (inverse) or asks of its drives (closed loop: they saturate).
-    exceeding = excess > (torque_rounding(low, high) if not built.is_inverse else 0.0)
+    exceeding = excess > torque_rounding(low, high)
     geometric = float(np.max(worst)) if np.isfinite(np.max(worst)) else float("-inf")
-    share_geometric = float(np.mean(worst > 0.0))
+    colliding = worst > RESOLUTION
+    share_geometric = float(np.mean(colliding))
     # A joint angle or rate past its limit breaks the plan as a collision does.
-    leaving = joints > 0.0
+    leaving = joints > RESOLUTION
     broken_tol = (
         (worst > TOLERANCE)
         | (exceeding & (excess > torque_tolerance(low, high)))
@@ -352,7 +364,7 @@ def certify(
     error = tip_target - tip_final
     error_norm = np.sqrt(np.sum(error**2, axis=1))
     n_random = len(random_theta)
-    broken = worst > 0.0
+    broken = colliding | exceeding | leaving
     index = int(np.argmax(worst))
     worst_theta = theta[index] if theta.shape[1] else np.empty(0)
     paths = built.paths

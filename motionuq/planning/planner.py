@@ -59,9 +59,11 @@ from scipy.interpolate import BPoly
 from motionuq.checks.binomial import clopper_pearson
 from motionuq.checks.certify import (
     JOINT_TOLERANCE,
+    RESOLUTION,
     TOLERANCE,
     CertifyResult,
     certify,
+    torque_rounding,
     torque_tolerance,
 )
 from motionuq.nlp.assemble import (
@@ -198,16 +200,19 @@ def _verdict(built: Built, check: CertifyResult) -> _Verdict:
             reason="; ".join(reasons),
         )
     allowed = 1.0 - built.constraints.probability
+    # Only a kind of constraint some system breaks (certify's resolution) gets a margin.
+    torque_broken = torque > torque_rounding(*built.torque_limits)
+    joint_broken = joint > RESOLUTION
     n = check.random_systems
     k = round(check.share_violating_random * n)
     _, upper = clopper_pearson(k, n)
     return _Verdict(
         certified=upper <= allowed,
         broken=upper > allowed,
-        increment=max(geometric / 2, TOLERANCE) if geometric > 0 or not (torque or joint)
-        else 0.0,
-        torque_increment=max(torque / 2, torque_tol) if torque > 0 else 0.0,
-        joint_increment=max(joint / 2, JOINT_TOLERANCE) if joint > 0 else 0.0,
+        increment=max(geometric / 2, TOLERANCE) if geometric > RESOLUTION or not (
+            torque_broken or joint_broken) else 0.0,
+        torque_increment=max(torque / 2, torque_tol) if torque_broken else 0.0,
+        joint_increment=max(joint / 2, JOINT_TOLERANCE) if joint_broken else 0.0,
         reason=f"{k} of {n} random systems break a constraint on the true dynamics (95 % "
         f"Clopper-Pearson upper bound {upper:.4g} > 1 - p = {allowed:g}; worst by "
         f"{check.worst_violation:.4g} m" + (f", torque by {torque:.4g} N m" if torque else "")
