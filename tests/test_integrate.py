@@ -11,6 +11,13 @@ import functools
 
 import numpy as np
 import pytest
+from integration_bounds import (
+    RICHARDSON_SAFETY,
+    halved_knots,
+    richardson_error,
+    stepping_rounding,
+    tighter_run_error,
+)
 from tests_support import PAPER, rounding_tolerance
 
 from motionuq.errors import SimulationError
@@ -30,7 +37,8 @@ N_SAMPLES = 18
 
 @functools.cache
 def paper_case(seed: int):
-    """Arm, initial states, control points and two references (default and tight)."""
+    """Arm, initial states, control points and three references (default, tight, and a
+    10x looser twin of the tight one that bounds its error)."""
     params = ArmParameters.broadcast(
         N_SAMPLES, [1.0, 1.0], [1.0, 1.0], payload=np.linspace(0.5, 1.5, N_SAMPLES), gravity=1.0
     )
@@ -41,6 +49,17 @@ def paper_case(seed: int):
     reference = reference_trajectory(arm, torque, x0, GRID)  # rtol 1e-10: the product's
     tight = reference_trajectory(arm, torque, x0, GRID, rtol=1e-13, atol=1e-13)
     return arm, x0, control_points, reference, tight
+
+
+@functools.cache
+def tight_error(seed: int) -> float:
+    """Error bound of the rtol-1e-13 reference: 2 |rtol-1e-12 run - it| (tests/
+    integration_bounds.tighter_run_error)."""
+    arm, x0, control_points, _, tight = paper_case(seed)
+    looser = reference_trajectory(
+        arm, SPLINE.spline(control_points), x0, GRID, rtol=1e-12, atol=1e-12
+    )
+    return tighter_run_error(looser, tight)
 
 
 def fixed_step(
@@ -161,15 +180,7 @@ def test_outputs_land_on_grid_times(method):
 # the spline's breakpoints as step ends (nlp.forward passes spline.breakpoints): 208 steps
 # on this grid. max_step None (one step per grid interval) is never used by the product.
 DEFAULT_STEP = DURATION / assemble.DEFAULT_STEPS_PER_TASK
-SEEDS = (0, 1, 2, 34)
-# Max |state error| against the rtol-1e-13 reference at the default step, measured per
-# method and seed when this test was written (seed 34 is the most demanding torque, rates
-# up to 14 rad/s); each is held to 3x its measurement.
-MEASURED_DEFAULT_STEP_ERROR = {
-    "rk4": {0: 4.68e-7, 1: 3.00e-7, 2: 3.12e-7, 34: 5.29e-5},
-    "rk45": {0: 9.37e-11, 1: 8.10e-11, 2: 2.12e-10, 34: 5.46e-7},
-    "dop853": {0: 3.89e-12, 1: 6.77e-12, 2: 2.13e-12, 34: 1.52e-10},
-}
+SEEDS = (0, 1, 2, 34)  # seed 34 is the most demanding torque (rates up to 14 rad/s)
 
 
 def test_the_default_step_is_the_products():
@@ -189,20 +200,44 @@ def test_the_default_step_is_the_products():
 @pytest.mark.parametrize("method", sorted(TABLEAUS))
 def test_every_method_at_the_default_step_matches_the_reference(method, seed):
     """Every selectable method (numerics.method) at the product's default step against a
-    solve_ivp DOP853 reference at rtol 1e-13 (its own error ~1e-12, far below these)."""
-    _, _, _, reference, tight = paper_case(seed)
-    states = fixed_step(seed, method, DEFAULT_STEP, SPLINE.breakpoints)
+    solve_ivp DOP853 reference at rtol 1e-13, within the method's own error bound: the
+    step-doubling estimate from the same run at half the step, plus the reference's error
+    (bounded by its rtol-1e-12 twin) and the steps' rounding (tests/integration_bounds)."""
+    arm, x0, control_points, reference, tight = paper_case(seed)
+    coarse = FixedStepIntegrator(GRID, SPLINE.breakpoints, method, DEFAULT_STEP)
+    fine = FixedStepIntegrator(GRID, halved_knots(coarse.nodes), method, None)
+    assert fine.n_steps == 2 * coarse.n_steps  # every step split in two, nothing else
+    states, halved = (
+        run.integrate(
+            arm.state_derivative, x0, SPLINE.design_matrix(run.stage_times) @ control_points
+        )
+        for run in (coarse, fine)
+    )
+    truncation = richardson_error(states, halved, coarse.tableau.order)
+    scale = float(np.max(np.abs(tight)))
+    # The fixed-step run's error bound (safety 2 on the leading-order estimate) plus the
+    # reference's: a method of a lower order than its tableau claims (a coefficient off by
+    # 1e-6 makes it first order, its error ~1e-6 at any step) breaks it.
+    bound = (
+        RICHARDSON_SAFETY * truncation
+        + tight_error(seed)
+        + stepping_rounding(scale, fine.n_steps, coarse.tableau.n_stages)
+    )
     error = float(np.max(np.abs(states - tight)))
-    assert error <= 3 * MEASURED_DEFAULT_STEP_ERROR[method][seed], error
+    assert error <= bound, (error, truncation, tight_error(seed))
     if method == "dop853":
         # docs/method.md: the planner's integrator agrees with scipy's adaptive DOP853 at
-        # rtol 1e-10 (the product's reference) to ~1e-8; measured <= 4.1e-9 (seed 34),
-        # most of it the rtol-1e-10 reference's own error (test_reference_accuracy).
+        # rtol 1e-10 (the product's reference) to ~1e-8. A documented claim, not a derived
+        # tolerance: it follows from the fixed step's bound above plus the rtol-1e-10
+        # reference's own error (its distance to the tight run plus the tight run's bound),
+        # and it holds.
+        reference_error = float(np.max(np.abs(reference - tight))) + tight_error(seed)
+        assert bound + reference_error <= 1e-8, (bound, reference_error)
         assert float(np.max(np.abs(states - reference))) <= 1e-8
     if method == "rk45":
         # The product requirement the old xfail (at max_step None) missed: rk45 within
-        # an absolute 1e-6 of the rtol-1e-10 reference on every state; met at the
-        # default step (measured 5.5e-7 at seed 34).
+        # an absolute 1e-6 of the rtol-1e-10 reference on every state. A requirement,
+        # not a derived tolerance: the claim is that the default step meets it.
         np.testing.assert_allclose(states, reference, rtol=0, atol=1e-6)
 
 

@@ -1,0 +1,50 @@
+"""Error bounds of an integration, computed in the test that asserts on it (not a test
+module). tests/README.md: an integration's tolerance is the method's error bound (or the
+error estimate of a tighter reference run) plus u × the step count × the size of the state.
+
+- `halved_knots(nodes)`: step boundaries that split every step of a fixed-step run in two
+  exactly (pass them as the breakpoints of a `FixedStepIntegrator` with max_step None:
+  the grid and the old nodes stay step ends, each step gains its midpoint).
+- `richardson_error(coarse, fine, order)`: step doubling. A method of order p has global
+  error C h^p + O(h^(p+1)); the run at h/2 has C (h/2)^p, so the coarse run's error is
+  (coarse - fine) 2^p / (2^p - 1) to leading order. RICHARDSON_SAFETY covers the next
+  order's term (the estimate is exact to O(h^(p+1)); in the suite's cases the ratio of the
+  true error to this estimate is 0.98 .. 1.01 wherever the truncation is above rounding).
+- `tighter_run_error(looser, tighter)`: an adaptive reference's own error. Assumption,
+  stated once here: a run at a 10x (or more) tighter tolerance has at most 1/1.5 of the
+  looser run's error (tolerance proportionality predicts a factor 10^(7/8) ~ 7.5 for DOP853;
+  1.5 holds down to the rounding floor). Then E(tight) <= E(loose) / 1.5 and
+  E(loose) <= |loose - tight| + E(tight), so E(tight) <= 2 |loose - tight|.
+- `stepping_rounding(scale, n_steps, n_stages)`: u × the step count × the state's size:
+  every step rounds its s stage sums and the update (s + 2 operations on operands up to
+  the state's size) -> rounding_tolerance(scale, n_steps (s + 2)).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+from tests_support import rounding_tolerance
+
+RICHARDSON_SAFETY = 2.0
+TIGHTER_RUN_FACTOR = 2.0  # E(tight) <= 2 |loose - tight|, see the module docstring
+
+
+def halved_knots(nodes: NDArray) -> NDArray:
+    """The nodes and their midpoints: with max_step None every step is split in two."""
+    return np.concatenate([nodes, 0.5 * (nodes[:-1] + nodes[1:])])
+
+
+def richardson_error(coarse: NDArray, fine: NDArray, order: int) -> float:
+    """Leading-order max-norm error of the coarse run (step h) from the run at h / 2."""
+    return float(np.max(np.abs(coarse - fine))) * 2.0**order / (2.0**order - 1.0)
+
+
+def tighter_run_error(looser: NDArray, tighter: NDArray) -> float:
+    """Max-norm error bound of the tighter adaptive run (tolerance >= 10x tighter)."""
+    return TIGHTER_RUN_FACTOR * float(np.max(np.abs(looser - tighter)))
+
+
+def stepping_rounding(scale: float, n_steps: int, n_stages: int) -> float:
+    """Rounding of n_steps explicit Runge-Kutta steps on a state of size `scale`."""
+    return rounding_tolerance(scale, n_steps * (n_stages + 2))
