@@ -12,6 +12,13 @@ import functools
 import numpy as np
 import pytest
 import sympy as sp
+from integration_bounds import (
+    RICHARDSON_SAFETY,
+    halved_knots,
+    richardson_error,
+    stepping_rounding,
+    tighter_run_error,
+)
 from scipy.interpolate import BSpline
 from tests_support import rounding_tolerance
 
@@ -470,42 +477,104 @@ def zero_torque(n_joints: int) -> BSpline:
     return BSpline(knots, np.zeros((4, n_joints)), 3)
 
 
+def energy_rounding(arm: PlanarArm, states: np.ndarray, n_steps: int, n_stages: int) -> float:
+    """Rounding in E [J] of a run of n_steps Runge-Kutta steps, and of E's evaluation.
+
+    E is an invariant of the exact flow, so a state perturbation made by a step's rounding
+    shifts E by grad E . delta and the flow then carries that shift unchanged (it is not
+    amplified like the state error of a chaotic arm). Each state component k is rounded by
+    at most stepping_rounding(max |y_k|, ...) over the run (tests/integration_bounds), and
+    moves E by |dE/dy_k| (complex step) times that. energy() itself: cos (4 ulps), the
+    n^2-term quadratic form and the n-term potential, 4 n^2 + 8 operations on operands up
+    to 1/2 sum |D_kl| |phid_k| |phid_l| + sum |G_k|; counted twice (E(t) - E(0))."""
+    n = arm.n_joints
+    gradient = np.stack(
+        [
+            arm.energy(states + 1j * 1e-30 * np.eye(2 * n)[k]).imag / 1e-30
+            for k in range(2 * n)
+        ],
+        axis=-1,
+    )
+    stepping = sum(
+        float(np.max(np.abs(gradient[..., k])))
+        * stepping_rounding(float(np.max(np.abs(states[..., k]))), n_steps, n_stages)
+        for k in range(2 * n)
+    )
+    phid = np.abs(np.cumsum(states[..., n:], axis=-1))
+    operand = 0.5 * np.einsum("...k,skl,...l->...", phid, np.abs(arm.D), phid) + np.sum(
+        np.abs(arm.gravity_moment), axis=-1
+    )
+    return stepping + 2 * rounding_tolerance(float(np.max(operand)), 4 * n * n + 8)
+
+
+def fixed_step_energy(arm: PlanarArm, x0: np.ndarray, n_joints: int):
+    """E on GRID of the fixed DOP853 run at 5 ms, and the run's error bound in E [J]: step
+    doubling on E (the run at 2.5 ms, safety 2) plus energy_rounding."""
+    coarse = FixedStepIntegrator(GRID, None, "dop853", max_step=0.005)
+    fine = FixedStepIntegrator(GRID, halved_knots(coarse.nodes), "dop853", None)
+    assert fine.n_steps == 2 * coarse.n_steps
+    runs = [
+        run.integrate(
+            arm.state_derivative, x0, np.zeros((run.n_steps, run.tableau.n_stages, n_joints))
+        )
+        for run in (coarse, fine)
+    ]
+    energies = [arm.energy(states) for states in runs]
+    truncation = richardson_error(*energies, coarse.tableau.order)
+    rounding = energy_rounding(arm, runs[0], coarse.n_steps, coarse.tableau.n_stages)
+    return energies[0], RICHARDSON_SAFETY * truncation + rounding
+
+
+class CountingArm:
+    """The arm's state_derivative, counting its calls (the reference's step count)."""
+
+    def __init__(self, arm: PlanarArm) -> None:
+        self.arm, self.calls = arm, 0
+
+    def state_derivative(self, x: np.ndarray, tau: np.ndarray) -> np.ndarray:
+        self.calls += 1
+        return self.arm.state_derivative(x, tau)
+
+
 @pytest.mark.parametrize("n_joints", [2, 3])
 def test_energy_conserved_reference(n_joints):
     arm, x0 = free_motion_case(n_joints)
-    states = reference_trajectory(arm, zero_torque(n_joints), x0, GRID, rtol=1e-12, atol=1e-12)
+    counted = CountingArm(arm)
+    states = reference_trajectory(counted, zero_torque(n_joints), x0, GRID, rtol=1e-12, atol=1e-12)
+    looser = reference_trajectory(arm, zero_torque(n_joints), x0, GRID, rtol=1e-11, atol=1e-11)
     energy = arm.energy(states)
-    assert np.all(np.abs(energy[0]) > 1.0)  # a relative drift is meaningful
-    # Adaptive DOP853 at rtol 1e-12 keeps energy to ~1e-12 relative over 1.5 s; 1e-8 is
-    # the drift bound asked for, and a wrong Coriolis or gravity term drifts by O(1).
-    # atol 0: E is far from zero (checked above), so the bound is purely relative.
-    np.testing.assert_allclose(energy, np.broadcast_to(energy[0], energy.shape),
-                               rtol=1e-8, atol=0)
+    assert np.all(np.abs(energy[0]) > 1.0)  # a drift is measured against a real energy
+    # The exact flow conserves E, so E(t) - E(0) of the rtol-1e-12 run is its integration
+    # error in E: at most 2 |E of its 10x looser twin - E| (the tighter-run assumption of
+    # tests/integration_bounds, applied to E), plus E's evaluation and the run's rounding
+    # (energy_rounding; DOP853 takes 12 evaluations a step, so calls / 12 bounds its step
+    # count). A wrong Coriolis or gravity term drifts by O(1) J in both runs alike.
+    bound = tighter_run_error(arm.energy(looser), energy) + energy_rounding(
+        arm, states, counted.calls // 12 + 1, 12
+    )
+    drift = float(np.max(np.abs(energy - energy[0])))
+    assert drift <= bound, (drift, bound)
     assert np.ptp(states[:, :, :n_joints]) > 1.0  # the arm really moved
 
 
 @pytest.mark.parametrize("n_joints", [2, 3])
 def test_energy_conserved_fixed_step(n_joints):
     arm, x0 = free_motion_case(n_joints)
-    integrator = FixedStepIntegrator(GRID, None, "dop853", max_step=0.005)
-    inputs = np.zeros((integrator.n_steps, integrator.tableau.n_stages, n_joints))
-    states = integrator.integrate(arm.state_derivative, x0, inputs)
-    energy = arm.energy(states)
-    # 8th-order steps of 5 ms: observed drift ~1e-14 relative; the bound is the asked 1e-8.
-    np.testing.assert_allclose(energy, np.broadcast_to(energy[0], energy.shape),
-                               rtol=1e-8, atol=0)
+    energy, bound = fixed_step_energy(arm, x0, n_joints)
+    # E(t) - E(0) is the fixed run's error in E: within its step-doubling bound. A
+    # tableau whose order is lower than claimed, or dynamics that do not conserve E, fail.
+    drift = float(np.max(np.abs(energy - energy[0])))
+    assert drift <= bound, (drift, bound)
 
 
 @pytest.mark.parametrize("n_joints", [2, 3])
 def test_energy_non_increasing_with_damping(n_joints):
     arm, x0 = free_motion_case(n_joints, damped=True)
-    integrator = FixedStepIntegrator(GRID, None, "dop853", max_step=0.005)
-    inputs = np.zeros((integrator.n_steps, integrator.tableau.n_stages, n_joints))
-    states = integrator.integrate(arm.state_derivative, x0, inputs)
-    energy = arm.energy(states)
-    # Integration error in E is ~1e-13 (see the undamped test), so an increase larger
-    # than 1e-10 J between grid points would be a real energy source.
-    assert np.all(np.diff(energy, axis=0) <= 1e-10)
+    energy, bound = fixed_step_energy(arm, x0, n_joints)
+    # Damping only dissipates: E(t + dt) <= E(t) in exact arithmetic; each of the two
+    # values carries the run's error bound in E (as in the undamped test), so an increase
+    # beyond 2 x that bound between grid points is a real energy source.
+    assert np.all(np.diff(energy, axis=0) <= 2 * bound), (np.max(np.diff(energy, axis=0)), bound)
     # And damping really dissipates: the loss is visible, not just within tolerance.
     assert np.all(energy[0] - energy[-1] > 1e-2)
 
