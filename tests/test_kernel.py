@@ -13,13 +13,16 @@ product's default integration against the adaptive reference.
    `pipeline.max_step`) agrees with `reference_trajectory` (scipy DOP853, rtol 1e-10,
    restarted at knots) on the grid, every state of every collocation sample of the paper
    problem, for its default (torque-saturated) plan and for random plans: the product
-   requirement is 1e-6, docs/method.md states ~1e-8, and the test holds 3e-8 (3x the
-   largest measured error). tests/test_integrate.py compares every selectable method at
-   this step with a tighter reference.
+   requirement is 1e-6 (docs/method.md states ~1e-8). Each plan is held to its own bound:
+   the fixed step's step-doubling estimate plus the reference's error (2x its distance to
+   a 10x looser run) plus rounding (tests/integration_bounds), and that bound must meet
+   the requirement. tests/test_integrate.py compares every selectable method at this step
+   with a tighter reference.
 """
 
 from __future__ import annotations
 
+import copy
 import json
 import os
 import subprocess
@@ -28,12 +31,21 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from integration_bounds import (
+    RICHARDSON_SAFETY,
+    halved_knots,
+    richardson_error,
+    stepping_rounding,
+    tighter_run_error,
+)
+from tests_support import ROUNDING_FLOOR, UNIT_ROUNDOFF
 
 from motionuq.checks.montecarlo import true_trajectories
 from motionuq.models.integrate import FixedStepIntegrator
 from motionuq.models.planar import model as planar_model
 from motionuq.models.planar.dynamics import ArmParameters, PlanarArm
 from motionuq.models.planar.model import PlanarSystems
+from motionuq.models.reference import REFERENCE_ATOL, REFERENCE_RTOL, reference_trajectory
 from motionuq.nlp.assemble import DEFAULT_STEPS_PER_TASK, build, formulation, initial_plan, max_step
 from motionuq.nlp.splines import ClampedSpline
 from motionuq.spec import DEFAULT_METHOD, load_problem
@@ -42,11 +54,10 @@ ROOT = Path(__file__).resolve().parents[1]
 PAPER = ROOT / "configs" / "paper" / "uncertain-effort.yaml"
 
 KERNEL_RTOL = 1e-12
-# [rad, rad/s] on the grid. The product requirement is 1e-6; measured max |fixed step -
-# reference|: 9.1e-9 (default plan, states up to 21 rad/s), 1.4e-10 .. 4.3e-9 (random
-# plans), 3.8e-9 (nominal arm), most of it the rtol-1e-10 reference's own error
-# (test_integrate.test_reference_accuracy). 3e-8 is 3x the largest.
-REFERENCE_ATOL = 3e-8
+# The product requirement on the default integration [rad, rad/s]: within 1e-6 of the
+# reference on every state. The tests below hold it to a bound derived for each plan
+# (reference_bound) and check that this bound meets the requirement.
+REQUIREMENT = 1e-6
 
 
 def test_numba_kernel_is_in_use():
@@ -136,17 +147,81 @@ def assert_rounding_close(got: np.ndarray, expected: np.ndarray, axes=(0, 1)) ->
     )
 
 
+def one_step_rounding(integrator, arm, states, forces) -> np.ndarray:
+    """Bound (2n, n_col) on one step's |kernel - numpy| from the same state, relative to
+    each state and column's scale (max over nodes and samples of `states`, the numpy
+    run at every node, (n_nodes, n_s, 2n, n_col)).
+
+    Both paths run the same Runge-Kutta step; each rounds the stage sums and the update
+    (s + 2 operations on operands up to the state's scale) and each of the s right-hand
+    sides. One acceleration component of the right-hand side in absolute angles: per
+    other joint a difference, its sin (4 ulps), a square and two products in the velocity
+    sum and the damping sum (11 n), the gravity cos and product and the force (8), and the
+    Cholesky solve with H = D cos(phi_k - phi_l) (cos and product, 6, and the n-term
+    substitutions, 3 n): 14 n + 14 operations, whose result is off by cond(H) times their
+    rounding. The tangent columns differentiate every term (product rule) and reuse the
+    factor: 3x as many. A slope error moves the update by h sum |b_i| |k|, with |k| the
+    largest slope at a node times 2 (the stages lie within one step of a node). Counted
+    for both paths (2x). A relative error rho in the right-hand side moves a step by
+    rho h |k|, so the bound detects rho above ~8u s (14 n + 14) cond(H) ~1e-10."""
+    tableau = integrator.tableau
+    n = arm.n_joints
+    n_col = states.shape[-1]
+    scale = np.max(np.abs(states), axis=(0, 1))
+    scale = np.where(scale > 0, scale, 1.0)
+    slopes = np.stack(
+        [
+            arm.absolute_state_derivative_with_tangents(states[i], forces[i, 0])
+            for i in range(integrator.n_steps)
+        ]
+    )
+    h = float(np.max(integrator.steps))
+    update = 2 * h * float(np.abs(tableau.b).sum()) * np.max(np.abs(slopes), axis=(0, 1)) / scale
+    phi = states[:, :, :n, 0]
+    cond = float(np.max(np.linalg.cond(arm.D * np.cos(phi[..., :, None] - phi[..., None, :]))))
+    rhs_ops = (14 * n + 14) * np.where(np.arange(n_col) == 0, 1, 3)
+    operations = (tableau.n_stages + 2) + tableau.n_stages * rhs_ops * cond * update
+    return 2 * 4 * UNIT_ROUNDOFF * np.maximum(operations, ROUNDING_FLOOR / (4 * UNIT_ROUNDOFF))
+
+
+def assert_every_step_matches(integrator, arm, y0, forces) -> np.ndarray:
+    """The kernel's step from the numpy run's state at every node against the numpy run's
+    next node, within one_step_rounding: the per-step maps agree to rounding. (Over the
+    whole run the rounding is amplified by the flow, |Phi(t, s)| up to ~1e2 .. 1e3 here,
+    and the worst-case bound sum_s |Phi(t, s)| x one step's comes to 1e-8 .. 3e-5
+    relative: the per-step test is the sharp one.) Returns the numpy run at every node."""
+    every = FixedStepIntegrator(integrator.nodes, None, integrator.method, None)
+    # exact: the grid is the node array itself, no knots, no split: the same nodes.
+    np.testing.assert_array_equal(every.nodes, integrator.nodes)
+    if y0.shape[-1] == 1:  # the numpy value path the product runs without tangents
+        states = every.integrate(arm.absolute_state_derivative, y0[..., 0], forces[..., 0])
+        states = states[..., None]
+    else:
+        states = every.integrate(arm.absolute_state_derivative_with_tangents, y0, forces)
+    scale = np.max(np.abs(states), axis=(0, 1))
+    bound = one_step_rounding(integrator, arm, states, forces) * np.where(scale > 0, scale, 1.0)
+    for i in range(integrator.n_steps):
+        one = FixedStepIntegrator(integrator.nodes[i : i + 2], None, integrator.method, None)
+        kernel = integrate_arm(one, arm, np.ascontiguousarray(states[i]), forces[i : i + 1])[1]
+        excess = np.abs(kernel - states[i + 1]) / bound
+        worst = np.unravel_index(np.argmax(excess), excess.shape)
+        assert excess[worst] <= 1.0, (
+            f"step {i}: off by {excess[worst]:.3g} x the rounding bound "
+            f"{bound[worst[1:]]:.3g} at (sample, state, column) {worst}"
+        )
+    return states
+
+
 @pytest.mark.parametrize("n_joints", [2, 3])
 @pytest.mark.parametrize("seed", [0, 1])
 def test_kernel_values_match_numpy_rhs(n_joints, seed):
     integrator, arm, y0, forces = kernel_case(n_joints, seed, with_tangents=False)
     assert arm.damping_abs is not None  # the damped equations are the ones under test
     kernel = integrate_arm(integrator, arm, y0, forces)  # (n_t, n_s, 2n, 1)
-    numpy = integrator.integrate(arm.absolute_state_derivative, y0[..., 0], forces[..., 0])
     assert kernel.shape == (len(integrator.grid), *y0.shape)
+    states = assert_every_step_matches(integrator, arm, y0, forces)
     # The motion is not trivial (a zero state would agree for any kernel).
-    assert np.max(np.abs(numpy[-1] - numpy[0])) > 0.1
-    assert_rounding_close(kernel[..., 0], numpy)
+    assert np.max(np.abs(states[-1] - states[0])) > 0.1
 
 
 @pytest.mark.parametrize("n_joints", [2, 3])
@@ -154,10 +229,9 @@ def test_kernel_values_match_numpy_rhs(n_joints, seed):
 def test_kernel_tangents_match_numpy_sensitivity_rhs(n_joints, seed):
     integrator, arm, y0, forces = kernel_case(n_joints, seed, with_tangents=True)
     kernel = integrate_arm(integrator, arm, y0, forces)  # (n_t, n_s, 2n, 1 + n_dir)
-    numpy = integrator.integrate(arm.absolute_state_derivative_with_tangents, y0, forces)
-    assert kernel.shape == numpy.shape == (len(integrator.grid), *y0.shape)
-    assert np.min(np.max(np.abs(numpy[-1, ..., 1:]), axis=(0, 1))) > 1e-4  # every column moves
-    assert_rounding_close(kernel, numpy)
+    assert kernel.shape == (len(integrator.grid), *y0.shape)
+    states = assert_every_step_matches(integrator, arm, y0, forces)
+    assert np.min(np.max(np.abs(states[-1, ..., 1:]), axis=(0, 1))) > 1e-4  # every column moves
 
 
 def test_kernel_tangents_are_derivatives_of_the_values():
@@ -242,6 +316,37 @@ def test_default_integration_settings(paper):
     assert np.max(prop.integrator.steps) <= max_step(problem) * (1 + 1e-12)
 
 
+def reference_bound(built, prop, control_points, theta, reference) -> float:
+    """Bound on |fixed step - reference| for this plan [rad, rad/s]: the product's fixed
+    DOP853 run's step-doubling error (the same formulation with every step halved,
+    safety 2), the rtol-1e-10 reference's own error (2 |its 10x looser twin - it|) and the
+    steps' rounding (tests/integration_bounds)."""
+    states = prop.outputs(control_points).states
+    half = copy.copy(prop)
+    half.integrator = FixedStepIntegrator(
+        prop.grid, halved_knots(prop.integrator.nodes), prop.integrator.method, None
+    )
+    assert half.integrator.n_steps == 2 * prop.integrator.n_steps
+    half.stage_design = built.spline.design_matrix(half.integrator.stage_times)
+    truncation = richardson_error(
+        states, half.outputs(control_points).states, prop.integrator.tableau.order
+    )
+    systems = built.model.systems(theta) if theta.shape[1] else built.model.nominal()
+    torque = built.spline.spline(control_points)
+    looser = reference_trajectory(
+        systems, torque, systems.x0, built.grid, rtol=10 * REFERENCE_RTOL, atol=10 * REFERENCE_ATOL
+    )
+    integrator = prop.integrator
+    rounding = stepping_rounding(
+        float(np.max(np.abs(reference))), integrator.n_steps, integrator.tableau.n_stages
+    )
+    return (
+        RICHARDSON_SAFETY * truncation
+        + tighter_run_error(np.moveaxis(looser, 1, 0), reference)
+        + rounding
+    )
+
+
 def _plans() -> dict[str, np.ndarray]:
     plans = {
         f"random-seed{seed}": np.random.default_rng(seed).uniform(-5.0, 5.0, (12, 2))
@@ -263,17 +368,23 @@ def test_default_integration_meets_reference(paper, label, control_points):
     states = prop.outputs(control_points).states  # (n_s, n_t, 2n)
     reference = true_trajectories(built, control_points, built.gpc.theta, built.grid).states
     assert states.shape == reference.shape == (18, len(built.grid), 4)
+    bound = reference_bound(built, prop, control_points, built.gpc.theta, reference)
+    assert bound <= REQUIREMENT, bound  # the derived bound meets the product requirement
     error = np.abs(states - reference)
     worst = np.unravel_index(np.argmax(error), error.shape)
-    assert error[worst] <= REFERENCE_ATOL, (
-        f"{label}: |fixed - reference| = {error[worst]:.3g} at sample {worst[0]}, "
-        f"t = {built.grid[worst[1]]:.4g} s, state {worst[2]}"
+    assert error[worst] <= bound, (
+        f"{label}: |fixed - reference| = {error[worst]:.3g} > {bound:.3g} at sample "
+        f"{worst[0]}, t = {built.grid[worst[1]]:.4g} s, state {worst[2]}"
     )
 
 
 def test_default_integration_meets_reference_for_the_nominal_arm(paper):
     built, _ = paper
     control_points = initial_plan(built)
-    states = formulation(built, deterministic=True).outputs(control_points).states
-    reference = true_trajectories(built, control_points, np.empty((1, 0)), built.grid).states
-    np.testing.assert_allclose(states, reference, rtol=0, atol=REFERENCE_ATOL)
+    nominal = formulation(built, deterministic=True)
+    states = nominal.outputs(control_points).states
+    theta = np.empty((1, 0))
+    reference = true_trajectories(built, control_points, theta, built.grid).states
+    bound = reference_bound(built, nominal, control_points, theta, reference)
+    assert bound <= REQUIREMENT, bound
+    np.testing.assert_allclose(states, reference, rtol=0, atol=bound)
