@@ -15,7 +15,7 @@ import functools
 
 import numpy as np
 import pytest
-from tests_support import PAPER, SMALL
+from tests_support import PAPER, SMALL, rounding_tolerance
 
 from motionuq.checks.certify import torque_rounding
 from motionuq.nlp.assemble import build, initial_plan, planning_problem, torque_bounds
@@ -51,16 +51,6 @@ def _scaled(limits: str) -> tuple[_Scaled, np.ndarray]:
     return scaled, points.ravel() / scaled.torque_scale
 
 
-# Measured max |analytic - central difference| relative to max |central difference| at
-# STEP 1e-5 (the objective's is rounding; the constraints' truncation ~STEP^2: at 1e-4 the
-# inequality rows differ by 3e-7 .. 7e-7, at 1e-6 cancellation takes over); each is held
-# to 3x. A wrong scale factor would be off by order one.
-MEASURED = {
-    PER_JOINT: {"jac": 3.98e-11, "ineq": 3.51e-9, "eq": 2.94e-10},
-    HALF_OPEN: {"jac": 1.71e-11, "ineq": 6.83e-9, "eq": 1.95e-10},
-}
-
-
 @pytest.mark.parametrize("limits", [PER_JOINT, HALF_OPEN], ids=["per-joint", "half-open"])
 def test_scaled_jacobians_match_central_differences_of_the_scaled_values(limits):
     scaled, x = _scaled(limits)
@@ -71,17 +61,44 @@ def test_scaled_jacobians_match_central_differences_of_the_scaled_values(limits)
     assert analytic["ineq"].shape[0] > 0 and analytic["eq"].shape[0] == 4
     scaled.eager_gradients = False  # values only from here on
     values = {"jac": scaled.fun, "ineq": scaled.ineq, "eq": scaled.eq}
-    for name, function in values.items():
-        columns = []
+    # Central differences at STEP and 2 STEP (all three functions at each point: one
+    # propagation each). Their error is the truncation h^2 f^(3) / 6 plus the rounding
+    # noise of the values, u_f |f| / h. The truncation of the STEP one is (D(2h) - D(h)) / 3
+    # to leading order (Richardson: D(h) - f' = c h^2 + O(h^4)), held with safety 2.
+    # The values' rounding u_f |f|: the constraints are the end of the propagation,
+    # n_steps Runge-Kutta steps of s + 2 rounded operations on the state
+    # (the count of integration_bounds.stepping_rounding, on |f|; it dominates the moments
+    # and clearances after it); the effort objective is the torque on the n_t grid times
+    # (an n_ctrl-term product sum each) squared and summed, 2 n_ctrl + 3 n_t operations.
+    # Two values per difference over 2h: u_f |f| / h. A wrong scale factor, or a joint's
+    # scale applied to the other, is off by order one.
+    central = {}
+    for step in (STEP, 2 * STEP):
+        columns = {name: [] for name in values}
         for d in range(len(x)):
-            step = np.zeros_like(x)
-            step[d] = STEP
-            columns.append((function(x + step) - function(x - step)) / (2 * STEP))
-        central = np.stack(columns, axis=-1)
-        scale = float(np.max(np.abs(central)))
+            shift = np.zeros_like(x)
+            shift[d] = step
+            plus = {name: np.asarray(function(x + shift)) for name, function in values.items()}
+            minus = {name: np.asarray(function(x - shift)) for name, function in values.items()}
+            for name in values:
+                columns[name].append((plus[name] - minus[name]) / (2 * step))
+        central[step] = {name: np.stack(columns[name], axis=-1) for name in values}
+    formulation = scaled.problem.formulation
+    integrator = formulation.integrator
+    operations = {
+        "jac": 2 * formulation.spline.n_ctrl + 3 * len(formulation.grid),
+        "ineq": integrator.n_steps * (integrator.tableau.n_stages + 2),
+        "eq": integrator.n_steps * (integrator.tableau.n_stages + 2),
+    }
+    for name, function in values.items():
+        fine, coarse = central[STEP][name], central[2 * STEP][name]
+        scale = float(np.max(np.abs(fine)))
         assert scale > 0.1  # the scaled derivatives are of order one
-        error = float(np.max(np.abs(analytic[name] - central))) / scale
-        assert error <= 3 * MEASURED[limits][name], (name, error)
+        truncation = float(np.max(np.abs(coarse - fine))) / 3
+        size = float(np.max(np.abs(function(x))))
+        noise = rounding_tolerance(size, operations[name]) / STEP
+        error = float(np.max(np.abs(analytic[name] - fine)))
+        assert error <= 2 * truncation + noise, (name, error, truncation, noise)
 
 
 def test_the_scaled_values_are_the_physical_ones_rescaled():
