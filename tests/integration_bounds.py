@@ -18,6 +18,9 @@ error estimate of a tighter reference run) plus u × the step count × the size 
 - `stepping_rounding(scale, n_steps, n_stages)`: u × the step count × the state's size:
   every step rounds its s stage sums and the update (s + 2 operations on operands up to
   the state's size) -> rounding_tolerance(scale, n_steps (s + 2)).
+- `propagated_rounding(...)`: two runs of the same steps that round differently (another
+  formulation, another kernel) drift apart by their per-step rounding carried by the
+  flow: a worst-case sum over the steps of |Phi(t, u)| x the per-step bound.
 """
 
 from __future__ import annotations
@@ -48,3 +51,40 @@ def tighter_run_error(looser: NDArray, tighter: NDArray) -> float:
 def stepping_rounding(scale: float, n_steps: int, n_stages: int) -> float:
     """Rounding of n_steps explicit Runge-Kutta steps on a state of size `scale`."""
     return rounding_tolerance(scale, n_steps * (n_stages + 2))
+
+
+def propagated_rounding(
+    propagator: NDArray, per_step: NDArray, n_steps: int, coupling: NDArray | None = None
+) -> NDArray:
+    """Worst-case bound (m, n_col) on the error at the grid times of the state (column 0)
+    and of its tangents (columns 1..) from rounding errors of at most per_step (m, n_col)
+    [state and tangent units] made at every one of n_steps steps.
+
+    propagator: Phi(t_g) (n_t, n_s, m, m), d state(t_g) / d state(t_0). An error made at
+    time u reaches t as Phi(t, u) = Phi(t) Phi(u)^-1, so the sum over the steps is at most
+    n_steps x max over grid pairs t >= u (and samples) of |Phi(t, u)| per_step. (An error
+    made between two grid times is carried to the next one by the flow over less than one
+    grid interval, treated as the identity.)
+
+    A tangent column (the derivative of the state along a direction) obeys the same Phi
+    and is also driven by the values' error, through the off-diagonal block of the joint
+    propagator of (state, tangent): Psi(t) Phi(u)^-1 - Phi(t, u) Psi(u) Phi(u)^-1, with
+    coupling Psi(t_g) (n_t, n_s, n_col - 1, m, m) = d tangent(t_g) / d state(t_0).
+    """
+    n_t = propagator.shape[0]
+    inverse = np.linalg.inv(propagator)
+    later = np.tril(np.ones((n_t, n_t), dtype=bool))[:, :, None, None]  # t >= u
+    transfer = propagator[:, None] @ inverse[None, :]  # (t, u, n_s, m, m)
+    magnitude = np.abs(transfer)
+
+    def worst(total: NDArray) -> NDArray:
+        return n_steps * np.max(np.where(later, total, 0.0), axis=(0, 1, 2))
+
+    bound = np.empty(per_step.shape)
+    bound[:, 0] = worst(magnitude @ per_step[:, 0])
+    for c in range(1, per_step.shape[1]):
+        assert coupling is not None
+        psi = coupling[:, :, c - 1]
+        off = psi[:, None] @ inverse[None, :] - transfer @ (psi @ inverse)[None, :]
+        bound[:, c] = worst(magnitude @ per_step[:, c] + np.abs(off) @ per_step[:, 0])
+    return bound

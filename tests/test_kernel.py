@@ -4,11 +4,13 @@ product's default integration against the adaptive reference.
 1. `PlanarSystems.integrate_absolute` runs `motionuq.models.planar.kernels` (loops, Cholesky);
    `FixedStepIntegrator.integrate` with `PlanarArm.absolute_state_derivative(_with_tangents)`
    runs the readable numpy equations (matrix inverse) through the same Runge-Kutta steps.
-   Same arithmetic up to the order of operations, so they agree to rounding: 1e-12
-   relative to each state's (and each tangent's) magnitude, on 2- and 3-link batches with
-   per-sample parameters and joint damping, with and without tangent columns. The
-   environment switch MOTIONUQ_NUMBA=0 (read at import) is checked in a subprocess: the
-   numpy path is selected and a whole propagation with sensitivities is the same.
+   Same arithmetic up to the order of operations, so every step agrees to rounding: the
+   kernel's step from the numpy run's state at each node is within a derived one-step
+   rounding bound (one_step_rounding) of the numpy run's next node, on 2- and 3-link
+   batches with per-sample parameters and joint damping, with and without tangent
+   columns. The environment switch MOTIONUQ_NUMBA=0 (read at import) is checked in a
+   subprocess: the numpy path is selected and a whole propagation with sensitivities is
+   the same to that rounding carried by the flow (switch_bound).
 2. The default integration (`numerics.method` dop853, steps <= duration / 200, see
    `pipeline.max_step`) agrees with `reference_trajectory` (scipy DOP853, rtol 1e-10,
    restarted at knots) on the grid, every state of every collocation sample of the paper
@@ -34,6 +36,7 @@ import pytest
 from integration_bounds import (
     RICHARDSON_SAFETY,
     halved_knots,
+    propagated_rounding,
     richardson_error,
     stepping_rounding,
     tighter_run_error,
@@ -41,6 +44,7 @@ from integration_bounds import (
 from tests_support import ROUNDING_FLOOR, UNIT_ROUNDOFF
 
 from motionuq.checks.montecarlo import true_trajectories
+from motionuq.dual import COMPLEX_STEP
 from motionuq.models.integrate import FixedStepIntegrator
 from motionuq.models.planar import model as planar_model
 from motionuq.models.planar.dynamics import ArmParameters, PlanarArm
@@ -53,7 +57,6 @@ from motionuq.spec import DEFAULT_METHOD, load_problem
 ROOT = Path(__file__).resolve().parents[1]
 PAPER = ROOT / "configs" / "paper" / "uncertain-effort.yaml"
 
-KERNEL_RTOL = 1e-12
 # The product requirement on the default integration [rad, rad/s]: within 1e-6 of the
 # reference on every state. The tests below hold it to a bound derived for each plan
 # (reference_bound) and check that this bound meets the requirement.
@@ -134,23 +137,10 @@ def kernel_case(n_joints: int, seed: int, with_tangents: bool):
     return integrator, arm, y0, forces
 
 
-def assert_rounding_close(got: np.ndarray, expected: np.ndarray, axes=(0, 1)) -> None:
-    """Entry-wise within KERNEL_RTOL of the largest magnitude of that state and column
-    over `axes` (time and samples; a state that crosses zero is judged at its own scale)."""
-    assert got.shape == expected.shape
-    scale = np.max(np.abs(expected), axis=axes, keepdims=True)
-    excess = np.abs(got - expected) / (KERNEL_RTOL * np.where(scale > 0, scale, 1.0))
-    worst = np.unravel_index(np.argmax(excess), excess.shape)
-    assert excess[worst] <= 1.0, (
-        f"off by {excess[worst]:.3g} x {KERNEL_RTOL:g} of its scale at index {worst}: "
-        f"{got[worst]!r} vs {expected[worst]!r}"
-    )
-
-
-def one_step_rounding(integrator, arm, states, forces) -> np.ndarray:
+def one_step_rounding(integrator, arm, states, forces, steps=None) -> np.ndarray:
     """Bound (2n, n_col) on one step's |kernel - numpy| from the same state, relative to
-    each state and column's scale (max over nodes and samples of `states`, the numpy
-    run at every node, (n_nodes, n_s, 2n, n_col)).
+    each state and column's scale (max over the times and samples of `states`, the run at
+    the start of the given steps (default: every node), (n_steps, n_s, 2n, n_col)).
 
     Both paths run the same Runge-Kutta step; each rounds the stage sums and the update
     (s + 2 operations on operands up to the state's scale) and each of the s right-hand
@@ -169,10 +159,11 @@ def one_step_rounding(integrator, arm, states, forces) -> np.ndarray:
     n_col = states.shape[-1]
     scale = np.max(np.abs(states), axis=(0, 1))
     scale = np.where(scale > 0, scale, 1.0)
+    steps = range(integrator.n_steps) if steps is None else steps
     slopes = np.stack(
         [
-            arm.absolute_state_derivative_with_tangents(states[i], forces[i, 0])
-            for i in range(integrator.n_steps)
+            arm.absolute_state_derivative_with_tangents(states[k], forces[i, 0])
+            for k, i in enumerate(steps)
         ]
     )
     h = float(np.max(integrator.steps))
@@ -267,9 +258,60 @@ print(json.dumps({"kernels": planar_model.KERNELS is not None}))
 """
 
 
+def switch_bound(prop, control_points) -> tuple[np.ndarray, np.ndarray]:
+    """Bound on |compiled - numpy| over the whole propagation of the plan [relative
+    states: rad, rad/s], values (2n,) and tangents (n_dir, 2n): one_step_rounding (at the
+    grid times) carried by the flow (integration_bounds.propagated_rounding), the
+    propagators Phi and Psi by differences of the compiled run (any accurate run gives
+    the flow's sensitivity; its own rounding is ~u / ETA relative). A relative angle is
+    the difference of two absolute ones: twice the absolute bound of its block."""
+    eta = 1e-7
+    systems, integrator = prop.systems, prop.integrator
+    arm, n = systems.arm, systems.arm.n_joints
+    design = prop.stage_design  # (n_steps, n_stages, n_ctrl)
+    tau = design @ control_points
+    columns = [tau]
+    for c in range(prop.spline.n_ctrl):  # directions row-major over P: c * n + j
+        for j in range(n):
+            tangent = np.zeros_like(tau)
+            tangent[..., j] = design[..., c]
+            columns.append(tangent)
+    forces = np.moveaxis(
+        PlanarArm.generalised_torque(np.moveaxis(np.stack(columns, axis=-1), -1, -2)), -2, -1
+    )
+    y0 = np.zeros((systems.n_samples, 2 * n, forces.shape[-1]))
+    y0[..., 0] = PlanarArm.to_absolute(systems.x0)
+    base = systems.integrate_absolute(integrator, y0, forces)  # (n_t, n_s, 2n, n_col)
+    identity = np.zeros((systems.n_samples, 2 * n, 1 + 2 * n))
+    identity[..., 0], identity[..., 1:] = y0[..., 0], np.eye(2 * n)
+    free = np.zeros((*forces.shape[:-1], 1 + 2 * n))
+    free[..., 0] = forces[..., 0]
+    phi = systems.integrate_absolute(integrator, identity, free)[..., 1:]
+    psi = np.empty((*base.shape[:2], base.shape[-1] - 1, 2 * n, 2 * n))  # (t, s, dir, k, j)
+    for j in range(2 * n):
+        shifted = y0.copy()
+        shifted[:, j, 0] += eta
+        moved = systems.integrate_absolute(integrator, shifted, forces)
+        psi[..., j] = np.moveaxis((moved - base)[..., 1:], -1, -2) / eta
+    steps = integrator.grid_index[:-1]
+    scale = np.max(np.abs(base), axis=(0, 1))
+    per_step = one_step_rounding(integrator, arm, base[:-1], forces, steps) * scale
+    bound = propagated_rounding(phi, per_step, integrator.n_steps, psi)  # (2n, n_col)
+    values, tangents = bound[:, 0], bound[:, 1:].T
+
+    def relative(bound: np.ndarray) -> np.ndarray:
+        blocks = bound.reshape(*bound.shape[:-1], 2, n).max(axis=-1, keepdims=True)
+        return np.broadcast_to(2 * blocks, (*bound.shape[:-1], 2, n)).reshape(bound.shape)
+
+    return relative(values), relative(tangents)
+
+
 def test_numpy_path_selected_by_environment_gives_same_propagation(tmp_path):
     """MOTIONUQ_NUMBA=0 at import: numpy right-hand sides; the propagation with
-    sensitivities of the paper problem's default plan is the compiled one to rounding."""
+    sensitivities of the paper problem's default plan is the compiled one to rounding
+    carried by the flow (switch_bound: worst case, ~1e-7 relative and more for the
+    tangents; a different problem, plan or equation is off by order one. The sharp
+    kernel-vs-numpy comparison is the per-step one above)."""
     out = tmp_path / "numpy.npz"
     env = dict(os.environ, MOTIONUQ_NUMBA="0", OPENBLAS_NUM_THREADS="1")
     completed = subprocess.run(
@@ -289,11 +331,16 @@ def test_numpy_path_selected_by_environment_gives_same_propagation(tmp_path):
     # subprocess ran the same code on the same file; MOTIONUQ_NUMBA does not reach it,
     # and the npz round trip is bit-exact. The claim: both propagations start from it.
     np.testing.assert_array_equal(numpy_path["control_points"], initial_plan(built))
-    compiled = formulation(built).outputs(numpy_path["control_points"], with_directions=True)
-    # Complex layout value + i h tangent (h = 1e-30): compare values and tangents apart.
-    for part in (np.real, np.imag):
-        # (n_s, n_dir, n_t, 2n): each state and direction at its own scale.
-        assert_rounding_close(part(compiled.states), part(numpy_path["states"]), axes=(0, 2))
+    prop = formulation(built)
+    compiled = prop.outputs(numpy_path["control_points"], with_directions=True)
+    values, tangents = switch_bound(prop, numpy_path["control_points"])
+    # Complex layout (n_s, n_dir, n_t, 2n): value + i COMPLEX_STEP tangent.
+    got, expected = compiled.states, numpy_path["states"]
+    assert got.shape == expected.shape
+    excess = np.abs(got.real - expected.real) / values
+    assert np.max(excess) <= 1.0, np.unravel_index(np.argmax(excess), excess.shape)
+    excess = np.abs(got.imag - expected.imag) / (COMPLEX_STEP * tangents[None, :, None, :])
+    assert np.max(excess) <= 1.0, np.unravel_index(np.argmax(excess), excess.shape)
 
 
 # ---------------------------------------------------------------------------- default vs reference
