@@ -14,11 +14,12 @@ import pytest
 from integration_bounds import (
     RICHARDSON_SAFETY,
     halved_knots,
+    propagated_rounding,
     richardson_error,
     stepping_rounding,
     tighter_run_error,
 )
-from tests_support import PAPER, rounding_tolerance
+from tests_support import PAPER, UNIT_ROUNDOFF, rounding_tolerance
 
 from motionuq.errors import SimulationError
 from motionuq.models.integrate import TABLEAUS, FixedStepIntegrator, step_nodes
@@ -272,13 +273,46 @@ def test_absolute_form_integrates_to_the_same_trajectory():
     arm, x0, control_points, _, _ = paper_case(0)
     integrator = FixedStepIntegrator(GRID, INTERIOR_KNOTS, "rk45", None)
     torques = SPLINE.design_matrix(integrator.stage_times) @ control_points
-    relative = integrator.integrate(arm.state_derivative, x0, torques)
+
+    def run(start):
+        return integrator.integrate(arm.state_derivative, start, torques)
+
+    relative = run(x0)
     absolute = integrator.integrate(
         arm.absolute_state_derivative, arm.to_absolute(x0), arm.generalised_torque(torques)
     )
-    # Same method, same steps, algebraically equal right-hand sides: only rounding of
-    # ~1e-15 per step amplified by the dynamics over 108 steps (observed ~4e-14).
-    np.testing.assert_allclose(arm.to_relative(absolute), relative, rtol=1e-11, atol=1e-11)
+    # Same method, same steps, algebraically equal right-hand sides: the two runs differ
+    # by their rounding, carried by the flow (integration_bounds.propagated_rounding, the
+    # propagator by differences of the relative run). Per step and component k, each run
+    # rounds the update (s + 2 operations on |x_k|) and s right-hand sides, whose solve
+    # (M in relative, H = D cos(phi_k - phi_l) in absolute angles) turns the 14 n + 14
+    # rounded operations of one acceleration component (tests/test_kernel.one_step_rounding
+    # counts them) into cond x that relative error of the slope, moving the update by
+    # h sum |b_i| |k| (|k| the largest slope at a grid time, x2 between them). The
+    # absolute run's error maps to relative angles and rates as differences of two
+    # components (2x): 1 + 2 = 3 runs' worth.
+    tableau, n = integrator.tableau, arm.n_joints
+    eta = 1e-7
+    directions = np.eye(2 * n)
+    phi = np.stack([(run(x0 + eta * e) - relative) / eta for e in directions], axis=-1)
+    steps = integrator.grid_index[:-1]
+    slopes = np.stack(
+        [arm.state_derivative(relative[g], torques[i, 0]) for g, i in enumerate(steps)]
+    )
+    q = relative[..., :n]
+    angles = np.cumsum(q, axis=-1)
+    cond = max(
+        float(np.max(np.linalg.cond(arm.mass_matrix(q)))),
+        float(np.max(np.linalg.cond(arm.D * np.cos(angles[..., :, None] - angles[..., None, :])))),
+    )
+    h = float(np.max(integrator.steps))
+    update = 2 * h * float(np.abs(tableau.b).sum()) * np.max(np.abs(slopes), axis=(0, 1))
+    size = np.max(np.abs(relative), axis=(0, 1))
+    operations = (tableau.n_stages + 2) * size + tableau.n_stages * (14 * n + 14) * cond * update
+    per_step = 3 * 4 * UNIT_ROUNDOFF * operations
+    bound = propagated_rounding(phi, per_step[:, None], integrator.n_steps)[:, 0]
+    excess = np.abs(arm.to_relative(absolute) - relative) / bound
+    assert np.max(excess) <= 1.0, (np.max(excess), bound)
 
 
 def test_complex_step_through_integration_matches_finite_differences():
