@@ -19,6 +19,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from integration_bounds import (
+    RICHARDSON_SAFETY,
+    TIGHTER_RUN_FACTOR,
+    halved_knots,
+    richardson_error,
+    stepping_rounding,
+)
 from scipy.integrate import solve_ivp
 
 from motionuq import models
@@ -260,8 +267,10 @@ def pendulum_kind(monkeypatch, tmp_path) -> Path:
 # ---------------------------------------------------------------------------- truths
 
 
-def _toy_final_states(control_points: np.ndarray, knots: np.ndarray, masses: np.ndarray):
-    """q, qd at t_f of the toy ODE (solve_ivp DOP853, rtol 1e-11) for each mass."""
+def _toy_final_states(
+    control_points: np.ndarray, knots: np.ndarray, masses: np.ndarray, rtol: float = 1e-11
+):
+    """q, qd at t_f of the toy ODE (solve_ivp DOP853 at rtol) for each mass."""
     from scipy.interpolate import BSpline
 
     torque = BSpline(knots, control_points[:, 0], 3)
@@ -277,20 +286,91 @@ def _toy_final_states(control_points: np.ndarray, knots: np.ndarray, masses: np.
             )
             return [qd, qdd]
 
-        solution = solve_ivp(rhs, (0.0, 1.0), [0.0, 0.0], method="DOP853", rtol=1e-11, atol=1e-12)
+        solution = solve_ivp(
+            rhs, (0.0, 1.0), [0.0, 0.0], method="DOP853", rtol=rtol, atol=rtol / 10
+        )
         out.append(solution.y[:, -1])
     return np.array(out)  # (n_m, 2)
 
 
-def _exact_statistics(control_points, knots) -> tuple[np.ndarray, np.ndarray]:
-    """Mean and std of [q, qd](t_f) over mass ~ U[0.8, 1.2]: 12-point Gauss-Legendre."""
-    nodes, weights = np.polynomial.legendre.leggauss(12)
-    masses = 1.0 + 0.2 * nodes
-    final = _toy_final_states(control_points, knots, masses)
+def _gauss_statistics(control_points, knots, points: int, rtol: float = 1e-12):
+    """Mean, std (2,) of [q, qd](t_f) over mass ~ U[0.8, 1.2] by the `points`-point
+    Gauss-Legendre rule, and the final states at its nodes (points, 2)."""
+    nodes, weights = np.polynomial.legendre.leggauss(points)
+    final = _toy_final_states(control_points, knots, 1.0 + 0.2 * nodes, rtol=rtol)
     weights = weights / 2.0
     mean = weights @ final
-    std = np.sqrt(weights @ (final - mean) ** 2)
+    return mean, np.sqrt(weights @ (final - mean) ** 2), final
+
+
+REFERENCE_POINTS = 24
+
+
+def _exact_statistics(control_points, knots) -> tuple[np.ndarray, np.ndarray]:
+    """Mean and std of [q, qd](t_f) over mass ~ U[0.8, 1.2]: 24-point Gauss-Legendre of
+    solve_ivp at rtol 1e-12."""
+    mean, std, _ = _gauss_statistics(control_points, knots, REFERENCE_POINTS)
     return mean, std
+
+
+def _reference_and_truncation_bounds(control_points, knots, order: int):
+    """Bounds (2,) on |record - reference| of the mean and the std of [q, qd](t_f) but
+    for the fixed-step integration: the reference's own error and the expansion's
+    truncation.
+
+    - solve_ivp: 2 |its rtol-1e-11 twin - it| at the nodes (tests/integration_bounds.
+      tighter_run_error), carried into a mean or a std by at most its size (weights
+      summing to one; a std is a weighted 2-norm);
+    - the 24-point rule: 2 |it - the 12-point rule| (a rule of twice the points has at
+      most 1/1.5 of the error: Gauss rules converge spectrally for this smooth map);
+    - the order-`order` fit: 1-D gauss collocation at factor 3 is the discrete projection
+      onto the orthonormal Legendre psi_k (the 3 (order + 1)-point rule integrates
+      psi_j psi_k exactly), so its coefficients are exact to the aliasing of degrees
+      >= 5 (order + 1) and its variance lacks T^2 = sum_(k > order) c_k^2: the std is
+      low by T^2 / (std_fit + std) <= T^2 / std. c_k from the 24-point rule up to degree
+      23 (x2 for the rest); the aliasing, and any degree the rules miss, is held at the
+      sum of |c_k| from degree 12 to 23 (x2), far above the degrees >= 35 that alias.
+    """
+    mean, std, final = _gauss_statistics(control_points, knots, REFERENCE_POINTS)
+    _, _, looser = _gauss_statistics(control_points, knots, REFERENCE_POINTS, rtol=1e-11)
+    solve = TIGHTER_RUN_FACTOR * np.max(np.abs(looser - final), axis=0)
+    mean_12, std_12, _ = _gauss_statistics(control_points, knots, 12)
+    rule_mean = TIGHTER_RUN_FACTOR * np.abs(mean - mean_12)
+    rule_std = TIGHTER_RUN_FACTOR * np.abs(std - std_12)
+    nodes, weights = np.polynomial.legendre.leggauss(REFERENCE_POINTS)
+    degrees = np.arange(REFERENCE_POINTS)
+    psi = np.stack(
+        [np.sqrt(2 * k + 1) * np.polynomial.legendre.Legendre.basis(k)(nodes) for k in degrees]
+    )
+    coefficients = (psi * weights / 2) @ final  # (k, 2), orthonormal basis
+    missed = 2 * np.sum(np.abs(coefficients[12:]), axis=0)
+    tail = 2 * np.sum(coefficients[order + 1 :] ** 2, axis=0)
+    return solve + rule_mean + missed, solve + rule_std + tail / std + missed
+
+
+def _fixed_step_error(control_points, knots) -> float:
+    """Bound on the product's fixed-step error at t_f (DOP853, steps <= duration / 200
+    ending on the grid and the spline's knots) over the mass range: step doubling on the
+    toy's own right-hand side at the reference's Gauss masses (tests/integration_bounds)."""
+    from scipy.interpolate import BSpline
+
+    from motionuq.models.integrate import FixedStepIntegrator
+
+    nodes, _ = np.polynomial.legendre.leggauss(REFERENCE_POINTS)
+    toy = PendulumSystems(1.0 + 0.2 * nodes, 0.8, 9.81, np.zeros((REFERENCE_POINTS, 2)))
+    torque = BSpline(knots, control_points[:, 0], 3)
+    grid = np.linspace(0.0, 1.0, 51)
+    coarse = FixedStepIntegrator(grid, np.unique(knots), "dop853", 1.0 / 200)
+    fine = FixedStepIntegrator(grid, halved_knots(coarse.nodes), "dop853", None)
+    runs = [
+        run.integrate(toy.state_derivative, toy.x0, torque(run.stage_times)[..., None])[-1]
+        for run in (coarse, fine)
+    ]
+    truncation = richardson_error(*runs, coarse.tableau.order)
+    scale = float(np.max(np.abs(runs[0])))
+    return RICHARDSON_SAFETY * truncation + stepping_rounding(
+        scale, coarse.n_steps, coarse.tableau.n_stages
+    )
 
 
 # ---------------------------------------------------------------------------- tests
@@ -300,14 +380,17 @@ def test_simulate_runs_the_toy_model_through_the_interface(pendulum_kind, tmp_pa
     out = workflows.simulate(pendulum_kind, tmp_path / "sim", monte_carlo_samples=400)
     record = out.record
     mean, std = _exact_statistics(record.control_points, record.knots)
-    # Order 6 in one smooth input. Measured: mean errors 4e-10 rad and 1.1e-9 rad/s (the
-    # fixed-step integration's), std errors 5e-10 rad and 1.3e-8 rad/s (the truncation's;
-    # at order 4 they are 2.3e-7 and 8.9e-6): each held at about 3x. The planar rod model
-    # would differ at the 1e-1 level.
-    np.testing.assert_allclose(record.q_mean[-1, 0], mean[0], rtol=0, atol=1.5e-9)
-    np.testing.assert_allclose(record.qd_mean[-1, 0], mean[1], rtol=0, atol=4e-9)
-    np.testing.assert_allclose(record.q_std[-1, 0], std[0], rtol=0, atol=1.5e-9)
-    np.testing.assert_allclose(record.qd_std[-1, 0], std[1], rtol=0, atol=4e-8)
+    # Order 6 in one smooth input: the record's moments are off by the fixed-step
+    # integration (carried into a mean or a std by at most its size), the expansion's
+    # truncation and the reference's own error (_reference_and_truncation_bounds). The
+    # planar rod model would differ at the 1e-1 level.
+    integration = _fixed_step_error(record.control_points, record.knots)
+    mean_other, std_other = _reference_and_truncation_bounds(record.control_points, record.knots, 6)
+    mean_bound, std_bound = integration + mean_other, integration + std_other
+    got_mean = [record.q_mean[-1, 0], record.qd_mean[-1, 0]]
+    got_std = [record.q_std[-1, 0], record.qd_std[-1, 0]]
+    assert np.all(np.abs(np.subtract(got_mean, mean)) <= mean_bound), (got_mean, mean, mean_bound)
+    assert np.all(np.abs(np.subtract(got_std, std)) <= std_bound), (got_std, std, std_bound)
     # The Monte Carlo check (true dynamics = the toy's state_derivative) agrees.
     assert record.sections["monte_carlo"]["tip_mean_max_error_in_se"] < 4.0
     assert out.result_path.exists() and out.figures
