@@ -7,14 +7,17 @@ error estimate of a tighter reference run) plus u × the step count × the size 
   the grid and the old nodes stay step ends, each step gains its midpoint).
 - `richardson_error(coarse, fine, order)`: step doubling. A method of order p has global
   error C h^p + O(h^(p+1)); the run at h/2 has C (h/2)^p, so the coarse run's error is
-  (coarse - fine) 2^p / (2^p - 1) to leading order. RICHARDSON_SAFETY covers the next
-  order's term (the estimate is exact to O(h^(p+1)); in the suite's cases the ratio of the
-  true error to this estimate is 0.98 .. 1.01 wherever the truncation is above rounding).
+  (coarse - fine) 2^p / (2^p - 1) to leading order. The estimate is exact to
+  O(h^(p+1)); RICHARDSON_SAFETY = 2 covers a next-order term as large as the leading one,
+  i.e. any step in the asymptotic range. A method of lower order than its tableau claims
+  (a wrong coefficient) has an error the halving barely changes, so the estimate misses
+  it and the comparison with an independent reference fails.
 - `tighter_run_error(looser, tighter)`: an adaptive reference's own error. Assumption,
   stated once here: a run at a 10x (or more) tighter tolerance has at most 1/1.5 of the
-  looser run's error (tolerance proportionality predicts a factor 10^(7/8) ~ 7.5 for DOP853;
-  1.5 holds down to the rounding floor). Then E(tight) <= E(loose) / 1.5 and
-  E(loose) <= |loose - tight| + E(tight), so E(tight) <= 2 |loose - tight|.
+  looser run's error (tolerance proportionality predicts a factor 10^(7/8) ~ 7.5 for
+  DOP853; 1.5 leaves room for its breakdown near the rounding floor). Then
+  E(tight) <= E(loose) / 1.5 and E(loose) <= |loose - tight| + E(tight), so
+  E(tight) <= 2 |loose - tight|. The same holds for a Gauss rule of twice the points.
 - `stepping_rounding(scale, n_steps, n_stages)`: u × the step count × the state's size:
   every step rounds its s stage sums and the update (s + 2 operations on operands up to
   the state's size) -> rounding_tolerance(scale, n_steps (s + 2)).

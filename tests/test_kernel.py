@@ -179,7 +179,7 @@ def assert_every_step_matches(integrator, arm, y0, forces) -> np.ndarray:
     """The kernel's step from the numpy run's state at every node against the numpy run's
     next node, within one_step_rounding: the per-step maps agree to rounding. (Over the
     whole run the rounding is amplified by the flow, |Phi(t, s)| up to ~1e2 .. 1e3 here,
-    and the worst-case bound sum_s |Phi(t, s)| x one step's comes to 1e-8 .. 3e-5
+    and the worst-case bound sum_s |Phi(t, s)| x one step's comes to ~1e-8 .. 1e-5
     relative: the per-step test is the sharp one.) Returns the numpy run at every node."""
     every = FixedStepIntegrator(integrator.nodes, None, integrator.method, None)
     # exact: the grid is the node array itself, no knots, no split: the same nodes.
@@ -309,9 +309,9 @@ def switch_bound(prop, control_points) -> tuple[np.ndarray, np.ndarray]:
 def test_numpy_path_selected_by_environment_gives_same_propagation(tmp_path):
     """MOTIONUQ_NUMBA=0 at import: numpy right-hand sides; the propagation with
     sensitivities of the paper problem's default plan is the compiled one to rounding
-    carried by the flow (switch_bound: worst case, ~1e-7 relative and more for the
-    tangents; a different problem, plan or equation is off by order one. The sharp
-    kernel-vs-numpy comparison is the per-step one above)."""
+    carried by the flow (switch_bound: worst case, ~1e-7 .. 1e-6 relative for the values,
+    ~1e-5 for the tangents; a different problem, plan or equation is off by order one. The
+    sharp kernel-vs-numpy comparison is the per-step one above)."""
     out = tmp_path / "numpy.npz"
     env = dict(os.environ, MOTIONUQ_NUMBA="0", OPENBLAS_NUM_THREADS="1")
     completed = subprocess.run(

@@ -314,9 +314,9 @@ def _exact_statistics(control_points, knots) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _reference_and_truncation_bounds(control_points, knots, order: int):
-    """Bounds (2,) on |record - reference| of the mean and the std of [q, qd](t_f) but
-    for the fixed-step integration: the reference's own error and the expansion's
-    truncation.
+    """The reference mean and std (2,) of [q, qd](t_f) (as _exact_statistics), and bounds
+    (2,) on |record - reference| of each but for the fixed-step integration: the
+    reference's own error and the expansion's truncation.
 
     - solve_ivp: 2 |its rtol-1e-11 twin - it| at the nodes (tests/integration_bounds.
       tighter_run_error), carried into a mean or a std by at most its size (weights
@@ -345,7 +345,7 @@ def _reference_and_truncation_bounds(control_points, knots, order: int):
     coefficients = (psi * weights / 2) @ final  # (k, 2), orthonormal basis
     missed = 2 * np.sum(np.abs(coefficients[12:]), axis=0)
     tail = 2 * np.sum(coefficients[order + 1 :] ** 2, axis=0)
-    return solve + rule_mean + missed, solve + rule_std + tail / std + missed
+    return mean, std, solve + rule_mean + missed, solve + rule_std + tail / std + missed
 
 
 def _fixed_step_error(control_points, knots) -> float:
@@ -379,13 +379,14 @@ def _fixed_step_error(control_points, knots) -> float:
 def test_simulate_runs_the_toy_model_through_the_interface(pendulum_kind, tmp_path) -> None:
     out = workflows.simulate(pendulum_kind, tmp_path / "sim", monte_carlo_samples=400)
     record = out.record
-    mean, std = _exact_statistics(record.control_points, record.knots)
     # Order 6 in one smooth input: the record's moments are off by the fixed-step
     # integration (carried into a mean or a std by at most its size), the expansion's
     # truncation and the reference's own error (_reference_and_truncation_bounds). The
     # planar rod model would differ at the 1e-1 level.
     integration = _fixed_step_error(record.control_points, record.knots)
-    mean_other, std_other = _reference_and_truncation_bounds(record.control_points, record.knots, 6)
+    mean, std, mean_other, std_other = _reference_and_truncation_bounds(
+        record.control_points, record.knots, 6
+    )
     mean_bound, std_bound = integration + mean_other, integration + std_other
     got_mean = [record.q_mean[-1, 0], record.qd_mean[-1, 0]]
     got_std = [record.q_std[-1, 0], record.qd_std[-1, 0]]
