@@ -85,8 +85,8 @@ def test_capped_power_rule_is_an_accurate_expectation(monkeypatch: pytest.Monkey
     # (whose own error, spread / 4, is included).
     assert abs(capped - reference) <= 4.0 * spread * np.sqrt(1.0 + 1.0 / len(scrambles))
     # And the spread is small: one 4,096-point set gives E|tau qd| to better than 1e-3
-    # relative. A claim about the capped rule (docs), not a tolerance on rounding: the
-    # statistical check above is the derived one.
+    # relative: a claim about the capped rule (docs/method.md states the spread it has,
+    # 2e-5), not a tolerance on rounding; the statistical check above is the derived one.
     assert spread / reference < 1e-3
     # The uncapped tensor Gauss rule (what was built before) agrees to the same level.
     monkeypatch.setattr(program, "MAX_POWER_POINTS", 10**5)
