@@ -17,9 +17,19 @@ every plan, and only the n_ctrl - 4 interior control points are decision variabl
 
 A plan is still the full control points (n_ctrl, n_joints) (the result file's /solution);
 `decision_of` and `plan_of` map it to and from the decision vector x (n_dir,).
+
+The convex hull (`JointPath.hull`): B_c(t) >= 0 and sum_c B_c(t) = 1, so q(t) lies in the
+convex hull of the P_c at every t in [0, t_f], and qd(t), the spline of degree p - 1 with
+control points V_i = p (P_{i+1} - P_i) / (t_{i+p+1} - t_{i+1}) (i = 0 ... n - 2), in that
+of the V_i. Bounds on P and V therefore bound the path and its rate at every instant, not
+only on a grid (Drake's KinematicTrajectoryOptimization bounds them so). Both are linear
+in x: the tangents are constant. P_0 = q0, P_{n-1} = qf, V_0 = qd0 and V_{n-2} = qdf are
+the end conditions; P_1 and P_{n-2} are fixed by them too, and V_1, V_{n-3} move with x.
 """
 
 from __future__ import annotations
+
+from functools import cached_property
 
 import numpy as np
 from numpy.typing import NDArray
@@ -28,6 +38,19 @@ from motionuq.dual import Dual
 from motionuq.nlp.splines import ClampedSpline
 
 N_FIXED = 4  # control points fixed by the end conditions: two at each end
+
+
+def velocity_map(spline: ClampedSpline) -> NDArray:
+    """D (n_ctrl - 1, n_ctrl) [1/s]: the control points of the rate qd of a path with
+    control points P are D @ P, V_i = p (P_{i+1} - P_i) / (t_{i+p+1} - t_{i+1}) (the
+    derivative spline's, of degree p - 1 on the knots t_1 ... t_{n_ctrl+p-1})."""
+    p, n, t = spline.degree, spline.n_ctrl, spline.knots
+    scale = p / (t[p + 1 : n + p] - t[1:n])  # (n - 1,): every span is > 0 (clamped, p >= 1)
+    rows = np.arange(n - 1)
+    out = np.zeros((n - 1, n))
+    out[rows, rows] = -scale
+    out[rows, rows + 1] = scale
+    return out
 
 
 def end_control_points(
@@ -101,6 +124,23 @@ class JointPath:
             out.append(tangent.reshape(*design.shape[:-1], self.n_joints, self.n_directions))
         return tuple(out)
 
+    def hull(self, control_points: NDArray) -> tuple[NDArray, NDArray]:
+        """The control points of q (n_ctrl, n) [rad] and of qd (n_ctrl - 1, n) [rad/s] of
+        a plan (n_ctrl, n): q(t) and qd(t) lie in their convex hulls at every t."""
+        p = np.asarray(control_points, dtype=float)
+        return p, self.velocity_map @ p
+
+    @cached_property
+    def velocity_map(self) -> NDArray:
+        """`velocity_map` of the path's spline (n_ctrl - 1, n_ctrl) [1/s]."""
+        return velocity_map(self.spline)
+
+    @cached_property
+    def hull_tangents(self) -> tuple[NDArray, NDArray]:
+        """d(P, V)/dx of `hull`, (n_ctrl, n, n_dir) and (n_ctrl - 1, n, n_dir): constant
+        (both are linear in the interior control points)."""
+        return self.tangents((np.eye(self.spline.n_ctrl), self.velocity_map))
+
     def at(
         self, control_points: NDArray, designs: tuple[NDArray, ...], tangents: tuple | None
     ) -> tuple[Dual, Dual, Dual]:
@@ -118,6 +158,10 @@ class PathPlanFormulation:
 
     joint_path: JointPath
     plans_path = True
+    # Whether the states are the planned path itself (the same for every sample), so that
+    # the joint limits are the path's linear convex-hull rows (`JointPath.hull`), exact at
+    # every instant, instead of statistical rows on the grid (`PlanningProblem`).
+    joint_limits_on_hull = False
 
     @property
     def n_samples(self) -> int:

@@ -52,12 +52,20 @@ over the worst-case set in worst-case mode), only for finite limits
 (`Evaluation.torque_rows` says where they are).
 
 Joint limits (the model's `joint_limits`: a URDF's position and velocity limits of the
-planned joints; none for a planar arm): at every grid time after t = 0, the statistic of
-q - lower, upper - q [rad], qd + v_max and v_max - qd [rad/s] (the same statistics as
-the torque rows: mean - k std in sigma and chance mode, the surrogate's minimum in
-worst-case mode; exact where the states are the same for every sample, as a planned
-joint path's), only for finite limits, after the torque rows, without the geometric
-margin but with their own (`ConstraintSettings.joint_margin`, certify-and-tighten);
+planned joints; none for a planar arm). Where the states are the planned path itself (the
+inverse formulation: `joint_limits_on_hull`), they are linear rows on the path's convex
+hull (`motionuq.nlp.joint_path`), exact at every instant of [0, t_f], not only at grid
+times: P_c - lower and upper - P_c for the position control points c = 1 ... n_ctrl - 2,
+V_i + v_max and v_max - V_i for the rate's control points i = 1 ... n_ctrl - 3 (P_0 = q0,
+P_{n-1} = qf, V_0 = qd0 and V_{n-2} = qdf are checked when the problem is loaded; P_1
+and P_{n-2} are constants fixed by the end conditions, rows with a zero gradient), each
+block control-point-major (row c * n_finite + j), their Jacobian constant. Sufficient
+but conservative: the curve may stay inside while a control point is outside.
+Otherwise (open loop, closed loop: uncertain states), at every grid time after t = 0, the
+statistic of q - lower, upper - q [rad], qd + v_max and v_max - qd [rad/s] (the same
+statistics as the torque rows: mean - k std in sigma and chance mode, the surrogate's
+minimum in worst-case mode). Both only for finite limits, after the torque rows, without
+the geometric margin but with their own (`ConstraintSettings.joint_margin`, certify-and-tighten);
 `Evaluation.joint_rows` says where they are. Inequality rows, in order: geometric (with
 the margin), torque limits, joint limits, the terminal std bound.
 
@@ -186,6 +194,10 @@ class PlanningProblem:
         if joint_limits is not None and joint_limits.n_joints != n:
             raise ValueError(f"joint limits for {joint_limits.n_joints} joints, the plan has {n}")
         self.joint_limits = joint_limits
+        # The limits as the path's convex-hull rows (exact at every instant), not grid rows.
+        self.hull_limits = joint_limits is not None and bool(
+            getattr(formulation, "joint_limits_on_hull", False)
+        )
         self.gpc = gpc
         self.weights = {k: float(v) for k, v in weights.items() if v}
         self.settings = constraints
@@ -456,13 +468,43 @@ class PlanningProblem:
         """A typical size of every joint-limit row, in the order of `_joint_rows`: 1 rad for
         the position rows, the joint's velocity limit [rad/s] for the velocity rows; for
         scaling."""
-        n_t = len(self.formulation.grid) - 1  # the times after t = 0
         blocks = []
         for offset, _, bound in self._joint_bounds():
             finite = np.isfinite(bound)
             size = np.abs(bound[finite]) if offset else np.ones(int(finite.sum()))
-            blocks.append(np.tile(np.where(size > 0, size, 1.0), n_t))
+            blocks.append(np.tile(np.where(size > 0, size, 1.0), self._joint_row_count(offset)))
         return np.concatenate(blocks) if blocks else np.zeros(0)
+
+    def _joint_row_count(self, offset: int) -> int:
+        """How many times (grid rows) or control points (hull rows) a joint-limit block of
+        the position (offset 0) or rate (offset n) has per joint."""
+        if not self.hull_limits:
+            return len(self.formulation.grid) - 1  # the times after t = 0
+        n_ctrl = self.formulation.spline.n_ctrl
+        return n_ctrl - 3 if offset else n_ctrl - 2
+
+    def _hull_rows(self, control_points: NDArray, with_gradient: bool) -> Dual:
+        """The joint limits on the path's convex hull (module docstring), (m,) [rad,
+        rad/s] with the constant Jacobian (m, n_x) when asked for: sign * (P_c - bound)
+        over c = 1 ... n_ctrl - 2, then sign * (V_i - bound) over i = 1 ... n_ctrl - 3,
+        blocks in `_joint_bounds` order, only finite limits."""
+        path = self.formulation.joint_path
+        hull = path.hull(control_points)  # P (n_ctrl, n), V (n_ctrl - 1, n)
+        values, jacobians = [], []
+        for offset, sign, bound in self._joint_bounds():
+            columns = np.flatnonzero(np.isfinite(bound))
+            if not columns.size:
+                continue
+            which = 1 if offset else 0
+            inner = hull[which][1:-1, columns]  # (k, n_finite)
+            values.append((sign * (inner - bound[columns])).reshape(-1))
+            if with_gradient:
+                tangent = path.hull_tangents[which][1:-1, columns]  # (k, n_finite, n_x)
+                jacobians.append(sign * tangent.reshape(-1, self.n_x))
+        value = np.concatenate(values) if values else np.zeros(0)
+        if not with_gradient:
+            return Dual(value)
+        return Dual(value, _stack(jacobians, self.n_x))
 
     def _joint_rows(self, states: Dual) -> Dual:
         """Statistical joint limits at every grid time after t = 0, (m,) [rad, rad/s] with
@@ -589,7 +631,10 @@ class PlanningProblem:
         joint_rows = None
         if self.joint_limits is not None:
             # After the margin, with their own: joint limits are not geometric constraints.
-            row = self._joint_rows(states)
+            if self.hull_limits:
+                row = self._hull_rows(control_points, with_gradient)
+            else:
+                row = self._joint_rows(states)
             row = Dual(row.value - self.settings.joint_margin, row.tangent)
             if row.value.size:
                 joint_rows = slice(inequality.size, inequality.size + row.value.size)
