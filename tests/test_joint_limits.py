@@ -25,6 +25,7 @@ from tests_support import PAPER, ROOT, SMALL
 from motionuq.checks.certify import (
     FINE_FACTOR,
     JOINT_TOLERANCE,
+    RESOLUTION,
     CertifyChunk,
     _check_chunk,
     certify,
@@ -214,23 +215,40 @@ def test_row_gradients_match_central_differences(mode):
     np.testing.assert_allclose(jacobian, numeric, rtol=0, atol=2e-8 * scale)
 
 
-def test_rows_of_a_planned_path_are_exact():
-    """Inverse formulation: the states are the path, the same for every sample, so every
-    row is the bound residual of the path itself (std 0), from scipy's spline and its
-    derivative at the grid times. 1e-12: exact up to the spline evaluation's rounding."""
+def test_rows_of_a_planned_path_are_its_convex_hull():
+    """Inverse formulation: the states are the path, the same for every sample, so the
+    rows are the bound residuals of its convex hull: of the control points P_1 ... P_{n-2}
+    (scipy's spline's coefficients) and of the rate's V_1 ... V_{n-3} (the coefficients of
+    scipy's derivative spline, padded by scipy to the parent's length), and they bound the
+    path at every instant (scipy's evaluation at 10,000 times). 1e-12: each V_i is a
+    difference of control points of ~3 rad times p / (knot spacing) = 3 / 0.16 /s, a few
+    operations in either code (4u x 8 x 60 = 4e-13)."""
     built = _built(*INVERSE, "constraints.sigma_factor=3")
     problem = planning_problem(built)
     cp = initial_plan(built)
     evaluation = problem.evaluate(cp)
     spline = built.spline.spline(cp)
-    states = np.concatenate([spline(built.grid), spline.derivative()(built.grid)], axis=-1)
+    rate = spline.derivative()
+    points, rates = spline.c, rate.c[: len(rate.t) - rate.k - 1]
     lower, upper, velocity = _urdf_limits(built.problem.system.urdf, built.problem.system.joints)
-    expected = _rows_by_hand(states[None], lower, upper, velocity, lambda block: block[0])
-    np.testing.assert_allclose(evaluation.inequality[evaluation.joint_rows], expected,
-                               rtol=0, atol=1e-12)  # fmt: skip
+    inner, inner_rates = points[1:-1], rates[1:-1]
+    expected = np.concatenate([(inner - lower).ravel(), (upper - inner).ravel(),
+                               (inner_rates + velocity).ravel(),
+                               (velocity - inner_rates).ravel()])  # fmt: skip
+    rows = evaluation.inequality[evaluation.joint_rows]
+    np.testing.assert_allclose(rows, expected, rtol=0, atol=1e-12)
     # The quintic rest-to-rest path (fitted onto the spline) peaks near 1.875 rad / 0.8 s
-    # = 2.34 rad/s on the shoulder, past its 2 rad/s limit.
-    assert np.min(evaluation.inequality[evaluation.joint_rows]) < -0.3
+    # = 2.34 rad/s on the shoulder, past its 2 rad/s limit: its rate's hull further.
+    blocks = np.split(rows, np.cumsum([inner.size, inner.size, inner_rates.size]))
+    assert np.min(blocks[3]) < -0.3
+    # The hull property: every instant's residual is at least the smallest residual of the
+    # joint's control points, the rows' and the end ones (q0, qf, qd0, qdf, checked at
+    # load), the path a convex combination of them.
+    times = np.linspace(0.0, built.duration, 10_000)
+    q, qd = spline(times), rate(times)
+    for found, hull in ((q - lower, points - lower), (upper - q, upper - points),
+                        (qd + velocity, rates + velocity), (velocity - qd, velocity - rates)):
+        assert np.all(found.min(axis=0) >= hull.min(axis=0) - 1e-12)
 
 
 def test_row_order_scale_and_record():
@@ -247,7 +265,8 @@ def test_row_order_scale_and_record():
     assert evaluation.geometric_rows == slice(0, n_geometric)
     assert torque.start == n_geometric and joint.start == torque.stop
     assert joint.stop == evaluation.inequality.size - 1  # the terminal std row is last
-    assert joint.stop - joint.start == 80
+    # The hull rows: P_1 ... P_6 (8 control points) and V_1 ... V_5 (7), 2 joints, 2 sides.
+    assert joint.stop - joint.start == 2 * 2 * 6 + 2 * 2 * 5
 
     scaled = _Scaled(problem, np.ones(problem.n_x), 0.05, cp.shape)
     scale = scaled.row_scale(evaluation)
@@ -255,8 +274,8 @@ def test_row_order_scale_and_record():
     np.testing.assert_array_equal(scale[:n_geometric], 0.05)
     # identity: the problem's own torque row scale, copied into the rows.
     np.testing.assert_array_equal(scale[torque], problem.torque_row_scale())
-    positions = np.ones(2 * 2 * 10)  # lower and upper rows, 2 joints, 10 times: 1 rad
-    rates = np.tile([2.0, 2.5], 2 * 10)  # each joint's velocity limit [rad/s]
+    positions = np.ones(2 * 2 * 6)  # lower and upper rows, 2 joints, 6 points: 1 rad
+    rates = np.tile([2.0, 2.5], 2 * 5)  # each joint's velocity limit [rad/s]
     # exact: ones and the URDF's limits 2.0 and 2.5 (dyadic), copied.
     np.testing.assert_array_equal(scale[joint], np.concatenate([positions, rates]))
     assert scale[-1] == 0.05  # the terminal std row [m]
@@ -277,8 +296,8 @@ def test_row_order_scale_and_record():
 
 def test_a_solve_keeps_the_velocity_limit():
     """Deterministic inverse plans of the 0.8 s task: without the limits the least-effort
-    path runs the shoulder past 2 rad/s; with them it stays within, on the limit. SLSQP's
-    feasibility is 1e-6 of the row's scale (2 rad/s)."""
+    path runs the shoulder past 2 rad/s; with them it stays within at every instant (10,000
+    of them), on the limit. SLSQP's feasibility is 1e-6 of the row's scale (2 rad/s)."""
     free = plan(_built(*INVERSE, *DETERMINISTIC, model=_unlimited())).result
     limited = plan(_built(*INVERSE, *DETERMINISTIC)).result
     assert free.status == limited.status == "converged"
@@ -286,8 +305,8 @@ def test_a_solve_keeps_the_velocity_limit():
 
     def peak(result):
         spline = _built(*INVERSE, *DETERMINISTIC).spline.spline(result.control_points)
-        grid = np.linspace(0.0, 0.8, 11)
-        return np.max(np.abs(spline.derivative()(grid)), axis=0)
+        times = np.linspace(0.0, 0.8, 10_000)
+        return np.max(np.abs(spline.derivative()(times)), axis=0)
 
     assert peak(free)[0] > 2.05
     assert peak(limited)[0] <= 2.0 + 2e-6
@@ -381,19 +400,18 @@ def test_the_verdict_treats_a_joint_excess_like_a_geometric_one():
     assert _verdict(built, no_limits).certified
 
 
-def test_worst_case_tightening_repairs_a_joint_limit():
-    """Worst case on the 11-point grid: the plan keeps the shoulder's 2 rad/s at the
-    grid times but passes it between them (certify's fine grid); a joint margin of that
-    excess plus half the tolerance repairs it, and the final check on the default
-    systems finds no joint beyond its limits by more than the tolerance."""
+def test_worst_case_needs_no_joint_margin_on_the_hull():
+    """Worst case on the 11-point grid, inverse formulation: the hull rows keep the
+    shoulder's 2 rad/s at every instant (grid rows passed it between grid times and
+    needed a certify-and-tighten joint margin of the excess), so the first plan is
+    certified without a joint margin and no system leaves a joint limit on certify's fine
+    grid beyond its resolution."""
     outcome = plan(_built(*INVERSE, "constraints.mode=worst-case"))
     assert outcome.result.status == "converged", outcome.result.message
-    first, *later = outcome.tightening
-    assert first.joint_margin == 0.0 and first.worst_violation > JOINT_TOLERANCE / 2
-    assert later and later[-1].joint_margin == pytest.approx(
-        first.worst_violation + JOINT_TOLERANCE / 2, rel=1e-12)  # fmt: skip
-    assert outcome.joint_margin == later[-1].joint_margin  # identity: the same margin
-    assert outcome.certification.joint_limit_violation <= JOINT_TOLERANCE
+    (first,) = outcome.tightening
+    assert first.joint_margin == 0.0 == outcome.joint_margin
+    assert outcome.certification.joint_limit_violation <= RESOLUTION
+    assert outcome.certification.share_joint_limit_exceeding == 0.0
 
 
 def test_a_dual_without_tangents_gives_value_rows():

@@ -4,8 +4,9 @@ and the worst-case design certifies with no system breaking a constraint.
 
 Reduced, to fit the suite's time budget (the full figures, 0 of 2,400 systems at 51 grid
 times and 10-12 control points, are measured by the command in each example's comment
-block, not here): `REDUCED` below, i.e. 21 grid times (26 for the UR5, whose
-certify-and-tighten re-solve with a margin ends infeasible at 21), 8 path control points
+block, not here): `REDUCED` below, i.e. 21 grid times (31 for the UR5, whose
+certify-and-tighten re-solve with a margin ends infeasible at 21, and since the joint
+limits are rows on the path's convex hull at 26 too: 1 cm of margin), 8 path control points
 per joint, an order-1 gPC where only the payload mass is uncertain (the inverse form's
 torques are affine in it: order 1 is exact for them; panda-table-com keeps its order 3,
 exact for m c^2), and the planner's checks and our certify on CHECK_SAMPLES random
@@ -35,7 +36,7 @@ from typer.testing import CliRunner
 
 from motionuq import cli
 from motionuq.checks import certify as certify_module
-from motionuq.checks.certify import FINE_FACTOR, TOLERANCE, certify
+from motionuq.checks.certify import FINE_FACTOR, RESOLUTION, TOLERANCE, certify
 from motionuq.nlp.assemble import build
 from motionuq.output import hdf5
 from motionuq.planning import planner
@@ -46,7 +47,7 @@ ROBOTS = ROOT / "configs" / "robots"
 REDUCED = {
     "panda-table": ("task.time_points=21", "controls.control_points=8", "uncertainty.order=1"),
     "panda-table-com": ("task.time_points=21", "controls.control_points=8"),
-    "ur5-shelf": ("task.time_points=26", "controls.control_points=8", "uncertainty.order=1"),
+    "ur5-shelf": ("task.time_points=31", "controls.control_points=8", "uncertainty.order=1"),
 }
 MODES = {
     "deterministic": ("uncertainty=null",),
@@ -147,7 +148,10 @@ def test_the_worst_case_design_converges_and_certifies(name: str, tmp_path: Path
     # Not vacuous: certify's worst clearance, joint and torque margins are the plan's.
     fine = np.linspace(0.0, problem.task.duration, FINE_FACTOR * (problem.task.time_points - 1) + 1)
     truth = _independent(problem, record, fine)
-    assert truth["geometric"] < 0.0 and truth["joint"] < 0.0  # every margin kept ...
+    # Every margin kept; the joint limits on the path's convex hull (inverse form) hold
+    # at every instant, the path on a limit where its rows are active (certify counts an
+    # excess beyond RESOLUTION; scipy's evaluation rounds to 1e-15 rad/s) ...
+    assert truth["geometric"] < 0.0 and truth["joint"] <= RESOLUTION
     # ... and the path passes within 2 cm: the reduced designs' tightening margins are
     # about 1 cm (measured 1.9, 0.7 and 6.5 mm clearance; 2-4 mm at the full size).
     assert truth["geometric"] > -0.02

@@ -5,9 +5,9 @@ independent computation: the limits read by Pinocchio from the URDF here
 a closed loop integrated here by scipy's solve_ivp over Pinocchio's ABA.
 
 1. Position control (inverse form): the Panda example's rest-to-rest path run in 0.7 s
-   instead of 2 s passes joint 1's 2.175 rad/s; the planner's velocity rows are v - |qd|
-   at the grid times (position rows within), and certify reports the excess on its finer
-   grid for every system.
+   instead of 2 s passes joint 1's 2.175 rad/s; the planner's velocity rows are the rate's
+   control points' residuals V_i + v and v - V_i (the convex hull of qd; position rows
+   within), and certify reports the excess on its finer grid for every system.
 2. Closed loop (PD tracking, saturated drives): the two-joint test robot's path peaks just
    at the shoulder's 2 rad/s, so only the payloads the loop lets overshoot break the rate
    limit: certify's share and worst excess against our own integration of each system.
@@ -52,15 +52,22 @@ def test_a_position_controlled_path_past_a_rate_limit_is_caught(monkeypatch) -> 
     robot = IndependentRobot(problem)
     spline = BSpline(built.spline.knots, cp, built.spline.degree)
     rate = spline.derivative(1)
-    # The rows: q - lower, upper - q, qd + v, v - qd at every grid time after 0, in blocks.
+    # The rows (the path's convex hull): P_c - lower, upper - P_c over c = 1 ... n - 2,
+    # V_i + v, v - V_i over i = 1 ... n - 3 (V: scipy's derivative spline's coefficients,
+    # padded by scipy to the parent's length), in blocks.
     evaluation = planning_problem(built).evaluate(cp)
-    rows = evaluation.inequality[evaluation.joint_rows].reshape(4, len(built.grid) - 1, -1)
-    q, qd = spline(built.grid[1:]), rate(built.grid[1:])
-    assert np.min(rows[:2]) > 0.05  # every angle well inside its limits ...
-    np.testing.assert_allclose(rows[0], q - robot.lower, rtol=0, atol=RATE_ROUNDING)
-    np.testing.assert_allclose(rows[2], qd + robot.velocity, rtol=0, atol=RATE_ROUNDING)
-    np.testing.assert_allclose(rows[3], robot.velocity - qd, rtol=0, atol=RATE_ROUNDING)
-    assert np.min(rows[2]) < -0.3  # ... and joint 1 (moving down) past -2.175 rad/s by > 0.3
+    rows = evaluation.inequality[evaluation.joint_rows]
+    n_ctrl, n = cp.shape
+    positions = rows[: 2 * (n_ctrl - 2) * n].reshape(2, n_ctrl - 2, n)
+    rates = rows[2 * (n_ctrl - 2) * n :].reshape(2, n_ctrl - 3, n)
+    inner, inner_rates = cp[1:-1], rate.c[: n_ctrl - 1][1:-1]
+    assert np.min(positions) > 0.05  # every angle well inside its limits ...
+    np.testing.assert_allclose(positions[0], inner - robot.lower, rtol=0, atol=RATE_ROUNDING)
+    np.testing.assert_allclose(rates[0], inner_rates + robot.velocity, rtol=0,
+                               atol=RATE_ROUNDING)  # fmt: skip
+    np.testing.assert_allclose(rates[1], robot.velocity - inner_rates, rtol=0,
+                               atol=RATE_ROUNDING)  # fmt: skip
+    assert np.min(rates[0]) < -0.3  # ... and joint 1 (moving down) past -2.175 rad/s by > 0.3
     # Certify, on its 10x finer grid: the rate alone breaks the limit, for every system.
     fine = _fine(built)
     excess = np.abs(rate(fine)) - robot.velocity
