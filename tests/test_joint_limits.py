@@ -35,6 +35,7 @@ from motionuq.checks.replay import true_trajectories
 from motionuq.dual import Dual
 from motionuq.models.urdf.model import UrdfModel
 from motionuq.nlp.assemble import build, initial_plan, planning_problem
+from motionuq.nlp.program import HULL_SLACK
 from motionuq.output.report import certify_table
 from motionuq.planning.planner import _verdict, plan
 from motionuq.planning.record import plan_record
@@ -232,9 +233,14 @@ def test_rows_of_a_planned_path_are_its_convex_hull():
     points, rates = spline.c, rate.c[: len(rate.t) - rate.k - 1]
     lower, upper, velocity = _urdf_limits(built.problem.system.urdf, built.problem.system.joints)
     inner, inner_rates = points[1:-1], rates[1:-1]
-    expected = np.concatenate([(inner - lower).ravel(), (upper - inner).ravel(),
-                               (inner_rates + velocity).ravel(),
-                               (velocity - inner_rates).ravel()])  # fmt: skip
+    # HULL_SLACK inside the limits for the points the plan moves: every rate point, and
+    # every position point but P_1 and P_{n-2} (q0, qd0, qf, qdf fix them).
+    moved = np.ones_like(inner)
+    moved[[0, -1]] = 0.0
+    expected = np.concatenate([(inner - lower - HULL_SLACK * moved).ravel(),
+                               (upper - inner - HULL_SLACK * moved).ravel(),
+                               (inner_rates + velocity - HULL_SLACK).ravel(),
+                               (velocity - inner_rates - HULL_SLACK).ravel()])  # fmt: skip
     rows = evaluation.inequality[evaluation.joint_rows]
     np.testing.assert_allclose(rows, expected, rtol=0, atol=1e-12)
     # The quintic rest-to-rest path (fitted onto the spline) peaks near 1.875 rad / 0.8 s

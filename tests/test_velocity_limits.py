@@ -27,6 +27,7 @@ from motionuq.checks import certify as certify_module
 from motionuq.checks.certify import FINE_FACTOR, certify
 from motionuq.checks.montecarlo import sample_parameters
 from motionuq.nlp.assemble import build, initial_plan, planning_problem
+from motionuq.nlp.program import HULL_SLACK
 from motionuq.spec import load_problem
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -62,10 +63,14 @@ def test_a_position_controlled_path_past_a_rate_limit_is_caught(monkeypatch) -> 
     rates = rows[2 * (n_ctrl - 2) * n :].reshape(2, n_ctrl - 3, n)
     inner, inner_rates = cp[1:-1], rate.c[: n_ctrl - 1][1:-1]
     assert np.min(positions) > 0.05  # every angle well inside its limits ...
-    np.testing.assert_allclose(positions[0], inner - robot.lower, rtol=0, atol=RATE_ROUNDING)
-    np.testing.assert_allclose(rates[0], inner_rates + robot.velocity, rtol=0,
+    # HULL_SLACK inside for the points the plan moves (all but P_1 and P_{n-2}).
+    moved = np.ones_like(inner)
+    moved[[0, -1]] = 0.0
+    np.testing.assert_allclose(positions[0], inner - robot.lower - HULL_SLACK * moved, rtol=0,
                                atol=RATE_ROUNDING)  # fmt: skip
-    np.testing.assert_allclose(rates[1], robot.velocity - inner_rates, rtol=0,
+    np.testing.assert_allclose(rates[0], inner_rates + robot.velocity - HULL_SLACK, rtol=0,
+                               atol=RATE_ROUNDING)  # fmt: skip
+    np.testing.assert_allclose(rates[1], robot.velocity - inner_rates - HULL_SLACK, rtol=0,
                                atol=RATE_ROUNDING)  # fmt: skip
     assert np.min(rates[0]) < -0.3  # ... and joint 1 (moving down) past -2.175 rad/s by > 0.3
     # Certify, on its 10x finer grid: the rate alone breaks the limit, for every system.

@@ -98,6 +98,10 @@ from motionuq.uq.lscm import LSCMFit
 OBJECTIVE_TERMS = ("effort", "terminal_variance", "terminal_mean_error", "power")
 _TINY_VARIANCE = 1e-28  # [units^2]; below it a std is taken as exactly 0 (no derivative)
 MAX_POWER_POINTS = 4096  # largest point set of the power term's expectation (a power of 2)
+# [rad, rad/s] how far inside a joint limit the hull rows hold a moved control point: 100x
+# certify's RESOLUTION (1e-9), far above SLSQP's feasibility on these linear rows (<= 7e-10
+# measured on the robot examples), far below any effort it costs.
+HULL_SLACK = 1e-7
 
 
 @dataclass(frozen=True)
@@ -497,9 +501,13 @@ class PlanningProblem:
                 continue
             which = 1 if offset else 0
             inner = hull[which][1:-1, columns]  # (k, n_finite)
-            values.append((sign * (inner - bound[columns])).reshape(-1))
+            tangent = path.hull_tangents[which][1:-1, columns]  # (k, n_finite, n_x)
+            # HULL_SLACK inside the limit where the plan moves the point: SLSQP meets a row
+            # to its feasibility only, and certify counts an excess from RESOLUTION on. The
+            # points the boundary conditions fix (no tangent) keep the limit itself.
+            moved = np.any(tangent != 0.0, axis=-1).reshape(-1)
+            values.append((sign * (inner - bound[columns])).reshape(-1) - HULL_SLACK * moved)
             if with_gradient:
-                tangent = path.hull_tangents[which][1:-1, columns]  # (k, n_finite, n_x)
                 jacobians.append(sign * tangent.reshape(-1, self.n_x))
         value = np.concatenate(values) if values else np.zeros(0)
         if not with_gradient:
