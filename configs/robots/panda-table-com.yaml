@@ -11,13 +11,17 @@
 #
 # Measured (`motionuq solve FILE --set constraints.mode=M`, then `motionuq certify`; a
 # shared 2-CPU machine; n_b = 10, n_cp = 30):
-# - deterministic (`--set uncertainty=null`, mass 1.5 kg at 0.125 m): converged in 86
-#   iterations, 2-4.5 s, effort 29093 (N m)^2; smallest clearance 0 (touches the crate and
-#   the table; between grid times 2.2 mm of penetration, rates 0.054 rad/s over the limit).
-# - sigma: converged, 2-4.6 s, effort 29366; clearance 0; certify: 1.1 % of 2400 systems
-#   exceed the wrist torque limit, by up to 1.22 N m (2.5 kg at 0.20 m: mean + std of the
-#   torque is within the limit, its heavy, long tail is not), all break between grid times.
-# - worst-case (this file): converged, 49-82 s (mostly the planner's certify-and-tighten
+# The joint limits hold on the path's convex hull, at every instant (docs/method.md); the
+# grid-row figures before it in brackets where they changed.
+# - deterministic (`--set uncertainty=null`, mass 1.5 kg at 0.125 m): converged, effort
+#   30163 (N m)^2 [29093]; smallest clearance 0 (touches the crate and the table; the finer
+#   grid finds penetration between grid times); no joint beyond a limit at any instant
+#   [rates 0.054 rad/s over the limit].
+# - sigma: converged, effort 30389 [29366]; clearance 0; certify: none beyond a joint limit
+#   [all]; the wrist torque and the geometry as measured before the hull rows (grid rows:
+#   1.1 % of 2400 systems exceed the wrist torque limit, by up to 1.22 N m at 2.5 kg and
+#   0.20 m; all break between grid times), not re-measured.
+# - worst-case (this file; grid rows, not re-measured with the hull rows): converged, 49-82 s (mostly the planner's certify-and-tighten
 #   checks on true systems), effort 30452; the wrist torque limit is active (0.06 N m
 #   margin), 2.2 mm clearance and 0.038 rad/s rate margin kept by the tightening; certify:
 #   0 of 2400 systems break a constraint (worst -0.05 mm), none exceeds a torque limit

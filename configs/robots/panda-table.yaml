@@ -16,18 +16,18 @@
 # not 35). Task and collision model chosen so that the effort-optimal path has to touch.
 #
 # Measured (`motionuq solve FILE --set constraints.mode=M`, then `motionuq certify` on the
-# result; a shared 2-CPU machine, so seconds vary by about 1.5x):
-# - deterministic (`--set uncertainty=null`): converged in 95 iterations, 2-9 s, effort
-#   29477 (N m)^2; smallest clearance 0 (it touches the crate and the table on the grid; the
-#   check on the 10x finer grid finds 1.3 mm of penetration and joint rates 0.054 rad/s over
-#   their limit between grid times, so certify counts the one system as breaking).
-# - sigma: converged, 2-7 s, effort 29681 (the mean effort E[sum tau^2]); the same geometry,
-#   clearance 0; certify: all 2400 systems break (the same between-grid excess), none
-#   exceeds a torque limit (the heaviest payload stays 2.5 N m under them).
-# - worst-case (this file): converged, 43-66 s (two certify-and-tighten rounds and the final
-#   check on 2,400 true systems take most of it), effort 31149; the tightening keeps a
-#   2.1 mm clearance and 0.054 rad/s of rate margin; certify: 0 of 2400 systems break a
-#   constraint (worst -0.04 mm), the torques stay 2.2 N m under the limits.
+# result; a shared 2-CPU machine, so seconds vary by about 1.5x). The joint limits hold on
+# the path's convex hull, at every instant (docs/method.md; the grid-row figures before it
+# in brackets):
+# - deterministic (`--set uncertainty=null`): converged, effort 30574 (N m)^2 [29477];
+#   smallest clearance 0 (it touches the crate and the table on the grid; the check on the
+#   10x finer grid finds penetration between grid times, so certify counts the one system
+#   as breaking); no joint beyond a limit at any instant [rates 0.054 rad/s over].
+# - sigma: converged, effort 30767 [29681] (the mean effort E[sum tau^2]); clearance 0;
+#   certify: all 2400 systems break by 4.3 mm of penetration between grid times, none
+#   beyond a joint limit [all, by 0.054 rad/s], none exceeds a torque limit.
+# - worst-case (this file): converged, 15 s [43-66 s], effort 31392 [31149]; no joint margin
+#   needed [0.054 rad/s]; certify: 0 of 2400 systems break a constraint.
 # - closed loop (`--set "controller={kind: pd, kp: [600, 600, 600, 600, 250, 150, 50],
 #   kd: [50, 50, 50, 20, 20, 20, 10]}"`), sigma: converged, 37 s, effort 30006; its
 #   mean - std clearance is 0, and certify (11 min) finds every system penetrating by up to

@@ -16,18 +16,19 @@
 #
 # Measured (`motionuq solve FILE --set constraints.mode=M`, then `motionuq certify`; a
 # shared 2-CPU machine, so seconds vary by about 1.5x):
-# - deterministic (`--set uncertainty=null`): converged in 92 iterations, 1.1-2.7 s,
-#   effort 25156 (N m)^2; smallest clearance 0 (the payload sphere on the shelf and on the
-#   bin); the 10x finer check finds 4.2 mm of penetration and a rate 0.034 rad/s over its
-#   limit between grid times.
-# - sigma: converged, 1.1-2.8 s, effort 25422 (the mean effort); the same geometry,
-#   clearance 0; certify: all 2400 systems break (between grid times), torques 20 N m
-#   under the limits.
-# - worst-case (this file): converged, 51-92 s (certify-and-tighten rounds and the final
-#   check on 2,400 true systems take most of it), effort 26805; the tightening keeps a
-#   4.2 mm clearance and 0.035 rad/s of rate margin; certify: 0 of 2400 systems break a
-#   constraint (worst -0.7 mm).
-# - with 12 control points: worst-case effort 25803, 5.5 mm clearance, 111 s (three rounds).
+# The joint limits hold on the path's convex hull, at every instant (docs/method.md; the
+# grid-row figures before it in brackets):
+# - deterministic (`--set uncertainty=null`): converged, effort 26644 (N m)^2 [25156];
+#   smallest clearance 0 (the payload sphere on the shelf and on the bin); the 10x finer
+#   check finds penetration between grid times; no joint beyond a limit at any instant
+#   [a rate 0.034 rad/s over].
+# - sigma: converged, effort 26932 [25422] (the mean effort); clearance 0; certify: all 2400
+#   systems break by 3.8 mm of penetration between grid times, none beyond a joint limit
+#   [all], torques under the limits.
+# - worst-case (this file): converged, 9 s [51-92 s], effort 27753 [26805]; no joint margin
+#   needed [0.035 rad/s]; certify: 0 of 2400 systems break a constraint.
+# - with 12 control points (grid rows, not re-measured): worst-case effort 25803, 5.5 mm
+#   clearance, 111 s (three rounds).
 # - closed loop (`--set "controller={kind: pd, kp: [1000, 1000, 500, 100, 100, 50],
 #   kd: [100, 100, 50, 10, 10, 5]}"`), sigma: converged, 13-25 s, effort 25940; certify
 #   --samples 200 (600 systems, 72 s): every system penetrates by up to 5.2 mm and leaves a
