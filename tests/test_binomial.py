@@ -3,11 +3,32 @@
 
 from __future__ import annotations
 
+import inspect
+
 import numpy as np
 import pytest
-from scipy.stats import binomtest
+from scipy.optimize import brentq
+from scipy.stats import binom, binomtest
+from tests_support import UNIT_ROUNDOFF
 
 from motionuq.checks.binomial import clopper_pearson
+
+# scipy's binomtest finds each limit with scipy.optimize.brentq at its default tolerances
+# (scipy.stats._binomtest._findp passes none): |x - root| <= xtol + rtol |x|.
+BRENTQ = inspect.signature(brentq).parameters
+XTOL, RTOL = BRENTQ["xtol"].default, BRENTQ["rtol"].default
+
+
+def root_bound(root: float, tail: float, slope: float) -> float:
+    """How far the two computed limits may lie apart: brentq's stopping rule, plus the
+    shift of the root by the rounding of the function it zeroes (binom.sf / cdf - tail,
+    4 ulps of the tail's size for the library function plus 1 for the subtraction, over
+    the slope |d tail / dp| = n binom.pmf(k - 1 or k; n - 1, p)), plus 4 ulps of the
+    closed-form side (beta.ppf, boost's ibeta_inv, relative accuracy a few ulps)."""
+    finder = XTOL + RTOL * abs(root)
+    function_rounding = 5.0 * UNIT_ROUNDOFF * tail / slope
+    quantile = 4.0 * UNIT_ROUNDOFF * abs(root)
+    return finder + function_rounding + quantile
 
 
 @pytest.mark.parametrize("n", [1, 7, 200, 2000, 10_000])
@@ -15,9 +36,12 @@ def test_interval_matches_the_exact_binomial_test(n: int) -> None:
     for k in sorted({0, 1, 2, n // 100, n // 2, n - 1, n} & set(range(n + 1))):
         low, high = clopper_pearson(k, n)
         exact = binomtest(k, n).proportion_ci(confidence_level=0.95, method="exact")
-        # Both are beta quantiles, one by closed form, one by root finding: 1e-9 holds
-        # the root finder's own tolerance (measured differences <= 1e-12).
-        np.testing.assert_allclose([low, high], [exact.low, exact.high], rtol=0, atol=1e-9)
+        tail = (1.0 - 0.95) / 2.0
+        for ours, theirs, slope in (
+            (low, exact.low, n * binom.pmf(k - 1, n - 1, exact.low) if k > 0 else np.inf),
+            (high, exact.high, n * binom.pmf(k, n - 1, exact.high) if k < n else np.inf),
+        ):
+            assert abs(ours - theirs) <= root_bound(theirs, tail, slope)
 
 
 def test_interval_brackets_the_share_and_narrows_with_more_systems() -> None:
