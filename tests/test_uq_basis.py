@@ -37,12 +37,17 @@ ORDER = 8
 def test_family_is_orthonormal_up_to_order_8(key: str) -> None:
     family = make_distribution(*DISTRIBUTIONS[key]).family
     # psi_i psi_j has degree <= 16; a 9-point Gauss rule is exact to degree 17, so the
-    # quadrature Gram matrix is the exact one and only rounding remains: a few ulps of
-    # sums of O(10) terms (measured <= 1e-14), hence 1e-12.
+    # quadrature Gram matrix is the exact one and only rounding remains. Each entry is a
+    # sum of ORDER + 1 terms w psi_i psi_j whose factors carry the rounding of the nodes
+    # and weights (scipy's Gauss rule, a few ulps each) and of ORDER three-term
+    # recurrence steps (4 operations each): 4 (ORDER + 1) operations on
+    # operands of the size of sum |w psi_i psi_j| (1 here: the floor, 1e-13).
     nodes, weights = family.gauss(ORDER + 1)
     psi = family.evaluate(nodes, ORDER)
     gram = psi.T @ (weights[:, None] * psi)
-    np.testing.assert_allclose(gram, np.eye(ORDER + 1), rtol=0, atol=1e-12)
+    size = float(np.max(np.abs(psi).T @ (weights[:, None] * np.abs(psi))))
+    bound = rounding_tolerance(size, 4 * (ORDER + 1))
+    np.testing.assert_allclose(gram, np.eye(ORDER + 1), rtol=0, atol=bound)
     # exact: psi_0 is the literal 1.0 the recurrence starts from.
     np.testing.assert_allclose(psi[:, 0], 1.0, rtol=0, atol=0)
 
