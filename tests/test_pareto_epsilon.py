@@ -35,15 +35,20 @@ from motionuq.errors import EXIT_BAD_INPUT, EXIT_OK, SpecError
 from motionuq.nlp.assemble import build, planning_problem
 from motionuq.output import hdf5
 from motionuq.planning.pareto import PointTask, point_problem, solve_point
+from motionuq.planning.slsqp import FEASIBILITY_TOLERANCE
 from motionuq.records import ParetoRecord
 
 POINTS = 5
 # lambda_k = 1 - k / (K - 1) at K = 5: dyadic, exact in floating point.
 LAMBDAS = [1.0, 0.75, 0.5, 0.25, 0.0]
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
-# A converged point keeps every row within 1e-6 (SLSQP success and max violation <= 1e-6,
-# README), and the bound is active (the claim): |s_k - eps_k| <= 1e-6 on the surrogate.
-ON_BOUND = 1e-6
+# A converged point keeps every row within the product's feasibility tolerance (status
+# `converged` = SLSQP success and max violation <= FEASIBILITY_TOLERANCE, 1e-6 m,
+# motionuq/planning/slsqp.py): s_k <= eps_k + FEASIBILITY_TOLERANCE on the surrogate. The
+# other side, s_k >= eps_k - FEASIBILITY_TOLERANCE, is the claim that the bound is active
+# (the least effort sits on it), held to the same resolution as a requirement: SLSQP's
+# stopping rule (|f - f0| < ftol or |step| < ftol, violation < ftol) bounds no slack.
+ON_BOUND = FEASIBILITY_TOLERANCE
 
 cli_runner = CliRunner()
 
