@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import itertools
-
 import numpy as np
 import pytest
 from scipy import special
@@ -51,13 +49,26 @@ def test_polynomial_of_the_basis_is_recovered_exactly(n_p: int, rule: str) -> No
     c = fit.coefficients(values)
     assert c.shape == c_true.shape
     # The samples lie in the span of A, so LS returns c_true up to rounding amplified by
-    # cond(A) <= ~100 (measured): errors ~1e-13, hence 1e-10.
-    np.testing.assert_allclose(c, c_true, rtol=0, atol=1e-10)
-    np.testing.assert_allclose(mean(c), c_true[0], rtol=0, atol=1e-10)
-    np.testing.assert_allclose(variance(c), np.sum(c_true[1:] ** 2, axis=0), rtol=1e-10)
+    # the (weighted) design's condition: cond x rounding_tolerance(max |c|, n_cp) (a
+    # backward-stable QR solve, n_cp-term sums for the samples and for A^# Q).
+    def recovery_bound(fit: LSCMFit) -> float:
+        return fit.condition_number * rounding_tolerance(np.max(np.abs(c_true)), fit.n_cp)
+
+    bound = recovery_bound(fit)
+    np.testing.assert_allclose(c, c_true, rtol=0, atol=bound)
+    np.testing.assert_allclose(mean(c), c_true[0], rtol=0, atol=bound)
+    # variance = sum c_j^2: first order in the coefficients' errors, 2 sum |c_j| bound,
+    # plus the rounding of an n_b-term sum of squares.
+    exact_variance = np.sum(c_true[1:] ** 2, axis=0)
+    variance_bound = 2 * np.sum(np.abs(c_true[1:]), axis=0) * bound + exact_variance * (
+        rounding_tolerance(1.0, fit.n_b)
+    )
+    assert np.all(np.abs(variance(c) - exact_variance) <= variance_bound)
     # The unweighted fit on the same nodes recovers the polynomial too.
     unweighted = LSCMFit(fit.basis, fit.nodes)
-    np.testing.assert_allclose(unweighted.coefficients(values), c_true, rtol=0, atol=1e-10)
+    np.testing.assert_allclose(
+        unweighted.coefficients(values), c_true, rtol=0, atol=recovery_bound(unweighted)
+    )
 
 
 def test_coefficients_are_linear_for_complex_values_and_any_trailing_shape() -> None:
@@ -120,22 +131,101 @@ KNOWN: dict[str, tuple] = {
 }
 
 
+# The reference expansions of the test functions: orthonormal polynomials of each
+# standard variable from scipy.special (not the basis under test), their coefficients by
+# scipy's REFERENCE_POINTS-point Gauss rule of that density (exact to degree 199; the
+# functions' coefficients fall faster than geometrically, so the rule's error is far below
+# rounding), up to degree REFERENCE_DEGREE (the tail beyond it < 1e-30 in all cases).
+REFERENCE_POINTS = 100
+REFERENCE_DEGREE = 40
+TAIL_SAFETY = 2.0  # the bound's own leading-order terms, see _tail_bound
+
+
+def _reference_family(dist) -> tuple:
+    """(nodes, weights, psi(x, n) -> values of the orthonormal degree-0..n polynomials)."""
+    if dist is UNIFORM:
+        x, w = special.roots_legendre(REFERENCE_POINTS)
+
+        def psi(t, n):
+            return np.stack(
+                [special.eval_legendre(k, t) * np.sqrt(2 * k + 1) for k in range(n + 1)], -1
+            )
+    elif dist is NORMAL:  # the standard variable of any normal: N(0, 1)
+        x, w = special.roots_hermitenorm(REFERENCE_POINTS)
+
+        def psi(t, n):
+            scale = np.sqrt(special.factorial(np.arange(n + 1)))
+            return np.stack([special.eval_hermitenorm(k, t) for k in range(n + 1)], -1) / scale
+    elif dist is BETA:  # density of xi proportional to (1 - xi)^4 (1 + xi)^1
+        x, w = special.roots_jacobi(REFERENCE_POINTS, 4.0, 1.0)
+        norms = np.sqrt(
+            [np.sum(w * special.eval_jacobi(k, 4.0, 1.0, x) ** 2) / w.sum() for k in
+             range(REFERENCE_DEGREE + 1)]
+        )  # fmt: skip
+
+        def psi(t, n):
+            return np.stack(
+                [special.eval_jacobi(k, 4.0, 1.0, t) / norms[k] for k in range(n + 1)], -1
+            )
+    elif dist is GAMMA:  # Gamma(2, 1): generalized Laguerre alpha = 1, norm^2 = k + 1
+        x, w = special.roots_genlaguerre(REFERENCE_POINTS, 1.0)
+
+        def psi(t, n):
+            return np.stack(
+                [special.eval_genlaguerre(k, 1.0, t) / np.sqrt(k + 1) for k in range(n + 1)],
+                -1,
+            )
+    else:
+        raise AssertionError(dist)
+    return x, w / w.sum(), psi
+
+
+def _reference_coefficients(dist, f) -> tuple[np.ndarray, object]:
+    """Coefficients c_0..c_REFERENCE_DEGREE of f in the reference family, and psi."""
+    x, w, psi = _reference_family(dist)
+    return psi(x, REFERENCE_DEGREE).T @ (w * f(x)), psi
+
+
+def _tail_bound(
+    fit: LSCMFit, design: np.ndarray, kept: np.ndarray, tail_sq: float, values: np.ndarray,
+    s_exact: float,
+) -> float:
+    """Bound on max(|mean error|, |std error|) of the fit of order p from the truncated
+    expansion `kept` (the reference coefficients up to the fit's order) and the tail's
+    squared norm T^2. In exact arithmetic the fit returns kept + delta, delta the weighted
+    LS fit of the residual r = f - Psi kept at the fit's nodes (the tail's aliasing; Psi
+    from scipy, `design`, delta by numpy's lstsq: both independent of the code under test).
+    The mean is off by |delta_0|; the std by at most T^2 / s (the dropped variance: s -
+    sqrt(s^2 - T^2) <= T^2 / s) plus ||delta_1..p||. TAIL_SAFETY covers the reference's
+    rounding in r."""
+    w = np.ones(fit.n_cp) if fit.weights is None else fit.weights
+    sqrt_w = np.sqrt(w)
+    residual = values - design @ kept
+    delta = np.linalg.lstsq(sqrt_w[:, None] * design, sqrt_w * residual, rcond=None)[0]
+    return TAIL_SAFETY * max(abs(delta[0]), tail_sq / s_exact + np.linalg.norm(delta[1:]))
+
+
 @pytest.mark.parametrize("key", KNOWN)
 def test_moments_converge_spectrally(key: str) -> None:
     dist, f, m_exact, s_exact = KNOWN[key]
-    errors = []
+    reference, psi = _reference_coefficients(dist, f)
+    # rounding: a moment at order 10 is a 33-term weighted sum of 4-ulp exp/cos values of
+    # mean size <= 1.2 through a pseudo-inverse of condition 1 (plus the closed form's few
+    # operations).
+    rounding = rounding_tolerance(1.2, 33 + 4 + 4)
+    bounds = []
     for order in (2, 4, 6, 8, 10):
         fit = _fit([dist], order)
-        c = fit.coefficients(f(fit.nodes[:, 0]))
-        errors.append(max(abs(mean(c) - m_exact), abs(std(c) - s_exact)))
-    # Spectral: each step of 2 in order gains at least a factor 10 until rounding is
-    # reached; measured factors are 1e2 to 1e4. rounding: a moment at order 10 is a
-    # 33-term weighted sum of 4-ulp exp/cos values of mean size <= 1.2 through a
-    # pseudo-inverse of condition 1 (plus the closed form's few operations).
-    for coarse, fine in itertools.pairwise(errors):
-        assert fine < max(coarse / 10, rounding_tolerance(1.2, 33 + 4 + 4))
-    # Order 10 within 1e-9 (measured <= 2e-10, the gamma case being the slowest).
-    assert errors[-1] < 1e-9
+        x = fit.nodes[:, 0]
+        c = fit.coefficients(f(x))
+        error = max(abs(mean(c) - m_exact), abs(std(c) - s_exact))
+        # Spectral convergence: the error stays within the expansion's own tail, which
+        # falls faster than geometrically with the order.
+        tail_sq = float(np.sum(reference[order + 1 :] ** 2))
+        bound = _tail_bound(fit, psi(x, order), reference[: order + 1], tail_sq, f(x), s_exact)
+        assert error <= bound + rounding, (order, error, bound)
+        bounds.append(bound)
+    assert bounds[-1] < 1e-3 * bounds[0]  # the bound itself falls (a spectral expansion)
 
 
 def test_moments_of_a_two_variable_function_converge() -> None:
@@ -143,29 +233,52 @@ def test_moments_of_a_two_variable_function_converge() -> None:
     m = np.sinh(a1) / a1 * np.exp(a2**2 / 2)
     s = np.sqrt(np.sinh(2 * a1) / (2 * a1) * np.exp(2 * a2**2) - m**2)
     standard_normal = make_distribution("normal", {"mean": 0.0, "std": 1.0})
-    errors = []
+    # exp(a1 xi1 + a2 xi2) = exp(a1 xi1) exp(a2 xi2): coefficients c1_i c2_j.
+    c1, psi1 = _reference_coefficients(UNIFORM, lambda x: np.exp(a1 * x))
+    c2, psi2 = _reference_coefficients(NORMAL, lambda x: np.exp(a2 * x))
+    product = np.outer(c1, c2)
+    degree = np.add.outer(np.arange(REFERENCE_DEGREE + 1), np.arange(REFERENCE_DEGREE + 1))
+    # rounding: an n_cp-term weighted sum (n_cp = 198 at order 10) of 4-ulp exp values of
+    # size <= e^1.2 through a pseudo-inverse of condition < 5, and the closed form.
+    rounding = 5 * rounding_tolerance(np.exp(1.2), 198 + 8)
+    bounds = []
     for order in (2, 6, 10):
         fit = _fit([UNIFORM, standard_normal], order)
-        c = fit.coefficients(np.exp(a1 * fit.nodes[:, 0] + a2 * fit.nodes[:, 1]))
-        errors.append(max(abs(mean(c) - m), abs(std(c) - s)))
-    # qr-gauss, measured 2e-2, 1e-6, 7e-12: require a factor 1e3 per step and 1e-9 at 10.
-    assert errors[1] < errors[0] * 1e-3 and errors[2] < errors[1] * 1e-3
-    assert errors[2] < 1e-9
+        x1, x2 = fit.nodes[:, 0], fit.nodes[:, 1]
+        values = np.exp(a1 * x1 + a2 * x2)
+        c = fit.coefficients(values)
+        error = max(abs(mean(c) - m), abs(std(c) - s))
+        alpha = fit.basis.multi_indices  # exact: integer degrees
+        design = psi1(x1, order)[:, alpha[:, 0]] * psi2(x2, order)[:, alpha[:, 1]]
+        kept = product[alpha[:, 0], alpha[:, 1]]
+        tail_sq = float(np.sum(product[degree > order] ** 2))
+        bound = _tail_bound(fit, design, kept, tail_sq, values, s)
+        assert error <= bound + rounding, (order, error, bound)
+        bounds.append(bound)
+    # qr-gauss converges spectrally: the tail bound falls by > 1e3 per step.
+    assert bounds[1] < 1e-3 * bounds[0] and bounds[2] < 1e-3 * bounds[1]
 
 
 @pytest.mark.parametrize("key", ["exp-uniform", "exp-normal (lognormal)", "exp-gamma (Laplace)"])
 def test_weighted_fit_beats_the_unweighted_fit(key: str) -> None:
-    # The design choice of collocation.py: Gauss weights in the fit. Measured at order 6,
-    # weighted vs unweighted errors: 3e-12 vs 1e-7 (uniform), 1e-8 vs 3e-2 (normal),
-    # 8e-7 vs 4e-2 (gamma); require a factor 100.
+    # The design choice of collocation.py: Gauss weights in the fit. Each fit is held to
+    # its own tail bound (the weighted one's aliasing is far smaller: discrete
+    # orthogonality on the Gauss rule), and the weighted fit is the more accurate.
     dist, f, m_exact, s_exact = KNOWN[key]
+    reference, psi = _reference_coefficients(dist, f)
     weighted = _fit([dist], 6)
     unweighted = LSCMFit(weighted.basis, weighted.nodes)
+    x = weighted.nodes[:, 0]
+    tail_sq = float(np.sum(reference[7:] ** 2))
     errors = []
     for fit in (weighted, unweighted):
-        c = fit.coefficients(f(fit.nodes[:, 0]))
+        c = fit.coefficients(f(x))
         errors.append(max(abs(mean(c) - m_exact), abs(std(c) - s_exact)))
-    assert errors[0] < errors[1] / 100
+        bound = _tail_bound(fit, psi(x, 6), reference[:7], tail_sq, f(x), s_exact)
+        # rounding as in test_moments_converge_spectrally, times the unweighted fit's
+        # condition (< 10 here).
+        assert errors[-1] <= bound + 10 * rounding_tolerance(1.2, 21 + 8), (errors, bound)
+    assert errors[0] < errors[1]
 
 
 @pytest.mark.parametrize("dist", [UNIFORM, NORMAL], ids=["uniform", "normal"])
@@ -185,9 +298,26 @@ def test_complex_step_derivative_of_std(dist) -> None:
     else:
         v = np.exp(2 * p**2) - np.exp(p**2)
         dv = 4 * p * np.exp(2 * p**2) - 2 * p * np.exp(p**2)
-    # Complex step has no cancellation error; what remains is the order-10 truncation of
-    # the expansion of xi exp(p xi) (measured 0 for uniform, 1e-10 relative for normal).
-    np.testing.assert_allclose(derivative, dv / (2 * np.sqrt(v)), rtol=1e-9, atol=0)
+    exact = dv / (2 * np.sqrt(v))
+    # Complex step has no cancellation error; what remains is the order-10 truncation.
+    # The truncated fit's derivative from the reference expansions of exp(p xi) and of its
+    # derivative xi exp(p xi) (each kept part plus its aliasing delta, see _tail_bound):
+    # d std = sum_{k>=1} c_k c'_k / std over the fit's 11 terms.
+    def fitted(g):
+        reference, psi = _reference_coefficients(dist, g)
+        design = psi(xi, 10)
+        sqrt_w = np.sqrt(fit.weights)
+        residual = g(xi) - design @ reference[:11]
+        delta = np.linalg.lstsq(sqrt_w[:, None] * design, sqrt_w * residual, rcond=None)[0]
+        return reference[:11] + delta
+
+    c, c_dot = fitted(lambda x: np.exp(p * x)), fitted(lambda x: x * np.exp(p * x))
+    truncated = float(c[1:] @ c_dot[1:] / np.sqrt(np.sum(c[1:] ** 2)))
+    # rounding: an n_cp-term weighted sum (33 points) of 4-ulp exp values, then squares, a
+    # sum and a complex sqrt, relative to the derivative's size (complex step keeps the
+    # relative rounding of the real computation).
+    bound = TAIL_SAFETY * abs(truncated - exact) + rounding_tolerance(abs(exact), 33 + 8)
+    np.testing.assert_allclose(derivative, exact, rtol=0, atol=bound)
 
 
 # ----------------------------------------------------------------------------- LOO
@@ -261,10 +391,14 @@ def test_fit_rejects_too_few_points_and_bad_weights() -> None:
 
 def test_condition_numbers_stay_modest() -> None:
     # 1-D Gauss, order 9, factor 3: the Gauss-weighted normal matrix is exactly I (the
-    # 30-point rule integrates degree 18 exactly), so cond = 1 up to rounding (measured
-    # 1 + 1e-13); the brief's bound was 10.
+    # 30-point rule integrates degree 18 exactly), so sqrt(W) A has orthonormal columns
+    # up to rounding: its Gram matrix is I + E with ||E||_2 <= rounding_tolerance(1,
+    # n_cp n_b) (n_b x n_b entries, each an n_cp-term sum of products of size <= 1 in
+    # sum), so cond = sqrt((1 + ||E||) / (1 - ||E||)) <= (1 + ||E||) / (1 - ||E||).
     for dist in (UNIFORM, NORMAL, BETA, GAMMA):
-        assert _fit([dist], 9).condition_number < 1.0 + 1e-10
+        fit = _fit([dist], 9)
+        gram_error = rounding_tolerance(1.0, fit.n_cp * fit.n_b)
+        assert fit.condition_number <= (1 + gram_error) / (1 - gram_error)
     # qr-gauss, 3 parameters, order 5, factor 3: measured 1.6 (uniform x normal x beta);
     # bound 5 leaves a margin; the brief's bound was 50.
     assert _fit(MIXED, 5, "qr-gauss").condition_number < 5.0
