@@ -23,9 +23,10 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
+from integration_bounds import stepping_rounding
 from scipy.optimize import brentq
 from scipy.stats import binom
-from tests_support import PAPER, SMALL
+from tests_support import PAPER, SMALL, rounding_tolerance
 
 from motionuq.checks.certify import TOLERANCE, certify
 from motionuq.nlp.assemble import build, initial_plan, planning_problem
@@ -109,17 +110,38 @@ def test_the_chance_row_gradient_matches_finite_differences() -> None:
     evaluation = nlp.evaluate(x, with_gradient=True)
     assert evaluation.inequality.shape == (1,)
     gradient = evaluation.inequality_jacobian[0]
-    h = 1e-6
-    fd = np.empty_like(gradient)
-    for d in range(len(gradient)):
-        step = np.zeros(x.size)
-        step[d] = h
-        up = nlp.evaluate(x + step.reshape(x.shape)).inequality[0]
-        down = nlp.evaluate(x - step.reshape(x.shape)).inequality[0]
-        fd[d] = (up - down) / (2 * h)
+    # The step balances the two errors below: the row is smooth enough that the truncation
+    # is ~1e-11 at this h, while the values' rounding bound falls as 1 / h.
+    h = 3e-5
+    central = {}
+    for step in (h, 2 * h):
+        fd = np.empty_like(gradient)
+        for d in range(len(gradient)):
+            shift = np.zeros(x.size)
+            shift[d] = step
+            up = nlp.evaluate(x + shift.reshape(x.shape)).inequality[0]
+            down = nlp.evaluate(x - shift.reshape(x.shape)).inequality[0]
+            fd[d] = (up - down) / (2 * step)
+        central[step] = fd
     # Central differences of a piecewise-smooth function (the tail's membership is fixed
-    # near x): measured 7.6e-10 against a gradient of size 1.8e-2; held at 2.5e-9.
-    np.testing.assert_allclose(gradient, fd, rtol=0, atol=2.5e-9)
+    # near x, so the row is smooth there). Their error is the truncation h^2 |f'''| / 6 plus
+    # the values' rounding u_f |f| / h (as in test_slsqp_scaling). Truncation of the step-h
+    # difference: (D(2h) - D(h)) / 3 to leading order (Richardson), safety 2. Rounding of
+    # the row: distances of size <= the reach (the operands: positions and the obstacles'
+    # coordinates), from n_steps Runge-Kutta steps of s + 2 rounded operations
+    # (integration_bounds.stepping_rounding), then the surrogate's n_b-term sums at the M
+    # chance points and the tail's mean (M more): two values over 2h.
+    formulation = nlp.formulation
+    integrator = formulation.integrator
+    reach = formulation.model.reach
+    n_b = nlp.gpc.basis.n_b
+    noise = (
+        stepping_rounding(reach, integrator.n_steps, integrator.tableau.n_stages)
+        + rounding_tolerance(reach, 2 * n_b + len(nlp.settings.chance_points))
+    ) / h
+    truncation = float(np.max(np.abs(central[2 * h] - central[h]))) / 3
+    assert np.max(np.abs(gradient)) > 1e-3  # a gradient to compare, not zero
+    np.testing.assert_allclose(gradient, central[h], rtol=0, atol=2 * truncation + noise)
 
 
 # --------------------------------------------------------------------------- the verdict
