@@ -59,9 +59,9 @@ def _brute_force(joints: np.ndarray, env: Environment) -> tuple[np.ndarray, np.n
 
 def test_link_circle_distances_match_brute_force_over_dense_points():
     """The closest point of a segment is within half a spacing h/2 of a sampled one, so
-    the brute-force minimum is >= the exact distance and exceeds it by at most h/2: a
-    one-sided bound that needs no tolerance of its own (measured: excess in [-4e-16,
-    2e-10] m against h/2 <= 3e-5 m; it is second order in h where the foot is interior)."""
+    the brute-force minimum is >= the exact distance and exceeds it by at most h/2 (the
+    distance is 1-Lipschitz in the point): a two-sided bound, exact in real arithmetic,
+    with both sides' rounding allowed on top (rule 4 of tests/README.md)."""
     rng = np.random.default_rng(11)
     joints = _random_arms(rng, 3, 4, 3)
     env = _env(rng.uniform(-2.0, 2.0, (5, 2)), rng.uniform(0.05, 0.6, 5))
@@ -218,10 +218,9 @@ def test_no_wall_gives_empty_wall_distances():
 
 def test_clearance_tangents_match_central_differences_of_the_values():
     """Tangents along random directions of the points against central differences of the
-    values (step 1e-6 m). The distances are smooth wherever the projection is not at the
+    values (steps 1e-5 and 2e-5 m). The distances are smooth wherever the projection is not at the
     switch between interior and end point and the distance is not 0, which random
-    configurations avoid. Measured max |error| at this seed: 4.1e-10 (obstacles), 1.6e-10
-    (wall); over seeds 0-9 at most 5.4e-10 and 3.0e-10. Tolerances 1.5e-9 and 5e-10."""
+    configurations avoid."""
     rng = np.random.default_rng(5)
     n_dir = 3
     joints = _random_arms(rng, 2, 3, 3)
@@ -231,16 +230,29 @@ def test_clearance_tangents_match_central_differences_of_the_values():
         wall_point=[0.1, -0.2], wall_normal=[0.6, 0.8],
     )  # fmt: skip
     clear = env.clearances(Dual(joints, directions))
-    h = 1e-6
+    # Central differences at h and 2h. Their error is the truncation h^2 |f'''| / 6 (0 for
+    # the wall distance, which is linear in the points; for a circle it is estimated by
+    # Richardson: (D(2h) - D(h)) / 3 to leading order, safety 2) plus the values' rounding
+    # over the step: each value is ~20 operations (differences, a projection, squares, a
+    # square root; the shifted points rounded once more) on coordinates up to the scale
+    # below, two values over 2h: rounding_tolerance(scale, 20) / h. h = 1e-5 m keeps both
+    # small; a wrong chain rule is off by order one (tangents up to ~3).
+    h = 1e-5
+    scale = np.abs(joints).max() + 2 * h * np.abs(directions).max() + np.abs(env.centers).max()
+    noise = rounding_tolerance(scale, 20) / h
     for d in range(n_dir):
-        plus = env.clearances(Dual(joints + h * directions[..., d]))
-        minus = env.clearances(Dual(joints - h * directions[..., d]))
-        wall_fd = (plus.wall.value - minus.wall.value) / (2 * h)
-        obstacle_fd = (plus.obstacles.value - minus.obstacles.value) / (2 * h)
-        # The wall distance is linear: only cancellation, eps |x| / h ~ 1e-10, remains.
-        np.testing.assert_allclose(clear.wall.tangent[..., d], wall_fd, rtol=0, atol=5e-10)
+        fd = {}
+        for step in (h, 2 * h):
+            plus = env.clearances(Dual(joints + step * directions[..., d]))
+            minus = env.clearances(Dual(joints - step * directions[..., d]))
+            fd[step] = (
+                (plus.wall.value - minus.wall.value) / (2 * step),
+                (plus.obstacles.value - minus.obstacles.value) / (2 * step),
+            )
+        np.testing.assert_allclose(clear.wall.tangent[..., d], fd[h][0], rtol=0, atol=noise)
+        truncation = float(np.max(np.abs(fd[2 * h][1] - fd[h][1]))) / 3
         np.testing.assert_allclose(
-            clear.obstacles.tangent[..., d], obstacle_fd, rtol=0, atol=1.5e-9
+            clear.obstacles.tangent[..., d], fd[h][1], rtol=0, atol=2 * truncation + noise
         )
     assert np.max(np.abs(clear.obstacles.tangent)) > 0.1  # the directions move the links
 
