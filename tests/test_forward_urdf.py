@@ -16,12 +16,18 @@ problems (11 grid points, one system) that run in about a second.
 from __future__ import annotations
 
 import numpy as np
-import pytest
+from integration_bounds import (
+    RICHARDSON_SAFETY,
+    richardson_error,
+    stepping_rounding,
+    tighter_run_error,
+)
 from scipy.integrate import solve_ivp
-from tests_support import ROOT
+from tests_support import ROOT, rounding_tolerance
 from typer.testing import CliRunner
 
 from motionuq import cli
+from motionuq.models.reference import REFERENCE_ATOL, REFERENCE_RTOL
 from motionuq.nlp.assemble import build, initial_plan, planning_problem
 from motionuq.output import hdf5
 from motionuq.planning.planner import plan
@@ -37,10 +43,12 @@ SMALL = ("uncertainty=null", "task.time_points=11")
 COARSE = ("numerics.method=rk4", "numerics.max_step=0.25")
 
 
-def _reference_states(built, control_points: np.ndarray) -> np.ndarray:
+def _reference_states(
+    built, control_points: np.ndarray, rtol: float = 1e-11, atol: float = 1e-12
+) -> np.ndarray:
     """The nominal robot's states (n_t, 2n) under the torque spline, integrated here by
-    scipy's DOP853 at rtol 1e-11 in one piece across the knots (the replay restarts at
-    each knot: an independent integration)."""
+    scipy's DOP853 (default rtol 1e-11) in one piece across the knots (the replay restarts
+    at each knot: an independent integration)."""
     systems = built.model.nominal()
     spline = built.spline.spline(control_points)
 
@@ -48,35 +56,66 @@ def _reference_states(built, control_points: np.ndarray) -> np.ndarray:
         return systems.state_derivative(x[None], spline(t)[None])[0]
 
     solution = solve_ivp(rhs, (0.0, built.duration), systems.x0[0], method="DOP853",
-                         t_eval=built.grid, rtol=1e-11, atol=1e-12)  # fmt: skip
+                         t_eval=built.grid, rtol=rtol, atol=atol)  # fmt: skip
     assert solution.success
     return solution.y.T
 
 
 def test_a_forward_plan_the_robot_does_not_follow_is_inaccurate():
     """SLSQP converges on the coarse discrete dynamics; the record says the plan is not
-    the robot's, with the difference, which matches an integration of our own to 1e-6
-    (its error and the replay's are ~1e-9 against a difference of 0.1)."""
+    the robot's, with the difference, which matches an integration of our own within both
+    integrations' errors (against a difference of 0.1)."""
     built = build(load_problem(TEST_ARM, overrides=(*SMALL, *COARSE)))
     outcome = plan(built)
     assert outcome.result.status == "converged"
     record = outcome_record(built, outcome)
     assert record.status == "inaccurate"
     assert "replayed on the true dynamics" in record.message
-    propagated = planning_problem(built).evaluate(outcome.result.control_points).outputs.states[0]
-    difference = np.max(np.abs(_reference_states(built, outcome.result.control_points)
-                               - propagated))  # fmt: skip
+    points = outcome.result.control_points
+    propagated = planning_problem(built).evaluate(points).outputs.states[0]
+    reference = _reference_states(built, points)
+    difference = np.max(np.abs(reference - propagated))
     assert difference > 100 * REPLAY_TOLERANCE
-    assert record.attrs["replay_state_error"] == pytest.approx(difference, abs=1e-6)
+    # Both are max |propagated - x| over the grid, x the replay or our reference: they
+    # differ by at most max |replay - reference| <= E(replay) + E(reference). The replay
+    # runs at REFERENCE_RTOL: E <= 3 |run - 10x tighter run| for our run at those
+    # tolerances (see the next test), E(reference) <= 2 |that run - reference|.
+    loose = _reference_states(built, points, REFERENCE_RTOL, REFERENCE_ATOL)
+    spread = float(np.max(np.abs(loose - reference)))
+    bound = 3 * spread + tighter_run_error(loose, reference) + rounding_tolerance(difference)
+    assert abs(record.attrs["replay_state_error"] - difference) <= bound
 
 
 def test_the_same_plan_at_the_default_step_stays_converged():
     """With the default step (duration / 200, DOP853) the propagation is the robot's to
-    ~1e-10 (measured 2.8e-10) and the converged status stands."""
+    within its error bound and the converged status stands: the record's replay error is
+    at most the propagation's error (step doubling) plus the replay's own."""
     built = build(load_problem(TEST_ARM, overrides=SMALL))
-    record = outcome_record(built, plan(built))
+    outcome = plan(built)
+    record = outcome_record(built, outcome)
     assert record.status == "converged", record.message
-    assert record.attrs["replay_state_error"] < 1e-8
+    points = outcome.result.control_points
+    nlp = planning_problem(built)
+    integrator = nlp.formulation.integrator
+    propagated = nlp.evaluate(points).outputs.states[0]
+    # The fixed-step run's error by halving its step (order 8; integration_bounds), plus
+    # its rounding over the steps.
+    step = f"numerics.max_step={built.duration / (2 * integrator.n_steps)}"
+    halved = build(load_problem(TEST_ARM, overrides=(*SMALL, step)))
+    half = planning_problem(halved)
+    assert half.formulation.integrator.n_steps == 2 * integrator.n_steps
+    scale = float(np.max(np.abs(propagated)))
+    propagation_error = RICHARDSON_SAFETY * richardson_error(
+        propagated, half.evaluate(points).outputs.states[0], 8
+    ) + stepping_rounding(scale, integrator.n_steps, integrator.tableau.n_stages)
+    # The replay's error (DOP853 at REFERENCE_RTOL): that of our run at the same
+    # tolerances, at most 3 |run - run at 10x tighter| (E(tight) <= 2 |loose - tight|,
+    # tighter_run_error, and E(loose) <= |loose - tight| + E(tight)).
+    loose = _reference_states(built, points, REFERENCE_RTOL, REFERENCE_ATOL)
+    tight = _reference_states(built, points, REFERENCE_RTOL / 10, REFERENCE_ATOL / 10)
+    replay_error = float(np.max(np.abs(loose - tight))) + tighter_run_error(loose, tight)
+    assert record.attrs["replay_state_error"] <= propagation_error + replay_error
+    assert propagation_error + replay_error < REPLAY_TOLERANCE / 100  # far from the rule
 
 
 def test_the_command_exits_1_with_the_reason(tmp_path):
