@@ -33,6 +33,7 @@ from figure_support import (
     share_of,
     stick_figure,
 )
+from integration_bounds import TIGHTER_RUN_FACTOR
 from matplotlib.collections import LineCollection, PatchCollection
 from matplotlib.colors import to_rgb
 from matplotlib.patches import Circle, Polygon
@@ -45,6 +46,7 @@ from motionuq.checks.certify import certify
 from motionuq.checks.montecarlo import compare, monte_carlo, sample_parameters
 from motionuq.checks.replay import true_trajectories
 from motionuq.commands import workflows
+from motionuq.models.reference import REFERENCE_ATOL, REFERENCE_RTOL
 from motionuq.nlp.assemble import build, initial_plan, planning_problem
 from motionuq.output import hdf5
 from motionuq.output.figures import plan as plan_module
@@ -242,21 +244,40 @@ def test_monte_carlo_is_three_dimensional(open_loop):
 def test_certify_reports_a_three_dimensional_terminal_error():
     """The nominal Panda (a deterministic problem: one system) under the open-loop guess:
     certify's terminal error (3,) is the tip at q_f minus the true final tip, from an
-    integration of our own (scipy DOP853, rtol 1e-11, in one piece) and Pinocchio's tip.
-    atol 1e-5 m: the two integrations of this unstable open-loop arm agree to ~1e-6 rad
-    (measured), times a lever of ~1 m."""
+    integration of our own (scipy DOP853, in one piece) and Pinocchio's tip, within both
+    integrations' errors carried to the tip by the joints' levers."""
     built = build(load_problem(PANDA, overrides=("uncertainty=null", "task.time_points=11")))
     control_points = initial_plan(built)
     result = certify(built, control_points)
     assert result.terminal_error_mean.shape == result.terminal_error_std.shape == (3,)
     systems = built.model.nominal()
     spline = built.spline.spline(control_points)
-    solution = solve_ivp(lambda t, x: systems.state_derivative(x[None], spline(t)[None])[0],
-                         (0.0, built.duration), systems.x0[0], method="DOP853", rtol=1e-11,
-                         atol=1e-12)  # fmt: skip
-    final_tip = _tip_by_pinocchio(built, solution.y[:7, -1])
+    n = len(built.model.q0)
+
+    def final_angles(rtol: float, atol: float) -> np.ndarray:
+        solution = solve_ivp(lambda t, x: systems.state_derivative(x[None], spline(t)[None])[0],
+                             (0.0, built.duration), systems.x0[0], method="DOP853", rtol=rtol,
+                             atol=atol)  # fmt: skip
+        return solution.y[:n, -1]
+
+    # certify integrates at REFERENCE_RTOL / ATOL: its error at most 3 |run - 10x tighter
+    # run| for our run at those tolerances, and the tighter run's (our reference) at most 2
+    # |run - tighter run| (integration_bounds.TIGHTER_RUN_FACTOR; E(loose) <= |loose -
+    # tight| + E(tight)), per joint: 5 |run - tighter run|. An angle error dq_j moves the
+    # tip by at most the distance from joint j's axis to the tip (<= the reach) times
+    # |dq_j|: to first order the tip is off by at most reach x sum_j |dq_j|. Plus the
+    # rounding of both forward kinematics (~100 operations on coordinates up to the reach).
+    loose = final_angles(REFERENCE_RTOL, REFERENCE_ATOL)
+    tight = final_angles(REFERENCE_RTOL / 10, REFERENCE_ATOL / 10)
+    angle_error = (1 + 2 * TIGHTER_RUN_FACTOR) * np.abs(loose - tight)
+    reach = built.model.reach
+    bound = reach * float(np.sum(angle_error)) + rounding_tolerance(reach, 2 * 100)
+    assert bound < 1e-3  # far below the terminal error itself (below)
+    final_tip = _tip_by_pinocchio(built, tight)
     target = _tip_by_pinocchio(built, np.asarray(built.problem.task.qf, dtype=float))
-    np.testing.assert_allclose(result.terminal_error_mean, target - final_tip, atol=1e-5)
+    assert np.linalg.norm(target - final_tip) > 100 * bound
+    np.testing.assert_allclose(result.terminal_error_mean, target - final_tip, rtol=0,
+                               atol=bound)  # fmt: skip
     assert result.terminal_error_max_norm == pytest.approx(
         np.linalg.norm(result.terminal_error_mean), rel=1e-12)  # fmt: skip
 
