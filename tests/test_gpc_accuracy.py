@@ -25,15 +25,25 @@ import dataclasses
 import functools
 import itertools
 from pathlib import Path
+from unittest import mock
 
 import numpy as np
 import pytest
+from integration_bounds import (
+    RICHARDSON_SAFETY,
+    TIGHTER_RUN_FACTOR,
+    richardson_error,
+    stepping_rounding,
+    tighter_run_error,
+)
 from numpy.polynomial.hermite_e import hermegauss
 from numpy.polynomial.legendre import leggauss
 
+from motionuq.checks import replay
 from motionuq.checks.montecarlo import monte_carlo, sample_parameters, true_trajectories
 from motionuq.commands.convergence import convergence
-from motionuq.nlp.assemble import build, initial_plan
+from motionuq.models.reference import REFERENCE_ATOL, REFERENCE_RTOL, reference_trajectory
+from motionuq.nlp.assemble import build, initial_plan, planning_problem
 from motionuq.planning.record import plan_record
 from motionuq.spec import Problem, UncertainParameter, load_problem
 
@@ -44,13 +54,15 @@ LENGTH = UncertainParameter("links.1.length", "normal", {"mean": 1.0, "std": 0.0
 START_ANGLE = UncertainParameter("q0.0", "uniform", {"low": 0.50, "high": 0.55})
 
 # Reference rules, points per parameter. 40 Gauss-Legendre points for the payload (a
-# smooth response over a 3:1 mass range): 40 vs 60 points agree to 3e-8 of the largest
-# std. The other two inputs are narrow (a 2 % length std, a 0.05 rad start-angle range),
-# so the response is nearly polynomial of low degree in them and 6 points integrate it:
-# (40, 6) vs (60, 10) agree to 1.1e-6, (40, 6, 6) vs (50, 8, 8) to 1.1e-6 (measured when
-# this test was written), two orders below the strictest check (2e-4). Isotropic rules of
-# 12-15 points, by contrast, are off by 1e-4 .. 6e-4 in the payload direction.
-REFERENCE_POINTS = {1: (40,), 2: (40, 6), 3: (40, 6, 6)}
+# smooth response over a 3:1 mass range), 12 Gauss-Hermite points for the length (a 2 %
+# std) and 4 Gauss-Legendre points for the start angle (a 0.05 rad range: the response is
+# nearly polynomial of low degree in it). Isotropic rules of 12-15 points, by contrast,
+# are off by 1e-4 .. 6e-4 in the payload direction. The rule's own error is bounded in
+# the test from the rule of half the points in every direction (COARSER_POINTS;
+# integration_bounds: a Gauss rule of twice the points has at most 1/1.5 of the error, so
+# E(rule) <= 2 |rule - half rule|).
+REFERENCE_POINTS = {1: (40,), 2: (40, 12), 3: (40, 12, 4)}
+COARSER_POINTS = {1: (20,), 2: (20, 6), 3: (20, 6, 2)}
 # Monte Carlo sizes: 20,000 true-dynamics samples for one parameter (~10-20 s on one
 # core); 5,000 for two and three, whose samples cost the same but whose tests would
 # otherwise take a minute more for nothing the 1-parameter run does not show already.
@@ -58,19 +70,12 @@ MONTE_CARLO_SAMPLES = {1: 20_000, 2: 5_000, 3: 5_000}
 MONTE_CARLO_SEED = 0
 SE_FACTOR = 4.0
 
-# Largest tip-std error relative to the largest reference std (the acceptance).
+# Largest tip-std error relative to the largest reference std: the acceptance, a
+# requirement on the method (order 5 and order 9 of the paper), not a measured tolerance.
 STD_LIMITS = {5: 5e-3, 9: 2e-4}
-# Measured relative errors (mean, std) per (n_p, order) when the tolerances were last set;
-# each is held to 3x its measurement (the std also to the acceptance above). The mean is
-# far more accurate than the std at one parameter (2e-5 against 7e-4 at order 5).
-MEASURED_ERRORS = {
-    (1, 5): (2.08e-5, 7.31e-4),
-    (1, 9): (2.98e-7, 4.75e-5),
-    (2, 5): (2.86e-4, 1.21e-3),
-    (2, 9): (3.19e-6, 8.85e-5),
-    (3, 5): (1.56e-3, 3.37e-3),
-    (3, 9): (9.37e-5, 1.47e-4),
-}
+# The expansion's truncation at order p is estimated from order p + HIGHER (see
+# error_bounds).
+HIGHER = 2
 
 
 def with_order(problem: Problem, order: int) -> Problem:
@@ -111,28 +116,106 @@ def _gauss_rule(parameter: UncertainParameter, n: int) -> tuple[np.ndarray, np.n
 
 
 @functools.cache
-def reference(n_p: int, counts: tuple[int, ...] | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """Tip mean and std (n_t, 2) of the true dynamics by tensor Gauss quadrature."""
+def _reference_tips(
+    n_p: int, counts: tuple[int, ...], tighter: bool = False
+) -> tuple[np.ndarray, np.ndarray]:
+    """Probability weights (n_quad,) and true tips (n_quad, n_t, 2) at the nodes of the
+    tensor Gauss rule; tighter: the reference integrator at 10x tighter tolerances."""
     problem = case(n_p)
-    counts = counts or REFERENCE_POINTS[n_p]
     rules = [_gauss_rule(p, n) for p, n in zip(problem.uncertainty.parameters, counts, strict=True)]
     theta = np.stack([g.ravel() for g in np.meshgrid(*[r[0] for r in rules], indexing="ij")], 1)
     weights = np.prod(
         np.stack([g.ravel() for g in np.meshgrid(*[r[1] for r in rules], indexing="ij")], 1), 1
     )
     built = build(problem)
-    tip = true_trajectories(built, fixed_plan(), theta, built.grid).tip  # (n_quad, n_t, 2)
+    integrate = functools.partial(
+        reference_trajectory, rtol=REFERENCE_RTOL / 10, atol=REFERENCE_ATOL / 10
+    )
+    with mock.patch.object(replay, "reference_trajectory", integrate if tighter else
+                           reference_trajectory):  # fmt: skip
+        tip = true_trajectories(built, fixed_plan(), theta, built.grid).tip
+    return weights, tip
+
+
+@functools.cache
+def reference(n_p: int, counts: tuple[int, ...] | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Tip mean and std (n_t, 2) of the true dynamics by tensor Gauss quadrature."""
+    weights, tip = _reference_tips(n_p, counts or REFERENCE_POINTS[n_p])
     mean = np.tensordot(weights, tip, axes=(0, 0))
     variance = np.tensordot(weights, (tip - mean) ** 2, axes=(0, 0))
     return mean, np.sqrt(variance)
 
 
 @functools.cache
-def gpc(n_p: int, order: int | None = None):
-    """The gPC record (what `motionuq simulate` reports) at the problem's or a given order."""
+def reference_error(n_p: int) -> tuple[float, float]:
+    """Bounds [m] on the reference's mean and std errors: the rule's (2 |rule - half
+    rule|, see COARSER_POINTS) plus the integration's. The reference integrator (DOP853 at
+    REFERENCE_RTOL) is off at every node by at most 3 |tip - tip at 10x tighter
+    tolerances| (E(tight) <= 2 |loose - tight|, integration_bounds.tighter_run_error, and
+    E(loose) <= |loose - tight| + E(tight)); a weighted mean, and a weighted std (the
+    triangle inequality in the weighted norm, after centring), move by at most the largest
+    change of a node."""
+    mean, std = reference(n_p)
+    coarse_mean, coarse_std = reference(n_p, COARSER_POINTS[n_p])
+    _, loose = _reference_tips(n_p, REFERENCE_POINTS[n_p])
+    _, tight = _reference_tips(n_p, REFERENCE_POINTS[n_p], tighter=True)
+    integration = (1 + TIGHTER_RUN_FACTOR) * float(np.max(np.abs(loose - tight)))
+    return (
+        tighter_run_error(coarse_mean, mean) + integration,
+        tighter_run_error(coarse_std, std) + integration,
+    )
+
+
+@functools.cache
+def gpc(n_p: int, order: int | None = None, max_step: float | None = None):
+    """The gPC record (what `motionuq simulate` reports) at the problem's or a given order
+    (and integration step)."""
     problem = case(n_p) if order is None else with_order(case(n_p), order)
+    if max_step is not None:
+        numerics = dataclasses.replace(problem.numerics, max_step=max_step)
+        problem = dataclasses.replace(problem, numerics=numerics)
     built = build(problem)
     return built, plan_record(built, fixed_plan(), "simulated", "test")
+
+
+def _integrator(built):
+    return planning_problem(built).formulation.integrator
+
+
+@functools.cache
+def error_bounds(n_p: int, order: int) -> tuple[float, float]:
+    """Bounds on the gPC record's mean and std errors against the reference, relative to
+    the largest reference std (as relative_errors):
+    - the expansion's truncation (and aliasing) from order p + HIGHER: if that order has at
+      most 1/1.5 of order p's error (spectral convergence, integration_bounds' assumption),
+      E(p) <= |stat_p - stat_p+2| + E(p + 2) gives E(p) <= 3 |stat_p - stat_p+2|;
+    - the fixed-step propagation's error (the same at both orders, so not in the above)
+      by halving its step (order 8, safety 2; integration_bounds.richardson_error), plus
+      its rounding over the steps;
+    - the reference's own error (reference_error)."""
+    built, record = gpc(n_p, order)
+    _, higher = gpc(n_p, order + HIGHER)
+    steps = _integrator(built).steps
+    half_built, halved = gpc(n_p, order, float(np.max(steps)) / 2)
+    # The longest step about halved (the integrator also stops at the grid and the knots):
+    # the finer run's order-8 error is <= 0.55^8 < 1 % of the coarser's.
+    assert np.max(_integrator(half_built).steps) <= 0.55 * np.max(steps)
+    tableau = _integrator(built).tableau
+    rounding = stepping_rounding(float(np.max(np.abs(record.tip_mean))), len(steps),
+                                 tableau.n_stages)  # fmt: skip
+    scale = float(np.max(reference(n_p)[1]))
+    bounds = []
+    for statistic, reference_part in zip(("tip_mean", "tip_std"), reference_error(n_p),
+                                         strict=True):  # fmt: skip
+        value = getattr(record, statistic)
+        truncation = (1 + TIGHTER_RUN_FACTOR) * float(
+            np.max(np.abs(value - getattr(higher, statistic)))
+        )
+        propagation = RICHARDSON_SAFETY * richardson_error(
+            value, getattr(halved, statistic), 8
+        ) + rounding
+        bounds.append((truncation + propagation + reference_part) / scale)
+    return bounds[0], bounds[1]
 
 
 @functools.cache
@@ -173,18 +256,14 @@ def test_the_extra_parameters_are_the_ones_asked_for(n_p):
         "uniform", "normal", "uniform"][:n_p]  # fmt: skip
 
 
-@pytest.mark.parametrize(
-    ("n_p", "coarser"), [(1, (30,)), (2, (30, 4)), (3, (30, 4, 4))], ids=["1p", "2p", "3p"]
-)
-def test_reference_quadrature_is_converged(n_p, coarser):
-    """The reference rule against a coarser one: their difference bounds the reference's
-    own error far below the 2e-4 the gPC is held to (a converging Gauss rule's error
-    falls geometrically, so the finer one is better still)."""
-    mean, std = reference(n_p)
-    coarse_mean, coarse_std = reference(n_p, coarser)
-    scale = np.max(std)
-    assert np.max(np.abs(mean - coarse_mean)) / scale < 2e-5
-    assert np.max(np.abs(std - coarse_std)) / scale < 2e-5
+@pytest.mark.parametrize("n_p", [1, 2, 3], ids=["1p", "2p", "3p"])
+def test_reference_quadrature_is_converged(n_p):
+    """The reference's error bound (its rule's, from the rule of half the points, and its
+    integration's) lies an order below the strictest acceptance (2e-4), so the reference
+    can hold the gPC to it."""
+    scale = float(np.max(reference(n_p)[1]))
+    mean_error, std_error = reference_error(n_p)
+    assert max(mean_error, std_error) / scale < STD_LIMITS[9] / 10
 
 
 # ---------------------------------------------------------------------------- quadrature
@@ -197,11 +276,11 @@ def test_gpc_statistics_converge_to_quadrature_reference(n_p, order):
     assert built.gpc.fit.n_cp == 3 * built.gpc.basis.n_b
     mean_error, std_error = relative_errors(record, *reference(n_p))
     limit = STD_LIMITS[order]
-    measured_mean, measured_std = MEASURED_ERRORS[(n_p, order)]
     assert std_error < limit, f"order {order}, {n_p} parameters: tip std error {std_error:.2e}"
-    assert std_error <= 3 * measured_std, f"tip std error {std_error:.2e}"
-    # The mean converges faster than the std (it needs no squares of coefficients).
-    assert mean_error <= 3 * measured_mean, f"tip mean error {mean_error:.2e}"
+    # Within the error bound of the gPC and the reference (error_bounds).
+    mean_bound, std_bound = error_bounds(n_p, order)
+    assert std_error <= std_bound, f"tip std error {std_error:.2e} > {std_bound:.2e}"
+    assert mean_error <= mean_bound, f"tip mean error {mean_error:.2e} > {mean_bound:.2e}"
 
 
 def test_convergence_study_rows_meet_the_acceptance():
@@ -210,16 +289,22 @@ def test_convergence_study_rows_meet_the_acceptance():
     rows = convergence(case(1), [3, 5, 7, 9], n_quad=40, control_points=fixed_plan())
     by_order = {row["order"]: row for row in rows}
     assert [row["n_cp"] for row in rows] == [12, 18, 24, 30]
+    # Its reference is a 40-point Gauss rule of the same true dynamics: the same error
+    # bound as this file's (reference_error) holds for it.
+    scale = float(np.max(reference(1)[1]))
+    reference_std = reference_error(1)[1] / scale
     for order, limit in STD_LIMITS.items():
-        measured_mean, measured_std = MEASURED_ERRORS[(1, order)]
+        mean_bound, std_bound = error_bounds(1, order)
         assert by_order[order]["std_error"] < limit, by_order[order]
-        assert by_order[order]["std_error"] <= 3 * measured_std, by_order[order]
-        assert by_order[order]["mean_error"] <= 3 * measured_mean, by_order[order]
+        assert by_order[order]["std_error"] <= std_bound, (by_order[order], std_bound)
+        assert by_order[order]["mean_error"] <= mean_bound, (by_order[order], mean_bound)
     std_errors = [row["std_error"] for row in rows]
     assert all(b < a for a, b in itertools.pairwise(std_errors)), std_errors
-    # It agrees with the independent reference of this file.
+    # It agrees with the independent reference of this file: the two errors differ by at
+    # most the two references' distance (<= both their errors; the scales differ by as
+    # much, a relative change far below 1e-2 of the error itself).
     _, std_error = relative_errors(gpc(1, 9)[1], *reference(1))
-    np.testing.assert_allclose(by_order[9]["std_error"], std_error, rtol=1e-2)
+    assert abs(by_order[9]["std_error"] - std_error) <= 2 * reference_std + 1e-2 * std_error
 
 
 # ---------------------------------------------------------------------------- Monte Carlo
