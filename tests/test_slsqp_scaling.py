@@ -139,24 +139,24 @@ def test_solve_with_per_joint_torque_limits():
     """Shoulder +-12, elbow +-8 N m: converges with both limits active (the unbounded
     optimum needs -13 .. 12 and -6.4 .. 14.9 N m; measured 0.5 s)."""
     points = _check_solve(PER_JOINT, np.array([-12.0, -8.0]), np.array([12.0, 8.0]))
-    _assert_at_limit(points[:, 0], 12.0)
-    _assert_at_limit(points[:, 1], 8.0)
+    _assert_at_limit(points[:, 0], 12.0, points.size)
+    _assert_at_limit(points[:, 1], 8.0, points.size)
 
 
-def _assert_at_limit(points: np.ndarray, limit: float) -> None:
+def _assert_at_limit(points: np.ndarray, limit: float, n_x: int) -> None:
     """An active limit is reached: SLSQP gets the bound +-1 in scaled units (limit / the
-    joint's scale, exact), its last QP step lands the active variable on it (x0 + (bound -
-    x0), rounded once; scipy then clips x to the bounds), the plan is x times the scale (one
-    more rounding) and run_slsqp clips it to the limits: within rounding_tolerance(limit,
-    4) below the limit (the floor, 1e-13 of it); max |P| <= limit is exact (the clip,
-    asserted in _check_solve)."""
+    joint's scale, exact), its last QP step lands the active variable on it (the LSQ
+    subproblem on n_x variables: ~n_x^2 operations on scaled values of size 1; scipy then
+    clips x to the bounds), the plan is x times the scale (one more rounding) and
+    run_slsqp clips it to the limits: within rounding_tolerance(limit, n_x^2) below the
+    limit; max |P| <= limit is exact (the clip, asserted in _check_solve)."""
     reached = float(np.max(np.abs(points)))
-    assert limit - rounding_tolerance(limit, 4) <= reached <= limit, (reached, limit)
+    assert limit - rounding_tolerance(limit, n_x**2) <= reached <= limit, (reached, limit)
 
 
 def test_solve_with_an_unbounded_joint():
     """Shoulder unbounded, elbow +-5 N m: converges, the elbow at its limit, the shoulder
     beyond any limit the other joint has (measured: -20.1 .. 23.2 N m; 0.6 s)."""
     points = _check_solve(HALF_OPEN, np.array([-np.inf, -5.0]), np.array([np.inf, 5.0]))
-    _assert_at_limit(points[:, 1], 5.0)
+    _assert_at_limit(points[:, 1], 5.0, points.size)
     assert np.max(np.abs(points[:, 0])) > 10.0
