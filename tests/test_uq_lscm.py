@@ -238,9 +238,6 @@ def test_moments_of_a_two_variable_function_converge() -> None:
     c2, psi2 = _reference_coefficients(NORMAL, lambda x: np.exp(a2 * x))
     product = np.outer(c1, c2)
     degree = np.add.outer(np.arange(REFERENCE_DEGREE + 1), np.arange(REFERENCE_DEGREE + 1))
-    # rounding: an n_cp-term weighted sum (n_cp = 198 at order 10) of 4-ulp exp values of
-    # size <= e^1.2 through a pseudo-inverse of condition < 5, and the closed form.
-    rounding = 5 * rounding_tolerance(np.exp(1.2), 198 + 8)
     bounds = []
     for order in (2, 6, 10):
         fit = _fit([UNIFORM, standard_normal], order)
@@ -248,7 +245,10 @@ def test_moments_of_a_two_variable_function_converge() -> None:
         values = np.exp(a1 * x1 + a2 * x2)
         c = fit.coefficients(values)
         error = max(abs(mean(c) - m), abs(std(c) - s))
-        alpha = fit.basis.multi_indices  # exact: integer degrees
+        # rounding: an n_cp-term weighted sum of 4-ulp exp values of size <= e^1.2 through
+        # the pseudo-inverse (its condition), and the closed form's few operations.
+        rounding = fit.condition_number * rounding_tolerance(np.exp(1.2), fit.n_cp + 8)
+        alpha = fit.basis.multi_indices  # (n_b, 2) integer degrees
         design = psi1(x1, order)[:, alpha[:, 0]] * psi2(x2, order)[:, alpha[:, 1]]
         kept = product[alpha[:, 0], alpha[:, 1]]
         tail_sq = float(np.sum(product[degree > order] ** 2))
@@ -275,9 +275,10 @@ def test_weighted_fit_beats_the_unweighted_fit(key: str) -> None:
         c = fit.coefficients(f(x))
         errors.append(max(abs(mean(c) - m_exact), abs(std(c) - s_exact)))
         bound = _tail_bound(fit, psi(x, 6), reference[:7], tail_sq, f(x), s_exact)
-        # rounding as in test_moments_converge_spectrally, times the unweighted fit's
-        # condition (< 10 here).
-        assert errors[-1] <= bound + 10 * rounding_tolerance(1.2, 21 + 8), (errors, bound)
+        # rounding as in test_moments_converge_spectrally (21 points), times the fit's
+        # condition.
+        rounding = fit.condition_number * rounding_tolerance(1.2, 21 + 8)
+        assert errors[-1] <= bound + rounding, (errors, bound)
     assert errors[0] < errors[1]
 
 
