@@ -143,15 +143,16 @@ def test_solve_with_per_joint_torque_limits():
     _assert_at_limit(points[:, 1], 8.0, points.size)
 
 
-def _assert_at_limit(points: np.ndarray, limit: float, n_x: int) -> None:
-    """An active limit is reached: SLSQP gets the bound +-1 in scaled units (limit / the
-    joint's scale, exact), its last QP step lands the active variable on it (the LSQ
-    subproblem on n_x variables: ~n_x^2 operations on scaled values of size 1; scipy then
-    clips x to the bounds), the plan is x times the scale (one more rounding) and
-    run_slsqp clips it to the limits: within rounding_tolerance(limit, n_x^2) below the
-    limit; max |P| <= limit is exact (the clip, asserted in _check_solve)."""
+def _assert_at_limit(points: np.ndarray, limit: float) -> None:
+    """An active limit is reached. SLSQP stops when the objective changes by less than
+    ftol = 1e-8 (of the scaled objective, O(1)); on a quadratic of unit curvature in scaled
+    units (|x| <= 1 at the bound) a variable held delta inside the bound leaves f higher by
+    ~delta^2, so delta <~ sqrt(ftol) = 1e-4 of the limit, whether or not its last line search
+    took a full step. The unbounded optimum lies >= 1 N m beyond every limit here, far
+    beyond that: the test tells an active limit from an inactive one. max |P| <= limit is
+    exact (run_slsqp clips the plan, asserted in _check_solve)."""
     reached = float(np.max(np.abs(points)))
-    assert limit - rounding_tolerance(limit, n_x**2) <= reached <= limit, (reached, limit)
+    assert limit * (1.0 - 1e-4) <= reached <= limit, (reached, limit)
 
 
 def test_solve_with_an_unbounded_joint():
