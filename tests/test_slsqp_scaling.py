@@ -139,8 +139,8 @@ def test_solve_with_per_joint_torque_limits():
     """Shoulder +-12, elbow +-8 N m: converges with both limits active (the unbounded
     optimum needs -13 .. 12 and -6.4 .. 14.9 N m; measured 0.5 s)."""
     points = _check_solve(PER_JOINT, np.array([-12.0, -8.0]), np.array([12.0, 8.0]))
-    _assert_at_limit(points[:, 0], 12.0, points.size)
-    _assert_at_limit(points[:, 1], 8.0, points.size)
+    _assert_at_limit(points[:, 0], 12.0)
+    _assert_at_limit(points[:, 1], 8.0)
 
 
 def _assert_at_limit(points: np.ndarray, limit: float) -> None:
@@ -159,5 +159,5 @@ def test_solve_with_an_unbounded_joint():
     """Shoulder unbounded, elbow +-5 N m: converges, the elbow at its limit, the shoulder
     beyond any limit the other joint has (measured: -20.1 .. 23.2 N m; 0.6 s)."""
     points = _check_solve(HALF_OPEN, np.array([-np.inf, -5.0]), np.array([np.inf, 5.0]))
-    _assert_at_limit(points[:, 1], 5.0, points.size)
+    _assert_at_limit(points[:, 1], 5.0)
     assert np.max(np.abs(points[:, 0])) > 10.0
