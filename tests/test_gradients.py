@@ -48,6 +48,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from tests_support import rounding_tolerance
 
 from motionuq.nlp.assemble import Built, build, planning_problem, worst_case_points
 from motionuq.nlp.program import OBJECTIVE_TERMS, PlanningProblem
@@ -118,18 +119,30 @@ class Check:
     argmin_switches: int | None
 
 
-def _worst_case_argmin(problem: PlanningProblem, psi: np.ndarray, evaluation) -> np.ndarray:
-    """Index of the minimising point of the surrogate for every constraint entry; psi
-    (n_set, n_b): the basis at the worst-case point set."""
+def _worst_case_surrogates(problem: PlanningProblem, psi: np.ndarray, evaluation) -> np.ndarray:
+    """The surrogate of every constraint entry at the worst-case point set, (n_set, m); psi
+    (n_set, n_b): the basis at the point set."""
     outputs = evaluation.outputs
-    indices = []
+    surrogates = []
     for values in (outputs.obstacles, outputs.wall):
         if np.iscomplexobj(values):  # with directions: (n_cp, n_dir, ...), values at [:, 0]
             values = values[:, 0].real
         coefficients = problem.coefficients(values)
         surrogate = np.tensordot(psi, coefficients, axes=(1, 0))
-        indices.append(np.argmin(surrogate, axis=0).ravel())
-    return np.concatenate(indices)
+        surrogates.append(surrogate.reshape(len(psi), -1))
+    return np.concatenate(surrogates, axis=1)
+
+
+def _switches(surrogates: np.ndarray, base_argmin: np.ndarray, n_b: int) -> int:
+    """Entries whose minimiser at P is no longer a minimiser: its value exceeds the new
+    minimum by more than rounding. An entry the uncertain input does not move is the same
+    at every point up to rounding (its argmin is decided by the last bits, its value and
+    derivative are not): that is no switch. Rounding: a sum of n_b products psi_j c_j on
+    values of the entries' size, 4 ulps each."""
+    minimum = surrogates.min(axis=0)
+    at_base = surrogates[base_argmin, np.arange(surrogates.shape[1])]
+    scale = float(np.max(np.abs(surrogates))) if surrogates.size else 1.0
+    return int(np.sum(at_base > minimum + rounding_tolerance(scale, 2 * n_b)))
 
 
 MIXED_WEIGHTS = {"effort": 1e-4, "terminal_variance": 3.0, "terminal_mean_error": 0.5,
@@ -151,7 +164,8 @@ def check(name: str, seed: int) -> Check:
     exact = mixed.evaluate(control_points, with_gradient=True, all_terms=True)
     worst_case = built.gpc is not None and built.problem.constraints.mode == "worst-case"
     psi = built.gpc.basis.evaluate(worst_case_points(built)) if worst_case else None
-    base_argmin = _worst_case_argmin(mixed, psi, exact) if worst_case else None
+    base_argmin = (np.argmin(_worst_case_surrogates(mixed, psi, exact), axis=0)
+                   if worst_case else None)  # fmt: skip
     switches = 0 if worst_case else None
 
     h = RELATIVE_STEP * float(np.max(np.abs(control_points)))
@@ -173,7 +187,8 @@ def check(name: str, seed: int) -> Check:
         fd_equality[:, d] = (plus.equality - minus.equality) / (2 * h)
         if worst_case:
             for side in (plus, minus):
-                switches += int(np.sum(_worst_case_argmin(mixed, psi, side) != base_argmin))
+                surrogates = _worst_case_surrogates(mixed, psi, side)
+                switches += _switches(surrogates, base_argmin, psi.shape[1])
     return Check(
         built=built,
         control_points=control_points,

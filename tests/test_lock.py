@@ -13,7 +13,7 @@ import pytest
 from packaging.requirements import Requirement
 from tests_support import ROOT
 
-from motionuq.commands.lockfile import check_lock, lock_line, pins
+from motionuq.commands.lockfile import check_lock, lock_line, matches, pins
 
 
 def _requirements() -> list[Requirement]:
@@ -72,6 +72,13 @@ def test_the_check_names_each_pin_that_differs(tmp_path):
     assert len(check.sha256) == 64
     assert "2 differ" in lock_line(check) and "scipy: installed" in lock_line(check)
     assert np.__version__ == numpy_version
+
+
+def test_a_pin_matches_as_pip_reads_it():
+    assert matches("2.1", "2.1.*") and matches("2.1.4", "2.1.*")
+    assert not matches("2.10", "2.1.*") and not matches("2.2", "2.1.*")
+    assert matches("6.0", "6.0.0") and matches("6.0.0", "6") and not matches("6.0.1", "6.0")
+    assert matches("1.26.4", "1.26.4") and not matches("1.26.4", "1.26.5")
 
 
 def test_no_lock_is_stated_as_such():

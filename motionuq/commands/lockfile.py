@@ -4,7 +4,6 @@ the top of its summary."""
 
 from __future__ import annotations
 
-import fnmatch
 import hashlib
 import importlib.metadata
 import re
@@ -42,9 +41,26 @@ def pins(text: str) -> dict[str, str]:
     return found
 
 
+def matches(installed: str, pinned: str) -> bool:
+    """Whether version `installed` satisfies `==pinned` as pip reads it: a trailing `.*`
+    matches every release with that prefix of components (`2.1.*`: 2.1, 2.1.4, not 2.10),
+    and trailing zero components do not count (6.0 == 6.0.0)."""
+    have = installed.split(".")
+    if pinned.endswith(".*"):
+        prefix = pinned[:-2].split(".")
+        return have[: len(prefix)] == prefix
+
+    def trimmed(parts: list[str]) -> list[str]:
+        while len(parts) > 1 and parts[-1] == "0":
+            parts = parts[:-1]
+        return parts
+
+    return trimmed(have) == trimmed(pinned.split("."))
+
+
 def check_lock(path: Path | None) -> LockCheck:
     """Compare every pin of the lock at `path` (None or '' for none) with the installed
-    version (importlib.metadata); a wildcard pin matches as a glob (`1.26.*`)."""
+    version (importlib.metadata), as `matches` reads a pin."""
     if path is None or str(path) == "":
         return LockCheck(path=None)
     data = Path(path).read_bytes()
@@ -57,7 +73,7 @@ def check_lock(path: Path | None) -> LockCheck:
             installed = importlib.metadata.version(name)
         except importlib.metadata.PackageNotFoundError:
             installed = "none"
-        if not fnmatch.fnmatchcase(installed, version):
+        if not matches(installed, version):
             mismatches.append(f"{name}: installed {installed}, locked {version}")
     return LockCheck(
         path=str(path),
