@@ -79,6 +79,13 @@ def test_a_pin_matches_as_pip_reads_it():
     assert not matches("2.10", "2.1.*") and not matches("2.2", "2.1.*")
     assert matches("6.0", "6.0.0") and matches("6.0.0", "6") and not matches("6.0.1", "6.0")
     assert matches("1.26.4", "1.26.4") and not matches("1.26.4", "1.26.5")
+    assert matches("2.1rc1", "2.1.*") and matches("2.1.0+cpu", "2.1.0")
+
+
+def test_a_missing_lock_file_is_a_mismatch(tmp_path):
+    check = check_lock(tmp_path / "absent.txt")
+    assert check.mismatches == ("the lock file does not exist",)
+    assert "1 differ" in lock_line(check)
 
 
 def test_no_lock_is_stated_as_such():

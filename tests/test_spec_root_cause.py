@@ -164,9 +164,12 @@ task:
 
 
 def test_planar_links() -> None:
-    # A link that is not a mapping: how many links the file means is in doubt.
+    # A link that is not a mapping: still two entries, so two joints; the counts that
+    # disagree with them are errors of their own (a planar arm's joint count is the length
+    # of its links list, whatever an entry holds; a URDF joint entry in error is different:
+    # it may mean a joint the user did not mean to plan).
     _, errors = errors_of(PLANAR.replace("- {length: 0.5, mass: 1.0}", "- 0.5"))
-    assert where(errors) == [(4, "system.links.1")]
+    assert where(errors) == [(4, "system.links.1"), (7, "task.q0"), (8, "task.qf")]
     # A link's mass in error: there are still two links, three values are one too many.
     _, errors = errors_of(PLANAR.replace("mass: 1.0", "mass: 0"))
     assert where(errors) == [(4, "system.links.1.mass"), (7, "task.q0"), (8, "task.qf")]

@@ -122,13 +122,15 @@ def auto_order_rows(problem: Problem, n_quad: int = 40) -> tuple[list[dict], dic
         truth.states, truth.tip, clear.wall.value, clear.obstacles.value, truth.torque
     )
     rule = _Weighted(weights)
-    exact = quantity_statistics(rule, true_outputs, power)
-    spread = spreads(rule, true_outputs, power)
+    exact = quantity_statistics(rule, true_outputs, power, built.joint_limits)
+    spread = spreads(rule, true_outputs, power, built.joint_limits)
     rows = []
     for trial in selection.trials:
         p = at_order(problem, trial.order)
         nlp = planning_problem(build(p))
-        found = quantity_statistics(nlp, nlp.formulation.outputs(control_points), power)
+        found = quantity_statistics(
+            nlp, nlp.formulation.outputs(control_points), power, built.joint_limits
+        )
         errors = relative_changes(found, exact, spread)
         rows.append(
             {

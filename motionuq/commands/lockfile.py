@@ -10,6 +10,9 @@ import re
 from dataclasses import dataclass
 from pathlib import Path
 
+from packaging.specifiers import InvalidSpecifier, SpecifierSet
+from packaging.version import InvalidVersion
+
 # Pins of the build backend's isolated environment: never installed in the venv itself.
 BUILD_ONLY = frozenset({"setuptools"})
 _PIN = re.compile(r"^\s*([A-Za-z0-9][A-Za-z0-9._-]*)\s*==\s*([^\s;#]+)")
@@ -42,20 +45,12 @@ def pins(text: str) -> dict[str, str]:
 
 
 def matches(installed: str, pinned: str) -> bool:
-    """Whether version `installed` satisfies `==pinned` as pip reads it: a trailing `.*`
-    matches every release with that prefix of components (`2.1.*`: 2.1, 2.1.4, not 2.10),
-    and trailing zero components do not count (6.0 == 6.0.0)."""
-    have = installed.split(".")
-    if pinned.endswith(".*"):
-        prefix = pinned[:-2].split(".")
-        return have[: len(prefix)] == prefix
-
-    def trimmed(parts: list[str]) -> list[str]:
-        while len(parts) > 1 and parts[-1] == "0":
-            parts = parts[:-1]
-        return parts
-
-    return trimmed(have) == trimmed(pinned.split("."))
+    """Whether version `installed` satisfies `==pinned` as pip reads it (PEP 440, by
+    `packaging`): `2.1.*` takes 2.1, 2.1.4 and 2.1rc1, not 2.10; 6.0 == 6.0.0."""
+    try:
+        return SpecifierSet("==" + pinned).contains(installed, prereleases=True)
+    except (InvalidSpecifier, InvalidVersion):
+        return False
 
 
 def check_lock(path: Path | None) -> LockCheck:
@@ -63,6 +58,8 @@ def check_lock(path: Path | None) -> LockCheck:
     version (importlib.metadata), as `matches` reads a pin."""
     if path is None or str(path) == "":
         return LockCheck(path=None)
+    if not Path(path).is_file():
+        return LockCheck(path=str(path), mismatches=("the lock file does not exist",))
     data = Path(path).read_bytes()
     locked = pins(data.decode())
     mismatches = []

@@ -98,10 +98,11 @@ from motionuq.uq.lscm import LSCMFit
 OBJECTIVE_TERMS = ("effort", "terminal_variance", "terminal_mean_error", "power")
 _TINY_VARIANCE = 1e-28  # [units^2]; below it a std is taken as exactly 0 (no derivative)
 MAX_POWER_POINTS = 4096  # largest point set of the power term's expectation (a power of 2)
-# [rad, rad/s] how far inside a joint limit the hull rows hold a moved control point: 100x
-# certify's RESOLUTION (1e-9), far above SLSQP's feasibility on these linear rows (<= 7e-10
-# measured on the robot examples), far below any effort it costs.
-HULL_SLACK = 1e-7
+# [rad, rad/s] how far inside a joint limit the hull rows hold a moved control point: a
+# plan is `converged` with its rows met to FEASIBILITY_TOLERANCE (1e-6, planning/slsqp.py),
+# and certify counts an excess from RESOLUTION (1e-9) on, so the slack exceeds their sum;
+# far below any effort it costs (measured rows are met to 7e-10).
+HULL_SLACK = 2e-6
 
 
 @dataclass(frozen=True)
@@ -502,11 +503,13 @@ class PlanningProblem:
             which = 1 if offset else 0
             inner = hull[which][1:-1, columns]  # (k, n_finite)
             tangent = path.hull_tangents[which][1:-1, columns]  # (k, n_finite, n_x)
-            # HULL_SLACK inside the limit where the plan moves the point: SLSQP meets a row
-            # to its feasibility only, and certify counts an excess from RESOLUTION on. The
-            # points the boundary conditions fix (no tangent) keep the limit itself.
+            # HULL_SLACK (and the joint margin) inside the limit where the plan moves the
+            # point: SLSQP meets a row to its feasibility only, and certify counts an excess
+            # from RESOLUTION on. The points the boundary conditions fix (no tangent) keep the
+            # limit itself: no plan can move them.
             moved = np.any(tangent != 0.0, axis=-1).reshape(-1)
-            values.append((sign * (inner - bound[columns])).reshape(-1) - HULL_SLACK * moved)
+            inside = HULL_SLACK + self.settings.joint_margin
+            values.append((sign * (inner - bound[columns])).reshape(-1) - inside * moved)
             if with_gradient:
                 jacobians.append(sign * tangent.reshape(-1, self.n_x))
         value = np.concatenate(values) if values else np.zeros(0)
@@ -640,10 +643,10 @@ class PlanningProblem:
         if self.joint_limits is not None:
             # After the margin, with their own: joint limits are not geometric constraints.
             if self.hull_limits:
-                row = self._hull_rows(control_points, with_gradient)
+                row = self._hull_rows(control_points, with_gradient)  # margin inside
             else:
                 row = self._joint_rows(states)
-            row = Dual(row.value - self.settings.joint_margin, row.tangent)
+                row = Dual(row.value - self.settings.joint_margin, row.tangent)
             if row.value.size:
                 joint_rows = slice(inequality.size, inequality.size + row.value.size)
                 rows.append(row)

@@ -139,7 +139,8 @@ def plan_record(
         "max_violation": max(max_violation(evaluation), torque_violation),
         "geometric_violation": float(-np.min(geometric)) if geometric.size else float("-inf"),
         "torque_violation": torque_violation,
-        # The joint-limit rows' statistic, worst over the grid [rad or rad/s] (-inf: none).
+        # The joint-limit rows, worst [rad or rad/s] (-inf: none): a statistic over the grid,
+        # or for a planned path (inverse) its convex hull, HULL_SLACK and margin inside.
         "joint_violation": float(-np.min(joints)) if joints.size else float("-inf"),
         "terminal_residual": terminal_residual,
         "min_obstacle_statistic": float(clearance[0]) if clearance else float("inf"),

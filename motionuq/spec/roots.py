@@ -59,7 +59,7 @@ ROOTS: dict[str, Root] = {
         Root("n_joints", "the number of joints (of a URDF robot: the planned joints)",
              keys=(SYSTEM, ("system", "kind"),
                    ("system", "joints"), ("system", "joints", ANY),
-                   ("system", "links"), ("system", "links", ANY)),
+                   ("system", "links")),
              dependents=PER_JOINT),
         Root("robot", "the robot of a URDF system (its joints, frames, limits and links)",
              keys=(("system", "robot"), ("system", "urdf")),

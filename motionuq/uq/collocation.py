@@ -20,10 +20,10 @@ fit weights to pass to ``LSCMFit`` (None: unweighted):
     LAPACK's ``geqp3`` would: the nodes are the same on every CPU;
     (2) the remaining n_cp - n_b points are added one at a time, each the candidate that
     maximises det(M + b b^T) of the normal matrix M = sum_selected b_k b_k^T, i.e. the one
-    of largest weighted leverage b^T M^-1 b (greedy D-optimal design, evaluated lazily;
-    M^-1 updated by Sherman-Morrison). Near-ties (within 1e-9 relative) resolve by
-    candidate index, so the rule is deterministic. Weights = the candidates' tensor
-    Gauss weights.
+    of largest weighted leverage b^T M^-1 b (greedy D-optimal design; M^-1 and every
+    candidate's leverage updated by Sherman-Morrison). Near-ties (within 1e-9 relative)
+    resolve by candidate index, so the rule is deterministic. Weights = the candidates'
+    tensor Gauss weights.
 ``sobol``
     The first n_cp points of a scrambled Sobol sequence (``scipy.stats.qmc.Sobol``,
     seeded from ``rng``) through each marginal's inverse CDF, the CDF clipped to
@@ -61,11 +61,12 @@ FloatArray = NDArray[np.float64]
 __all__ = ["COLLOCATION_RULES", "collocation_nodes", "condition_number"]
 
 MAX_CANDIDATES = 20000
-# Relative width of a near-tie in the selection: far above rounding (~1e-16 per operation,
-# a few hundred operations), far below any real difference between candidates.
-TIE = 1e-9
-UNIT_ROUNDOFF = float(np.finfo(np.float64).eps)
 """Largest tensor Gauss candidate grid of the ``qr-gauss`` rule."""
+TIE = 1e-9
+"""Relative width of a near-tie in the selection: far above rounding (~1e-16 per operation,
+a few hundred operations), far below any real difference between candidates."""
+EPS = float(np.finfo(np.float64).eps)
+"""2^-52, the spacing of doubles at 1 (twice the unit roundoff: the slack is generous)."""
 SOBOL_CANDIDATES_LOG2 = 14
 """log2 of the Sobol candidate count when the ``qr-gauss`` grid would be too coarse."""
 UNBOUNDED_CDF_CLIP = 1e-6
@@ -133,7 +134,7 @@ def _pivots(b: FloatArray, n_b: int) -> list[int]:
     lowest index).
 
     Every residual norm is downdated by (b_i.q)^2 a step, as LAPACK does; the rows whose
-    downdated norm lies within its rounding bound of the top (4 (n + 2) (j + 1) u |b_i|^2
+    downdated norm lies within its rounding bound of the top (4 (n + 2) (j + 1) eps |b_i|^2
     after j steps) get their residual recomputed against the chosen directions Q, and the
     choice among those is made on the recomputed norms."""
     n = b.shape[1]
@@ -142,7 +143,7 @@ def _pivots(b: FloatArray, n_b: int) -> list[int]:
     size = norms.copy()
     chosen: list[int] = []
     for j in range(n_b):
-        slack = 4.0 * (n + 2) * (j + 1) * UNIT_ROUNDOFF * size
+        slack = 4.0 * (n + 2) * (j + 1) * EPS * size
         top = np.max(norms - slack)
         near = np.flatnonzero(norms + slack >= top * (1.0 - TIE))
         residual = b[near]
@@ -174,7 +175,7 @@ def _select(weighted_design: FloatArray, n_b: int, n_cp: int) -> NDArray[np.intp
     size = np.abs(leverage)
     leverage[selected] = -np.inf
     for step in range(n_cp - n_b):
-        slack = 4.0 * (b.shape[1] + 2) * (step + 1) * UNIT_ROUNDOFF * size
+        slack = 4.0 * (b.shape[1] + 2) * (step + 1) * EPS * size
         top = np.max(leverage - slack)
         near = np.flatnonzero(leverage + slack >= top * (1.0 - TIE))
         k = int(near[_first_tied(np.einsum("ij,ij->i", b[near] @ m_inv, b[near]))])
