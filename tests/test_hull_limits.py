@@ -113,15 +113,31 @@ def test_row_jacobian_is_constant_and_matches_central_differences():
     np.testing.assert_array_equal(lower[[0, -1]], 0.0)
 
 
-def test_a_closed_loop_keeps_its_grid_rows():
-    """The closed loop's states are uncertain (its tracking deviation): its joint limits
-    stay the statistical rows on the grid (4 blocks x 2 joints x 10 times after 0)."""
-    built = build(load_problem(TEST_ARM, overrides=(*FAST, "controller={kind: pd}")))
+def test_a_closed_loop_has_hull_rows_and_keeps_its_grid_rows():
+    """The closed loop plans a joint path (its reference): the path's hull rows, as the
+    inverse formulation's; its states are the tracked motion, uncertain (its tracking
+    deviation), so the statistical rows on the grid stay too, after them (4 blocks x 2
+    joints x 10 times after 0). The hull rows equal the inverse formulation's of the same
+    plan, and the scale vector has one entry a row."""
+    overrides = (*FAST, "controller={kind: pd}")
+    built = build(load_problem(TEST_ARM, overrides=overrides))
     assert built.is_closed_loop
     problem = planning_problem(built)
-    assert not problem.hull_limits
-    evaluation = problem.evaluate(initial_plan(built))
-    assert evaluation.joint_rows.stop - evaluation.joint_rows.start == 4 * 2 * 10
+    assert problem.hull_limits and problem.grid_limits
+    plan = initial_plan(built)
+    evaluation = problem.evaluate(plan)
+    rows = evaluation.inequality[evaluation.joint_rows]
+    n_ctrl, n = built.spline.n_ctrl, problem.n_joints
+    n_hull = 2 * (n_ctrl - 2) * n + 2 * (n_ctrl - 3) * n
+    assert rows.size == n_hull + 4 * 2 * 10
+    assert problem.joint_row_scale().size == rows.size
+    inverse_built = build(load_problem(TEST_ARM, overrides=FAST))
+    assert not inverse_built.is_closed_loop
+    inverse = planning_problem(inverse_built)
+    assert inverse.hull_limits and not inverse.grid_limits
+    hull = inverse.evaluate(plan).inequality[inverse.evaluate(plan).joint_rows]
+    # identity: the same hull rows (one JointPath.hull of the same plan and knots).
+    np.testing.assert_array_equal(rows[:n_hull], hull)
 
 
 # ---------------------------------------------------------------------------- a solve
@@ -149,7 +165,9 @@ def test_a_sigma_solve_keeps_the_limits_at_every_instant(monkeypatch):
     built = build(problem)
     outcomes = {}
     for hull in (False, True):
+        # The grid rows before the hull rows: one or the other.
         monkeypatch.setattr(inverse.InverseFormulation, "joint_limits_on_hull", hull)
+        monkeypatch.setattr(inverse.InverseFormulation, "joint_limits_on_grid", not hull)
         result = plan(built).result
         assert result.status == "converged", result.message
         outcomes[hull] = result

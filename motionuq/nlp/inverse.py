@@ -55,7 +55,7 @@ class InverseFormulation(PathPlanFormulation):
 
     name = "inverse"
     integrator = None
-    joint_limits_on_hull = True  # the states are the path: its hull bounds every instant
+    joint_limits_on_grid = False  # the states are the path: its hull bounds every instant
 
     def __init__(
         self,

@@ -158,10 +158,12 @@ class PathPlanFormulation:
 
     joint_path: JointPath
     plans_path = True
-    # Whether the states are the planned path itself (the same for every sample), so that
-    # the joint limits are the path's linear convex-hull rows (`JointPath.hull`), exact at
-    # every instant, instead of statistical rows on the grid (`PlanningProblem`).
-    joint_limits_on_hull = False
+    # The joint limits of every joint path: its linear convex-hull rows (`JointPath.hull`),
+    # exact at every instant (`PlanningProblem`).
+    joint_limits_on_hull = True
+    # Whether the states differ from the path (a tracked motion, uncertain), so that the
+    # limits also get statistical rows on the grid; not where the states are the path.
+    joint_limits_on_grid = True
 
     @property
     def n_samples(self) -> int:

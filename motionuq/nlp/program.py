@@ -52,16 +52,17 @@ over the worst-case set in worst-case mode), only for finite limits
 (`Evaluation.torque_rows` says where they are).
 
 Joint limits (the model's `joint_limits`: a URDF's position and velocity limits of the
-planned joints; none for a planar arm). Where the states are the planned path itself (the
-inverse formulation: `joint_limits_on_hull`), they are linear rows on the path's convex
+planned joints; none for a planar arm). A planned joint path (the inverse and closed-loop
+formulations: `joint_limits_on_hull`) keeps them as linear rows on the path's convex
 hull (`motionuq.nlp.joint_path`), exact at every instant of [0, t_f], not only at grid
 times: P_c - lower and upper - P_c for the position control points c = 1 ... n_ctrl - 2,
 V_i + v_max and v_max - V_i for the rate's control points i = 1 ... n_ctrl - 3 (P_0 = q0,
 P_{n-1} = qf, V_0 = qd0 and V_{n-2} = qdf are checked when the problem is loaded; P_1
 and P_{n-2} are constants fixed by the end conditions, rows with a zero gradient), each
 block control-point-major (row c * n_finite + j), their Jacobian constant. Sufficient
-but conservative: the curve may stay inside while a control point is outside.
-Otherwise (open loop, closed loop: uncertain states), at every grid time after t = 0, the
+but conservative: the curve may stay inside while a control point is outside. Where the
+states are not the path (open loop; closed loop: the tracked motion, uncertain;
+`joint_limits_on_grid`), after the hull rows and at every grid time after t = 0, the
 statistic of q - lower, upper - q [rad], qd + v_max and v_max - qd [rad/s] (the same
 statistics as the torque rows: mean - k std in sigma and chance mode, the surrogate's
 minimum in worst-case mode). Both only for finite limits, after the torque rows, without
@@ -199,9 +200,13 @@ class PlanningProblem:
         if joint_limits is not None and joint_limits.n_joints != n:
             raise ValueError(f"joint limits for {joint_limits.n_joints} joints, the plan has {n}")
         self.joint_limits = joint_limits
-        # The limits as the path's convex-hull rows (exact at every instant), not grid rows.
+        # The limits as the path's convex-hull rows (exact at every instant: a joint path),
+        # and as statistical rows on the grid (the states, where they are not the path).
         self.hull_limits = joint_limits is not None and bool(
             getattr(formulation, "joint_limits_on_hull", False)
+        )
+        self.grid_limits = joint_limits is not None and bool(
+            getattr(formulation, "joint_limits_on_grid", True)
         )
         self.gpc = gpc
         self.weights = {k: float(v) for k, v in weights.items() if v}
@@ -470,20 +475,22 @@ class PlanningProblem:
                 (n, 1.0, -limits.velocity), (n, -1.0, limits.velocity)]  # fmt: skip
 
     def joint_row_scale(self) -> NDArray:
-        """A typical size of every joint-limit row, in the order of `_joint_rows`: 1 rad for
-        the position rows, the joint's velocity limit [rad/s] for the velocity rows; for
-        scaling."""
+        """A typical size of every joint-limit row, in row order (the hull rows, then the
+        grid rows): 1 rad for the position rows, the joint's velocity limit [rad/s] for the
+        velocity rows; for scaling."""
         blocks = []
-        for offset, _, bound in self._joint_bounds():
-            finite = np.isfinite(bound)
-            size = np.abs(bound[finite]) if offset else np.ones(int(finite.sum()))
-            blocks.append(np.tile(np.where(size > 0, size, 1.0), self._joint_row_count(offset)))
+        for hull in [True] * self.hull_limits + [False] * self.grid_limits:
+            for offset, _, bound in self._joint_bounds():
+                finite = np.isfinite(bound)
+                size = np.abs(bound[finite]) if offset else np.ones(int(finite.sum()))
+                count = self._joint_row_count(offset, hull)
+                blocks.append(np.tile(np.where(size > 0, size, 1.0), count))
         return np.concatenate(blocks) if blocks else np.zeros(0)
 
-    def _joint_row_count(self, offset: int) -> int:
-        """How many times (grid rows) or control points (hull rows) a joint-limit block of
+    def _joint_row_count(self, offset: int, hull: bool) -> int:
+        """How many control points (hull rows) or times (grid rows) a joint-limit block of
         the position (offset 0) or rate (offset n) has per joint."""
-        if not self.hull_limits:
+        if not hull:
             return len(self.formulation.grid) - 1  # the times after t = 0
         n_ctrl = self.formulation.spline.n_ctrl
         return n_ctrl - 3 if offset else n_ctrl - 2
@@ -642,11 +649,13 @@ class PlanningProblem:
         joint_rows = None
         if self.joint_limits is not None:
             # After the margin, with their own: joint limits are not geometric constraints.
+            parts = []
             if self.hull_limits:
-                row = self._hull_rows(control_points, with_gradient)  # margin inside
-            else:
-                row = self._joint_rows(states)
-                row = Dual(row.value - self.settings.joint_margin, row.tangent)
+                parts.append(self._hull_rows(control_points, with_gradient))  # margin inside
+            if self.grid_limits:
+                grid = self._joint_rows(states)
+                parts.append(Dual(grid.value - self.settings.joint_margin, grid.tangent))
+            row = _concatenate(parts, self.n_x, with_gradient)
             if row.value.size:
                 joint_rows = slice(inequality.size, inequality.size + row.value.size)
                 rows.append(row)
@@ -677,3 +686,12 @@ class PlanningProblem:
 def _stack(jacobians: list[NDArray], n_x: int) -> NDArray:
     """Row blocks (m_i, n_x) stacked, (0, n_x) for none."""
     return np.concatenate(jacobians, axis=0) if jacobians else np.zeros((0, n_x))
+
+
+def _concatenate(parts: list[Dual], n_x: int, with_gradient: bool) -> Dual:
+    """Row blocks (m_i,) one after the other, with their Jacobians (m_i, n_x) stacked when
+    asked for and every block has one."""
+    value = np.concatenate([part.value for part in parts]) if parts else np.zeros(0)
+    if not with_gradient or any(part.tangent is None for part in parts):
+        return Dual(value)
+    return Dual(value, _stack([part.tangent for part in parts], n_x))
