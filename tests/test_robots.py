@@ -28,7 +28,9 @@ ROBOTS = ROOT / "configs" / "robots"
 EXAMPLES = sorted(ROBOTS.glob("*.yaml"))
 PANDA = ROBOTS / "panda-table.yaml"
 TOUCH = 1e-3  # [m] the deterministic optimum's smallest clearance is at most this
-REDUCED = ("task.time_points=21", "uncertainty.order=1")
+# 31 grid times: on 21 the hull-row path passes 2.4 cm into an obstacle between grid times
+# and certify-and-tighten's re-solve with that margin ends infeasible.
+REDUCED = ("task.time_points=31", "uncertainty.order=1")
 CHECK_SAMPLES = 40  # random systems of the reduced design's checks (plus the support grid)
 
 
