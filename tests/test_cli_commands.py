@@ -215,7 +215,7 @@ def test_certify_prints_table_and_writes_section(solved, solved_copy):
     original = hdf5.read_plan(solved[1] / "paper-uncertain-effort.h5")
     assert "certify" not in original.sections
     # identity: certify rewrites the file; the plan's values are an HDF5 round trip.
-    np.testing.assert_array_equal(record.control_points, original.control_points)
+    np.testing.assert_array_equal(record.control_points, original.control_points)  # identity, above
 
 
 def test_certify_json_is_valid(solved_copy):

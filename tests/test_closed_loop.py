@@ -312,8 +312,8 @@ def test_the_saturated_closed_loop_matches_an_independent_integration():
     kp, kd = built.feedback.kp, built.feedback.kd
     low, high = built.torque_limits
     # exact: the limits are the file's literals, no arithmetic.
-    np.testing.assert_array_equal(low, -SATURATION_LIMIT)
-    np.testing.assert_array_equal(high, SATURATION_LIMIT)
+    np.testing.assert_array_equal(low, -SATURATION_LIMIT)  # exact, above
+    np.testing.assert_array_equal(high, SATURATION_LIMIT)  # exact, above
 
     def commanded(t, x):
         q_ref, qd_ref = path(t), rate(t)

@@ -29,8 +29,8 @@ def test_knot_vector_is_clamped_and_uniform(duration, degree, n_ctrl):
     assert spline.knots.shape == (n_ctrl + degree + 1,)
     # exact: the end knots are np.zeros / np.full(duration) and linspace's end points,
     # which numpy sets to start and stop themselves (no arithmetic).
-    np.testing.assert_array_equal(spline.knots[: degree + 1], 0.0)
-    np.testing.assert_array_equal(spline.knots[-degree - 1 :], duration)
+    np.testing.assert_array_equal(spline.knots[: degree + 1], 0.0)  # exact, above
+    np.testing.assert_array_equal(spline.knots[-degree - 1 :], duration)  # exact, above
     breakpoints = spline.breakpoints
     assert breakpoints.shape == (n_ctrl - degree + 1,)
     # Uniform interior knots from linspace: spacing equal up to rounding. linspace's
@@ -88,7 +88,7 @@ def test_stage_time_rounding_past_the_end_is_clamped():
     past_end = np.nextafter(1.5, 2.0)
     # identity: the claim is that the time is clamped to t_f itself, so both calls then
     # evaluate the same input on the same path.
-    np.testing.assert_array_equal(spline.design_matrix(np.array([past_end])),
+    np.testing.assert_array_equal(spline.design_matrix(np.array([past_end])),  # identity, above
                                   spline.design_matrix(np.array([1.5])))
 
 

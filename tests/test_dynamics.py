@@ -73,8 +73,8 @@ def test_broadcast_defaults_are_uniform_rods_per_sample():
         params.inertia, params.masses * params.lengths**2 / 12, rtol=rod_rtol, atol=0
     )
     # exact: the defaults are the literals 9.81 and 0.0, broadcast with no arithmetic.
-    np.testing.assert_array_equal(params.gravity, 9.81)
-    np.testing.assert_array_equal(params.damping, 0.0)
+    np.testing.assert_array_equal(params.gravity, 9.81)  # exact, above
+    np.testing.assert_array_equal(params.damping, 0.0)  # exact, above
 
 
 # ---------------------------------------------------------------------------- kinematics

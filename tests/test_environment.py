@@ -163,7 +163,7 @@ def test_wall_distance_sign_and_moving_joints_only():
     env = _env(np.empty((0, 2)), np.empty(0), wall_point=[0.0, 0.0], wall_normal=[1.0, 0.0])
     joints = np.array([[[[-5.0, 0.0], [0.3, 7.0], [-0.2, -1.0]]]])
     # exact: x - 0, times 1, plus y times 0: every operation is exact.
-    np.testing.assert_array_equal(env.wall_distances(joints), [[[0.3, -0.2]]])
+    np.testing.assert_array_equal(env.wall_distances(joints), [[[0.3, -0.2]]])  # exact, above
     # exact: the same, through clearances.
     np.testing.assert_array_equal(env.clearances(Dual(joints)).wall.value, [[[0.3, -0.2]]])
 

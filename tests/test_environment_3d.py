@@ -309,12 +309,12 @@ def test_shapes_and_orderings():
     assert plain.wall.tangent is None and plain.obstacles.tangent is None
     # identity: both paths call the same _wall, _balls and _boxes on the same centres; the
     # tangents are computed apart from the values.
-    np.testing.assert_array_equal(plain.wall.value, got.wall.value)
-    np.testing.assert_array_equal(plain.obstacles.value, got.obstacles.value)
+    np.testing.assert_array_equal(plain.wall.value, got.wall.value)  # identity, above
+    np.testing.assert_array_equal(plain.obstacles.value, got.obstacles.value)  # identity, above
     wall, obstacles = env.point_distances(points)
     # identity: point_distances is that same value path.
-    np.testing.assert_array_equal(wall, got.wall.value)
-    np.testing.assert_array_equal(obstacles, got.obstacles.value)
+    np.testing.assert_array_equal(wall, got.wall.value)  # identity, above
+    np.testing.assert_array_equal(obstacles, got.obstacles.value)  # identity, above
 
 
 def test_empty_environment_has_empty_trailing_axes():
@@ -369,9 +369,9 @@ def test_factory_normalises_and_stores_half_sizes():
         box_sizes=[[0.2, 0.4, 0.6]],
     )
     # exact: sqrt(4) = 2 is correctly rounded, 0 / 2 and 2 / 2 are exact.
-    np.testing.assert_array_equal(env.plane_normals, [[0, 0, 1]])
+    np.testing.assert_array_equal(env.plane_normals, [[0, 0, 1]])  # exact, above
     # exact: halving a double is exact, fl(0.2) / 2 = fl(0.1) and so on.
-    np.testing.assert_array_equal(env.box_half_sizes, [[0.1, 0.2, 0.3]])
+    np.testing.assert_array_equal(env.box_half_sizes, [[0.1, 0.2, 0.3]])  # exact, above
     # rounding: rpy 0 gives products of 4-ulp cos(0) and sin(0) values.
     np.testing.assert_allclose(
         env.box_rotations, [np.eye(3)], rtol=0, atol=rounding_tolerance(1.0, 4)

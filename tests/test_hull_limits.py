@@ -110,7 +110,7 @@ def test_row_jacobian_is_constant_and_matches_central_differences():
     n_ctrl, n = built.spline.n_ctrl, problem.n_joints
     lower = jacobian[: (n_ctrl - 2) * n].reshape(n_ctrl - 2, n, -1)
     # exact: structural zeros (no arithmetic reaches these entries).
-    np.testing.assert_array_equal(lower[[0, -1]], 0.0)
+    np.testing.assert_array_equal(lower[[0, -1]], 0.0)  # exact, above
 
 
 def test_a_closed_loop_has_hull_rows_and_keeps_its_grid_rows():
@@ -137,7 +137,7 @@ def test_a_closed_loop_has_hull_rows_and_keeps_its_grid_rows():
     assert inverse.hull_limits and not inverse.grid_limits
     hull = inverse.evaluate(plan).inequality[inverse.evaluate(plan).joint_rows]
     # identity: the same hull rows (one JointPath.hull of the same plan and knots).
-    np.testing.assert_array_equal(rows[:n_hull], hull)
+    np.testing.assert_array_equal(rows[:n_hull], hull)  # identity, above
 
 
 # ---------------------------------------------------------------------------- a solve

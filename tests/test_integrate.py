@@ -118,7 +118,7 @@ def test_step_nodes_merge_grid_and_knots(max_step):
     # identity: the nodes copy the grid times (np.unique of the concatenation, and each
     # interval's linspace ends on its stop itself); the claim is that no arithmetic
     # touches them.
-    np.testing.assert_array_equal(nodes[grid_index], GRID)
+    np.testing.assert_array_equal(nodes[grid_index], GRID)  # identity, above
     # Every knot is a step boundary, so no step straddles one. A knot that equals a grid
     # time in real arithmetic is dropped for it, so it is off by the rounding of the two
     # linspace values (start + i * step, two operations each, on times up to DURATION).
@@ -144,14 +144,14 @@ def test_step_nodes_drop_near_duplicates_and_outside_points():
     # lie outside the grid; only 0.35 is added.
     # identity: the nodes are copies of the grid times and of the kept knot (no split:
     # max_step None), sorted; the claim is which points are kept.
-    np.testing.assert_array_equal(nodes, np.sort(np.append(grid, 0.35)))
-    np.testing.assert_array_equal(nodes[grid_index], grid)
+    np.testing.assert_array_equal(nodes, np.sort(np.append(grid, 0.35)))  # identity, above
+    np.testing.assert_array_equal(nodes[grid_index], grid)  # identity, above
 
 
 def test_an_evenly_divisible_interval_is_not_over_split():
     nodes, _ = step_nodes(np.array([0.0, 1.0]), np.empty(0), 0.25)
     # exact: linspace(0, 1, 5) is 0 + i * 0.25, dyadic values computed without rounding.
-    np.testing.assert_array_equal(nodes, [0.0, 0.25, 0.5, 0.75, 1.0])
+    np.testing.assert_array_equal(nodes, [0.0, 0.25, 0.5, 0.75, 1.0])  # exact, above
 
 
 @pytest.mark.parametrize("method", sorted(TABLEAUS))
@@ -193,7 +193,7 @@ def test_the_default_step_is_the_products():
     ours = FixedStepIntegrator(GRID, SPLINE.breakpoints, product.method, DEFAULT_STEP)
     # identity: the same step_nodes on the same grid, breakpoints and step (asserted equal
     # above): the claim is that the product passes these inputs.
-    np.testing.assert_array_equal(ours.nodes, product.nodes)
+    np.testing.assert_array_equal(ours.nodes, product.nodes)  # identity, above
     assert product.n_steps == 208
 
 

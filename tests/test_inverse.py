@@ -71,7 +71,7 @@ def test_plan_of_fixes_the_ends_and_frees_the_interior() -> None:
     assert plan.shape == (built.spline.n_ctrl, 2)
     # identity: plan_of places x's entries in the interior rows, decision_of reads them
     # back (copies, no arithmetic).
-    np.testing.assert_array_equal(formulation.decision_of(plan), x)
+    np.testing.assert_array_equal(formulation.decision_of(plan), x)  # identity, above
     q, qd, _ = formulation.path(plan)
     task = built.problem.task
     # The path from the design matrices (rounding as in the test above: control points of
@@ -183,8 +183,8 @@ def test_solve_of_the_paper_problem_converges_inside_the_limits(tmp_path: Path) 
     # The file round-trips the torque statistics; show prints them.
     read = hdf5.read_plan(output.result_path)
     # identity: an HDF5 round trip of the same arrays.
-    np.testing.assert_array_equal(read.torque_mean, record.torque_mean)
-    np.testing.assert_array_equal(read.torque_std, record.torque_std)
+    np.testing.assert_array_equal(read.torque_mean, record.torque_mean)  # identity, above
+    np.testing.assert_array_equal(read.torque_std, record.torque_std)  # identity, above
     assert read.control_points.shape == (16, 2)
     shown = CliRunner().invoke(cli.app, ["show", str(output.result_path)])
     assert shown.exit_code == 0, shown.output

@@ -108,9 +108,9 @@ def test_the_limits_are_the_urdfs(path):
     limits = build(problem).joint_limits
     lower, upper, velocity = _urdf_limits(problem.system.urdf, problem.system.joints)
     # exact: the same decimal text, each parsed to the nearest double (all three).
-    np.testing.assert_array_equal(limits.lower, lower)
-    np.testing.assert_array_equal(limits.upper, upper)
-    np.testing.assert_array_equal(limits.velocity, velocity)
+    np.testing.assert_array_equal(limits.lower, lower)  # exact, above
+    np.testing.assert_array_equal(limits.upper, upper)  # exact, above
+    np.testing.assert_array_equal(limits.velocity, velocity)  # exact, above
 
 
 def test_a_planar_arm_has_no_joint_limits():
@@ -277,13 +277,13 @@ def test_row_order_scale_and_record():
     scaled = _Scaled(problem, np.ones(problem.n_x), 0.05, cp.shape)
     scale = scaled.row_scale(evaluation)
     # exact: the length scale given, copied into the rows.
-    np.testing.assert_array_equal(scale[:n_geometric], 0.05)
+    np.testing.assert_array_equal(scale[:n_geometric], 0.05)  # exact, above
     # identity: the problem's own torque row scale, copied into the rows.
-    np.testing.assert_array_equal(scale[torque], problem.torque_row_scale())
+    np.testing.assert_array_equal(scale[torque], problem.torque_row_scale())  # identity, above
     positions = np.ones(2 * 2 * 6)  # lower and upper rows, 2 joints, 6 points: 1 rad
     rates = np.tile([2.0, 2.5], 2 * 5)  # each joint's velocity limit [rad/s]
     # exact: ones and the URDF's limits 2.0 and 2.5 (dyadic), copied.
-    np.testing.assert_array_equal(scale[joint], np.concatenate([positions, rates]))
+    np.testing.assert_array_equal(scale[joint], np.concatenate([positions, rates]))  # exact, above
     assert scale[-1] == 0.05  # the terminal std row [m]
 
     record = plan_record(built, cp, "converged", "", problem=problem)
@@ -352,7 +352,7 @@ def test_certify_checks_every_system_on_the_fine_grid():
     # identity: the same true_trajectories call on the same systems; each excess is one
     # correctly rounded subtraction of the same operands (lower - q, q - upper, |qd| - v)
     # and maxima, exact in any order.
-    np.testing.assert_array_equal(joints, _excess_by_hand(states, built))
+    np.testing.assert_array_equal(joints, _excess_by_hand(states, built))  # identity, above
     assert np.all(joints > 0.1)  # every system runs the shoulder well past 2 rad/s
     assert np.all(worst < joints)  # and that, not a collision, is the worst it does
 
@@ -430,4 +430,4 @@ def test_a_dual_without_tangents_gives_value_rows():
     assert alone.tangent is None
     # identity: both go through the same statistic_with_tangent on the same values (a
     # placeholder tangent without one); the value does not depend on the tangents.
-    np.testing.assert_array_equal(alone.value, with_tangent.value)
+    np.testing.assert_array_equal(alone.value, with_tangent.value)  # identity, above

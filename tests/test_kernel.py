@@ -183,7 +183,7 @@ def assert_every_step_matches(integrator, arm, y0, forces) -> np.ndarray:
     relative: the per-step test is the sharp one.) Returns the numpy run at every node."""
     every = FixedStepIntegrator(integrator.nodes, None, integrator.method, None)
     # exact: the grid is the node array itself, no knots, no split: the same nodes.
-    np.testing.assert_array_equal(every.nodes, integrator.nodes)
+    np.testing.assert_array_equal(every.nodes, integrator.nodes)  # exact, above
     if y0.shape[-1] == 1:  # the numpy value path the product runs without tangents
         states = every.integrate(arm.absolute_state_derivative, y0[..., 0], forces[..., 0])
         states = states[..., None]

@@ -129,7 +129,7 @@ def test_pooled_loo_error_equals_brute_force_refits(marginals, order, rule):
     pooled = pooled_loo_error(fit, values)
     assert pooled.shape == (7, 2)
     # identity: one pooled value per state, copied along time.
-    np.testing.assert_array_equal(pooled, np.broadcast_to(pooled[0], (7, 2)))
+    np.testing.assert_array_equal(pooled, np.broadcast_to(pooled[0], (7, 2)))  # identity, above
     # rounding: `_agreement` (measured relative differences <= 6e-13, gauss-uniform with
     # LOO 2.8e-7).
     _assert_relative(pooled[0], brute, _agreement(fit, values, e, (0, 1)))

@@ -42,7 +42,7 @@ def test_nominal_is_a_batch_of_one():
     assert params.n_samples == 1 and params.n_joints == 3
     # identity: lengths, payload, gravity, damping and x0 are copies of the nominal values
     # (np.tile / np.full / np.concatenate), no arithmetic.
-    np.testing.assert_array_equal(params.lengths[0], fam.lengths)
+    np.testing.assert_array_equal(params.lengths[0], fam.lengths)  # identity, above
     np.testing.assert_array_equal(params.payload, [1.0])  # identity: a copy
     np.testing.assert_array_equal(params.gravity, [9.81])  # identity: a copy
     np.testing.assert_array_equal(params.damping[0], fam.damping)  # identity: a copy
@@ -74,7 +74,7 @@ def test_uncertain_columns_land_in_place():
     # identity: each call below compares values copied from theta or the nominal arrays
     # (np.tile, column assignment, np.concatenate), not computed: exact equality is the
     # claim.
-    np.testing.assert_array_equal(params.payload, theta[:, 0])
+    np.testing.assert_array_equal(params.payload, theta[:, 0])  # identity, above
     np.testing.assert_array_equal(params.gravity, theta[:, 1])  # identity: a copy
     np.testing.assert_array_equal(params.lengths[:, 1], theta[:, 2])  # identity: a copy
     np.testing.assert_array_equal(params.lengths[:, [0, 2]], np.tile(fam.lengths[[0, 2]],
@@ -89,8 +89,8 @@ def test_uncertain_columns_land_in_place():
     np.testing.assert_array_equal(params.masses, np.tile(fam.masses, (N_SAMPLES, 1)))  # identity
     # The family's own nominal arrays are not modified by a batch.
     # identity: the same literals, and the same expression np.pi / 6, as in family().
-    np.testing.assert_array_equal(fam.lengths, [0.8, 1.0, 1.2])
-    np.testing.assert_array_equal(fam.q0, [np.pi / 6, np.pi / 6, 0.0])
+    np.testing.assert_array_equal(fam.lengths, [0.8, 1.0, 1.2])  # identity, above
+    np.testing.assert_array_equal(fam.q0, [np.pi / 6, np.pi / 6, 0.0])  # identity, above
 
 
 def test_uniform_rod_stays_uniform_when_its_length_varies():
@@ -116,8 +116,8 @@ def test_explicit_com_and_inertia_stay_when_length_varies():
     params, _ = fam.batch(theta)
     # identity: sampled values and explicit com/inertia are copied (column assignment,
     # np.tile, np.where), never recomputed: exact equality is the claim.
-    np.testing.assert_array_equal(params.lengths[:, 0], theta[:, 0])
-    np.testing.assert_array_equal(params.masses[:, 0], theta[:, 1])
+    np.testing.assert_array_equal(params.lengths[:, 0], theta[:, 0])  # identity, above
+    np.testing.assert_array_equal(params.masses[:, 0], theta[:, 1])  # identity, above
     np.testing.assert_array_equal(params.com[:, 0], fam.com[0])  # identity: a copy
     np.testing.assert_array_equal(params.inertia[:, 0], fam.inertia[0])  # identity: a copy
 
@@ -128,7 +128,7 @@ def test_uncertain_com_becomes_explicit_and_inertia_stays_a_rod():
     params, _ = fam.batch(theta)
     # The sampled com is used as is (not overwritten by l/2)...
     # identity: a copy of the sample.
-    np.testing.assert_array_equal(params.com[:, 1], theta[:, 0])
+    np.testing.assert_array_equal(params.com[:, 1], theta[:, 0])  # identity, above
     # ...while the inertia, nominally a rod's, follows the sampled length (ROD_RTOL).
     np.testing.assert_allclose(params.inertia[:, 1], fam.masses[1] * theta[:, 1] ** 2 / 12,
                                rtol=ROD_RTOL, atol=0)
@@ -148,8 +148,8 @@ def test_explicit_paths_override_family_paths():
     fam = family(("payload_mass",))
     params, _ = fam.batch(np.array([[9.0]]), paths=("gravity",))
     # identity: both values are copies (of the sample and of the nominal payload).
-    np.testing.assert_array_equal(params.gravity, [9.0])
-    np.testing.assert_array_equal(params.payload, [1.0])
+    np.testing.assert_array_equal(params.gravity, [9.0])  # identity, above
+    np.testing.assert_array_equal(params.payload, [1.0])  # identity, above
 
 
 @pytest.mark.parametrize("path", ["links.1.colour", "links.1", "q1.0", "payload", "gravity.0"])

@@ -195,7 +195,7 @@ def test_reports_show_three_coordinates(open_loop):
         for d in range(3):
             expected += [record.tip_mean[index, d], record.tip_std[index, d]]
         # exact: both sides parse the same 6-significant-digit decimal string
-        np.testing.assert_array_equal(cells, [float(f"{v:.6g}") for v in expected])
+        np.testing.assert_array_equal(cells, [float(f"{v:.6g}") for v in expected])  # exact, above
 
     summary = json.loads(json.dumps(plan_summary_dict(record)))
     # identity: a JSON round trip (a float's repr reads back to the same float)
@@ -214,7 +214,7 @@ def test_the_result_file_keeps_three_coordinates(open_loop, tmp_path):
     back = hdf5.read_plan(hdf5.write_plan(tmp_path / "panda.h5", record))
     for name in ("tip_mean", "tip_std", "terminal_error_mean", "terminal_error_std"):
         # identity: an HDF5 round trip
-        np.testing.assert_array_equal(getattr(back, name), getattr(record, name))
+        np.testing.assert_array_equal(getattr(back, name), getattr(record, name))  # identity, above
     assert back.tip_mean.shape[1] == 3
     assert list(back.sections["sobol"]["outputs"]) == record.sections["sobol"]["outputs"]
     assert back.constraints["joint_violation"] == record.constraints["joint_violation"]

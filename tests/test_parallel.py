@@ -36,7 +36,7 @@ def test_sweep_on_a_local_dask_cluster_matches_one_worker(tmp_path):
     for k in serial.points:
         # identity: the split over processes vs one process. Same tasks, same
         # deterministic numerics: identical to the last bit.
-        np.testing.assert_array_equal(
+        np.testing.assert_array_equal(  # identity, above
             dask.points[k].plan.control_points, serial.points[k].plan.control_points
         )
 

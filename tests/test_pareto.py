@@ -55,7 +55,7 @@ def test_sweep_is_the_same_for_one_and_two_workers(tmp_path):
         # identity: the split over processes vs one process. The chain split does not
         # depend on the workers, and the numerics are deterministic, so the plans agree
         # to the last bit.
-        np.testing.assert_array_equal(one.points[k].plan.control_points,
+        np.testing.assert_array_equal(one.points[k].plan.control_points,  # identity, above
                                       two.points[k].plan.control_points)
     efforts = np.array([one.points[k].effort for k in range(5)])
     variances = np.array([one.points[k].terminal_variance for k in range(5)])
@@ -105,7 +105,7 @@ def test_killed_sweep_resumes_and_keeps_finished_points(tmp_path):
     for k, plan in kept.items():
         # identity: a finished point is kept, not solved again: the HDF5 round trip of
         # the same record.
-        np.testing.assert_array_equal(after.points[k].plan.control_points, plan)
+        np.testing.assert_array_equal(after.points[k].plan.control_points, plan)  # identity, above
     # Nothing but the sweep file (and no temporary file) is left in the folder.
     assert [p.name for p in out.iterdir()] == [path.name]
 

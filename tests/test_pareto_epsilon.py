@@ -108,7 +108,7 @@ def test_terminal_std_row_is_one_extra_row_without_the_margin():
     bounded = _row_problem(0.3, margin=0.01).evaluate(plan, with_gradient=True)
     assert bounded.inequality.shape == (plain.inequality.size + 1,)
     # identity: the same rows of the same plan by the same code path, one row appended.
-    np.testing.assert_array_equal(bounded.inequality[:-1], plain.inequality)
+    np.testing.assert_array_equal(bounded.inequality[:-1], plain.inequality)  # identity, above
     np.testing.assert_array_equal(bounded.inequality_jacobian[:-1], plain.inequality_jacobian)
     std = np.sqrt(bounded.terms["terminal_variance"])
     row_tol = rounding_tolerance(max(0.3, std), 8)  # as above
@@ -122,7 +122,7 @@ def test_terminal_std_row_of_zero_variance_has_zero_gradient():
     assert evaluation.terms["terminal_variance"] == 0.0
     assert evaluation.inequality[-1] == 0.25
     # exact: a deterministic problem's variance is the literal 0, its gradient zeros.
-    np.testing.assert_array_equal(evaluation.inequality_jacobian[-1], 0.0)
+    np.testing.assert_array_equal(evaluation.inequality_jacobian[-1], 0.0)  # exact, above
 
 
 # --------------------------------------------------------------------------- the sweep
@@ -180,7 +180,7 @@ def test_interior_points_sit_on_their_evenly_spaced_bounds(swept):
     assert path.name == "paper-uncertain-effort-pareto-epsilon.h5"
     assert record.method == "epsilon"
     # exact: the weights are the dyadic lambda_k.
-    np.testing.assert_array_equal(record.weights, LAMBDAS)
+    np.testing.assert_array_equal(record.weights, LAMBDAS)  # exact, above
     assert sorted(record.points) == list(range(POINTS))
     assert all(p.plan.status == "converged" for p in record.points.values())
     found = [_true_std_norm(record.points[k].plan) for k in range(POINTS)]
@@ -217,7 +217,7 @@ def test_one_and_two_workers_give_the_same_plans(swept):
     assert sorted(one.points) == sorted(two.points) == list(range(POINTS))
     for k in range(POINTS):
         # identity: the same solves split over two processes vs one.
-        np.testing.assert_array_equal(
+        np.testing.assert_array_equal(  # identity, above
             one.points[k].plan.control_points, two.points[k].plan.control_points
         )
         assert one.points[k].epsilon == two.points[k].epsilon or k in (0, POINTS - 1)
@@ -232,7 +232,7 @@ def test_an_epsilon_point_solved_alone_is_the_sweep_point(swept):
         record.points[1].epsilon,
     )
     # identity: a rerun of the same point's solve from the same inputs.
-    np.testing.assert_array_equal(
+    np.testing.assert_array_equal(  # identity, above
         solve_point(task).control_points, record.points[1].plan.control_points
     )
 

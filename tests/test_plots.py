@@ -527,7 +527,7 @@ def test_the_convergence_figure_draws_its_errors(tmp_path: Path) -> None:
     assert ax.get_yscale() == "log"
     got = {line.get_label(): line.get_ydata() for line in ax.get_lines()}
     # exact: the errors are plotted as given (a copy), the zero as NaN
-    np.testing.assert_array_equal(got["mean"], errors["mean"])
+    np.testing.assert_array_equal(got["mean"], errors["mean"])  # exact, above
     np.testing.assert_array_equal(got["exact at 5"], [0.1, 0.01, 1e-3, 1e-4, np.nan])  # exact: copy
     _, drawn = captured(convergence_module, lambda: figures.plot_convergence(
         [1, 2], {"exact": [0.0, 0.0]}, tmp_path / "z.png", "t"))  # fmt: skip

@@ -65,12 +65,12 @@ def test_any_form_of_the_plan_gives_the_same_propagation(form, plan, tmp_path: P
     record = hdf5.read_plan(written)
     # identity: a round trip through the file; csv text holds 19 significant digits
     # (numpy's default %.18e, >= 17 round-trips every float64): the same floats.
-    np.testing.assert_array_equal(record.control_points, points)
+    np.testing.assert_array_equal(record.control_points, points)  # identity, above
     # The complete result file of the first run replays to the same statistics.
     code, stderr, again = _simulate(tmp_path / "again", written)
     assert code == 0, stderr
     # identity: a rerun of the same propagation on the same plan.
-    np.testing.assert_array_equal(hdf5.read_plan(again).tip_std, record.tip_std)
+    np.testing.assert_array_equal(hdf5.read_plan(again).tip_std, record.tip_std)  # identity, above
 
 
 @pytest.mark.parametrize(

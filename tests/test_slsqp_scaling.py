@@ -106,7 +106,7 @@ def test_the_scaled_values_are_the_physical_ones_rescaled():
     evaluation = scaled.problem.evaluate(scaled.plan(x), with_gradient=True)
     # identity: the plan is x times the joint's scale, one correctly rounded product of
     # the same two doubles on either side, then a reshape.
-    np.testing.assert_array_equal(scaled.plan(x)[0], x[:2] * [12.0, 8.0])
+    np.testing.assert_array_equal(scaled.plan(x)[0], x[:2] * [12.0, 8.0])  # identity, above
     # identity: with eager_gradients on, fun / ineq / eq evaluate the same plan with
     # gradients, the same path as `evaluation` above, then divide by the same scales (the
     # forward problem has no torque or joint rows: every row's scale is length_scale).
@@ -119,8 +119,8 @@ def test_the_scaled_values_are_the_physical_ones_rescaled():
 def _check_solve(limits: str, low: np.ndarray, high: np.ndarray):
     built = _built(limits)
     # exact: the limits are the override's literals, parsed with no arithmetic.
-    np.testing.assert_array_equal(built.torque_limits[0], low)
-    np.testing.assert_array_equal(built.torque_limits[1], high)
+    np.testing.assert_array_equal(built.torque_limits[0], low)  # exact, above
+    np.testing.assert_array_equal(built.torque_limits[1], high)  # exact, above
     result = plan(built).result
     assert result.status == "converged", result.message
     assert result.max_violation <= FEASIBILITY_TOLERANCE

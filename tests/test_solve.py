@@ -84,7 +84,7 @@ def test_deterministic_design_converges_and_touches_the_obstacle(deterministic):
     assert record.attrs["deterministic"] and record.attrs["n_b"] == 1
     # exact: n_b = 1, so the std is the square root of a sum over no coefficients, which
     # mean_std sets to 0.0 (below its floor) with no arithmetic.
-    np.testing.assert_array_equal(record.tip_std, 0.0)
+    np.testing.assert_array_equal(record.tip_std, 0.0)  # exact, above
     # Active: the smallest constraint value (the obstacle's rows) sits at zero ...
     inequality = outcome.result.evaluation.inequality
     assert abs(float(np.min(inequality))) <= FEASIBLE

@@ -96,7 +96,7 @@ def _assert_same(actual: Any, expected: Any, where: str = "record") -> None:
         assert actual.dtype == expected.dtype, f"{where}: {actual.dtype} != {expected.dtype}"
         assert actual.shape == expected.shape, f"{where}: {actual.shape} != {expected.shape}"
         # identity: an HDF5 round trip (or a copy) returns the stored bits.
-        np.testing.assert_array_equal(actual, expected, err_msg=where)
+        np.testing.assert_array_equal(actual, expected, err_msg=where)  # identity, above
     elif isinstance(expected, dict):
         assert isinstance(actual, dict), f"{where}: {type(actual)}"
         assert set(actual) == set(expected), f"{where}: keys"
@@ -454,7 +454,7 @@ def test_pareto_round_trip_with_three_points(tmp_path: Path) -> None:
     with h5py.File(path, "r") as h5:
         assert h5.attrs["kind"] == "pareto" and h5.attrs["format_version"] == 1
         # identity: HDF5 round trips of the written values (here and in the loop).
-        np.testing.assert_array_equal(h5.attrs["weights"], record.weights)
+        np.testing.assert_array_equal(h5.attrs["weights"], record.weights)  # identity, above
         assert list(h5["points"]) == ["000", "001", "002"]
         for i, point in record.points.items():
             node = h5[f"points/{i:03d}"]
@@ -462,7 +462,7 @@ def test_pareto_round_trip_with_three_points(tmp_path: Path) -> None:
             assert node.attrs["effort"] == point.effort
             assert node.attrs["terminal_variance"] == point.terminal_variance
             # identity: an HDF5 round trip.
-            np.testing.assert_array_equal(
+            np.testing.assert_array_equal(  # identity, above
                 node.attrs["terminal_error_std"], point.plan.terminal_error_std
             )
             assert node.attrs["status"] == point.plan.status
@@ -482,7 +482,7 @@ def test_pareto_points_added_one_by_one(tmp_path: Path) -> None:
     assert list(back.points) == [0, 3, 4]  # 1 and 2 not solved: no group
     _assert_same(back.points, record.points)
     # identity: an HDF5 round trip.
-    np.testing.assert_array_equal(back.weights, weights)
+    np.testing.assert_array_equal(back.weights, weights)  # identity, above
     assert re.fullmatch(r"\d{4}-\d\d-\d\dT\d\d:\d\d:\d\dZ", back.attrs["created"])
     with h5py.File(path, "r") as h5:
         assert list(h5["points"]) == ["000", "003", "004"]

@@ -118,19 +118,19 @@ def test_total_degree_count_and_grading(n_p: int, order: int) -> None:
     assert np.all(alpha[0] == 0)
     if order >= 1:
         # exact: integer multi-indices.
-        np.testing.assert_array_equal(alpha[1 : n_p + 1], np.eye(n_p, dtype=int))
+        np.testing.assert_array_equal(alpha[1 : n_p + 1], np.eye(n_p, dtype=int))  # exact, above
 
 
 def test_total_degree_order_within_a_degree_is_descending_lexicographic() -> None:
     expected = [[0, 0], [1, 0], [0, 1], [2, 0], [1, 1], [0, 2]]
     # exact: integer multi-indices.
-    np.testing.assert_array_equal(total_degree_indices(2, 2), expected)
+    np.testing.assert_array_equal(total_degree_indices(2, 2), expected)  # exact, above
 
 
 def test_hyperbolic_truncation() -> None:
     full = total_degree_indices(3, 6)
     # exact: integer multi-indices.
-    np.testing.assert_array_equal(hyperbolic_indices(3, 6, 1.0), full)
+    np.testing.assert_array_equal(hyperbolic_indices(3, 6, 1.0), full)  # exact, above
     hyper = hyperbolic_indices(3, 6, 0.5)
     assert hyper.shape[0] < full.shape[0]
     rows = {tuple(r) for r in hyper}
@@ -197,4 +197,4 @@ def test_deterministic_basis_has_one_term() -> None:
     basis = OrthonormalBasis.total_degree(JointDistribution([]), 5)
     assert basis.n_b == 1
     # exact: the one term Psi_0 is the literal 1.0.
-    np.testing.assert_array_equal(basis.evaluate(np.zeros((3, 0))), np.ones((3, 1)))
+    np.testing.assert_array_equal(basis.evaluate(np.zeros((3, 0))), np.ones((3, 1)))  # exact, above

@@ -63,8 +63,8 @@ def test_gauss_rule_is_the_gauss_rule_and_1d_only() -> None:
     expected_nodes, expected_weights = NORMAL.family.gauss(12)
     # identity: the rule hands back the family's own 12-point Gauss rule (the same call on
     # the same inputs), not a recomputation of it.
-    np.testing.assert_array_equal(nodes[:, 0], expected_nodes)
-    np.testing.assert_array_equal(weights, expected_weights)
+    np.testing.assert_array_equal(nodes[:, 0], expected_nodes)  # identity, above
+    np.testing.assert_array_equal(weights, expected_weights)  # identity, above
     with pytest.raises(ValueError, match="1-D only"):
         collocation_nodes(_basis([NORMAL, UNIFORM], 2), 18, "gauss")
 
@@ -74,8 +74,8 @@ def test_qr_gauss_is_deterministic_and_from_the_tensor_grid() -> None:
     first = collocation_nodes(basis, 3 * basis.n_b, "qr-gauss")
     second = collocation_nodes(basis, 3 * basis.n_b, "qr-gauss")
     # identity: a rerun of the same selection on the same inputs (the rule is deterministic).
-    np.testing.assert_array_equal(first[0], second[0])
-    np.testing.assert_array_equal(first[1], second[1])
+    np.testing.assert_array_equal(first[0], second[0])  # identity, above
+    np.testing.assert_array_equal(first[1], second[1])  # identity, above
     assert np.unique(first[0], axis=0).shape[0] == 3 * basis.n_b
     # Every coordinate is a node of that variable's Gauss rule (a grid point).
     # identity: the candidates are this same tensor_gauss(distribution, 4) call, so isin
@@ -149,7 +149,7 @@ def test_sobol_rule_needs_rng_is_reproducible_and_clips_unbounded_tails() -> Non
     b, _ = collocation_nodes(basis, 30, "sobol", rng=np.random.default_rng(5))
     assert w is None
     # identity: a rerun with the same seed draws the same scrambled points.
-    np.testing.assert_array_equal(a, b)
+    np.testing.assert_array_equal(a, b)  # identity, above
     limit = NORMAL.ppf(1.0 - UNBOUNDED_CDF_CLIP)
     assert np.all(np.abs(a[:, 0]) <= limit) and np.all(np.abs(a[:, 1]) <= 1.0)
 

@@ -338,7 +338,7 @@ def test_loo_of_a_constant_output_is_zero() -> None:
     fit = _fit([UNIFORM], 3)
     # exact: for an output constant over the nodes the error is defined as 0 (a literal
     # chosen by np.where), not computed.
-    np.testing.assert_array_equal(fit.loo_error(np.full((fit.n_cp, 3), 2.5)), 0.0)
+    np.testing.assert_array_equal(fit.loo_error(np.full((fit.n_cp, 3), 2.5)), 0.0)  # exact, above
 
 
 def test_loo_is_positive_and_decreases_with_order() -> None:

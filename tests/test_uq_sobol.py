@@ -90,8 +90,8 @@ def test_indices_keep_trailing_shape_and_vanish_for_constants() -> None:
     assert first.shape == total.shape == (2, 3, 2)
     # exact: small-integer coefficients, so every square, sum and quotient (1/1, 4/4,
     # 0/1) is exact in any order; a constant output's 0 is a literal.
-    np.testing.assert_array_equal(first[:, 0, 0], [1.0, 0.0])
-    np.testing.assert_array_equal(total[:, 1, 0], [1.0, 1.0])
+    np.testing.assert_array_equal(first[:, 0, 0], [1.0, 0.0])  # exact, above
+    np.testing.assert_array_equal(total[:, 1, 0], [1.0, 1.0])  # exact, above
     # exact: as above (0 of 4 and 0 of a constant output).
-    np.testing.assert_array_equal(first[:, 1, 0], [0.0, 0.0])
+    np.testing.assert_array_equal(first[:, 1, 0], [0.0, 0.0])  # exact, above
     np.testing.assert_array_equal(total[:, 2, :], 0.0)  # constant outputs

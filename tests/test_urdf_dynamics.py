@@ -185,7 +185,7 @@ def test_planar_urdf_geometry_is_the_planar_one_in_the_xz_plane(planar_model):
     np.testing.assert_allclose(tip[..., [0, 2]], planar[..., -1, :], rtol=0, atol=atol)
     # identity: q[0] (4, 2) and q (1, 4, 2) both enter Chain.locate as the same (4, 2)
     # batch (it reshapes before any arithmetic), on the same robot.
-    np.testing.assert_array_equal(planar_model.tip_at(q[0]), tip[0])
+    np.testing.assert_array_equal(planar_model.tip_at(q[0]), tip[0])  # identity, above
     # rounding: a sum of two norms of the URDF's translations (a square root each).
     assert planar_model.reach == pytest.approx(np.sum(LENGTHS), rel=rounding_tolerance(1.0, 8))
 
@@ -551,7 +551,7 @@ def test_geometry_dual_tangents_equal_central_differences(panda_systems):
     # The base sphere (panda_link0) does not move.
     # exact: a point carried by the world (carrier 0) gets W_0 x x - T_0 with W_0 = T_0 = 0,
     # products of zeros with finite values: 0.0 with no rounding.
-    np.testing.assert_array_equal(points.tangent[:, :, 3], 0.0)
+    np.testing.assert_array_equal(points.tangent[:, :, 3], 0.0)  # exact, above
 
 
 def _textbook_rhs(systems, kp, rate, n_col):
@@ -635,7 +635,7 @@ def test_locate_dual_is_the_jacobian_times_the_tangents(panda_systems):
     located, jac = chain.locate(q, jacobian=True)
     points, tangent = chain.locate_dual(q, dq)
     # identity: both place the points by the same _poses and _points on the same q.
-    np.testing.assert_array_equal(points, located)
+    np.testing.assert_array_equal(points, located)  # identity, above
     expected = np.einsum("...kin,...nd->...kid", jac, dq)
     np.testing.assert_allclose(tangent, expected, rtol=1e-12, atol=1e-13)
     # A non-contiguous dq, as the motion's state tangents slice it.
@@ -671,7 +671,7 @@ def test_inverse_dynamics_at_repeated_and_many_points_is_pinocchios(panda_system
             # elementwise product and sum for the damping.
             np.testing.assert_array_equal(tau[k, s], data.tau + damping[s] * qd[k, s])
             np.testing.assert_array_equal(j_q[k, s], d_q)  # identity: the same call
-            np.testing.assert_array_equal(
+            np.testing.assert_array_equal(  # identity, above
                 j_qd[k, s], d_v + np.diag(damping[s])
             )  # identity: the same call and elementwise sum
             np.testing.assert_array_equal(j_qdd[k, s], mass)  # identity: the same call
@@ -701,11 +701,11 @@ def test_model_interface_and_limits(panda_model, panda_systems):
     np.testing.assert_array_equal(panda_model.effort_limits, [87, 87, 87, 87, 12, 12, 12])
     np.testing.assert_array_equal(panda_model.velocity_limits, [2.175] * 4 + [2.61] * 3)
     # exact: the URDF's literals, parsed.
-    np.testing.assert_array_equal(
+    np.testing.assert_array_equal(  # exact, above
         panda_model.lower_position_limits[[1, 3, 5]], [-1.7628, -3.0718, -0.0175]
     )
     # exact: the URDF's literals, parsed.
-    np.testing.assert_array_equal(
+    np.testing.assert_array_equal(  # exact, above
         panda_model.upper_position_limits[[1, 3, 5]], [1.7628, -0.0698, 3.7525]
     )
     # Joint-to-joint distances of the Panda's URDF (0.316, 0.0825, |(-0.0825, 0.384)|,
@@ -714,7 +714,7 @@ def test_model_interface_and_limits(panda_model, panda_systems):
     assert panda_model.reach == pytest.approx(expected, rel=1e-12)
     # Samples replace the nominal values at their paths: qd0.1, joint_damping.3.
     # identity: the samples and the nominal values are copied, not computed.
-    np.testing.assert_array_equal(panda_systems.x0[:, 8], [0.1, -0.2])
+    np.testing.assert_array_equal(panda_systems.x0[:, 8], [0.1, -0.2])  # identity, above
     np.testing.assert_array_equal(panda_systems.x0[:, :7], np.tile(PANDA_Q0, (2, 1)))
     np.testing.assert_array_equal(panda_systems.damping[:, 3], [0.2, 0.05])  # identity: copy
     nominal = panda_model.nominal()
@@ -757,7 +757,7 @@ def test_urdf_model_of_a_problem_has_its_nominal_at_the_means():
     assert model.uncertain_paths == ("payload.mass", "q0.1")
     # exact: q0.0 is the task's literal, q0.1 the normal's mean, its loc -0.5 (scipy's
     # loc + scale * 0); the rates are the literal zeros. No rounding anywhere.
-    np.testing.assert_array_equal(model.q0, [0.3, -0.5])
+    np.testing.assert_array_equal(model.q0, [0.3, -0.5])  # exact, above
     nominal = model.nominal()
     np.testing.assert_array_equal(nominal.x0, [[0.3, -0.5, 0.0, 0.0]])  # exact: as q0 above
     x = np.array([[0.2, 0.9, -1.0, 2.0]])
@@ -779,7 +779,7 @@ def test_systems_pickle_without_their_workspaces(panda_systems):
     loaded = pickle.loads(pickle.dumps(panda_systems))
     x = rng.uniform(-1, 1, (2, 14))
     # identity: a pickle round trip, then the same code on the same inputs.
-    np.testing.assert_array_equal(
+    np.testing.assert_array_equal(  # identity, above
         loaded.state_derivative(x, 1.0), panda_systems.state_derivative(x, 1.0)
     )
     np.testing.assert_array_equal(loaded.inverse_dynamics(q, q, q), before)  # identity: same

@@ -143,7 +143,7 @@ def test_sweep_keeps_every_finished_point_when_a_worker_dies(tmp_path: Path) -> 
     assert sorted(after.points) == [0, 1, 2, 3]
     for k, point in before.points.items():  # kept as they were, not solved again
         # identity: an HDF5 round trip of the kept point.
-        np.testing.assert_array_equal(after.points[k].plan.control_points,
+        np.testing.assert_array_equal(after.points[k].plan.control_points,  # identity, above
                                       point.plan.control_points)
         assert after.points[k].plan.timing == point.plan.timing
     # The same numbers as a sweep that was never broken off.
@@ -151,7 +151,7 @@ def test_sweep_keeps_every_finished_point_when_a_worker_dies(tmp_path: Path) -> 
     for k in range(4):
         # identity: the split over processes vs one process (the chains do not depend on
         # the workers): a rerun of the same solves.
-        np.testing.assert_array_equal(after.points[k].plan.control_points,
+        np.testing.assert_array_equal(after.points[k].plan.control_points,  # identity, above
                                       reference.points[k].plan.control_points)
     assert [p.name for p in out.iterdir()] == [path.name]
 
