@@ -385,15 +385,17 @@ def test_certify_counts_a_path_past_its_limits():
     assert "worst violation [m; rad or rad/s]" in rows
 
 
-def test_the_verdict_treats_a_joint_excess_like_a_geometric_one():
-    """Worst-case mode: below half the tolerance certified; between half and the whole
-    not certified but not broken; beyond it broken; the next joint margin adds the excess
-    and half the tolerance, and no geometric margin (a metre cannot move an angle)."""
+def test_the_verdict_holds_a_joint_limit_hard():
+    """Worst-case mode, a joint limit is hard (SPEC): within certify's RESOLUTION
+    certified; beyond it not certified (however little: 4e-5 rad is below half the
+    geometric-style tolerance, and still not certified); beyond JOINT_TOLERANCE broken; the
+    next joint margin adds the excess and half the tolerance, and no geometric margin (a
+    metre cannot move an angle)."""
     built = _built(*INVERSE, "constraints.mode=worst-case")
     base = certify(built, initial_plan(built), n_samples=4, seed=2)
     clear = dataclasses.replace(base, geometric_violation=-1.0, torque_violation=-1.0)
-    for excess, certified, broken in ((0.4e-4, True, False), (0.7e-4, False, False),
-                                      (3e-4, False, True)):  # fmt: skip
+    for excess, certified, broken in ((0.5e-9, True, False), (0.4e-4, False, False),
+                                      (0.7e-4, False, False), (3e-4, False, True)):  # fmt: skip
         verdict = _verdict(built, dataclasses.replace(clear, joint_limit_violation=excess))
         assert (verdict.certified, verdict.broken) == (certified, broken), excess
         assert verdict.increment == 0.0 and verdict.torque_increment == 0.0

@@ -173,9 +173,11 @@ def _verdict(built: Built, check: CertifyResult) -> _Verdict:
     otherwise (p is not shown to hold); the next margin adds half the worst violation.
     Torque limits count for joint-path plans (the torque a system needs, or asks of its
     drives, over a limit), with `torque_tolerance` and a torque margin of their own; an
-    open-loop plan's torques are the plan's, clipped to the limits. Joint limits count
-    like geometric constraints (every plan), with JOINT_TOLERANCE and a joint margin of
-    their own: a geometric margin [m] cannot move a joint angle [rad] off its limit."""
+    open-loop plan's torques are the plan's, clipped to the limits. Joint limits are hard
+    (every plan): in worst-case mode a system past one by more than certify's RESOLUTION
+    is not certified, broken beyond JOINT_TOLERANCE; they get a joint margin of their own
+    (the excess and half JOINT_TOLERANCE): a geometric margin [m] cannot move a joint
+    angle [rad] off its limit."""
     geometric = max(check.geometric_violation, 0.0)
     torque = max(check.torque_violation, 0.0) if built.is_inverse else 0.0
     torque_tol = torque_tolerance(*built.torque_limits)
@@ -188,15 +190,15 @@ def _verdict(built: Built, check: CertifyResult) -> _Verdict:
         if torque > torque_tol / 2:
             reasons.append(f"a system needs {torque:.4g} N m beyond a torque limit on the "
                            f"true dynamics (tolerance {torque_tol:.3g} N m)")
-        if joint > JOINT_TOLERANCE / 2:
+        if joint > RESOLUTION:  # a hard limit (SPEC): no system may pass it at all
             reasons.append(f"a system leaves a joint limit on the true dynamics by "
-                           f"{joint:.4g} rad or rad/s (tolerance {JOINT_TOLERANCE:g})")
+                           f"{joint:.4g} rad or rad/s (a hard limit)")
         return _Verdict(
             certified=not reasons,
             broken=geometric > TOLERANCE or torque > torque_tol or joint > JOINT_TOLERANCE,
             increment=geometric + TOLERANCE / 2 if geometric > TOLERANCE / 2 else 0.0,
             torque_increment=torque + torque_tol / 2 if torque > torque_tol / 2 else 0.0,
-            joint_increment=joint + JOINT_TOLERANCE / 2 if joint > JOINT_TOLERANCE / 2 else 0.0,
+            joint_increment=joint + JOINT_TOLERANCE / 2 if joint > RESOLUTION else 0.0,
             reason="; ".join(reasons),
         )
     allowed = 1.0 - built.constraints.probability
