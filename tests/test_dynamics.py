@@ -68,7 +68,7 @@ def test_broadcast_defaults_are_uniform_rods_per_sample():
     # each correctly rounded -> relative rounding_tolerance(1, 3) (the floor); atol 0
     # because nothing is near zero.
     rod_rtol = rounding_tolerance(1.0, 3)
-    np.testing.assert_allclose(params.com, params.lengths / 2, rtol=rod_rtol, atol=0)
+    np.testing.assert_allclose(params.com, params.lengths / 2, rtol=rod_rtol)
     np.testing.assert_allclose(
         params.inertia, params.masses * params.lengths**2 / 12, rtol=rod_rtol, atol=0
     )

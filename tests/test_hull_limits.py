@@ -92,7 +92,9 @@ def test_row_jacobian_is_constant_and_matches_central_differences():
     jacobian = evaluation.inequality_jacobian[rows]
     other = problem.evaluate(initial_plan(built), with_gradient=True)
     # identity: the constant Jacobian, the same cached arrays at both plans.
-    np.testing.assert_array_equal(other.inequality_jacobian[other.joint_rows], jacobian)
+    np.testing.assert_array_equal(  # identity, above
+        other.inequality_jacobian[other.joint_rows], jacobian
+    )
     h = 1e-3
     x = problem.formulation.decision_of(cp)
     numeric = np.empty_like(jacobian)
@@ -135,7 +137,8 @@ def test_a_closed_loop_has_hull_rows_and_keeps_its_grid_rows():
     assert not inverse_built.is_closed_loop
     inverse = planning_problem(inverse_built)
     assert inverse.hull_limits and not inverse.grid_limits
-    hull = inverse.evaluate(plan).inequality[inverse.evaluate(plan).joint_rows]
+    inverse_evaluation = inverse.evaluate(plan)
+    hull = inverse_evaluation.inequality[inverse_evaluation.joint_rows]
     # identity: the same hull rows (one JointPath.hull of the same plan and knots).
     np.testing.assert_array_equal(rows[:n_hull], hull)  # identity, above
 

@@ -51,8 +51,8 @@ def test_nominal_is_a_batch_of_one():
     # recomputed from the length and mass, a different computation from the literals in
     # family(): com l/2 is one operation (exact in binary, but held to the floor here), the
     # inertia three (ROD_RTOL). Link 0 is explicit and copied.
-    np.testing.assert_allclose(params.com[0], fam.com, rtol=rounding_tolerance(1.0, 1), atol=0)
-    np.testing.assert_allclose(params.inertia[0], fam.inertia, rtol=ROD_RTOL, atol=0)
+    np.testing.assert_allclose(params.com[0], fam.com, rtol=rounding_tolerance(1.0, 1))
+    np.testing.assert_allclose(params.inertia[0], fam.inertia, rtol=ROD_RTOL)
 
 
 def test_uncertain_columns_land_in_place():
@@ -98,16 +98,17 @@ def test_uniform_rod_stays_uniform_when_its_length_varies():
     theta = np.column_stack([np.linspace(0.9, 1.1, N_SAMPLES), np.linspace(0.4, 0.6, N_SAMPLES)])
     params, _ = fam.batch(theta)
     # rounding: l/2 is one operation, m l^2 / 12 three (ROD_RTOL), on exact inputs, both
-    # sides; relative tolerances with atol 0 since all values are far from zero.
+    # sides; relative tolerances alone (assert_allclose's atol is 0): the values are far
+    # from zero.
     np.testing.assert_allclose(params.com[:, 1], theta[:, 0] / 2,
-                               rtol=rounding_tolerance(1.0, 1), atol=0)
+                               rtol=rounding_tolerance(1.0, 1))
     np.testing.assert_allclose(params.inertia[:, 1], fam.masses[1] * theta[:, 0] ** 2 / 12,
-                               rtol=ROD_RTOL, atol=0)
+                               rtol=ROD_RTOL)
     # A uniform rod whose mass varies keeps com = l/2 and I = m l^2 / 12 with the new m.
     np.testing.assert_allclose(params.com[:, 2], fam.lengths[2] / 2,
-                               rtol=rounding_tolerance(1.0, 1), atol=0)
+                               rtol=rounding_tolerance(1.0, 1))
     np.testing.assert_allclose(params.inertia[:, 2], theta[:, 1] * fam.lengths[2] ** 2 / 12,
-                               rtol=ROD_RTOL, atol=0)
+                               rtol=ROD_RTOL)
 
 
 def test_explicit_com_and_inertia_stay_when_length_varies():
@@ -131,7 +132,7 @@ def test_uncertain_com_becomes_explicit_and_inertia_stays_a_rod():
     np.testing.assert_array_equal(params.com[:, 1], theta[:, 0])  # identity, above
     # ...while the inertia, nominally a rod's, follows the sampled length (ROD_RTOL).
     np.testing.assert_allclose(params.inertia[:, 1], fam.masses[1] * theta[:, 1] ** 2 / 12,
-                               rtol=ROD_RTOL, atol=0)
+                               rtol=ROD_RTOL)
 
 
 def test_uncertain_inertia_becomes_explicit():
@@ -141,7 +142,7 @@ def test_uncertain_inertia_becomes_explicit():
     np.testing.assert_array_equal(params.inertia[:, 2], theta[:, 0])  # identity: a copy
     # rounding: l/2, one operation.
     np.testing.assert_allclose(params.com[:, 2], theta[:, 1] / 2,
-                               rtol=rounding_tolerance(1.0, 1), atol=0)
+                               rtol=rounding_tolerance(1.0, 1))
 
 
 def test_explicit_paths_override_family_paths():

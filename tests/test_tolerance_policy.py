@@ -17,7 +17,7 @@ TESTS = Path(__file__).resolve().parent
 # Keywords that carry a tolerance: numpy's assert_allclose / isclose / allclose, and
 # pytest.approx.
 TOLERANCE_KEYWORDS = ("atol", "rtol", "abs", "rel")
-EXACT_CALLS = ("assert_array_equal", "array_equal", "assert_equal", "array_equiv")
+EXACT_CALLS = ("assert_array_equal", "array_equal", "assert_equal", "array_equiv")  # names
 REASONS = ("identity:", "exact:")
 # The comment that names the reason may stand on the call's lines or this many lines above.
 LINES_ABOVE = 3
@@ -104,12 +104,12 @@ def test_every_test_module_keeps_the_tolerance_policy():
 @pytest.mark.parametrize(
     ("source", "count"),
     [
-        ("np.testing.assert_allclose(a, b, rtol=0, atol=5e-16)\n", 1),
-        ("np.testing.assert_allclose(a, b, rtol=1e-15)\n", 1),
+        ("np.testing.assert_allclose(a, b, rtol=0, atol=5e-16)\n", 1),  # a breach
+        ("np.testing.assert_allclose(a, b, rtol=1e-15)\n", 1),  # a breach
         ("assert x == pytest.approx(y, abs=2 * 1e-16)\n", 1),
         ("np.testing.assert_allclose(a, b, rtol=0, atol=1e-13)\n", 0),
         ("np.testing.assert_allclose(a, b, rtol=0, atol=bound)\n", 0),
-        ("np.testing.assert_array_equal(a, b)\n", 1),
+        ("np.testing.assert_array_equal(a, b)\n", 1),  # a breach
         ("np.testing.assert_array_equal(a, b)  # identity: a rerun of the same solve\n", 0),
         ("# exact: integer indices\nnp.testing.assert_array_equal(\n    a, b\n)\n", 0),
         ("assert np.array_equal(a, b)\n", 1),

@@ -58,7 +58,7 @@ def test_gauss_weights_sum_to_one_and_match_the_density(key: str) -> None:
     nodes, weights = dist.family.gauss(6)
     assert np.all(weights > 0.0)
     # rounding: 6 positive weights normalised by their sum (a division each) and summed.
-    np.testing.assert_allclose(weights.sum(), 1.0, rtol=rounding_tolerance(1.0, 2 * 6), atol=0)
+    np.testing.assert_allclose(weights.sum(), 1.0, rtol=rounding_tolerance(1.0, 2 * 6))
     # The rule's mean and variance of xi are exact (degree 2 <= 11); compare with scipy's
     # moments of the standard variable, accurate to rounding.
     std_dist = dist.standard_scipy()
@@ -92,7 +92,7 @@ def test_recurrence_matches_scipy_special() -> None:
     # Jacobi: same polynomial up to a positive constant.
     ratio = Jacobi(0.7, -0.4).evaluate(x, n)[:, n] / special.eval_jacobi(n, 0.7, -0.4, x)
     assert ratio[0] > 0
-    np.testing.assert_allclose(ratio, ratio[0], rtol=1e-10, atol=0)
+    np.testing.assert_allclose(ratio, ratio[0], rtol=1e-10)
 
 
 def test_evaluate_accepts_complex_points() -> None:
@@ -179,7 +179,7 @@ def test_basis_terms_are_products_of_univariate_values() -> None:
     expected = psi_1 * psi_3
     # rounding: the same univariate recurrences; the basis multiplies 3 factors (one is
     # psi_0 = 1) in its own order: 3 products.
-    np.testing.assert_allclose(psi[:, j], expected, rtol=rounding_tolerance(1.0, 3), atol=0)
+    np.testing.assert_allclose(psi[:, j], expected, rtol=rounding_tolerance(1.0, 3))
     assert (basis.n_b, basis.n_p, basis.order) == (20, 3, 3)
 
 

@@ -110,7 +110,9 @@ def test_qr_gauss_chooses_the_same_nodes_whatever_the_rounding(marginals, order)
         ulps = rng.integers(-4, 5, size=design.shape)
         rounded = design + ulps * np.spacing(design)
         # exact: integer indices of the chosen candidates, in the order chosen.
-        np.testing.assert_array_equal(collocation._select(rounded, basis.n_b, n_cp), chosen)
+        np.testing.assert_array_equal(  # exact, above
+            collocation._select(rounded, basis.n_b, n_cp), chosen
+        )
     # Greedy: each pivot has the largest residual norm left (within the tie width).
     picked: list[int] = []
     for k in chosen[: basis.n_b]:

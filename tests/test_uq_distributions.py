@@ -27,13 +27,13 @@ def test_mapped_standard_variable_has_scipy_moments(name: str, params: dict) -> 
     nodes, weights = dist.family.gauss(4)
     theta = dist.to_physical(nodes)
     mean = weights @ theta
-    np.testing.assert_allclose(mean, frozen.mean(), rtol=1e-12, atol=0)
+    np.testing.assert_allclose(mean, frozen.mean(), rtol=1e-12)
     variance = weights @ (theta - mean) ** 2
-    np.testing.assert_allclose(variance, frozen.var(), rtol=1e-10, atol=0)
+    np.testing.assert_allclose(variance, frozen.var(), rtol=1e-10)
     # The properties against the quadrature (they read scipy's moments; comparing them
     # with frozen.mean() would compare a value with itself).
-    np.testing.assert_allclose(dist.mean, mean, rtol=1e-12, atol=0)
-    np.testing.assert_allclose(dist.std, np.sqrt(variance), rtol=1e-10, atol=0)
+    np.testing.assert_allclose(dist.mean, mean, rtol=1e-12)
+    np.testing.assert_allclose(dist.std, np.sqrt(variance), rtol=1e-10)
 
 
 @pytest.mark.parametrize(("name", "params"), CASES, ids=IDS)

@@ -365,7 +365,7 @@ def test_loo_closed_form_equals_brute_force(rule: str) -> None:
     brute = np.sum(w * e**2, axis=0) / np.sum(w * (values - np.sum(w * values, 0)) ** 2, axis=0)
     # Same quantity computed two ways; the refits are well conditioned (cond < 20), so
     # they agree to ~1e-13 relative.
-    np.testing.assert_allclose(fit.loo_error(values), brute, rtol=1e-10, atol=0)
+    np.testing.assert_allclose(fit.loo_error(values), brute, rtol=1e-10)
 
 
 def test_loo_reliability_flag() -> None:

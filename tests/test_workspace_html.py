@@ -81,7 +81,9 @@ def _assert_shown(shown, reference, atol: float = 0.0) -> None:
     shown = np.asarray(shown, dtype=float)
     np.testing.assert_allclose(shown, reference, rtol=ROUNDED, atol=atol)
     # exact: a decimal of at most 6 digits reads back from its own 6-digit form
-    np.testing.assert_array_equal(np.vectorize(lambda v: float(f"{v:.6g}"))(shown), shown)
+    np.testing.assert_array_equal(  # exact, above
+        np.vectorize(lambda v: float(f"{v:.6g}"))(shown), shown
+    )
 
 
 def _projection(view: dict, points: np.ndarray, zoom: float, width: float, height: float,
