@@ -7,6 +7,9 @@ PY := $(VENV)/bin/python
 LOCK ?= constraints.txt
 LOCK_ENV := $(if $(LOCK),PIP_CONSTRAINT=$(abspath $(LOCK)),PIP_CONSTRAINT=)
 STAMP := $(VENV)/.installed-$(if $(LOCK),$(notdir $(LOCK)),ranges)
+# pytest processes (pytest-xdist): the suite's modules are independent, and the machine
+# has 2 cores; `make TEST_WORKERS=0 test` runs it in one process.
+TEST_WORKERS ?= 2
 
 .PHONY: test test-oldest lint bench fuzz lock reproduce-paper clean
 
@@ -20,7 +23,7 @@ $(STAMP): pyproject.toml $(LOCK)
 test: $(STAMP)
 	$(PY) -m ruff check motionuq tests benchmarks
 	$(VENV)/bin/lint-imports
-	MOTIONUQ_LOCK='$(LOCK)' OPENBLAS_NUM_THREADS=1 $(PY) -m pytest -q
+	MOTIONUQ_LOCK='$(LOCK)' OPENBLAS_NUM_THREADS=1 $(PY) -m pytest -q -n $(TEST_WORKERS)
 
 lint: $(STAMP)
 	$(PY) -m ruff check motionuq tests benchmarks
