@@ -8,6 +8,11 @@ the tests hold the two to rounding error of each other. The mass matrix H = D o 
 is symmetric positive definite; it is factored by Cholesky once per stage and reused for
 the accelerations and all their tangents.
 
+The right-hand side and the solves are inlined into the stage loop (numba
+`inline="always"`): the call with its thirteen array arguments, once per stage, was a third
+of the kernel's time (one value propagation of the paper problem: 15.1 ms -> 10.2 ms of
+CPU, the results bit for bit the same; benchmarks/README.md, issue 20).
+
 Layout: y[s, i, c] is the absolute state i (phi then phidot) of sample s, column c = 0
 its value and c >= 1 its derivative along direction c - 1.
 """
@@ -20,7 +25,7 @@ import numpy as np
 from numba import njit
 
 
-@njit(cache=True, fastmath=False)
+@njit(cache=True, fastmath=False, inline="always")
 def _derivative(
     n, n_col, d_mat, gravity, damping, has_damping, stiffness, has_stiffness, y, force, out,
     chol, trig, work,
@@ -32,12 +37,21 @@ def _derivative(
     cos_d = trig[0]
     sin_d = trig[1]
     # Value: H = D cos(delta), rhs = Q - (D sin(delta)) phid^2 - g G cos(phi) - C phid.
+    # cos is even and sin odd: one evaluation of each per pair k < m, the diagonal exact.
+    for k in range(n):
+        cos_d[k, k] = d_mat[k, k]
+        sin_d[k, k] = 0.0
+        for m in range(k + 1, n):
+            delta = y[k, 0] - y[m, 0]
+            cos_delta = math.cos(delta)
+            sin_delta = math.sin(delta)
+            cos_d[k, m] = d_mat[k, m] * cos_delta
+            sin_d[k, m] = d_mat[k, m] * sin_delta
+            cos_d[m, k] = d_mat[m, k] * cos_delta
+            sin_d[m, k] = d_mat[m, k] * -sin_delta
     for k in range(n):
         acc = force[k, 0] - gravity[k] * math.cos(y[k, 0])
         for m in range(n):
-            delta = y[k, 0] - y[m, 0]
-            cos_d[k, m] = d_mat[k, m] * math.cos(delta)
-            sin_d[k, m] = d_mat[k, m] * math.sin(delta)
             acc -= sin_d[k, m] * y[n + m, 0] * y[n + m, 0]
             if has_damping:
                 acc -= damping[k, m] * y[n + m, 0]
@@ -84,7 +98,7 @@ def _derivative(
             out[n + k, c] = work[k, c]
 
 
-@njit(cache=True, fastmath=False)
+@njit(cache=True, fastmath=False, inline="always")
 def _cholesky_solve_tangents(n, n_col, chol, work):
     """work[:, 1:] <- H^-1 work[:, 1:]: every tangent column at once, c innermost."""
     for i in range(n):
@@ -105,7 +119,7 @@ def _cholesky_solve_tangents(n, n_col, chol, work):
             work[i, c] /= diagonal
 
 
-@njit(cache=True, fastmath=False)
+@njit(cache=True, fastmath=False, inline="always")
 def _cholesky_solve(n, chol, work, c):
     """work[:, c] <- H^-1 work[:, c] with H = L L^T (L in the lower triangle of chol)."""
     for i in range(n):
