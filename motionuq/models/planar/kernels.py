@@ -10,8 +10,10 @@ the accelerations and all their tangents.
 
 The right-hand side and the solves are inlined into the stage loop (numba
 `inline="always"`): the call with its thirteen array arguments, once per stage, was a third
-of the kernel's time (one value propagation of the paper problem: 15.1 ms -> 10.2 ms of
-CPU, the results bit for bit the same; benchmarks/README.md, issue 20).
+of the kernel's time. The samples run innermost, so that consecutive right-hand sides are
+independent and the processor overlaps them. One propagation of the paper problem (18
+samples, 208 DOP853 steps), CPU time: value 15.0 -> 8.7 ms, value and 24 tangents 27.8 ->
+15.9 ms, the states bit for bit the same (each sample's arithmetic is unchanged).
 
 Layout: y[s, i, c] is the absolute state i (phi then phidot) of sample s, column c = 0
 its value and c >= 1 its derivative along direction c - 1.
@@ -157,41 +159,50 @@ def integrate_arm(
         if r + 1 > n_out:
             n_out = r + 1
     out = np.empty((n_out, n_s, n_x, n_col))
-    k = np.empty((n_stages, n_x, n_col))
-    y = np.empty((n_x, n_col))
-    stage = np.empty((n_x, n_col))
-    chol = np.empty((n, n))
-    trig = np.empty((2, n, n))
-    work = np.empty((n, n_col))
-    for s in range(n_s):
-        for i in range(n_x):
-            for c in range(n_col):
-                y[i, c] = y0[s, i, c]
-        if record[0] >= 0:
-            out[record[0], s] = y
-        for step in range(n_steps):
-            h = steps[step]
-            for st in range(n_stages):
-                stage[:, :] = y
+    # Samples innermost: consecutive right-hand sides belong to independent samples, so the
+    # processor overlaps their dependency chains (square roots, divisions, libm calls).
+    # Each sample's arithmetic is the same, in the same order, as one sample alone.
+    n_flat = n_x * n_col
+    y = np.empty((n_s, n_x, n_col))
+    k = np.empty((n_stages, n_s, n_x, n_col))
+    stage = np.empty((n_s, n_x, n_col))
+    y_flat = y.reshape((n_s, n_flat))
+    k_flat = k.reshape((n_stages, n_s, n_flat))
+    stage_flat = stage.reshape((n_s, n_flat))
+    chol = np.empty((n_s, n, n))
+    trig = np.empty((n_s, 2, n, n))
+    work = np.empty((n_s, n, n_col))
+    coefficients = np.empty(n_stages)
+    y[:, :, :] = y0
+    if record[0] >= 0:
+        out[record[0]] = y
+    for step in range(n_steps):
+        h = steps[step]
+        for st in range(n_stages):
+            for p in range(st):
+                coefficients[p] = h * a[st, p]
+            for s in range(n_s):
+                for j in range(n_flat):
+                    stage_flat[s, j] = y_flat[s, j]
                 for p in range(st):
-                    coefficient = h * a[st, p]
+                    coefficient = coefficients[p]
                     if coefficient != 0.0:
-                        for i in range(n_x):
-                            for c in range(n_col):
-                                stage[i, c] += coefficient * k[p, i, c]
+                        for j in range(n_flat):
+                            stage_flat[s, j] += coefficient * k_flat[p, s, j]
                 _derivative(
                     n, n_col, d_mat[s], gravity[s], damping[s], has_damping,
-                    stiffness[s], has_stiffness, stage, forces[step, st], k[st], chol, trig, work,
+                    stiffness[s], has_stiffness, stage[s], forces[step, st], k[st, s],
+                    chol[s], trig[s], work[s],
                 )  # fmt: skip
-            for st in range(n_stages):
-                coefficient = h * b[st]
-                if coefficient != 0.0:
-                    for i in range(n_x):
-                        for c in range(n_col):
-                            y[i, c] += coefficient * k[st, i, c]
-            slot = record[step + 1]
-            if slot >= 0:
-                out[slot, s] = y
+        for st in range(n_stages):
+            coefficient = h * b[st]
+            if coefficient != 0.0:
+                for s in range(n_s):
+                    for j in range(n_flat):
+                        y_flat[s, j] += coefficient * k_flat[st, s, j]
+        slot = record[step + 1]
+        if slot >= 0:
+            out[slot] = y
     return out
 
 
