@@ -125,12 +125,6 @@ class PlanarSystems:
     def n_joints(self) -> int:
         return self.arm.n_joints
 
-    @cached_property
-    def _to_generalised(self) -> NDArray:
-        """R (n, n): Q = R tau, Q_k = tau_k - tau_(k+1)."""
-        n = self.n_joints
-        return np.eye(n) - np.eye(n, k=1)
-
     def motion(
         self,
         integrator: FixedStepIntegrator,
@@ -142,7 +136,9 @@ class PlanarSystems:
         Feedback tau = drive - kp q - kd qd in absolute angles (q = S^-1 phi, Q = R tau,
         R = S^-T): a stiffness K_abs = R diag(kp) S^-1 on phi and a damping R diag(kd) S^-1
         on phidot, added to the arm's own."""
-        forces = np.einsum("kj,tsjd->tskd", self._to_generalised, torque)
+        # Q = R tau: Q_k = tau_k - tau_(k+1) (a difference, not a product with R).
+        forces = np.array(torque, dtype=float, copy=True)
+        forces[..., :-1, :] -= torque[..., 1:, :]
         y0 = np.zeros((self.n_samples, 2 * self.n_joints, forces.shape[-1]))
         y0[..., 0] = PlanarArm.to_absolute(self.x0)
         absolute = self.integrate_absolute(integrator, y0, forces, feedback)
