@@ -64,9 +64,13 @@ class PlanarMotion:
         if not self._with_tangents:
             # (n_t, n_s, 2n, 1) -> (n_s, n_t, 2n)
             return Dual(np.moveaxis(PlanarArm.to_relative(self._absolute[..., 0]), 1, 0))
-        # [phi, phidot] -> [q, qd] is linear, the same map for the values and the tangents.
-        absolute = np.moveaxis(self._absolute, 1, 0)
-        relative = np.swapaxes(PlanarArm.to_relative(np.swapaxes(absolute, -1, -2)), -1, -2)
+        # [phi, phidot] -> [q, qd] is linear, the same map for the values and the tangents:
+        # `PlanarArm.to_relative` along the state axis, on one contiguous copy.
+        absolute = np.moveaxis(self._absolute, 1, 0)  # (n_s, n_t, 2n, n_col)
+        n = absolute.shape[-2] // 2
+        relative = np.array(absolute, copy=True)
+        relative[..., 1:n, :] -= absolute[..., : n - 1, :]
+        relative[..., n + 1 :, :] -= absolute[..., n : 2 * n - 1, :]
         return Dual(relative[..., 0], relative[..., 1:])
 
     @cached_property
