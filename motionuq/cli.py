@@ -76,6 +76,25 @@ def summary_line(problem: Problem) -> str:
     return f"# ok: n_joints = {problem.n_joints}; uncertain parameters: {names}; {size}"
 
 
+def target_line(problem: Problem) -> str | None:
+    """One line for a qf resolved from ``task.target``: the angles, the residuals and the
+    seed of the inverse kinematics that found them; None without a target."""
+    task = problem.task
+    resolution = task.resolution
+    if resolution is None:
+        return None
+    angles = ", ".join(f"{value:.6g}" for value in task.qf)
+    if resolution.seed is None:
+        found = "given as task.target.qf (checked against the target, not searched)"
+    else:
+        start = "q0" if resolution.seed == 0 else "a random start"
+        found = f"from seed {resolution.seed} ({start}) of {resolution.seeds}"
+    residual = f"{resolution.position_residual:.3g} m"
+    if resolution.orientation_residual is not None:
+        residual += f", {resolution.orientation_residual:.3g} rad"
+    return f"# target: qf = [{angles}] rad, {found}; residual {residual}"
+
+
 @app.command()
 def validate(
     file: Annotated[Path, typer.Argument(help="Problem file (YAML).", show_default=False)],
@@ -94,6 +113,9 @@ def validate(
     with _exit_codes():
         problem = load_problem(file, overrides=override or ())
         typer.echo(dump_problem(problem), nl=False)
+        line = target_line(problem)
+        if line is not None:
+            typer.echo(line)
         typer.echo(summary_line(problem))
 
 

@@ -27,7 +27,7 @@ FILE_KEYS = sorted({
 
 
 def test_every_dataclass_is_listed() -> None:
-    assert len(DATACLASSES) == 24
+    assert len(DATACLASSES) == 26
     for cls in DATACLASSES:
         assert f"`{cls.__name__}`" in DOC, cls.__name__
 

@@ -24,6 +24,7 @@ from motionuq.models.urdf.from_spec import (
     urdf_environment,
     urdf_model,
     urdf_pose_clearances,
+    urdf_solve_target,
 )
 
 
@@ -43,6 +44,12 @@ class ModelKind:
     derive_system(system): the values the resolved record takes from the robot (a mapping
     of field name to plain data), called once check_system found nothing. Both None for a
     kind whose file says everything (planar).
+
+    solve_target(system, environment, target, q0, *, position_tolerance,
+    orientation_tolerance, given=None): the inverse kinematics of a Cartesian target
+    (`task.target`), an outcome read by attribute (frame_issue, solution, best, collision,
+    seeds, reached: `motionuq.models.urdf.ik.TargetOutcome`); None for a kind without
+    targets (planar).
     """
 
     model: Callable[[Any], ArmModel]
@@ -51,6 +58,7 @@ class ModelKind:
     pose_clearances: Callable[[Any, Any, Any], Clearances | None]
     check_system: Callable[[Any], list[tuple[tuple[str | int, ...], str]]] | None = None
     derive_system: Callable[[Any], dict[str, Any]] | None = None
+    solve_target: Callable[..., Any] | None = None
 
 
 MODEL_KINDS: dict[str, ModelKind] = {
@@ -67,6 +75,7 @@ MODEL_KINDS: dict[str, ModelKind] = {
         pose_clearances=urdf_pose_clearances,
         check_system=urdf_checks.check_system,
         derive_system=urdf_checks.derive_system,
+        solve_target=urdf_solve_target,
     ),
 }
 

@@ -40,6 +40,7 @@ from motionuq.planning.planner import PlanOutcome
 from motionuq.planning.slsqp import max_violation
 from motionuq.records import GpcRecord, PlanRecord
 from motionuq.spec import dump_problem
+from motionuq.spec.schema import Task
 from motionuq.uq.lscm import LSCMFit
 from motionuq.uq.sobol import sobol_indices
 
@@ -178,6 +179,8 @@ def plan_record(
     sections = {}
     if gpc is not None and gpc.basis.n_p >= 2:
         sections["sobol"] = sobol_section(problem, outputs)
+    if built.problem.task.resolution is not None:
+        sections["task"] = target_section(built.problem.task)
     tip_target = problem.tip_target
     return PlanRecord(
         problem_yaml=problem_yaml,
@@ -210,6 +213,25 @@ def plan_record(
         torque_mean=torque_mean,
         torque_std=torque_std,
     )
+
+
+def target_section(task: Task) -> dict:
+    """The ``/task`` attrs of a qf resolved from ``task.target`` (SPEC "Result file"):
+    ``qf_from_target`` (n,) [rad]; ``target_residual`` [m], the distance of the target's
+    point at qf from its position; ``target_orientation_residual`` [rad], the rotation
+    angle left to its orientation (None: none asked); ``target_frame``; ``target_seed``,
+    the start of the inverse kinematics that found qf (0: q0, k >= 1: the k-th random one;
+    None: the file gave target.qf) of ``target_seeds`` tried."""
+    resolution = task.resolution
+    assert resolution is not None and task.target is not None
+    return {
+        "qf_from_target": [float(value) for value in task.qf],
+        "target_residual": float(resolution.position_residual),
+        "target_orientation_residual": resolution.orientation_residual,
+        "target_frame": str(task.target.frame),
+        "target_seed": resolution.seed,
+        "target_seeds": int(resolution.seeds),
+    }
 
 
 _CONSTANT_RELATIVE_VARIANCE = 1e-24  # below it (relative to the mean square) a quantity is constant

@@ -2,7 +2,9 @@
 
 Every default is filled in; floats are written exactly (their repr; infinities as
 ``.inf``), so ``load_problem_text(dump_problem(p)) == p``. A comment header names the
-source file and the overrides applied.
+source file and the overrides applied. A ``task.target`` is written with the joint angles
+it resolved to (``target.qf``): the dump reloads to the same qf, checked against the target
+rather than searched again, so that a re-run plans from exactly the same end pose.
 """
 
 from __future__ import annotations
@@ -11,7 +13,7 @@ from typing import Any
 
 import yaml
 
-from motionuq.spec.schema import Box, Environment, Problem, UrdfSystem
+from motionuq.spec.schema import Box, Environment, Problem, Task, UrdfSystem
 from motionuq.spec.sections.constraints import CONSTRAINTS_KEYS
 from motionuq.spec.sections.numerics import NUMERICS_KEYS
 from motionuq.spec.sections.objective import OBJECTIVE_KEYS
@@ -66,7 +68,8 @@ def problem_to_data(problem: Problem) -> dict[str, Any]:
         }
     data["task"] = {
         "duration": task.duration, "q0": list(task.q0), "qd0": list(task.qd0),
-        "qf": list(task.qf), "qdf": list(task.qdf), "time_points": task.time_points,
+        **_final_pose_data(task),
+        "qdf": list(task.qdf), "time_points": task.time_points,
     }
     data["controls"] = {
         "degree": controls.degree,
@@ -89,6 +92,19 @@ def problem_to_data(problem: Problem) -> dict[str, Any]:
     data["solver"] = {key: getattr(problem.solver, key) for key in SOLVER_KEYS}
     data["numerics"] = {key: getattr(problem.numerics, key) for key in NUMERICS_KEYS}
     return data
+
+
+def _final_pose_data(task: Task) -> dict[str, Any]:
+    """``qf``, or a target with the joint angles it resolved to (``target.qf``): reloaded,
+    they are checked against the target, not searched again."""
+    target = task.target
+    if target is None:
+        return {"qf": list(task.qf)}
+    return {"target": {
+        "position": list(target.position),
+        "orientation": None if target.orientation is None else list(target.orientation),
+        "frame": target.frame, "qf": list(task.qf),
+    }}
 
 
 def _urdf_system_data(system: UrdfSystem) -> dict[str, Any]:

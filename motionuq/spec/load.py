@@ -41,13 +41,14 @@ from motionuq.spec.sections.system import (
     peek_kind,
     read_system,
 )
-from motionuq.spec.sections.task import TASK_KEYS, peek_time_points, read_task
+from motionuq.spec.sections.task import TARGET_KEYS, TASK_KEYS, peek_time_points, read_task
 from motionuq.spec.sections.uncertainty import (
     COLLOCATION_KEYS,
     TRUNCATION_KEYS,
     UNCERTAINTY_KEYS,
     read_uncertainty,
 )
+from motionuq.spec.targets import resolve_target, target_pose_path
 from motionuq.spec.yaml_source import load_yaml
 
 TOP_KEYS = (
@@ -58,7 +59,8 @@ TOP_KEYS = (
 __all__ = [  # the loaders, and the keys of every section (docs/problem-file.md lists them)
     "CIRCLE_KEYS", "COLLOCATION_KEYS", "CONSTRAINTS_KEYS", "CONTROLLER_KEYS", "CONTROLS_KEYS",
     "ENVIRONMENT_KEYS", "LINK_KEYS", "NUMERICS_KEYS", "OBJECTIVE_KEYS", "SOLVER_KEYS",
-    "SYSTEM_KEYS", "TASK_KEYS", "TOP_KEYS", "TRUNCATION_KEYS", "UNCERTAINTY_KEYS", "WALL_KEYS",
+    "SYSTEM_KEYS", "TARGET_KEYS", "TASK_KEYS", "TOP_KEYS", "TRUNCATION_KEYS",
+    "UNCERTAINTY_KEYS", "WALL_KEYS",
     "load_problem", "load_problem_text",
 ]  # fmt: skip
 
@@ -70,11 +72,11 @@ def read_problem(r: Reader, overrides: tuple[str, ...]) -> Problem:
     name = r.optional(data, "name", default_name(r.doc.source), read_name, ())
     system = r.attempt(read_system, ("system",), data["system"])
     n_joints = count_links(data["system"])
-    task = r.attempt(read_task, ("task",), data["task"], n_joints)
+    kind = peek_kind(data["system"])
+    task = r.attempt(read_task, ("task",), data["task"], n_joints, kind)
     time_points = peek_time_points(r, data["task"])
     controls = r.attempt(read_controls, ("controls",), data.get("controls"), n_joints,
                          time_points)
-    kind = peek_kind(data["system"])
     environment = r.attempt(read_environment, ("environment",), data.get("environment"), kind)
     uncertainty = r.attempt(read_uncertainty, ("uncertainty",), data.get("uncertainty"),
                             system, kind, n_joints)
@@ -90,9 +92,11 @@ def read_problem(r: Reader, overrides: tuple[str, ...]) -> Problem:
             and formulation != "inverse":
         r.note(("controller",), "a controller tracks a planned joint path: it needs "
                                 f"formulation: inverse (found formulation: {formulation})")
+    if not r.failed(system, task, environment) and task.target is not None:
+        task = r.attempt(resolve_target, task, system, environment)
     if not r.failed(system, task, environment):
-        for key in ("q0", "qf"):
-            r.attempt(check_pose, ("task", key), getattr(task, key), system, environment)
+        for key, at in (("q0", ("task", "q0")), ("qf", target_pose_path(task))):
+            r.attempt(check_pose, at, getattr(task, key), system, environment)
         for key in ("qd0", "qdf"):
             r.attempt(check_urdf_rates, ("task", key), getattr(task, key), system)
     if not r.failed(system, task, uncertainty):

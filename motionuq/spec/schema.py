@@ -274,23 +274,66 @@ class Uncertainty:
         return tuple(parameter.path for parameter in self.parameters)
 
 
+TARGET_POSITION_TOLERANCE = 1e-4
+"""Largest distance [m] of a resolved ``task.target``'s point from its position."""
+TARGET_ORIENTATION_TOLERANCE = 1e-3
+"""Largest rotation angle [rad] between a resolved ``task.target``'s frame and its
+orientation."""
+
+
+@dataclass(frozen=True)
+class Target:
+    """``task.target`` of a URDF robot: where the planned joints must put a frame at t_f.
+
+    ``position`` (3,) [m] in the world; ``orientation`` (3,) the frame's URDF roll-pitch-yaw
+    [rad] in the world (R = Rz(yaw) Ry(pitch) Rx(roll)), None for the position only;
+    ``frame`` a URDF frame (filled in on load: the end effector's). The point placed is the
+    end-effector point (its offset in its frame) when ``frame`` is the end effector's frame,
+    else the frame's origin."""
+
+    position: tuple[float, float, float]
+    orientation: tuple[float, float, float] | None = None
+    frame: str | None = None
+
+
+@dataclass(frozen=True)
+class TargetResolution:
+    """How ``task.qf`` was found from ``task.target``: the residuals of the resolved qf,
+    ``position_residual`` [m] and ``orientation_residual`` [rad] (None: no orientation
+    asked), and ``seed``, the start of the inverse kinematics that found it (0: q0; k >= 1:
+    the k-th random start; None: the file gave ``target.qf``, checked, not searched) of the
+    ``seeds`` tried (0 for a given qf)."""
+
+    position_residual: float
+    orientation_residual: float | None
+    seed: int | None
+    seeds: int
+
+
 @dataclass(frozen=True, kw_only=True)
 class Task:
     """Move from (q0 [rad], qd0 [rad/s]) to (qf, qdf) in ``duration`` [s]; objective sums,
-    constraints and output live on a grid of ``time_points`` equally spaced instants."""
+    constraints and output live on a grid of ``time_points`` equally spaced instants.
+
+    ``target``: for a URDF robot, a Cartesian target that ``qf`` was resolved from (None:
+    the file gave qf); ``resolution``: how (not part of equality: a dumped problem holds
+    the resolved qf, which reloads without a search). ``qf`` is None only while a target is
+    being read (a loaded problem always has it)."""
 
     duration: float
     q0: tuple[float, ...]
     qd0: tuple[float, ...] = None  # type: ignore[assignment]  # zeros per joint
-    qf: tuple[float, ...]
+    qf: tuple[float, ...] = None  # type: ignore[assignment]  # resolved from the target
     qdf: tuple[float, ...] = None  # type: ignore[assignment]  # zeros per joint
     time_points: int = 101
+    target: Target | None = None
+    resolution: TargetResolution | None = field(default=None, compare=False)
 
     def __post_init__(self) -> None:
         if self.qd0 is None:
             object.__setattr__(self, "qd0", _zeros(len(self.q0)))
         if self.qdf is None:
-            object.__setattr__(self, "qdf", _zeros(len(self.qf)))
+            object.__setattr__(self, "qdf", _zeros(len(self.q0)))
 
 
 @dataclass(frozen=True, kw_only=True)

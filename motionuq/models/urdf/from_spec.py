@@ -32,6 +32,14 @@ def urdf_model(problem: Any) -> ArmModel:
     return build(problem)
 
 
+def urdf_solve_target(system: Any, environment: Any, target: Any, q0: Any, **options: Any) -> Any:
+    """The inverse kinematics of a ``task.target`` (`motionuq.models.urdf.ik.solve_target`,
+    its keyword options and its `TargetOutcome`)."""
+    from motionuq.models.urdf.ik import solve_target  # Pinocchio's kinematics, written apart
+
+    return solve_target(system, environment, target, q0, **options)
+
+
 def urdf_environment(problem: Any) -> Environment:
     """The half-spaces, spheres and boxes of the problem's `environment` section around the
     robot's collision spheres (`SpatialEnvironment`)."""

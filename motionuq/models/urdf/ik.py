@@ -1,0 +1,268 @@
+"""Inverse kinematics of a URDF robot: planned joint angles that put a frame at a target.
+
+A target (``task.target``, read by attribute: ``position`` (3,) [m], ``orientation`` (3,)
+URDF roll-pitch-yaw [rad] or None, ``frame``) asks that a point p(q) reach p* and, when an
+orientation is given, that the frame's rotation R(q) reach R* = Rz(yaw) Ry(pitch) Rx(roll).
+The point is the end-effector point (its offset in its frame) when the target's frame is
+the end effector's, else the frame's origin. Kinematics: Pinocchio's forward kinematics of
+the whole URDF, every locked joint at its value (`from_spec.configuration`).
+
+Residuals: the position residual |p* - p(q)| [m]; the orientation residual, the angle
+|log3(R* R(q)^T)| [rad] of the rotation left between the two.
+
+The search (`solve_target`). From each start, damped least squares (Levenberg-Marquardt):
+the error e = (p* - p, log3(R* R^T)) and its Jacobian J = (J_p, Jlog3 J_w) in the
+planned joints (J_w the frame's angular Jacobian in world axes, J_p = J_v - [R o]x J_w
+the point's, o its offset), the step dq = J^T (J J^T + lambda^2 I)^-1 e capped at
+MAX_STEP [rad] per joint, then projected onto the joint limits (clamped). A step that
+does not lower |e| is retried with ten times the damping; an accepted one divides it by
+ten (down to MIN_DAMPING), so the last steps are Gauss-Newton steps, converging
+quadratically where J has full row rank. A start stops once both residuals are below
+STOP_RESIDUAL, when the damping exceeds MAX_DAMPING (no step lowers the error: a local
+minimum or a limit in the way) or after MAX_ITERATIONS accepted steps.
+
+The starts: q0 first (seed 0), then RANDOM_STARTS points drawn uniformly within the joint
+limits (seeds 1, 2, ...) by numpy's default generator seeded with START_SEED, the same
+for every problem: the result depends on the problem only. A start's end point reaches
+the target when both residuals are within the tolerances given (the problem file's
+success criterion); it is a solution when, in addition, every collision sphere clears
+every obstacle and half-space (signed distance >= 0, `from_spec.urdf_pose_clearances`).
+Of the solutions, the one nearest to q0 (Euclidean norm in joint space) is taken; ties go
+to the lower seed.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+from numpy.typing import NDArray
+
+from motionuq.models.urdf import description
+from motionuq.models.urdf.environment import rotation_from_rpy
+from motionuq.models.urdf.from_spec import configuration, urdf_pose_clearances
+
+RANDOM_STARTS = 15
+"""Random starts after q0 (16 starts in all)."""
+START_SEED = 20240519
+"""Seed of the random starts' generator (fixed: the resolved qf depends on the problem only)."""
+MAX_ITERATIONS = 200
+"""Most accepted steps from one start."""
+STOP_RESIDUAL = 1e-12
+"""A start stops once both residuals are below this [m and rad]: far below the success
+tolerances, so that a solution places the frame to the rounding of its kinematics."""
+MAX_STEP = 0.5
+"""Largest change [rad] of one joint in one step."""
+INITIAL_DAMPING = 1e-2
+MIN_DAMPING = 1e-12
+MAX_DAMPING = 1e6
+"""The damping lambda [m] of the least-squares steps: its start, floor and the value past
+which a start gives up."""
+
+
+@dataclass(frozen=True)
+class TargetFit:
+    """One end point of the search: joint angles ``q`` (n,) [rad], ``position_residual``
+    [m], ``orientation_residual`` [rad] (None: no orientation asked), ``seed`` (0: q0;
+    k >= 1: the k-th random start; None: given, not searched)."""
+
+    q: NDArray
+    position_residual: float
+    orientation_residual: float | None
+    seed: int | None
+
+
+@dataclass(frozen=True)
+class Collision:
+    """The deepest collision of a pose: collision sphere ``sphere`` (on ``frame``) is
+    ``depth`` [m] > 0 inside obstacle ``index`` (``what`` = "obstacle", in the file's order;
+    ``shape`` "sphere" or "box") or beyond half-space ``index`` (``what`` = "half-space")."""
+
+    what: str
+    index: int
+    shape: str
+    sphere: int
+    frame: str
+    depth: float
+
+
+@dataclass(frozen=True)
+class TargetOutcome:
+    """What the search found. ``frame_issue``: the target's frame is not in the URDF (the
+    message; nothing searched). ``solution``: the collision-free fit within the tolerances
+    nearest to q0, None if there is none. ``best``: the fit of the smallest residual of any
+    start (position first, then orientation: `_rank`). ``collision``: when fits reached the
+    target but every one collides, the deepest collision of the one nearest to q0.
+    ``seeds``: starts tried; ``reached``: of them, the fits within the tolerances."""
+
+    frame_issue: str | None = None
+    solution: TargetFit | None = None
+    best: TargetFit | None = None
+    collision: Collision | None = None
+    seeds: int = 0
+    reached: int = 0
+
+
+class _Kinematics:
+    """The error and its Jacobian of one target on one robot."""
+
+    def __init__(self, system: Any, target: Any) -> None:
+        self.system = system
+        self.model = description.pinocchio_model(system.urdf)
+        self.data = self.model.createData()
+        self.frame = self.model.getFrameId(target.frame)
+        offset = (system.end_effector.offset if target.frame == system.end_effector.frame
+                  else (0.0, 0.0, 0.0))
+        self.offset = np.asarray(offset, dtype=float)
+        self.position = np.asarray(target.position, dtype=float)
+        self.rotation = (None if target.orientation is None
+                         else rotation_from_rpy(*np.asarray(target.orientation, dtype=float)))
+        self.columns = [self.model.joints[self.model.getJointId(name)].idx_v
+                        for name in system.joints]
+        self.lower, self.upper = np.asarray(system.position_limits, dtype=float).T
+
+    def error(self, q: NDArray, jacobian: bool = False) -> tuple[NDArray, NDArray | None]:
+        """e (3,) or (6,) [m, rad] at q (n,), and its Jacobian de/dq... as the step needs it:
+        J with J dq = e to first order, (3 or 6, n) (None unless ``jacobian``)."""
+        config = configuration(self.model, self.system, q)
+        pin.framesForwardKinematics(self.model, self.data, config)
+        placement = self.data.oMf[self.frame]
+        arm = placement.rotation @ self.offset
+        errors = [self.position - (placement.translation + arm)]
+        left = None
+        if self.rotation is not None:
+            left = self.rotation @ placement.rotation.T
+            errors.append(pin.log3(left))
+        e = np.concatenate(errors)
+        if not jacobian:
+            return e, None
+        full = pin.computeFrameJacobian(self.model, self.data, config, self.frame,
+                                        pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
+        linear, angular = full[:3, self.columns], full[3:, self.columns]
+        rows = [linear - np.cross(arm, angular, axis=0)]
+        if left is not None:
+            # log3(R* R^T exp(-[w]))  ~ log3(R* R^T) - Jlog3(R* R^T) w for a world rotation w.
+            rows.append(pin.Jlog3(left) @ angular)
+        return e, np.vstack(rows)
+
+    def fit(self, q: NDArray, seed: int | None) -> TargetFit:
+        e, _ = self.error(q)
+        return TargetFit(
+            q=q, position_residual=float(np.linalg.norm(e[:3])),
+            orientation_residual=None if self.rotation is None else float(np.linalg.norm(e[3:])),
+            seed=seed,
+        )
+
+    def descend(self, start: NDArray) -> NDArray:
+        """The end point of damped least squares from ``start`` (n,), inside the limits."""
+        q = np.clip(start, self.lower, self.upper)
+        e, jac = self.error(q, jacobian=True)
+        cost = float(e @ e)
+        damping = INITIAL_DAMPING
+        for _ in range(MAX_ITERATIONS):
+            if np.max(np.abs(e)) < STOP_RESIDUAL:
+                break
+            assert jac is not None
+            while damping <= MAX_DAMPING:
+                system = jac @ jac.T + damping**2 * np.eye(len(e))
+                step = jac.T @ np.linalg.solve(system, e)
+                largest = float(np.max(np.abs(step)))
+                if largest > MAX_STEP:
+                    step *= MAX_STEP / largest
+                trial = np.clip(q + step, self.lower, self.upper)
+                e_trial, jac_trial = self.error(trial, jacobian=True)
+                cost_trial = float(e_trial @ e_trial)
+                if cost_trial < cost:
+                    q, e, jac, cost = trial, e_trial, jac_trial, cost_trial
+                    damping = max(damping / 10.0, MIN_DAMPING)
+                    break
+                damping *= 10.0
+            else:
+                break  # no step lowers the error
+        return q
+
+
+def _rank(fit: TargetFit) -> tuple[float, float]:
+    return fit.position_residual, fit.orientation_residual or 0.0
+
+
+def _within(fit: TargetFit, position_tolerance: float, orientation_tolerance: float) -> bool:
+    return fit.position_residual <= position_tolerance and (
+        fit.orientation_residual is None or fit.orientation_residual <= orientation_tolerance
+    )
+
+
+def deepest_collision(system: Any, environment: Any, q: NDArray) -> Collision | None:
+    """The deepest collision of pose q (n,) [rad] with the environment, None when every
+    collision sphere is clear (signed distances >= 0)."""
+    clearances = urdf_pose_clearances(system, environment, q)
+    if clearances is None:  # pragma: no cover - the 3-D distances are part of this package
+        return None
+    candidates: list[Collision] = []
+    obstacles = np.asarray(clearances.obstacles.value)  # (n_pts, n_obs)
+    walls = np.asarray(clearances.wall.value)  # (n_pts, n_h)
+    for what, values in (("obstacle", obstacles), ("half-space", walls)):
+        if values.size and float(np.min(values)) < 0.0:
+            sphere, index = np.unravel_index(int(np.argmin(values)), values.shape)
+            shape = "plane"
+            if what == "obstacle":
+                shape = "box" if hasattr(environment.obstacles[index], "size") else "sphere"
+            candidates.append(Collision(
+                what=what, index=int(index), shape=shape, sphere=int(sphere),
+                frame=system.collision[sphere].frame, depth=-float(values[sphere, index]),
+            ))
+    return max(candidates, key=lambda c: c.depth) if candidates else None
+
+
+def frame_issue(system: Any, frame: str) -> str | None:
+    """Why the URDF cannot place ``frame`` (it has no such frame), or None."""
+    frames = description.describe(system.urdf).frames
+    if frame in frames:
+        return None
+    links = [link.name for link in description.describe(system.urdf).links]
+    return f"the URDF has no frame {frame!r}; its links: {', '.join(links)}"
+
+
+def solve_target(
+    system: Any,
+    environment: Any,
+    target: Any,
+    q0: Any,
+    *,
+    position_tolerance: float,
+    orientation_tolerance: float,
+    given: Any = None,
+) -> TargetOutcome:
+    """The planned joint angles that reach ``target`` (module docstring), nearest to q0 (n,)
+    [rad], within the tolerances [m, rad], inside the joint limits and clear of the
+    environment. ``given`` (n,) [rad]: no search, the outcome of that one pose (its
+    residuals; its limits and collisions are the caller's pose checks)."""
+    issue = frame_issue(system, target.frame)
+    if issue is not None:
+        return TargetOutcome(frame_issue=issue)
+    kinematics = _Kinematics(system, target)
+    if given is not None:
+        fit = kinematics.fit(np.asarray(given, dtype=float), None)
+        inside = _within(fit, position_tolerance, orientation_tolerance)
+        return TargetOutcome(solution=fit if inside else None, best=fit, seeds=0,
+                             reached=int(inside))
+    q0 = np.asarray(q0, dtype=float)
+    rng = np.random.default_rng(START_SEED)
+    starts = [q0, *(rng.uniform(kinematics.lower, kinematics.upper)
+                    for _ in range(RANDOM_STARTS))]
+    fits = [kinematics.fit(kinematics.descend(start), seed) for seed, start in enumerate(starts)]
+    best = min(fits, key=_rank)
+    reached = sorted((fit for fit in fits if _within(fit, position_tolerance,
+                                                      orientation_tolerance)),
+                     key=lambda fit: (float(np.linalg.norm(fit.q - q0)), fit.seed))
+    collision = None
+    for fit in reached:
+        found = deepest_collision(system, environment, fit.q)
+        if found is None:
+            return TargetOutcome(solution=fit, best=best, seeds=len(starts),
+                                 reached=len(reached))
+        collision = collision or found  # the nearest to q0's
+    return TargetOutcome(best=best, collision=collision, seeds=len(starts),
+                         reached=len(reached))
