@@ -92,13 +92,16 @@ def read_problem(r: Reader, overrides: tuple[str, ...]) -> Problem:
             and formulation != "inverse":
         r.note(("controller",), "a controller tracks a planned joint path: it needs "
                                 f"formulation: inverse (found formulation: {formulation})")
-    if not r.failed(system, task, environment) and task.target is not None:
-        task = r.attempt(resolve_target, task, system, environment)
     if not r.failed(system, task, environment):
-        for key, at in (("q0", ("task", "q0")), ("qf", target_pose_path(task))):
-            r.attempt(check_pose, at, getattr(task, key), system, environment)
+        r.attempt(check_pose, ("task", "q0"), task.q0, system, environment)
         for key in ("qd0", "qdf"):
             r.attempt(check_urdf_rates, ("task", key), getattr(task, key), system)
+        # A Cartesian target gives qf by inverse kinematics (None until then).
+        final = task if task.target is None else r.attempt(resolve_target, task, system,
+                                                            environment)
+        if not r.failed(final):
+            r.attempt(check_pose, target_pose_path(final), final.qf, system, environment)
+            task = final
     if not r.failed(system, task, uncertainty):
         r.attempt(check_size, system, task, uncertainty)
     sections = (name, system, task, controls, environment, uncertainty, objective,

@@ -48,8 +48,12 @@ RANDOM_STARTS = 15
 """Random starts after q0 (16 starts in all)."""
 START_SEED = 20240519
 """Seed of the random starts' generator (fixed: the resolved qf depends on the problem only)."""
-MAX_ITERATIONS = 200
+MAX_ITERATIONS = 100
 """Most accepted steps from one start."""
+STALL_STEPS = 10
+STALL_RATIO = 0.9
+"""A start gives up after STALL_STEPS accepted steps in a row that each leave more than
+STALL_RATIO of the squared error (crawling along a limit or into a local minimum)."""
 STOP_RESIDUAL = 1e-12
 """A start stops once both residuals are below this [m and rad]: far below the success
 tolerances, so that a solution places the frame to the rounding of its kinematics."""
@@ -119,14 +123,17 @@ class _Kinematics:
         self.position = np.asarray(target.position, dtype=float)
         self.rotation = (None if target.orientation is None
                          else rotation_from_rpy(*np.asarray(target.orientation, dtype=float)))
-        self.columns = [self.model.joints[self.model.getJointId(name)].idx_v
-                        for name in system.joints]
+        joints = [self.model.joints[self.model.getJointId(name)] for name in system.joints]
+        self.columns = [joint.idx_v for joint in joints]  # planned joints: revolute, nq = 1
+        self.rows = [joint.idx_q for joint in joints]
+        self.neutral = configuration(self.model, system, np.zeros(len(joints)))
         self.lower, self.upper = np.asarray(system.position_limits, dtype=float).T
 
     def error(self, q: NDArray, jacobian: bool = False) -> tuple[NDArray, NDArray | None]:
         """e (3,) or (6,) [m, rad] at q (n,), and its Jacobian de/dq... as the step needs it:
         J with J dq = e to first order, (3 or 6, n) (None unless ``jacobian``)."""
-        config = configuration(self.model, self.system, q)
+        config = self.neutral.copy()  # the locked joints at their values
+        config[self.rows] = q
         pin.framesForwardKinematics(self.model, self.data, config)
         placement = self.data.oMf[self.frame]
         arm = placement.rotation @ self.offset
@@ -141,7 +148,9 @@ class _Kinematics:
         full = pin.computeFrameJacobian(self.model, self.data, config, self.frame,
                                         pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
         linear, angular = full[:3, self.columns], full[3:, self.columns]
-        rows = [linear - np.cross(arm, angular, axis=0)]
+        skew = np.array([[0.0, -arm[2], arm[1]], [arm[2], 0.0, -arm[0]],
+                         [-arm[1], arm[0], 0.0]])
+        rows = [linear - skew @ angular]  # v_point = v + w x arm
         if left is not None:
             # log3(R* R^T exp(-[w]))  ~ log3(R* R^T) - Jlog3(R* R^T) w for a world rotation w.
             rows.append(pin.Jlog3(left) @ angular)
@@ -161,27 +170,45 @@ class _Kinematics:
         e, jac = self.error(q, jacobian=True)
         cost = float(e @ e)
         damping = INITIAL_DAMPING
+        slow = 0
         for _ in range(MAX_ITERATIONS):
-            if np.max(np.abs(e)) < STOP_RESIDUAL:
+            if np.max(np.abs(e)) < STOP_RESIDUAL or slow >= STALL_STEPS:
                 break
             assert jac is not None
             while damping <= MAX_DAMPING:
-                system = jac @ jac.T + damping**2 * np.eye(len(e))
-                step = jac.T @ np.linalg.solve(system, e)
-                largest = float(np.max(np.abs(step)))
-                if largest > MAX_STEP:
-                    step *= MAX_STEP / largest
-                trial = np.clip(q + step, self.lower, self.upper)
-                e_trial, jac_trial = self.error(trial, jacobian=True)
+                trial = self._step(q, e, jac, damping)
+                e_trial, _ = self.error(trial)
                 cost_trial = float(e_trial @ e_trial)
                 if cost_trial < cost:
-                    q, e, jac, cost = trial, e_trial, jac_trial, cost_trial
+                    slow = slow + 1 if cost_trial > STALL_RATIO * cost else 0
+                    q, e, cost = trial, e_trial, cost_trial
+                    _, jac = self.error(q, jacobian=True)
                     damping = max(damping / 10.0, MIN_DAMPING)
                     break
                 damping *= 10.0
             else:
                 break  # no step lowers the error
         return q
+
+    def _step(self, q: NDArray, e: NDArray, jac: NDArray, damping: float) -> NDArray:
+        """q plus the damped least-squares step, capped and clamped to the limits; a joint
+        on a limit that the step would push beyond is held there and the step recomputed
+        without it (once)."""
+        free = np.ones(len(q), dtype=bool)
+        for _ in range(2):
+            # min |J dq - e|^2 + lambda^2 |dq|^2 as a least-squares problem (stable for any
+            # lambda, and the minimum-norm step on the free joints when some are held)
+            held = np.vstack([jac * free, damping * np.diag(free.astype(float))])
+            rhs = np.concatenate([e, np.zeros(len(q))])
+            step = np.linalg.lstsq(held, rhs, rcond=None)[0]
+            blocked = ((q <= self.lower) & (step < 0.0)) | ((q >= self.upper) & (step > 0.0))
+            if not np.any(blocked & free):
+                break
+            free &= ~blocked
+        largest = float(np.max(np.abs(step)))
+        if largest > MAX_STEP:
+            step *= MAX_STEP / largest
+        return np.clip(q + step, self.lower, self.upper)
 
 
 def _rank(fit: TargetFit) -> tuple[float, float]:
