@@ -241,6 +241,10 @@ COVERED = {
     "q0-length", "q0-outside-limits", "qf-outside-limits", "start-pose-in-obstacle",
     "qd0-beyond-velocity-limit", "qdf-beyond-velocity-limit",
     "target-pose-below-table", "torque-limits-no-effort",
+    # task: a Cartesian target
+    "target-and-qf", "target-unreachable", "target-in-obstacle", "target-below-table",
+    "target-frame-unknown", "target-qf-misses", "target-position-length",
+    "target-orientation-length",
     # uncertain parameter paths
     "path-payload-com-axis", "path-link-not-moved", "path-link-massless",
     "path-damping-index", "path-qd0-index", "path-planar-form",
