@@ -215,3 +215,15 @@ def test_every_dropped_error_lies_at_a_dependent_of_its_root() -> None:
                     assert any(roots.below(roots.parts(each), dependent)
                                for dependent in roots.ROOTS[root].dependents), str(each)
     assert seen >= len(PER_JOINT)
+
+
+def test_a_target_s_angles_follow_the_joints_count() -> None:
+    # target.qf is one value per joint: with the finger planned (eight joints), its seven
+    # angles are dropped with the other per-joint vectors; the finger alone is reported.
+    text = edit("  qf: [-0.613, 0.495, -0.046, -2.137, 0.045, 2.631, -0.031]",
+                "  target: {position: [0.45, -0.35, 0.07],\n"
+                "           qf: [-0.613, 0.495, -0.046, -2.137, 0.045, 2.631, -0.031]}")
+    first, errors = errors_of(text)
+    assert where(errors) == [JOINTS_7]
+    dropped = sorted(e.key_path for e in first.dropped)  # type: ignore[attr-defined]
+    assert dropped == sorted([*(p for p in PER_JOINT if p != "task.qf"), "task.target.qf"])

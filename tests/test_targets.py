@@ -249,5 +249,13 @@ def test_the_result_file_records_the_target(tmp_path: Path) -> None:
     wanted = pin.rpy.rpyToMatrix(*target.orientation)
     assert float(np.linalg.norm(reached - np.array(target.position))) <= ACCEPTANCE
     assert _angle(rotation, wanted) <= ACCEPTANCE
+    # `show` prints them.
+    shown = runner.invoke(cli.app, ["show", str(tmp_path / "panda-target-simulation.h5")])
+    assert shown.exit_code == EXIT_OK, shown.output
+    row = re.search(r"^qf from target \[rad\] +\[(.+)\] \(seed 0 of 16; residual \S+ m, "
+                    r"\S+ rad\)$", shown.stdout, re.MULTILINE)
+    assert row is not None, shown.stdout
+    printed = [float(v) for v in row.group(1).split(", ")]
+    np.testing.assert_allclose(printed, problem.task.qf, rtol=5e-6, atol=0)  # 6 digits
     # And the file's problem re-runs from the same final pose.
     assert load_problem_text(record.problem_yaml).task.qf == problem.task.qf  # identity

@@ -220,6 +220,16 @@ def plan_summary(record: PlanRecord) -> str:
         text = str(attrs["formulation"])
         rows.append(("formulation", text if controller == "none" else
                      f"{text}, closed loop ({controller} tracking of the planned path)"))
+    target = record.sections.get("task")
+    if target and "qf_from_target" in target:  # qf resolved from task.target
+        residual = f"{_cell(target['target_residual'])} m"
+        if target.get("target_orientation_residual") is not None:
+            residual += f", {_cell(target['target_orientation_residual'])} rad"
+        seed = target.get("target_seed")
+        found = "target.qf given" if seed is None else f"seed {seed} of {target['target_seeds']}"
+        rows.append(("qf from target [rad]",
+                     f"[{', '.join(_cell(v) for v in target['qf_from_target'])}] ({found}; "
+                     f"residual {residual})"))
     if record.torque_mean is not None:
         mean, std = np.asarray(record.torque_mean), np.asarray(record.torque_std)
         low, high = mean - std, mean + std

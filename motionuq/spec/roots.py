@@ -45,6 +45,7 @@ SYSTEM: KeyPath = ("system",)
 PER_JOINT: tuple[KeyPath, ...] = (
     ("system", "joint_damping"),
     ("task", "q0"), ("task", "qd0"), ("task", "qf"), ("task", "qdf"),
+    ("task", "target", "qf"),
     ("controls", "torque_limits"), ("controls", "initial"),
     ("controller", "kp"), ("controller", "kd"),
     ("uncertainty", "parameters"),  # the joint index of joint_damping.I, q0.I, links.I.*
