@@ -13,13 +13,16 @@ Residuals: the position residual |p* - p(q)| [m]; the orientation residual, the 
 The search (`solve_target`). From each start, damped least squares (Levenberg-Marquardt):
 the error e = (p* - p, log3(R* R^T)) and its Jacobian J = (J_p, Jlog3 J_w) in the
 planned joints (J_w the frame's angular Jacobian in world axes, J_p = J_v - [R o]x J_w
-the point's, o its offset), the step dq = J^T (J J^T + lambda^2 I)^-1 e capped at
-MAX_STEP [rad] per joint, then projected onto the joint limits (clamped). A step that
-does not lower |e| is retried with ten times the damping; an accepted one divides it by
-ten (down to MIN_DAMPING), so the last steps are Gauss-Newton steps, converging
-quadratically where J has full row rank. A start stops once both residuals are below
-STOP_RESIDUAL, when the damping exceeds MAX_DAMPING (no step lowers the error: a local
-minimum or a limit in the way) or after MAX_ITERATIONS accepted steps.
+the point's, o its offset), the step dq minimising |J dq - e|^2 + lambda^2 |dq|^2 (the
+damped least-squares step J^T (J J^T + lambda^2 I)^-1 e, solved as a least-squares problem,
+stable at any damping), capped at MAX_STEP [rad] per joint, then projected onto the joint
+limits (clamped); a joint on a limit that the step pushes beyond is held there and the step
+recomputed without it. A step that does not lower |e| is retried with ten times the
+damping; an accepted one divides it by ten (down to MIN_DAMPING), so the last steps are
+Gauss-Newton steps, converging quadratically where J has full row rank. A start stops
+once both residuals are below STOP_RESIDUAL, when the damping exceeds MAX_DAMPING (no step
+lowers the error), after STALL_STEPS slow steps in a row (a local minimum or a limit in
+the way) or after MAX_ITERATIONS accepted steps.
 
 The starts: q0 first (seed 0), then RANDOM_STARTS points drawn uniformly within the joint
 limits (seeds 1, 2, ...) by numpy's default generator seeded with START_SEED, the same
