@@ -133,8 +133,9 @@ class _Kinematics:
         self.lower, self.upper = np.asarray(system.position_limits, dtype=float).T
 
     def error(self, q: NDArray, jacobian: bool = False) -> tuple[NDArray, NDArray | None]:
-        """e (3,) or (6,) [m, rad] at q (n,), and its Jacobian de/dq... as the step needs it:
-        J with J dq = e to first order, (3 or 6, n) (None unless ``jacobian``)."""
+        """The error e (3,) or (6,) [m, rad] at q (n,) and, with ``jacobian``, J (3 or 6, n)
+        [m/rad, 1]: the step dq that solves J dq = e removes the error to first order
+        (J = -de/dq; None without ``jacobian``)."""
         config = self.neutral.copy()  # the locked joints at their values
         config[self.rows] = q
         pin.framesForwardKinematics(self.model, self.data, config)
@@ -160,6 +161,7 @@ class _Kinematics:
         return e, np.vstack(rows)
 
     def fit(self, q: NDArray, seed: int | None) -> TargetFit:
+        """The residuals of q (n,) [rad]."""
         e, _ = self.error(q)
         return TargetFit(
             q=q, position_residual=float(np.linalg.norm(e[:3])),
