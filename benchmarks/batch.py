@@ -170,10 +170,11 @@ def run(quick: bool = False, out_dir: Path | None = None, repeats: int | None = 
         record["problem_names"] = [f.stem for f in files]
         # Warm the numba cache (compile on first use) outside the timed runs.
         from motionuq.nlp import assemble
+        from motionuq.planning.starts import initial_plan
         from motionuq.spec import load_problem
 
         built = assemble.build(load_problem(files[0]))
-        assemble.planning_problem(built).evaluate(assemble.initial_plan(built), True)
+        assemble.planning_problem(built).evaluate(initial_plan(built), True)
         for repeat in range(n_repeats):
             for workers in (1, 2):
                 out = folder / f"run-{repeat}-workers-{workers}"

@@ -24,12 +24,13 @@ PAPER_DETERMINISTIC_S = 0.18
 def run(quick: bool = False, out_dir: Path | None = None, repeats: int | None = None) -> dict:
     """Measure, write `out_dir/evaluation.json`, return the record."""
     from motionuq.nlp import assemble
+    from motionuq.planning.starts import initial_plan
     from motionuq.spec import load_problem
 
     n_repeats = repeats or (10 if quick else 30)
     record = common.machine()
     built = assemble.build(load_problem(common.config(CONFIG)))
-    plan = assemble.initial_plan(built)
+    plan = initial_plan(built)
     uncertain = assemble.planning_problem(built)
     deterministic = assemble.planning_problem(built, deterministic=True)
     sample = uncertain.evaluate(plan, with_gradient=True)
@@ -37,7 +38,7 @@ def run(quick: bool = False, out_dir: Path | None = None, repeats: int | None = 
         {
             "benchmark": NAME,
             "config": f"configs/paper/{CONFIG}.yaml",
-            "plan": "the problem's initial guess (assemble.initial_plan)",
+            "plan": "the problem's initial guess (planning.starts.initial_plan)",
             "n_samples": uncertain.formulation.n_samples,
             "n_variables": int(plan.size),
             "n_inequalities": int(sample.inequality.size),

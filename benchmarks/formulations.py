@@ -36,6 +36,7 @@ def run(quick: bool = False, out_dir: Path | None = None, repeats: int | None = 
     change on the machine hits all three alike."""
     from motionuq.nlp import assemble
     from motionuq.planning.planner import plan
+    from motionuq.planning.starts import initial_plan
     from motionuq.spec import load_problem
 
     n_solves = repeats or (1 if quick else 3)
@@ -48,7 +49,7 @@ def run(quick: bool = False, out_dir: Path | None = None, repeats: int | None = 
     for form, overrides in FORMS.items():
         record[f"{form}_overrides"] = list(overrides)
         problem = assemble.planning_problem(built[form])
-        start = assemble.initial_plan(built[form])
+        start = initial_plan(built[form])
         seconds, evaluation = common.repeat(
             lambda problem=problem, start=start: problem.evaluate(start, True),
             n_evaluations, warmup=2,

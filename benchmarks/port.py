@@ -137,6 +137,7 @@ def run(quick: bool = False, out_dir: Path | None = None, repeats: int | None = 
     """
     from motionuq.nlp import assemble
     from motionuq.planning.planner import plan
+    from motionuq.planning.starts import initial_plan
     from motionuq.spec import load_problem
 
     n_repeats = repeats or (1 if quick else 3)
@@ -155,7 +156,7 @@ def run(quick: bool = False, out_dir: Path | None = None, repeats: int | None = 
     )
     # Warm the compiled kernel so that no timed solve pays for loading it.
     warm = assemble.build(load_problem(common.config("uncertain-effort")))
-    assemble.planning_problem(warm).evaluate(assemble.initial_plan(warm), with_gradient=True)
+    assemble.planning_problem(warm).evaluate(initial_plan(warm), with_gradient=True)
 
     # Deterministic, from zero torque.
     built = assemble.build(load_problem(common.config("deterministic")))

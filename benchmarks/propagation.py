@@ -42,10 +42,11 @@ _FIRST_CALL = """
 import json, os, sys, time
 os.environ["OPENBLAS_NUM_THREADS"] = "1"
 from motionuq.nlp import assemble
+from motionuq.planning.starts import initial_plan
 from motionuq.spec import load_problem
 built = assemble.build(load_problem(sys.argv[1]))
 propagator = assemble.formulation(built)
-plan = assemble.initial_plan(built)
+plan = initial_plan(built)
 start = time.perf_counter(); propagator.outputs(plan); first = time.perf_counter() - start
 start = time.perf_counter(); propagator.outputs(plan); warm = time.perf_counter() - start
 print(json.dumps({"first": first, "warm": warm}))
@@ -104,6 +105,7 @@ def run(
     """
     from motionuq.nlp import assemble
     from motionuq.planning.record import plan_record
+    from motionuq.planning.starts import initial_plan
     from motionuq.spec import load_problem
 
     fast = repeats or (15 if quick else 50)
@@ -113,13 +115,13 @@ def run(
     built = assemble.build(load_problem(common.config(CONFIG)))
     propagator = assemble.formulation(built)
     problem = assemble.planning_problem(built)
-    plan = assemble.initial_plan(built)
+    plan = initial_plan(built)
     fit = built.gpc.fit
     record.update(
         {
             "benchmark": NAME,
             "config": f"configs/paper/{CONFIG}.yaml",
-            "plan": "the problem's initial guess (assemble.initial_plan)",
+            "plan": "the problem's initial guess (planning.starts.initial_plan)",
             "n_samples": propagator.n_samples,
             "n_grid": len(built.grid),
             "n_steps": propagator.integrator.n_steps,

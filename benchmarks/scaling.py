@@ -11,7 +11,7 @@ Sweeps (problems built as YAML text and loaded with `load_problem_text`):
   ...) (30 deg right of straight down) to qf = (-2 pi/3, -pi/(3n), ...), viscous joint
   damping 1 N m s/rad, 12 control points per joint, per-joint torque limits ceil(1.5 x)
   the peak nominal inverse-dynamics torque of the quintic rest-to-rest path (so the plan
-  used for timing, `assemble.initial_plan`, is that torque, unclipped), and one circle
+  used for timing, `starts.initial_plan`, is that torque, unclipped), and one circle
   out of reach (its distances are computed, it is never active), so only the arm's size
   changes the work. (Upright and undamped, as the paper's arm, SLSQP does not converge
   for n >= 3 from any start: `probe_upright_links_4`, docs/scaling.md);
@@ -27,7 +27,7 @@ Sweeps (problems built as YAML text and loaded with `load_problem_text`):
 Per case: n_b, n_cp, n_dir = n_ctrl * n_joints, and timings (wall, median/min/max over
 repeats, and the process CPU time) of one value-only propagation
 `assemble.formulation(built).outputs(P)`, one value-only and one value-and-gradient
-`assemble.planning_problem(built).evaluate(P, ...)` at P = `assemble.initial_plan(built)`,
+`assemble.planning_problem(built).evaluate(P, ...)` at P = `starts.initial_plan(built)`,
 a cProfile breakdown of the gradient evaluation (medians of 5 profiled calls: compiled
 kernel, chain-rule and complex-step post-processing in `motionuq/propagation.py`, LSCM
 fit and statistics in `motionuq/problem.py`), a prototype of the statistics' Jacobian by
@@ -158,13 +158,14 @@ def links_text(n: int, hanging: bool = True) -> tuple[str, list[float]]:
     """The n-link problem (module docstring) and its per-joint torque limits [N m]."""
     from motionuq.nlp import assemble
     from motionuq.nlp.splines import rest_to_rest_path
+    from motionuq.planning.starts import path_torque
     from motionuq.spec import load_problem_text
 
     built = assemble.build(load_problem_text(_links_yaml(n, None, hanging), f"<links-{n}>"))
     task, family = built.problem.task, built.model
     path = rest_to_rest_path(task.duration, family.q0, family.qd0, task.qf, task.qdf)
     times = np.linspace(0.0, task.duration, 4 * task.time_points)
-    tau = assemble.path_torque(built, path, times)
+    tau = path_torque(built, path, times)
     limits = [float(math.ceil(LIMIT_FACTOR * t)) for t in np.max(np.abs(tau), axis=0)]
     return _links_yaml(n, limits, hanging), limits
 
@@ -349,10 +350,11 @@ def _solve_child(text: str, source: str, messages: Any) -> None:
     try:
         from motionuq.nlp import assemble
         from motionuq.planning.planner import plan
+        from motionuq.planning.starts import initial_plan
         from motionuq.spec import load_problem_text
 
         built = assemble.build(load_problem_text(text, source))
-        guess = assemble.initial_plan(built)
+        guess = initial_plan(built)
         for deterministic in (True, False):  # numba cache load outside the timing
             assemble.planning_problem(built, deterministic=deterministic).evaluate(guess, True)
     except Exception as error:  # pragma: no cover - reported to the parent
@@ -464,6 +466,7 @@ def solve_case(text: str, source: str, cap: float, repeats: int) -> dict:
 def measure(label: str, text: str, repeats: int, light: bool = False) -> dict:
     """Sizes, timings, cProfile breakdown and the adjoint prototype of one problem."""
     from motionuq.nlp import assemble
+    from motionuq.planning.starts import initial_plan
     from motionuq.spec import load_problem_text
 
     common.log(f"{NAME}: {label}")
@@ -474,7 +477,7 @@ def measure(label: str, text: str, repeats: int, light: bool = False) -> dict:
         record, "problem_setup", lambda: assemble.planning_problem(built), max(3, repeats // 2)
     )
     propagator = assemble.formulation(built)
-    plan = assemble.initial_plan(built)
+    plan = initial_plan(built)
     gpc = built.gpc
     record.update(
         {
@@ -513,13 +516,14 @@ def measure_setup(label: str, text: str, repeats: int) -> dict:
     """One-off costs: build, planning problem, plan_record (result-file statistics)."""
     from motionuq.nlp import assemble
     from motionuq.planning.record import plan_record
+    from motionuq.planning.starts import initial_plan
 
     record = measure(label, text, repeats, light=True)
     from motionuq.spec import load_problem_text
 
     built = assemble.build(load_problem_text(text, f"<{label}>"))
     planning = assemble.planning_problem(built)
-    plan = assemble.initial_plan(built)
+    plan = initial_plan(built)
     _timed(
         record,
         "evaluation_all_terms",
@@ -920,7 +924,7 @@ def run(
         {
             "benchmark": NAME,
             "config": f"configs/paper/{CONFIG}.yaml",
-            "plan": "assemble.initial_plan(built) (inverse-dynamics torque of a quintic path)",
+            "plan": "starts.initial_plan(built) (inverse-dynamics torque of a quintic path)",
             "repeats": n_repeats,
             "solve_cap_s": cap,
             "solves": solves,
@@ -929,10 +933,11 @@ def run(
     )
     # Warm the compiled kernel (numba cache) before any timing.
     from motionuq.nlp import assemble
+    from motionuq.planning.starts import initial_plan
     from motionuq.spec import load_problem
 
     built = assemble.build(load_problem(common.config(CONFIG)))
-    assemble.planning_problem(built).evaluate(assemble.initial_plan(built), True)
+    assemble.planning_problem(built).evaluate(initial_plan(built), True)
 
     cache: dict[str, dict] = {}
 

@@ -56,6 +56,7 @@ def run(quick: bool = False, out_dir: Path | None = None, repeats: int | None = 
     """Measure, write `out_dir/solve.json`, return the record (3 repeats; quick: 1)."""
     from motionuq.nlp import assemble
     from motionuq.planning.planner import plan
+    from motionuq.planning.starts import initial_plan
     from motionuq.spec import load_problem
 
     n_repeats = repeats or (1 if quick else 3)
@@ -63,7 +64,7 @@ def run(quick: bool = False, out_dir: Path | None = None, repeats: int | None = 
     record["benchmark"] = NAME
     # Warm the compiled kernel so that no timed solve pays for loading it.
     warm = assemble.build(load_problem(common.config("uncertain-effort")))
-    assemble.planning_problem(warm).evaluate(assemble.initial_plan(warm), with_gradient=True)
+    assemble.planning_problem(warm).evaluate(initial_plan(warm), with_gradient=True)
     for name, config in CASES.items():
         built = assemble.build(load_problem(common.config(config)))
         seconds, phases, summaries = [], {"deterministic_seconds": [], "uncertain_seconds": []}, []

@@ -157,6 +157,7 @@ def run(quick: bool = False, out_dir: Path | None = None, repeats: int | None = 
     from motionuq.nlp import assemble
     from motionuq.parallel import Runner
     from motionuq.planning.planner import plan
+    from motionuq.planning.starts import initial_plan
 
     n_evaluations = 3 if quick else 5
     n_blocks = 2
@@ -179,7 +180,7 @@ def run(quick: bool = False, out_dir: Path | None = None, repeats: int | None = 
     problem = assemble.planning_problem(closed)
     split = assemble.planning_problem(dataclasses.replace(closed, sample_workers=2))
     split.formulation.systems.start()
-    start = assemble.initial_plan(closed)
+    start = initial_plan(closed)
     formulation = problem.formulation
     common.log(f"{NAME}: closed-loop value + gradient, {n_blocks} blocks of {n_evaluations} "
                "each on 1 and 2 cores")  # fmt: skip

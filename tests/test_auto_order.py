@@ -34,10 +34,11 @@ from arm_reference import (
 )
 from tests_support import rounding_tolerance
 
-from motionuq.nlp.assemble import build, initial_plan, planning_problem
+from motionuq.nlp.assemble import build, planning_problem
 from motionuq.output.report import plan_summary
 from motionuq.planning import order as order_module
 from motionuq.planning.order import order_accuracy, plan_auto_order, solve_record
+from motionuq.planning.starts import initial_plan
 from motionuq.spec import load_problem
 
 PAPER = Path(__file__).resolve().parents[1] / "configs" / "paper" / "uncertain-effort.yaml"

@@ -29,10 +29,11 @@ from scipy.stats import binom
 from tests_support import PAPER, SMALL, rounding_tolerance
 
 from motionuq.checks.certify import TOLERANCE, certify
-from motionuq.nlp.assemble import build, initial_plan, planning_problem
+from motionuq.nlp.assemble import build, planning_problem
 from motionuq.planning import planner
 from motionuq.planning.order import solve_record
 from motionuq.planning.slsqp import SolveResult
+from motionuq.planning.starts import initial_plan
 from motionuq.spec import load_problem
 
 P = 0.95

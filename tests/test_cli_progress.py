@@ -247,7 +247,8 @@ def test_certify_counts_every_system_of_a_real_certification(tmp_path) -> None:
     from tests_support import PAPER, SMALL
 
     from motionuq.checks.certify import certify
-    from motionuq.nlp.assemble import build, initial_plan
+    from motionuq.nlp.assemble import build
+    from motionuq.planning.starts import initial_plan
     from motionuq.spec import load_problem
 
     built = build(load_problem(PAPER, overrides=SMALL))

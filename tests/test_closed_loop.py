@@ -39,9 +39,10 @@ from motionuq.models.integrate import FixedStepIntegrator
 from motionuq.models.planar.dynamics import ArmParameters, PlanarArm
 from motionuq.models.planar.model import PlanarSystems
 from motionuq.models.reference import REFERENCE_ATOL, REFERENCE_RTOL
-from motionuq.nlp.assemble import build, initial_plan, planning_problem
+from motionuq.nlp.assemble import build, planning_problem
 from motionuq.nlp.closedloop import ClosedLoopFormulation
 from motionuq.planning.record import plan_record
+from motionuq.planning.starts import initial_plan
 from motionuq.spec import load_problem
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -28,10 +28,11 @@ from typer.testing import CliRunner
 
 from motionuq import cli
 from motionuq.models.reference import REFERENCE_ATOL, REFERENCE_RTOL
-from motionuq.nlp.assemble import build, initial_plan, planning_problem
+from motionuq.nlp.assemble import build, planning_problem
 from motionuq.output import hdf5
 from motionuq.planning.planner import plan
 from motionuq.planning.record import REPLAY_TOLERANCE, judge_accuracy, outcome_record, plan_record
+from motionuq.planning.starts import initial_plan
 from motionuq.spec import load_problem
 
 TEST_ARM = ROOT / "tests" / "data" / "urdf-problems" / "test-arm.yaml"

@@ -2,7 +2,7 @@
 
 The paper's arm (configs/paper/uncertain-effort.yaml: payload U[0.5, 1.5] kg, order 5,
 n_cp = 3 n_b = 18) with a fixed plan, the file's default initial plan
-(`pipeline.initial_plan`: clipped inverse-dynamics torque, saturating at +-10 N m). The
+(`planning.starts.initial_plan`: clipped inverse-dynamics torque, saturating at +-10 N m). The
 gPC mean and std of the tip position on the 101-point grid (what `motionuq simulate`
 reports, `plan_stats.plan_record`) are checked against
 
@@ -43,8 +43,9 @@ from motionuq.checks import replay
 from motionuq.checks.montecarlo import monte_carlo, sample_parameters, true_trajectories
 from motionuq.commands.convergence import convergence
 from motionuq.models.reference import REFERENCE_ATOL, REFERENCE_RTOL, reference_trajectory
-from motionuq.nlp.assemble import build, initial_plan, planning_problem
+from motionuq.nlp.assemble import build, planning_problem
 from motionuq.planning.record import plan_record
+from motionuq.planning.starts import initial_plan
 from motionuq.spec import Problem, UncertainParameter, load_problem
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -20,10 +20,11 @@ from tests_support import ROOT, rounding_tolerance
 from motionuq.checks import certify as certify_module
 from motionuq.checks.certify import RESOLUTION, certify
 from motionuq.nlp import inverse
-from motionuq.nlp.assemble import build, initial_plan, planning_problem
+from motionuq.nlp.assemble import build, planning_problem
 from motionuq.nlp.joint_path import velocity_map
 from motionuq.nlp.splines import ClampedSpline
 from motionuq.planning.planner import plan
+from motionuq.planning.starts import initial_plan
 from motionuq.spec import load_problem
 
 TEST_ARM = ROOT / "tests" / "data" / "urdf-problems" / "test-arm.yaml"

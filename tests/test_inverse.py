@@ -21,10 +21,11 @@ from typer.testing import CliRunner
 
 from motionuq import cli
 from motionuq.commands import workflows
-from motionuq.nlp.assemble import build, initial_plan, planning_problem
+from motionuq.nlp.assemble import build, planning_problem
 from motionuq.nlp.inverse import InverseFormulation, end_control_points
 from motionuq.nlp.splines import ClampedSpline
 from motionuq.output import hdf5
+from motionuq.planning.starts import initial_plan
 from motionuq.spec import load_problem
 from motionuq.uq.quadrature import tensor_gauss
 

@@ -34,12 +34,13 @@ from motionuq.checks.montecarlo import sample_parameters
 from motionuq.checks.replay import true_trajectories
 from motionuq.dual import Dual
 from motionuq.models.urdf.model import UrdfModel
-from motionuq.nlp.assemble import build, initial_plan, planning_problem
+from motionuq.nlp.assemble import build, planning_problem
 from motionuq.nlp.program import HULL_SLACK
 from motionuq.output.report import certify_table
 from motionuq.planning.planner import _verdict, plan
 from motionuq.planning.record import plan_record
 from motionuq.planning.slsqp import _Scaled
+from motionuq.planning.starts import initial_plan
 from motionuq.spec import load_problem
 
 TEST_ARM = ROOT / "tests" / "data" / "urdf-problems" / "test-arm.yaml"

@@ -50,8 +50,9 @@ from motionuq.models.planar import model as planar_model
 from motionuq.models.planar.dynamics import ArmParameters, PlanarArm
 from motionuq.models.planar.model import PlanarSystems
 from motionuq.models.reference import REFERENCE_ATOL, REFERENCE_RTOL, reference_trajectory
-from motionuq.nlp.assemble import DEFAULT_STEPS_PER_TASK, build, formulation, initial_plan, max_step
+from motionuq.nlp.assemble import DEFAULT_STEPS_PER_TASK, build, formulation, max_step
 from motionuq.nlp.splines import ClampedSpline
+from motionuq.planning.starts import initial_plan
 from motionuq.spec import DEFAULT_METHOD, load_problem
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -248,7 +249,8 @@ _NUMPY_PATH_SCRIPT = """
 import json, sys
 import numpy as np
 from motionuq.models.planar import model as planar_model
-from motionuq.nlp.assemble import build, initial_plan, formulation
+from motionuq.nlp.assemble import build, formulation
+from motionuq.planning.starts import initial_plan
 from motionuq.spec import load_problem
 built = build(load_problem(sys.argv[1]))
 control_points = initial_plan(built)

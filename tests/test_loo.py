@@ -15,9 +15,10 @@ import numpy as np
 import pytest
 from tests_support import rounding_tolerance, small_paper_problem
 
-from motionuq.nlp.assemble import build, initial_plan, planning_problem
+from motionuq.nlp.assemble import build, planning_problem
 from motionuq.output import report
 from motionuq.planning.record import max_output_loo_error, plan_record, pooled_loo_error
+from motionuq.planning.starts import initial_plan
 from motionuq.uq import (
     JointDistribution,
     LSCMFit,

@@ -47,7 +47,7 @@ from motionuq.checks.montecarlo import compare, monte_carlo, sample_parameters
 from motionuq.checks.replay import true_trajectories
 from motionuq.commands import workflows
 from motionuq.models.reference import REFERENCE_ATOL, REFERENCE_RTOL
-from motionuq.nlp.assemble import build, initial_plan, planning_problem
+from motionuq.nlp.assemble import build, planning_problem
 from motionuq.output import hdf5
 from motionuq.output.figures import plan as plan_module
 from motionuq.output.figures import plot_plan
@@ -61,6 +61,7 @@ from motionuq.output.figures.workspace3d import (
 )
 from motionuq.output.report import plan_summary, plan_summary_dict, summary_rows, tip_table
 from motionuq.planning.record import plan_record
+from motionuq.planning.starts import initial_plan
 from motionuq.spec import dump_problem, load_problem, load_problem_text
 from motionuq.spec.schema import Box, HalfSpace
 

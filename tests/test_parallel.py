@@ -45,7 +45,8 @@ def test_certify_on_a_local_dask_cluster_matches_one_process():
     """Large certifications run through the same backends: chunks of CHUNK systems on a
     LocalCluster of 2 workers give the one-process numbers bit for bit."""
     from motionuq.checks.certify import CHUNK, certify
-    from motionuq.nlp.assemble import build, initial_plan
+    from motionuq.nlp.assemble import build
+    from motionuq.planning.starts import initial_plan
 
     built = build(small_paper_problem())
     plan = initial_plan(built)

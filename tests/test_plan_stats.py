@@ -6,8 +6,9 @@ import numpy as np
 from tests_support import PAPER, rounding_tolerance
 
 from motionuq.checks.montecarlo import true_trajectories
-from motionuq.nlp.assemble import build, initial_plan, planning_problem
+from motionuq.nlp.assemble import build, planning_problem
 from motionuq.planning.record import plan_record
+from motionuq.planning.starts import initial_plan
 from motionuq.spec import load_problem
 
 WORST_CASE = ("constraints.mode=worst-case", "task.time_points=41", "controls.control_points=8")

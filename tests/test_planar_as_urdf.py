@@ -18,9 +18,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from motionuq.nlp.assemble import build, initial_plan
+from motionuq.nlp.assemble import build
 from motionuq.planning.planner import plan
 from motionuq.planning.record import plan_record
+from motionuq.planning.starts import initial_plan
 from motionuq.spec import Problem, load_problem
 
 ROOT = Path(__file__).resolve().parents[1]

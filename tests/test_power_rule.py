@@ -15,6 +15,7 @@ from tests_support import PAPER, rounding_tolerance
 
 from motionuq.dual import Dual
 from motionuq.nlp import assemble, program
+from motionuq.planning.starts import initial_plan
 from motionuq.spec import load_problem_text
 from motionuq.uq.collocation import sobol_standard_points
 
@@ -48,7 +49,7 @@ def test_power_rule_is_not_built_for_a_problem_without_the_power_term() -> None:
     built = assemble.build(load_problem_text(_problem_text(7, 3), "<n_p=7>"))
     planning = assemble.planning_problem(built)
     assert "power" not in planning.weights
-    planning.evaluate(assemble.initial_plan(built))
+    planning.evaluate(initial_plan(built))
     assert "_power_rule" not in vars(planning)  # cached_property: set on first use only
 
 
@@ -61,7 +62,7 @@ def test_capped_power_rule_is_an_accurate_expectation(monkeypatch: pytest.Monkey
     planning = assemble.planning_problem(built, weights={"effort": 1.0, "power": 1.0})
     basis = built.gpc.basis
     assert (basis.order + 4) ** basis.n_p > program.MAX_POWER_POINTS
-    plan = assemble.initial_plan(built)
+    plan = initial_plan(built)
     states = planning.formulation.outputs(plan).states
 
     def power_with(points: np.ndarray | None) -> float:

@@ -14,8 +14,9 @@ import pytest
 from typer.testing import CliRunner
 
 from motionuq import cli
-from motionuq.nlp.assemble import build, initial_plan
+from motionuq.nlp.assemble import build
 from motionuq.output import hdf5
+from motionuq.planning.starts import initial_plan
 from motionuq.spec import load_problem
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -18,9 +18,10 @@ import pytest
 from tests_support import PAPER, SMALL, rounding_tolerance
 
 from motionuq.checks.certify import torque_rounding
-from motionuq.nlp.assemble import build, initial_plan, planning_problem, torque_bounds
+from motionuq.nlp.assemble import build, planning_problem, torque_bounds
 from motionuq.planning.planner import plan
 from motionuq.planning.slsqp import FEASIBILITY_TOLERANCE, _Scaled, natural_objective_scale
+from motionuq.planning.starts import initial_plan
 from motionuq.spec import load_problem
 
 PER_JOINT = "controls.torque_limits=[[-12, 12], [-8, 8]]"

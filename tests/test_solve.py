@@ -24,12 +24,13 @@ from typer.testing import CliRunner
 
 from motionuq import cli
 from motionuq.errors import EXIT_NOT_CONVERGED, SimulationError
-from motionuq.nlp.assemble import build, initial_plan, planning_problem, torque_bounds
+from motionuq.nlp.assemble import build, planning_problem, torque_bounds
 from motionuq.nlp.forward import ForwardFormulation
 from motionuq.output import hdf5
 from motionuq.planning.planner import plan
 from motionuq.planning.record import plan_record
 from motionuq.planning.slsqp import run_slsqp
+from motionuq.planning.starts import initial_plan
 from motionuq.spec import Problem, load_problem
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -239,8 +240,7 @@ def test_a_clipped_default_guess_is_tried_after_zero_torque():
     """The paper problem's rest-to-rest inverse dynamics exceeds +-10 N m, so its clipped
     guess is the inverse dynamics of no path: zero torque goes first. The three-link
     example's guess is within its limits and stays first."""
-    from motionuq.nlp.assemble import inverse_dynamics_fit
-    from motionuq.planning.planner import start_candidates
+    from motionuq.planning.starts import inverse_dynamics_fit, start_candidates
 
     paper = build(load_problem(PAPER / "deterministic.yaml"))
     assert np.max(np.abs(inverse_dynamics_fit(paper))) > 10.0  # limits +-10 N m

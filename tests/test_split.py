@@ -23,9 +23,10 @@ import pytest
 from motionuq.errors import BrokenRunError, SimulationError
 from motionuq.models import split
 from motionuq.models.split import SplitSystems, _first
-from motionuq.nlp.assemble import build, initial_plan, planning_problem
+from motionuq.nlp.assemble import build, planning_problem
 from motionuq.parallel import Runner
 from motionuq.planning.planner import plan
+from motionuq.planning.starts import initial_plan
 from motionuq.resident import Resident
 from motionuq.spec import load_problem
 

@@ -26,8 +26,9 @@ from scipy.interpolate import BSpline
 from motionuq.checks import certify as certify_module
 from motionuq.checks.certify import FINE_FACTOR, certify
 from motionuq.checks.montecarlo import sample_parameters
-from motionuq.nlp.assemble import build, initial_plan, planning_problem
+from motionuq.nlp.assemble import build, planning_problem
 from motionuq.nlp.program import HULL_SLACK
+from motionuq.planning.starts import initial_plan
 from motionuq.spec import load_problem
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -20,7 +20,7 @@ import numpy as np
 
 from motionuq.checks.montecarlo import true_trajectories
 from motionuq.dual import Dual
-from motionuq.nlp.assemble import build, initial_plan, joint_distribution, planning_problem
+from motionuq.nlp.assemble import build, joint_distribution, planning_problem
 from motionuq.planning.order import (
     at_order,
     plan_auto_order,
@@ -29,6 +29,7 @@ from motionuq.planning.order import (
     spreads,
 )
 from motionuq.planning.record import plan_record
+from motionuq.planning.starts import initial_plan
 from motionuq.spec import Problem, load_problem
 from motionuq.uq.quadrature import tensor_gauss
 

@@ -95,7 +95,7 @@ def _evaluation_times() -> dict:
     """Median seconds of one function evaluation (Table 6.1) and of value + gradient."""
     problem = load_problem(CONFIGS / "uncertain-effort.yaml")
     built = build(problem)
-    from motionuq.nlp.assemble import initial_plan
+    from motionuq.planning.starts import initial_plan
 
     x = initial_plan(built)
     out = {}
@@ -111,7 +111,7 @@ def _warm_kernel() -> float:
     """Seconds to compile the numba kernel (or load it from its disk cache) by one value
     and gradient evaluation, so that no solve time below includes it."""
     built = build(load_problem(CONFIGS / "uncertain-effort.yaml"))
-    from motionuq.nlp.assemble import initial_plan
+    from motionuq.planning.starts import initial_plan
 
     start = time.perf_counter()
     planning_problem(built).evaluate(initial_plan(built), True)

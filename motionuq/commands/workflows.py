@@ -20,12 +20,13 @@ import numpy as np
 from motionuq.checks.certify import CertifyResult, certify
 from motionuq.checks.montecarlo import compare, monte_carlo
 from motionuq.errors import ResultFileError, SpecError
-from motionuq.nlp.assemble import Built, build, initial_plan
+from motionuq.nlp.assemble import Built, build
 from motionuq.output import hdf5
 from motionuq.parallel import Runner
 from motionuq.planning.order import solve_record
 from motionuq.planning.planner import CERTIFY_SAMPLES, chance_samples
 from motionuq.planning.record import plan_record
+from motionuq.planning.starts import initial_plan
 from motionuq.records import ParetoRecord, PlanRecord
 from motionuq.spec import Problem, load_problem, load_problem_text
 

@@ -11,15 +11,14 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.interpolate import BPoly
 
 from motionuq.models import ArmModel, Environment, build_environment, build_model
 from motionuq.models.base import JointFeedback, JointLimits, joint_limits_of
 from motionuq.nlp.closedloop import ClosedLoopFormulation
 from motionuq.nlp.forward import ForwardFormulation
-from motionuq.nlp.inverse import InverseFormulation, end_control_points
+from motionuq.nlp.inverse import InverseFormulation
 from motionuq.nlp.program import ConstraintSettings, GpcSetup, PlanningProblem
-from motionuq.nlp.splines import ClampedSpline, rest_to_rest_path
+from motionuq.nlp.splines import ClampedSpline
 from motionuq.spec import (
     DEFAULT_MAX_LOO_ERROR,
     Constraints,
@@ -340,57 +339,3 @@ def torque_bounds(problem: Problem) -> tuple[NDArray, NDArray]:
     """Lower and upper torque limits (n_joints,) [N m]."""
     limits = np.array(problem.controls.torque_limits, dtype=float)
     return limits[:, 0], limits[:, 1]
-
-
-def default_initial_guess(built: Built) -> NDArray:
-    """Control points (n_ctrl, n): the nominal inverse-dynamics torque of a smooth
-    rest-to-rest joint path from q0 to qf (quintic, zero end accelerations), least-squares
-    fitted onto the spline and clipped to the torque limits; in the inverse formulation the
-    path itself (`path_control_points`)."""
-    if built.is_inverse:
-        task = built.problem.task
-        model = built.model
-        path = rest_to_rest_path(task.duration, model.q0, model.qd0, task.qf, task.qdf)
-        return path_control_points(built, path)
-    return np.clip(inverse_dynamics_fit(built), *torque_bounds(built.problem))
-
-
-def inverse_dynamics_fit(built: Built) -> NDArray:
-    """Unclipped control points (n_ctrl, n) of `default_initial_guess`."""
-    task = built.problem.task
-    model = built.model
-    path = rest_to_rest_path(task.duration, model.q0, model.qd0, task.qf, task.qdf)
-    times = np.linspace(0.0, task.duration, 4 * task.time_points)
-    return built.spline.fit(times, path_torque(built, path, times))
-
-
-def path_torque(built: Built, path: BPoly, times: NDArray) -> NDArray:
-    """Joint torques (n_t, n) [N m] of the nominal arm following the joint path `path`
-    (a twice-differentiable piecewise polynomial of time) at `times` [s]."""
-    return built.model.nominal().inverse_dynamics(
-        path(times)[:, None, :],
-        path.derivative()(times)[:, None, :],
-        path.derivative(2)(times)[:, None, :],
-    )[:, 0, :]
-
-
-def initial_plan(built: Built) -> NDArray:
-    """The file's `controls.initial`, else `default_initial_guess`."""
-    initial = built.problem.controls.initial
-    if initial is not None:
-        return np.array(initial, dtype=float)
-    return default_initial_guess(built)
-
-
-def path_control_points(built: Built, path: BPoly) -> NDArray:
-    """Joint-path control points (n_ctrl, n) [rad] of the inverse formulation: the path
-    least-squares fitted onto the spline, its first two and last two control points then
-    the ones fixed by the end conditions (`motionuq.nlp.inverse.end_control_points`)."""
-    task = built.problem.task
-    times = np.linspace(0.0, task.duration, 4 * task.time_points)
-    fitted = built.spline.fit(times, path(times))
-    p0, p1, pm, pn = end_control_points(
-        built.spline, built.model.q0, built.model.qd0, task.qf, task.qdf
-    )
-    fitted[0], fitted[1], fitted[-2], fitted[-1] = p0, p1, pm, pn
-    return fitted

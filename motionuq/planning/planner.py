@@ -1,17 +1,8 @@
 """Solving a problem file's NLP: starts, deterministic warm start, worst-case tightening.
 
-Starts (`solver.starts: K` takes the first K; the problem is non-convex):
-1. `controls.initial` if given, else the default guess of `pipeline.default_initial_guess`
-   (nominal inverse-dynamics torque of a smooth rest-to-rest path, fitted and clipped);
-2. zero torque (first, before 1, when the default guess had to be clipped: it is then the
-   inverse dynamics of no path; measured on the paper problem, SLSQP ends infeasible from
-   it after 0.36 s, while zero torque converges in 0.19 s to the same optimum);
-3. the hold-pose torque (the nominal gravity torque at q0, constant in time);
-4. two via-point paths (elbows flexed one way, then the other, at mid-time) whose
-   inverse-dynamics torques are fitted and clipped, meant to pass obstacles on either side;
-5. random control points drawn uniformly within half the torque limits (seeded).
-Rescue: when none of the K starts converges, further candidates from the list are tried,
-up to RESCUE_STARTS more; every start is reported.
+Starts (`solver.starts: K` takes the first K of `motionuq.planning.starts`'s list; the
+problem is non-convex). Rescue: when none of the K starts converges, further candidates
+from the list are tried, up to RESCUE_STARTS more; every start is reported.
 
 Warm start (`solver.warm_start: deterministic`, the paper's Table 6.2): the starts are
 run on the deterministic problem (4) (with the effort objective when the problem's own has
@@ -54,7 +45,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.interpolate import BPoly
 
 from motionuq.checks.binomial import clopper_pearson
 from motionuq.checks.certify import (
@@ -66,15 +56,7 @@ from motionuq.checks.certify import (
     torque_rounding,
     torque_tolerance,
 )
-from motionuq.nlp.assemble import (
-    Built,
-    default_initial_guess,
-    initial_plan,
-    inverse_dynamics_fit,
-    path_control_points,
-    path_torque,
-    planning_problem,
-)
+from motionuq.nlp.assemble import Built, planning_problem
 from motionuq.parallel import Runner
 from motionuq.planning.slsqp import (
     ProgressCallback,
@@ -82,8 +64,8 @@ from motionuq.planning.slsqp import (
     best_of,
     run_slsqp_as_configured,
 )
+from motionuq.planning.starts import RESCUE_STARTS, start_candidates
 
-RESCUE_STARTS = 4
 MAX_TIGHTENING = 4
 TIGHTEN_CHECK_SAMPLES = 200
 CERTIFY_SAMPLES = 2000  # the default of `motionuq certify`: the final check of a worst-case plan
@@ -98,9 +80,6 @@ def chance_samples(probability: float) -> int:
     MAX_CHANCE_SAMPLES."""
     wanted = math.ceil(CHANCE_SYSTEMS_PER_TAIL / (1.0 - probability) - 1e-9)
     return int(min(MAX_CHANCE_SAMPLES, max(CERTIFY_SAMPLES, wanted)))
-
-VIA_FLEX = 0.6  # [rad] flexion of the elbow joints at the via point
-
 
 @dataclass(frozen=True)
 class StartRecord:
@@ -245,69 +224,6 @@ class PlanOutcome:
     certification: CertifyResult | None = None
     torque_margin: float = 0.0
     joint_margin: float = 0.0
-
-
-def start_candidates(built: Built) -> list[tuple[str, NDArray]]:
-    """Labelled initial control points (n_ctrl, n) in the order of the module docstring."""
-    if built.is_inverse:
-        # Joint paths: the quintic rest-to-rest path, then the via-point paths.
-        candidates = [("rest-to-rest", default_initial_guess(built))]
-        for sign, label in ((1.0, "via-flexed+"), (-1.0, "via-flexed-")):
-            candidates.append((label, path_control_points(built, via_point_path(built, sign))))
-        return candidates
-    low, high = built.torque_limits
-    n_ctrl, n = built.spline.n_ctrl, built.model.n_joints
-    fit = inverse_dynamics_fit(built)
-    guess = ("inverse-dynamics", np.clip(fit, low, high))
-    zero = ("zero-torque", np.zeros((n_ctrl, n)))
-    if built.problem.controls.initial is not None:
-        candidates = [("initial", initial_plan(built)), guess, zero]
-    elif np.array_equal(guess[1], fit):
-        candidates = [guess, zero]
-    else:  # a clipped guess is the inverse dynamics of no path: zero torque goes first
-        candidates = [zero, guess]
-    nominal = built.model.nominal()
-    x0 = nominal.x0
-    hold = nominal.inverse_dynamics(x0[:, :n], np.zeros((1, n)), np.zeros((1, n)))[0]
-    candidates.append(("hold-pose", np.clip(np.tile(hold, (n_ctrl, 1)), low, high)))
-    for sign, label in ((1.0, "via-flexed+"), (-1.0, "via-flexed-")):
-        candidates.append((label, _via_point_guess(built, sign)))
-    rng = np.random.default_rng(built.seed)
-    finite_low = np.where(np.isfinite(low), low, -10.0)
-    finite_high = np.where(np.isfinite(high), high, 10.0)
-    for k in range(RESCUE_STARTS):
-        candidates.append(
-            (f"random-{k}", rng.uniform(finite_low / 2, finite_high / 2, (n_ctrl, n)))
-        )
-    return candidates
-
-
-def _via_point_guess(built: Built, sign: float) -> NDArray:
-    """Inverse-dynamics torque of a path through a flexed via configuration at t_f / 2."""
-    path = via_point_path(built, sign)
-    times = np.linspace(0.0, built.duration, 4 * len(built.grid))
-    tau = path_torque(built, path, times)
-    low, high = built.torque_limits
-    return np.clip(built.spline.fit(times, tau), low, high)
-
-
-def via_point_path(built: Built, sign: float) -> BPoly:
-    """A joint path from q0 to qf through a flexed via configuration at t_f / 2."""
-    model = built.model
-    q0, qf = model.q0, built.q_target
-    via = (q0 + qf) / 2
-    via[1:] += sign * VIA_FLEX
-    duration = built.duration
-    mid_rate = (qf - q0) / duration
-    zero = np.zeros_like(q0)
-    values = np.stack(
-        [
-            np.stack([q0, model.qd0, zero]),
-            np.stack([via, mid_rate, zero]),
-            np.stack([qf, built.qd_target, zero]),
-        ]
-    )
-    return BPoly.from_derivatives([0.0, duration / 2, duration], values)
 
 
 def _run_starts(
