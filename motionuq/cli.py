@@ -21,19 +21,40 @@ from motionuq.errors import EXIT_INTERNAL, EXIT_INTERRUPTED, MotionUQError, Spec
 from motionuq.output import hdf5, report
 from motionuq.records import ParetoRecord
 from motionuq.spec import Problem, dump_problem, load_problem, propagation_size
+from motionuq.version import __version__
+
+HELP = (
+    "Motion planning of robot manipulators with uncertain parameters: planar arms and "
+    "URDF robots (Pinocchio), torque or joint-path plans, open loop or PD-tracked "
+    "(gPC + LSCM + SLSQP, certified on the true dynamics)."
+)
 
 app = typer.Typer(
     name="motionuq",
-    help="Motion planning of planar arms with uncertain parameters (gPC + LSCM + SLSQP).",
+    help=HELP,
     no_args_is_help=True,
     add_completion=False,
     pretty_exceptions_enable=False,
 )
 
 
-@app.callback()
-def _main() -> None:
-    """Motion planning of planar arms with uncertain parameters (gPC + LSCM + SLSQP)."""
+def _print_version(value: bool) -> None:
+    if value:
+        typer.echo(f"motionuq {__version__}")
+        raise typer.Exit(0)
+
+
+@app.callback(help=HELP)
+def _main(
+    version: Annotated[
+        bool,
+        typer.Option(
+            "--version", help="Print the version and exit.", is_eager=True,
+            callback=_print_version,
+        ),
+    ] = False,
+) -> None:
+    """The `motionuq` command (HELP)."""
 
 
 def _fail(message: str, code: int) -> typer.Exit:

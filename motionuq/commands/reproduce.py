@@ -22,7 +22,6 @@ from pathlib import Path
 
 import numpy as np
 
-from motionuq import __version__
 from motionuq.checks.certify import CertifyResult, certify
 from motionuq.checks.montecarlo import MonteCarloComparison, compare, monte_carlo
 from motionuq.commands.lockfile import LockCheck, check_lock, lock_line
@@ -37,6 +36,7 @@ from motionuq.planning.pareto import nondominated
 from motionuq.planning.planner import chance_samples
 from motionuq.records import ParetoRecord, PlanRecord
 from motionuq.spec import load_problem
+from motionuq.version import __version__
 
 CONFIGS = Path(__file__).resolve().parents[2] / "configs" / "paper"
 DESIGNS = ("deterministic", "uncertain-effort", "terminal-variance")

@@ -114,6 +114,40 @@ def _read_array(path: Path, suffix: str) -> np.ndarray:
     return points[:, None] if points.ndim == 1 else points
 
 
+def plan_source(problem: Problem, plan_path: Path | None = None) -> str:
+    """Where a propagated plan came from, in words (the simulation record's message)."""
+    if plan_path:
+        return str(plan_path)
+    return "controls.initial" if problem.controls.initial is not None else "default initial guess"
+
+
+def simulate_record(
+    built: Built,
+    control_points: np.ndarray,
+    source: str,
+    monte_carlo_samples: int = 0,
+    progress: Callable[[int, int], None] | None = None,
+    runner: Runner | None = None,
+) -> PlanRecord:
+    """The record of one propagated plan (control points (n_ctrl, n)), status `simulated`;
+    with `monte_carlo_samples`, also sample the true dynamics (chunks on `runner`, default
+    this process) and store the comparison in the `monte_carlo` section. What `simulate`
+    and `motionuq.api.simulate` both run."""
+    record = plan_record(built, control_points, "simulated", f"propagated plan: {source}")
+    if monte_carlo_samples:
+        with command_runner(runner) as active:
+            mc = monte_carlo(
+                built,
+                control_points,
+                monte_carlo_samples,
+                seed=built.problem.numerics.seed,
+                progress=progress,
+                runner=active,
+            )
+        record.sections["monte_carlo"] = compare(record, mc).as_section()
+    return record
+
+
 def simulate(
     problem_path: Path,
     out_dir: Path,
@@ -135,29 +169,23 @@ def simulate(
     control_points = (
         plan_from_file(plan_path, built) if plan_path is not None else initial_plan(built)
     )
-    source = (
-        str(plan_path)
-        if plan_path
-        else (
-            "controls.initial" if problem.controls.initial is not None else "default initial guess"
+    with command_runner(runner, workers, backend, scheduler) as active:
+        record = simulate_record(
+            built, control_points, plan_source(problem, plan_path), monte_carlo_samples,
+            progress, active,
         )
-    )
-    record = plan_record(built, control_points, "simulated", f"propagated plan: {source}")
-    if monte_carlo_samples:
-        with command_runner(runner, workers, backend, scheduler) as active:
-            mc = monte_carlo(
-                built,
-                control_points,
-                monte_carlo_samples,
-                seed=problem.numerics.seed,
-                progress=progress,
-                runner=active,
-            )
-        record.sections["monte_carlo"] = compare(record, mc).as_section()
     out_dir.mkdir(parents=True, exist_ok=True)
     path = hdf5.write_plan(out_dir / f"{problem.name}-simulation.h5", record)
     written = _write_figures(record, out_dir, f"{problem.name}-simulation") if figures else []
     return CommandOutput(record, path, written, ok=True)
+
+
+def solve_problem(
+    problem: Problem, progress: Progress | None = None, runner: Runner | None = None
+) -> PlanRecord:
+    """The record of one optimisation, nothing written: what `solve` and
+    `motionuq.api.solve` both run (`motionuq.planning.order.solve_record`)."""
+    return solve_record(problem, progress, runner)
 
 
 def solve(
@@ -172,11 +200,49 @@ def solve(
     """One optimisation; writes DIR/NAME.h5 (whatever the status) and figures. `runner`:
     where a worst-case or chance design's certification runs (default: this process)."""
     problem = problem or load_problem(problem_path, overrides)
-    record = solve_record(problem, progress, runner)
+    record = solve_problem(problem, progress, runner)
     out_dir.mkdir(parents=True, exist_ok=True)
     path = hdf5.write_plan(out_dir / f"{problem.name}.h5", record)
     written = _write_figures(record, out_dir, problem.name) if figures else []
     return CommandOutput(record, path, written, ok=record.status == "converged")
+
+
+def stored_problem(record: PlanRecord, source: str) -> Problem:
+    """The problem a result record holds (its resolved YAML); ResultFileError naming
+    `source` (the file) when it is no valid problem."""
+    try:
+        return load_problem_text(record.problem_yaml, source=f"{source}:problem_yaml")
+    except SpecError as error:
+        raise ResultFileError(f"{source}: its stored problem is not valid: {error}") from None
+
+
+def certify_record(
+    record: PlanRecord,
+    samples: int | None = None,
+    seed: int | None = None,
+    runner: Runner | None = None,
+    progress: Callable[[int, int], None] | None = None,
+    source: str = "<result>",
+) -> CertifyResult:
+    """Certify a plan record on the true dynamics (chunks of systems on `runner`, default
+    this process: the same numbers for any choice). samples None: 2,000 random systems, or
+    for a chance design the 100 / (1 - p) its probability needs
+    (`planning.planner.chance_samples`); seed None: the problem's; progress(done, total):
+    systems checked so far. What `certify_result` and `motionuq.api.certify` both run."""
+    problem = stored_problem(record, source)
+    built = build(problem)
+    if samples is None:
+        chance = built.is_uncertain and built.constraints.mode == "chance"
+        samples = chance_samples(built.constraints.probability) if chance else CERTIFY_SAMPLES
+    with command_runner(runner) as active:
+        return certify(
+            built,
+            record.control_points,
+            samples,
+            seed=problem.numerics.seed if seed is None else seed,
+            runner=active,
+            progress=progress,
+        )
 
 
 def certify_result(
@@ -189,29 +255,11 @@ def certify_result(
     runner: Runner | None = None,
     progress: Callable[[int, int], None] | None = None,
 ) -> CertifyResult:
-    """Certify a solved plan on the true dynamics (chunks of systems on `runner`, see the
-    module docstring: the same numbers for any choice) and store the result in the file's
-    `certify` section. samples None: 2,000 random systems, or for a chance design the
-    100 / (1 - p) its probability needs (`planning.planner.chance_samples`); progress(done,
-    total): systems checked so far."""
+    """Certify a solved plan on the true dynamics (`certify_record`) and store the result
+    in the file's `certify` section."""
     record = hdf5.read_plan(result_path)
-    try:
-        problem = load_problem_text(record.problem_yaml, source=f"{result_path}:problem_yaml")
-    except SpecError as error:
-        raise ResultFileError(f"{result_path}: its stored problem is not valid: {error}") from None
-    built = build(problem)
-    if samples is None:
-        chance = built.is_uncertain and built.constraints.mode == "chance"
-        samples = chance_samples(built.constraints.probability) if chance else CERTIFY_SAMPLES
     with command_runner(runner, workers, backend, scheduler) as active:
-        result = certify(
-            built,
-            record.control_points,
-            samples,
-            seed=problem.numerics.seed if seed is None else seed,
-            runner=active,
-            progress=progress,
-        )
+        result = certify_record(record, samples, seed, active, progress, str(result_path))
     hdf5.update_sections(result_path, {"certify": result.as_section()})
     return result
 

@@ -63,7 +63,6 @@ import h5py
 import numpy as np
 from numpy.typing import NDArray
 
-from motionuq import RESULT_FORMAT_VERSION, __version__
 from motionuq.errors import ResultFileError
 from motionuq.output.atomic import atomic_path
 
@@ -71,6 +70,7 @@ from motionuq.output.atomic import atomic_path
 # from here (drop this line once it imports them from `report`).
 from motionuq.output.report import PARETO_SUMMARY_COLUMNS, pareto_summary_rows  # noqa: F401
 from motionuq.records import GpcRecord, ParetoPoint, ParetoRecord, PlanRecord
+from motionuq.version import RESULT_FORMAT_VERSION, __version__
 
 __all__ = [
     "read_any",

@@ -1,0 +1,5 @@
+"""`python -m motionuq ...`: the `motionuq` command."""
+
+from motionuq.cli import main
+
+main()
