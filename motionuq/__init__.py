@@ -14,8 +14,8 @@ The Python API (docs/python-api.md), the same code the `motionuq` command runs:
     result = mq.solve(problem)                   # an mq.Result; result.save("out.h5")
     certification = mq.certify(result, samples=200)
 
-The calls are loaded on first use (`import motionuq` imports neither numpy nor the
-solver); errors are the exception tree of `motionuq.errors`, also exported here.
+Every name is loaded on first use (`import motionuq` imports no submodule, numpy or
+the solver); errors are the exception tree of `motionuq.errors`, also exported here.
 """
 
 import os
@@ -26,51 +26,54 @@ import os
 for _variable in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_variable, "1")
 
-from motionuq.errors import (  # noqa: E402  (after the BLAS settings; imports nothing)
-    BrokenRunError,
-    MotionUQError,
-    ResultFileError,
-    SimulationError,
-    SpecError,
-)
-from motionuq.version import RESULT_FORMAT_VERSION, __version__  # noqa: E402
+_LAZY = {
+    "RESULT_FORMAT_VERSION": "motionuq.version",
+    "__version__": "motionuq.version",
+    **dict.fromkeys(
+        ("BrokenRunError", "MotionUQError", "ResultFileError", "SimulationError", "SpecError"),
+        "motionuq.errors",
+    ),
+    **dict.fromkeys(
+        (
+            "Certification",
+            "ObjectiveTerms",
+            "ParetoSweep",
+            "Plan",
+            "Problem",
+            "Result",
+            "Statistics",
+            "certify",
+            "load_problem",
+            "load_result",
+            "pareto_sweep",
+            "simulate",
+            "solve",
+        ),
+        "motionuq.api",
+    ),
+}
+"""Every public name and the module it is read from on first access (module __getattr__;
+the modules are imported then, not by `import motionuq`)."""
 
-_API = (
-    "Certification",
-    "ObjectiveTerms",
-    "ParetoSweep",
-    "Plan",
-    "Problem",
-    "Result",
-    "Statistics",
-    "certify",
-    "load_problem",
-    "load_result",
-    "pareto_sweep",
-    "simulate",
-    "solve",
-)
-"""The names `motionuq.api` defines, read from it on first access (module __getattr__)."""
-
-__all__ = [
-    "RESULT_FORMAT_VERSION",
-    "BrokenRunError",
-    "MotionUQError",
-    "ResultFileError",
-    "SimulationError",
-    "SpecError",
-    "__version__",
-    *_API,
-]
+__all__ = sorted(_LAZY)
 
 
 def __getattr__(name: str) -> object:
-    if name in _API:
-        from motionuq import api
-
-        return getattr(api, name)
-    raise AttributeError(f"module 'motionuq' has no attribute {name!r}")
+    module = _LAZY.get(name)
+    if module is None:
+        raise AttributeError(f"module 'motionuq' has no attribute {name!r}")
+    # Plain import statements (not importlib), so that import-linter sees the root reach
+    # up to the API (docs/architecture.md, "The layers, checked").
+    if module == "motionuq.api":
+        from motionuq import api as source
+    elif module == "motionuq.errors":
+        from motionuq import errors as source
+    else:
+        from motionuq import version as source
+    value = getattr(source, name)
+    globals()[name] = value  # the next access is a plain attribute
+    return value
 
 
 def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(_API))
+    return sorted(set(globals()) | set(_LAZY))

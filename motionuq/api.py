@@ -214,7 +214,9 @@ class Result:
 
     def save(self, path: PathLike) -> Path:
         """Write the result file (HDF5, atomically) at `path`; returns the path, which
-        becomes `self.path`. `motionuq show`, `certify`, `table` read it."""
+        becomes `self.path` (its folder is created if missing). `motionuq show`,
+        `certify` and `simulate --plan` read it."""
+        Path(path).parent.mkdir(parents=True, exist_ok=True)
         self.path = hdf5.write_plan(path, self.record)
         return self.path
 
