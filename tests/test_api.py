@@ -95,6 +95,11 @@ def test_simulate_takes_every_kind_of_plan(solved, tmp_path):
         np.testing.assert_array_equal(other.statistics.tip_std, from_result.statistics.tip_std)
     # identity: simulating the solved plan reproduces the solve's statistics (same code)
     np.testing.assert_array_equal(from_result.statistics.q_mean, result.statistics.q_mean)
+    quiet = mq.simulate(problem, result, monte_carlo=8).monte_carlo
+    shown = mq.simulate(problem, result, monte_carlo=8, progress=True).monte_carlo
+    assert quiet["n_samples"] == 8  # exact: monte_carlo
+    # identity: the progress display only watches (same seed, same samples)
+    assert quiet["tip_std_max_error"] == shown["tip_std_max_error"]
     with pytest.raises(mq.SpecError, match=r"shape \(8, 2\)"):
         mq.simulate(problem, np.zeros((3, 2)))
     assert invoke("simulate", PAPER, *[a for t in COARSE for a in ("--set", t)], "--plan", path,

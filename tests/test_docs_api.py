@@ -43,6 +43,7 @@ def test_the_page_runs_its_examples(tmp_path, monkeypatch, capsys):
     np.testing.assert_array_equal(saved.control_points, namespace["result"].record.control_points)
     assert saved.sections["certify"]["random_systems"] == 200  # exact: samples=200 on the page
     assert len(hdf5.read_pareto(namespace["sweep"].path).points) == 2  # exact: points=2
+    assert namespace["figure"].read_bytes()[:8] == PNG_SIGNATURE
     assert "uncertainty.order" in capsys.readouterr().out  # the SpecError block printed it
 
 
