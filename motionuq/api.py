@@ -97,7 +97,7 @@ class Plan:
 
 @dataclass(frozen=True)
 class Statistics:
-    """Mean and std over the uncertain inputs (zeros std for a deterministic problem) on
+    """Mean and std over the uncertain inputs (zero std for a deterministic problem) on
     the grid `time` (n_t,) [s]: joint angles q (n_t, n) [rad] and rates qd [rad/s], the
     tip (n_t, n_dim) [m], the terminal tip error e = tip_ref - tip(t_f) (n_dim,) [m], the
     nominal arm's torque (n_t, n) [N m] (torque_mean and torque_std when torques differ
@@ -139,7 +139,12 @@ class Result:
 
     def __repr__(self) -> str:
         where = f", path={str(self.path)!r}" if self.path else ""
-        return (f"Result(name={self.name!r}, status={self.status!r}, "
+        name = "?"
+        try:
+            name = self.name
+        except ResultFileError:  # a stored problem that no longer loads: still printable
+            pass
+        return (f"Result(name={name!r}, status={self.status!r}, "
                 f"total={self.objective.total:.6g}{where})")
 
     @property
