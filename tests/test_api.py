@@ -156,6 +156,7 @@ def test_version_and_help():
     assert outcome.exit_code == 0
     assert outcome.stdout == f"motionuq {pyproject['project']['version']}\n"
     assert mq.__version__ == pyproject["project"]["version"]
-    help_text = invoke("--help").stdout
-    assert "URDF robots" in help_text and "planar arms" in help_text
-    assert "planar arms with uncertain" not in (mq.__doc__ or "") + help_text
+    help_text = invoke("--help").stdout  # wrapped to the terminal: single words only
+    assert "URDF" in help_text and "planar" in help_text and "--version" in help_text
+    assert "planar arms and URDF robots" in cli.HELP
+    assert "URDF" in mq.__doc__ and "planar manipulators" not in mq.__doc__
