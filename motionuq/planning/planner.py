@@ -81,6 +81,7 @@ def chance_samples(probability: float) -> int:
     wanted = math.ceil(CHANCE_SYSTEMS_PER_TAIL / (1.0 - probability) - 1e-9)
     return int(min(MAX_CHANCE_SAMPLES, max(CERTIFY_SAMPLES, wanted)))
 
+
 @dataclass(frozen=True)
 class StartRecord:
     """One SLSQP run of a solve: the start it came from and how it ended.
