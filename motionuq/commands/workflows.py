@@ -1,7 +1,10 @@
 """What each command does, as library functions returning records (the CLI only wires).
 
 problem file -> spec -> built objects -> propagation / optimisation -> records -> storage,
-plots, report. Nothing here prints; progress goes through an optional callback.
+plots, report. Nothing here prints; progress goes through an optional callback. Each
+command is what it computes (`solve_problem`, `simulate_record`, `certify_record`: records,
+nothing written) and what it writes (`solve`, `simulate`, `certify_result`: files and
+figures); the CLI calls the second, `motionuq.api` the first, so both run the same code.
 
 A command that runs work in parallel takes `runner`, a `motionuq.parallel.Runner` its
 caller owns (and closes); without one it builds `Runner(workers, backend, scheduler)` for
