@@ -22,7 +22,6 @@ from pathlib import Path
 
 import numpy as np
 
-from motionuq import __version__
 from motionuq.checks.certify import CertifyResult, certify
 from motionuq.checks.montecarlo import MonteCarloComparison, compare, monte_carlo
 from motionuq.commands.lockfile import LockCheck, check_lock, lock_line
@@ -37,6 +36,7 @@ from motionuq.planning.pareto import nondominated
 from motionuq.planning.planner import chance_samples
 from motionuq.records import ParetoRecord, PlanRecord
 from motionuq.spec import load_problem
+from motionuq.version import __version__
 
 CONFIGS = Path(__file__).resolve().parents[2] / "configs" / "paper"
 DESIGNS = ("deterministic", "uncertain-effort", "terminal-variance")
@@ -95,7 +95,7 @@ def _evaluation_times() -> dict:
     """Median seconds of one function evaluation (Table 6.1) and of value + gradient."""
     problem = load_problem(CONFIGS / "uncertain-effort.yaml")
     built = build(problem)
-    from motionuq.nlp.assemble import initial_plan
+    from motionuq.planning.starts import initial_plan
 
     x = initial_plan(built)
     out = {}
@@ -111,7 +111,7 @@ def _warm_kernel() -> float:
     """Seconds to compile the numba kernel (or load it from its disk cache) by one value
     and gradient evaluation, so that no solve time below includes it."""
     built = build(load_problem(CONFIGS / "uncertain-effort.yaml"))
-    from motionuq.nlp.assemble import initial_plan
+    from motionuq.planning.starts import initial_plan
 
     start = time.perf_counter()
     planning_problem(built).evaluate(initial_plan(built), True)
