@@ -144,7 +144,8 @@ def simulate(
         typer.Option(
             "--plan",
             help="Plan to propagate: an HDF5 file with /solution/control_points and "
-            "/solution/knots (a result file, or any tool's), or control points as .npy/.csv.",
+            "/solution/knots (a result file, or any tool's), control points as .npy/.csv, "
+            "or a `motionuq export` (.csv, .json, .npz) of a plan of this problem.",
         ),
     ] = None,
     monte_carlo: Annotated[
@@ -293,6 +294,39 @@ def show(
         else:
             typer.echo(f"{result}:")
             typer.echo(report.plan_summary(record))
+
+
+@app.command("export")
+def export_command(
+    result: Annotated[Path, typer.Argument(help="Result file (HDF5).", show_default=False)],
+    rate: Annotated[
+        float, typer.Option("--rate", help="Samples per second [Hz]; its period must divide "
+                            "the duration.")
+    ] = 1000.0,
+    fmt: Annotated[str, typer.Option("--format", "-f", help="csv, json (ROS JointTrajectory) "
+                                     "or npz.")] = "csv",
+    out: Annotated[
+        Path | None,
+        typer.Option("--out", "-o", help="Output file (default: RESULT with the format's "
+                     "suffix).", show_default=False),
+    ] = None,
+    force: Annotated[
+        bool, typer.Option("--force", help="Export a plan that is not converged (the header "
+                           "says so).")
+    ] = False,
+) -> None:
+    """Sample a result's plan at a controller's rate: time, positions, velocities,
+    accelerations, effort (and a closed loop's gains) as CSV, JSON or NPZ."""
+    with _exit_codes():
+        from motionuq.commands import export
+
+        output = export.export(result, rate, fmt, out, force)
+        header = output.plan.header
+        forced = f" (forced: status {header.status})" if header.forced else ""
+        typer.echo(
+            f"wrote {output.path}: {header.samples} samples at {header.rate_hz:g} Hz of "
+            f"{len(output.plan.joint_names)} joints{forced}"
+        )
 
 
 pareto_app = typer.Typer(

@@ -140,3 +140,58 @@ class ParetoRecord:
     points: dict[int, ParetoPoint] = field(default_factory=dict)
     attrs: dict[str, Any] = field(default_factory=dict)
     method: str = "weighted"
+
+
+@dataclass(frozen=True)
+class ExportHeader:
+    """What an exported trajectory says about itself (`motionuq export`, every format).
+
+    status, message: the result's (`forced` True when a plan that is not `converged` was
+    exported with `--force`); problem_sha256: SHA-256 of the resolved problem; name,
+    robot (a robot of example-robot-data, a URDF path, or `planar-serial, N links`),
+    kind (`system.kind`), formulation, controller (`none` or `pd`); kp [N m/rad], kd
+    [N m s/rad] (n,) of a closed loop, else None; rate_hz [1/s], duration_s [s], samples
+    (rate × duration + 1); motion and effort_source: how the columns were made (module
+    docstring of `motionuq.commands.export`); torque_lower, torque_upper [N m],
+    position_lower, position_upper [rad], velocity_limit [rad/s] (n,) each, None where
+    the arm has no such limit; source: the result file; motionuq_version.
+    """
+
+    status: str
+    message: str
+    forced: bool
+    problem_sha256: str
+    name: str
+    robot: str
+    kind: str
+    formulation: str
+    controller: str
+    kp: tuple[float, ...] | None
+    kd: tuple[float, ...] | None
+    rate_hz: float
+    duration_s: float
+    samples: int
+    motion: str
+    effort_source: str
+    torque_lower: tuple[float, ...]
+    torque_upper: tuple[float, ...]
+    position_lower: tuple[float | None, ...] | None
+    position_upper: tuple[float | None, ...] | None
+    velocity_limit: tuple[float | None, ...] | None
+    source: str
+    motionuq_version: str
+
+
+@dataclass(frozen=True)
+class SampledPlan:
+    """A plan sampled at a controller's rate: n_k = rate × duration + 1 sample times
+    time (n_k,) [s] from 0 to t_f (the last exactly t_f); positions [rad], velocities
+    [rad/s], accelerations [rad/s^2] and effort [N m], each (n_k, n); joint_names (n,)."""
+
+    header: ExportHeader
+    joint_names: tuple[str, ...]
+    time: NDArray
+    positions: NDArray
+    velocities: NDArray
+    accelerations: NDArray
+    effort: NDArray

@@ -21,7 +21,7 @@ from motionuq.checks.certify import CertifyResult, certify
 from motionuq.checks.montecarlo import compare, monte_carlo
 from motionuq.errors import ResultFileError, SpecError
 from motionuq.nlp.assemble import Built, build, initial_plan
-from motionuq.output import hdf5
+from motionuq.output import hdf5, trajectory
 from motionuq.parallel import Runner
 from motionuq.planning.order import solve_record
 from motionuq.planning.planner import CERTIFY_SAMPLES, chance_samples
@@ -57,8 +57,46 @@ def _write_figures(record: PlanRecord, out_dir: Path, stem: str) -> list[Path]:
     return plot_plan(record, out_dir, stem)
 
 
-PLAN_SUFFIXES = (".h5", ".hdf5", ".npy", ".csv")
-"""What `simulate --plan` reads: HDF5 with /solution (any tool's), or control points alone."""
+PLAN_SUFFIXES = (".h5", ".hdf5", ".npy", ".csv", ".json", ".npz")
+"""What `simulate --plan` reads: HDF5 with /solution (any tool's), control points alone
+(.npy, .csv), or a `motionuq export` (.csv, .json, .npz)."""
+
+EXPORT_FIT_TOLERANCE = 1e-9
+"""Largest residual of an export's samples off the problem's spline, relative to their
+size: the samples of a plan of this problem lie on its spline to rounding (~1e-15); a
+larger residual means the export is of another problem (other knots, another duration)."""
+
+
+def plan_from_export(path: Path, built: Built) -> np.ndarray:
+    """Control points (n_ctrl, n) of a `motionuq export` of a plan of this problem: the
+    least-squares fit on the problem's spline of the samples the plan's spline gave (the
+    effort of an open-loop torque plan, the positions of a joint path), so exact to the
+    fit's rounding (cond(B) u |samples|: the export's text holds every float exactly).
+    SpecError when the export does not lie on the problem's spline."""
+    plan = trajectory.read_export(path)
+    header = plan.header
+    path_plan = built.is_inverse
+    if (header.formulation == "forward") == path_plan or len(plan.joint_names) != (
+        built.model.n_joints
+    ):
+        raise SpecError(
+            f"the export is of a {header.formulation} plan of {len(plan.joint_names)} joints; "
+            f"the problem plans {built.problem.formulation} for {built.model.n_joints}",
+            file=str(path),
+        )
+    if abs(header.duration_s - built.duration) > EXPORT_FIT_TOLERANCE * built.duration:
+        raise SpecError(f"the export lasts {header.duration_s} s, the problem's task "
+                        f"{built.duration} s", file=str(path))  # fmt: skip
+    samples = plan.positions if path_plan else plan.effort
+    points = built.spline.fit(plan.time, samples)
+    residual = float(np.max(np.abs(built.spline.design_matrix(plan.time) @ points - samples)))
+    if residual > EXPORT_FIT_TOLERANCE * max(1.0, float(np.max(np.abs(samples)))):
+        raise SpecError(
+            f"the export's samples are {residual:.3g} off the problem's spline: not a plan "
+            "of this problem (other knots or degree?)",
+            file=str(path),
+        )
+    return points
 
 
 def plan_from_file(path: Path, built: Built) -> np.ndarray:
@@ -70,7 +108,9 @@ def plan_from_file(path: Path, built: Built) -> np.ndarray:
     expected = (built.spline.n_ctrl, built.model.n_joints)
     suffix = path.suffix.lower()
     knots, degree = built.spline.knots, built.spline.degree
-    if suffix in (".npy", ".csv"):
+    if trajectory.is_export(path):
+        points = plan_from_export(path, built)
+    elif suffix in (".npy", ".csv"):
         points = _read_array(path, suffix)
     elif suffix in (".h5", ".hdf5") or path.is_file():
         solution = hdf5.read_solution(path)
