@@ -329,6 +329,32 @@ def export_command(
         )
 
 
+@app.command("table")
+def table_command(
+    sources: Annotated[
+        list[Path],
+        typer.Argument(help="Result files or folders (searched for *.h5).", show_default=False),
+    ],
+    fmt: Annotated[str, typer.Option("--format", "-f", help="csv or json.")] = "csv",
+    out: Annotated[
+        Path | None,
+        typer.Option("--out", "-o", help="Output file (default: print).", show_default=False),
+    ] = None,
+) -> None:
+    """One row per result file or sweep point: status, objective terms, violation,
+    terminal statistics, certification, time, overrides, seed, problem SHA-256."""
+    with _exit_codes():
+        from motionuq.commands import table
+
+        output = table.table(sources, fmt, out)
+        for _path, reason in output.skipped:
+            typer.echo(f"warning: skipped: {reason}", err=True)
+        if output.path is not None:
+            typer.echo(f"wrote {output.path}: {len(output.rows)} rows")
+        else:
+            typer.echo(output.text, nl=False)
+
+
 pareto_app = typer.Typer(
     help="Pareto studies between effort and terminal variance.", no_args_is_help=True
 )

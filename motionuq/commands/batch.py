@@ -5,7 +5,9 @@ every file (no shared file system is needed for the workers). A problem whose re
 file already holds the same resolved problem (same SHA-256 of its YAML) is skipped, so
 rerunning an interrupted batch solves only what is missing. An exception in one problem
 is recorded as that problem's failure; the others go on. `batch-summary.json` lists every
-problem's status, objective terms, violation and time.
+problem's status, objective terms, violation and time, and `batch-table.csv` beside it
+the study table of every result (`motionuq table`'s columns; a failed problem, having
+no result, has no row).
 
 Results are taken in the order the problems finish, so a finished problem is written even
 while an earlier one still runs. If the parallel run breaks off (a worker process dies),
@@ -21,11 +23,14 @@ from pathlib import Path
 from motionuq.commands.workflows import command_runner
 from motionuq.errors import MotionUQError, ResultFileError
 from motionuq.output import hdf5
+from motionuq.output.table import record_rows, write_table
 from motionuq.parallel import BrokenRunError, Runner
 from motionuq.planning.order import solve_record
 from motionuq.planning.record import problem_hash
 from motionuq.records import PlanRecord
 from motionuq.spec import Problem, dump_problem, load_problem
+
+BATCH_TABLE = "batch-table.csv"  # the study table (`motionuq table`) beside the summary
 
 
 def solve_problem(problem: Problem) -> PlanRecord:
@@ -107,12 +112,14 @@ def solve_batch(
         )
     out_dir.mkdir(parents=True, exist_ok=True)
     rows: dict[int, dict] = {}
+    records: dict[int, PlanRecord] = {}  # what the study table is made of
     todo = []
     for index, problem in enumerate(problems):
         path = out_dir / f"{problem.name}.h5"
         done = _already_solved(path, problem)
         if done is not None:
             rows[index] = _row(problem.name, path, done, None, skipped=True)
+            records[index] = done
         else:
             todo.append(index)
     broken = None
@@ -130,6 +137,7 @@ def solve_batch(
 
                         plot_plan(value, out_dir, problem.name)
                     rows[index] = _row(problem.name, path, value, None, skipped=False)
+                    records[index] = value
                 else:
                     rows[index] = _row(problem.name, path, None, value, skipped=False)
     except BrokenRunError as error:  # a worker died (the Runner says so); bugs propagate
@@ -149,6 +157,10 @@ def solve_batch(
         "wall_seconds": time.perf_counter() - started,
     }
     _write_json(out_dir / "batch-summary.json", summary)
+    write_table(
+        out_dir / BATCH_TABLE,
+        [row for i in sorted(records) for row in record_rows(records[i], rows[i]["file"])],
+    )
     if broken is not None:
         saved = sum(1 for row in summary["problems"] if row["status"] != "failed")
         raise BrokenRunError(

@@ -1,7 +1,8 @@
 """`motionuq pareto sweep`: the sweep file around the sweep of `motionuq.planning.pareto`.
 
 The weighted sweep writes `NAME-pareto.h5`, the epsilon sweep `NAME-pareto-epsilon.h5`
-(`sweep_path`), so both can lie side by side.
+(`sweep_path`), so both can lie side by side, and beside each its study table, one row a
+point (`NAME-pareto-table.csv`, `motionuq table`'s columns).
 
 Resumable. Every finished point is added to the sweep file at once (an atomic rewrite),
 by this process, never by a worker, as soon as it is done (not after its partner in the
@@ -20,6 +21,7 @@ import numpy as np
 from motionuq.commands.workflows import command_runner, pareto_figure
 from motionuq.errors import ResultFileError, SpecError
 from motionuq.output import hdf5
+from motionuq.output.table import record_rows, write_table
 from motionuq.parallel import BrokenRunError, Runner
 from motionuq.planning.pareto import check_method, point_problem, run_sweep, sweep_weights
 from motionuq.records import ParetoPoint, ParetoRecord
@@ -33,6 +35,11 @@ SWEEP_SUFFIXES = {"weighted": "pareto", "epsilon": "pareto-epsilon"}
 def sweep_path(out_dir: Path, name: str, method: str = "weighted") -> Path:
     """The sweep file of a method: `NAME-pareto.h5` (weighted), `NAME-pareto-epsilon.h5`."""
     return out_dir / f"{name}-{SWEEP_SUFFIXES[check_method(method)]}.h5"
+
+
+def table_path(path: Path) -> Path:
+    """The study table beside a sweep file: `NAME-pareto.h5` -> `NAME-pareto-table.csv`."""
+    return path.with_name(f"{path.stem}-table.csv")
 
 
 def companion_path(path: Path, method: str) -> Path:
@@ -122,4 +129,6 @@ def sweep(
             f"the sweep broke off: {error}; {len(done)} of {n_points} "
             f"points are saved in {path}: rerun the same command to finish"
         ) from None
-    return path, hdf5.read_pareto(path)
+    record = hdf5.read_pareto(path)
+    write_table(table_path(path), record_rows(record, path))
+    return path, record

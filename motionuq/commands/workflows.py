@@ -212,6 +212,8 @@ def solve(
     where a worst-case or chance design's certification runs (default: this process)."""
     problem = problem or load_problem(problem_path, overrides)
     record = solve_record(problem, progress, runner)
+    if problem.overrides:  # as a batch records them (`motionuq table` reads them)
+        record.attrs["overrides"] = list(problem.overrides)
     out_dir.mkdir(parents=True, exist_ok=True)
     path = hdf5.write_plan(out_dir / f"{problem.name}.h5", record)
     written = _write_figures(record, out_dir, problem.name) if figures else []
