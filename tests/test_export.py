@@ -262,3 +262,28 @@ def test_the_csv_export_reads_back_with_its_header(results, tmp_path):
     np.testing.assert_array_equal(back.effort, written.effort)  # identity, above
     np.testing.assert_array_equal(back.positions, written.positions)  # identity, above
     assert back.header == written.header
+
+
+ROBOTS = sorted((PAPER.parents[1] / "robots").glob("*.yaml"))
+
+
+@pytest.mark.parametrize("config", ROBOTS, ids=lambda p: p.stem)
+def test_each_robot_example_exports_to_json_holding_rate_times_duration_plus_one(config,
+                                                                                   tmp_path):
+    """The configs/robots cases (their default joint path at a reduced size: 31 grid times,
+    an order-1 gPC; simulated, not solved, so exported with --force)."""
+    simulated = workflows.simulate(config, tmp_path, overrides=("task.time_points=31",
+                                   "uncertainty.order=1"), figures=False)  # fmt: skip
+    out = tmp_path / "plan.json"
+    run = _invoke("export", simulated.result_path, "-f", "json", "-o", out, "--force")
+    assert run.exit_code == 0, run.stderr
+    document = json.loads(out.read_text())
+    problem = load_problem(config)
+    assert len(document["points"]) == round(RATE * problem.task.duration) + 1  # exact: ints
+    assert document["joint_names"] == list(problem.system.joints)
+    header = document["motionuq"]
+    assert header["robot"] == problem.system.robot and header["kind"] == "urdf"
+    lower, upper = (np.array(header[k], dtype=float) for k in ("position_lower", "position_upper"))
+    positions = np.array([p["positions"] for p in document["points"]])
+    # The path keeps inside the URDF's limits (the default path: q0 to qf, both inside).
+    assert np.all(lower <= positions.min(axis=0)) and np.all(positions.max(axis=0) <= upper)
