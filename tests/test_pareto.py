@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import csv
 import os
 import signal
 import subprocess
@@ -48,7 +49,7 @@ def _points(record):
 
 def test_sweep_is_the_same_for_one_and_two_workers(tmp_path):
     problem = small_problem()
-    _, one = sweep(problem, tmp_path / "w1", n_points=5, workers=1)
+    path, one = sweep(problem, tmp_path / "w1", n_points=5, workers=1)
     _, two = sweep(problem, tmp_path / "w2", n_points=5, workers=2)
     assert sorted(one.points) == sorted(two.points) == list(range(5))
     for k in range(5):
@@ -64,6 +65,14 @@ def test_sweep_is_the_same_for_one_and_two_workers(tmp_path):
     # variance anchor the least terminal variance (neighbours may tie with it: 1e-9).
     assert efforts[0] <= efforts.min() * (1 + 1e-9)
     assert variances[-1] <= variances.min() * (1 + 1e-9)
+    # Beside the sweep file, its study table: one row a point, the points' numbers.
+    with open(path.with_name(f"{path.stem}-table.csv"), newline="") as handle:
+        rows = list(csv.DictReader(handle))
+    assert [int(r["point"]) for r in rows] == list(range(5))  # exact: indices
+    # identity: the stored floats, written as repr text and parsed back.
+    assert [float(r["objective_effort"]) for r in rows] == efforts.tolist()  # identity, above
+    weights = [one.points[k].weight for k in range(5)]
+    assert [float(r["weight"]) for r in rows] == weights  # identity: as above
 
 
 def _motionuq(*args: str) -> list[str]:

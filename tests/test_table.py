@@ -83,8 +83,9 @@ def test_the_table_command_reads_a_folder_skipping_what_is_no_result(study, tmp_
     # A sweep file of two points (the batch's plans standing in for its points).
     plans = [hdf5.read_plan(folder / f"{n}.h5")
              for n in ("paper-uncertain-effort", "paper-terminal-variance")]  # fmt: skip
-    sweep = ParetoRecord(plans[0].problem_yaml, np.array([1.0, 0.0]),
-                         {i: ParetoPoint(i, w, p) for i, (w, p) in enumerate(zip((1.0, 0.0), plans))})  # noqa: E501
+    points = {i: ParetoPoint(i, w, p) for i, (w, p) in enumerate(zip((1.0, 0.0), plans,
+                                                                       strict=True))}
+    sweep = ParetoRecord(plans[0].problem_yaml, np.array([1.0, 0.0]), points)
     hdf5.write_pareto(folder / "sweep-pareto.h5", sweep)
 
     out = tmp_path / "table.json"
