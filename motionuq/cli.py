@@ -315,8 +315,7 @@ def export_command(
                            "says so).")
     ] = False,
 ) -> None:
-    """Sample a result's plan at a controller's rate: time, positions, velocities,
-    accelerations, effort (and a closed loop's gains) as CSV, JSON or NPZ."""
+    """Sample a result's plan at a controller's rate (CSV, ROS JSON or NPZ)."""
     with _exit_codes():
         from motionuq.commands import export
 
@@ -341,8 +340,7 @@ def table_command(
         typer.Option("--out", "-o", help="Output file (default: print).", show_default=False),
     ] = None,
 ) -> None:
-    """One row per result file or sweep point: status, objective terms, violation,
-    terminal statistics, certification, time, overrides, seed, problem SHA-256."""
+    """One row per result file or sweep point: a study as a table (CSV or JSON)."""
     with _exit_codes():
         from motionuq.commands import table
 
