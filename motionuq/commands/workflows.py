@@ -104,7 +104,9 @@ def plan_from_file(path: Path, built: Built) -> np.ndarray:
     spline: an HDF5 file with /solution/control_points and /solution/knots (a motionuq
     result file, or a minimal one another tool wrote: same knots and degree required), or
     the control points alone as .npy or .csv (one row per control point, one column per
-    joint; comma-separated, `#` comments), taken on the problem's knots."""
+    joint; comma-separated, `#` comments), taken on the problem's knots, or a `motionuq
+    export` of a plan of this problem (.csv starting `# motionuq export`, .json, .npz:
+    `plan_from_export`)."""
     expected = (built.spline.n_ctrl, built.model.n_joints)
     suffix = path.suffix.lower()
     knots, degree = built.spline.knots, built.spline.degree
