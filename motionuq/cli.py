@@ -187,7 +187,8 @@ def simulate(
         typer.Option(
             "--plan",
             help="Plan to propagate: an HDF5 file with /solution/control_points and "
-            "/solution/knots (a result file, or any tool's), or control points as .npy/.csv.",
+            "/solution/knots (a result file, or any tool's), control points as .npy/.csv, "
+            "or a `motionuq export` (.csv, .json, .npz) of a plan of this problem.",
         ),
     ] = None,
     monte_carlo: Annotated[
@@ -336,6 +337,63 @@ def show(
         else:
             typer.echo(f"{result}:")
             typer.echo(report.plan_summary(record))
+
+
+@app.command("export")
+def export_command(
+    result: Annotated[Path, typer.Argument(help="Result file (HDF5).", show_default=False)],
+    rate: Annotated[
+        float, typer.Option("--rate", help="Samples per second [Hz]; its period must divide "
+                            "the duration.")
+    ] = 1000.0,
+    fmt: Annotated[str, typer.Option("--format", "-f", help="csv, json (ROS JointTrajectory) "
+                                     "or npz.")] = "csv",
+    out: Annotated[
+        Path | None,
+        typer.Option("--out", "-o", help="Output file (default: RESULT with the format's "
+                     "suffix).", show_default=False),
+    ] = None,
+    force: Annotated[
+        bool, typer.Option("--force", help="Export a plan that is not converged (the header "
+                           "says so).")
+    ] = False,
+) -> None:
+    """Sample a result's plan at a controller's rate (CSV, ROS JSON or NPZ)."""
+    with _exit_codes():
+        from motionuq.commands import export
+
+        output = export.export(result, rate, fmt, out, force)
+        header = output.plan.header
+        forced = f" (forced: status {header.status})" if header.forced else ""
+        typer.echo(
+            f"wrote {output.path}: {header.samples} samples at {header.rate_hz:g} Hz of "
+            f"{len(output.plan.joint_names)} joints{forced}"
+        )
+
+
+@app.command("table")
+def table_command(
+    sources: Annotated[
+        list[Path],
+        typer.Argument(help="Result files or folders (searched for *.h5).", show_default=False),
+    ],
+    fmt: Annotated[str, typer.Option("--format", "-f", help="csv or json.")] = "csv",
+    out: Annotated[
+        Path | None,
+        typer.Option("--out", "-o", help="Output file (default: print).", show_default=False),
+    ] = None,
+) -> None:
+    """One row per result file or sweep point: a study as a table (CSV or JSON)."""
+    with _exit_codes():
+        from motionuq.commands import table
+
+        output = table.table(sources, fmt, out)
+        for _path, reason in output.skipped:
+            typer.echo(f"warning: skipped: {reason}", err=True)
+        if output.path is not None:
+            typer.echo(f"wrote {output.path}: {len(output.rows)} rows")
+        else:
+            typer.echo(output.text, nl=False)
 
 
 pareto_app = typer.Typer(
