@@ -115,8 +115,10 @@ def test_killed_sweep_resumes_and_keeps_finished_points(tmp_path):
         # identity: a finished point is kept, not solved again: the HDF5 round trip of
         # the same record.
         np.testing.assert_array_equal(after.points[k].plan.control_points, plan)  # identity, above
-    # Nothing but the sweep file (and no temporary file) is left in the folder.
-    assert [p.name for p in out.iterdir()] == [path.name]
+    # Nothing but the sweep file and its table (and no temporary file) is left in the folder.
+    assert sorted(p.name for p in out.iterdir()) == sorted(
+        [path.name, "paper-uncertain-effort-pareto-table.csv"]
+    )
 
 
 @pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])

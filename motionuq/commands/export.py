@@ -33,7 +33,6 @@ from pathlib import Path
 import numpy as np
 from scipy.interpolate import BSpline
 
-from motionuq import __version__
 from motionuq.errors import ResultFileError, SpecError
 from motionuq.models.reference import reference_trajectory
 from motionuq.nlp.assemble import Built, build
@@ -42,6 +41,7 @@ from motionuq.output.trajectory import EXPORT_FORMATS, write_export
 from motionuq.planning.record import problem_hash
 from motionuq.records import ExportHeader, ParetoRecord, PlanRecord, SampledPlan
 from motionuq.spec import load_problem_text
+from motionuq.version import __version__
 
 DEFAULT_RATE = 1000.0  # [Hz] the Franka's control rate
 MAX_RATE = 1e5  # [Hz] above it, a file of samples is no controller's input
