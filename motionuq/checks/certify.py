@@ -47,6 +47,7 @@ from motionuq.checks.montecarlo import sample_parameters
 from motionuq.checks.replay import true_trajectories
 from motionuq.dual import Dual
 from motionuq.models.base import JointLimits
+from motionuq.models.world import environment_of
 from motionuq.nlp.assemble import Built
 from motionuq.parallel import Runner
 
@@ -281,7 +282,7 @@ def _check_chunk(task: CertifyChunk) -> tuple[NDArray, NDArray, NDArray, NDArray
     systems ask for (module `replay`) and largest joint-limit excess [rad or rad/s] (m,)
     of the m systems of one chunk."""
     theta = task.theta
-    env = task.built.environment
+    env = environment_of(task.built.model, task.built.environment, theta)
     motion = true_trajectories(task.built, task.control_points, theta, task.fine)
     excess = np.broadcast_to(torque_excess(motion.torque, *task.built.torque_limits), len(theta))
     joints = joint_limit_excess(motion.states, task.built.joint_limits)
@@ -289,16 +290,18 @@ def _check_chunk(task: CertifyChunk) -> tuple[NDArray, NDArray, NDArray, NDArray
     # uncertain parameter moves: replay broadcasts it): its distances once.
     shared = motion.points.ndim > 0 and motion.points.strides[0] == 0
     points = motion.points[:1] if shared else motion.points
+    # An uncertain environment gives every system its own distances to the one geometry.
     clearances = env.clearances(Dual(points))
+    m = max(len(clearances.wall.value), len(clearances.obstacles.value))
     violations = []
     if env.has_wall:
-        violations.append(-clearances.wall.value.reshape(len(points), -1))
+        violations.append(-clearances.wall.value.reshape(m, -1))
     if env.n_obstacles:
-        violations.append(-clearances.obstacles.value.reshape(len(points), -1))
+        violations.append(-clearances.obstacles.value.reshape(m, -1))
     worst = (
         np.max(np.concatenate(violations, axis=1), axis=1)
         if violations
-        else np.full(len(points), -np.inf)
+        else np.full(m, -np.inf)
     )
     worst = np.broadcast_to(worst, len(theta)).copy()
     return worst, motion.tip[:, -1, :], excess, joints

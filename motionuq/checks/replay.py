@@ -26,6 +26,7 @@ from scipy.interpolate import BSpline
 
 from motionuq.models.base import Systems
 from motionuq.models.reference import reference_closed_loop, reference_trajectory
+from motionuq.models.world import distinct_of, take_rows
 from motionuq.nlp.assemble import Built
 
 
@@ -137,13 +138,15 @@ def true_trajectories(
     """The true dynamics of the plan for parameter samples theta (n_s, n_p) on `grid` [s]
     (module docstring)."""
     systems = built.model.systems(theta) if theta.shape[1] else built.model.nominal()
+    # Only the distinct robots are integrated (an uncertain environment: motionuq.models.world).
+    distinct, index = distinct_of(systems)
     spline = built.spline.spline(control_points)
     n = built.model.n_joints
     n_s = systems.n_samples
     if built.is_closed_loop:
         law = tracking_law(built, control_points)
-        states = reference_closed_loop(systems, law, law.breakpoints, systems.x0, grid)
-        states = np.moveaxis(states, 1, 0)  # (n_s, n_t, 2n)
+        states = reference_closed_loop(distinct, law, law.breakpoints, distinct.x0, grid)
+        states = np.moveaxis(states, 1, 0)  # (n_d, n_t, 2n)
         torque = law.commanded(grid, states)
     elif built.is_inverse:
         q, qd, qdd = (np.asarray(spline.derivative(k)(grid) if k else spline(grid))
@@ -153,7 +156,7 @@ def true_trajectories(
                                          for v in (q, qd, qdd)))
         torque = np.moveaxis(tau, 1, 0)
     else:
-        states = np.moveaxis(reference_trajectory(systems, spline, systems.x0, grid), 1, 0)
+        states = np.moveaxis(reference_trajectory(distinct, spline, distinct.x0, grid), 1, 0)
         torque = spline(grid)[None]
     if built.is_inverse and not built.is_closed_loop and not built.model.geometry_is_uncertain:
         # One path, one geometry: placed once (for the nominal arm) and shared.
@@ -163,5 +166,13 @@ def true_trajectories(
         points = np.broadcast_to(points, (n_s, *points.shape[1:]))
         tip = np.broadcast_to(tip, (n_s, *tip.shape[1:]))
         return TrueMotion(np.asarray(states), points, tip, torque)
+    if index is not None and (built.is_closed_loop or not built.is_inverse):
+        # Integrated per distinct robot: its geometry placed there, handed to its systems.
+        q = np.ascontiguousarray(states[..., :n])
+        points, tip = distinct.points(q), distinct.tip(q)
+        if built.is_closed_loop:
+            torque = take_rows(torque, index)
+        return TrueMotion(take_rows(states, index), take_rows(points, index),
+                          take_rows(tip, index), torque)
     q = np.ascontiguousarray(states[..., :n])
     return TrueMotion(np.asarray(states), systems.points(q), systems.tip(q), torque)

@@ -20,6 +20,7 @@ import numpy as np
 
 from motionuq.checks.montecarlo import true_trajectories
 from motionuq.dual import Dual
+from motionuq.models import environment_of
 from motionuq.nlp.assemble import build, initial_plan, joint_distribution, planning_problem
 from motionuq.planning.order import (
     at_order,
@@ -117,7 +118,8 @@ def auto_order_rows(problem: Problem, n_quad: int = 40) -> tuple[list[dict], dic
     joint = joint_distribution(problem)
     nodes, weights = tensor_gauss(joint, n_quad)
     truth = true_trajectories(built, control_points, joint.to_physical(nodes), built.grid)
-    clear = built.environment.clearances(Dual(truth.points))
+    theta = joint.to_physical(nodes)
+    clear = environment_of(built.model, built.environment, theta).clearances(Dual(truth.points))
     true_outputs = _TrueOutputs(
         truth.states, truth.tip, clear.wall.value, clear.obstacles.value, truth.torque
     )

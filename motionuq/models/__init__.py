@@ -9,8 +9,10 @@ beside `planar/` and add a row here (docs/architecture.md).
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
+
+import numpy as np
 
 from motionuq.models.base import ArmModel, Clearances, Environment, Motion, Systems
 from motionuq.models.planar import paths as planar_paths
@@ -25,6 +27,13 @@ from motionuq.models.urdf.from_spec import (
     urdf_model,
     urdf_pose_clearances,
 )
+from motionuq.models.world import (
+    WorldModel,
+    environment_of,
+    is_environment_path,
+    parse_environment_path,
+)
+from motionuq.uq.distributions import make_distribution
 
 
 @dataclass(frozen=True)
@@ -52,7 +61,6 @@ class ModelKind:
     check_system: Callable[[Any], list[tuple[tuple[str | int, ...], str]]] | None = None
     derive_system: Callable[[Any], dict[str, Any]] | None = None
 
-
 MODEL_KINDS: dict[str, ModelKind] = {
     "planar-serial": ModelKind(
         model=planar_model,
@@ -78,14 +86,33 @@ def kind(name: str) -> ModelKind:
     return MODEL_KINDS[name]
 
 
+def _paths(problem: Any) -> tuple[str, ...]:
+    return tuple(problem.uncertainty.paths) if problem.is_uncertain else ()
+
+
 def build_model(problem: Any) -> ArmModel:
-    """The arm model of a problem (a `motionuq.spec.Problem`)."""
-    return kind(problem.system.kind).model(problem)
+    """The arm model of a problem (a `motionuq.spec.Problem`); with uncertain environment
+    paths, the robot of its own paths behind the full parameter vector (`WorldModel`)."""
+    paths = _paths(problem)
+    build = kind(problem.system.kind).model
+    if not any(is_environment_path(p) for p in paths):
+        return build(problem)
+    robot = tuple(p for p in problem.uncertainty.parameters if not is_environment_path(p.path))
+    uncertainty = replace(problem.uncertainty, parameters=robot) if robot else None
+    return WorldModel(build(replace(problem, uncertainty=uncertainty)), paths)
 
 
 def build_environment(problem: Any) -> Environment:
-    """The environment of a problem (a `motionuq.spec.Problem`)."""
-    return kind(problem.system.kind).environment(problem)
+    """The environment of a problem (a `motionuq.spec.Problem`): the nominal one, every
+    uncertain environment parameter at its distribution's mean (a batch of one sample)."""
+    environment = kind(problem.system.kind).environment(problem)
+    parameters = [p for p in problem.uncertainty.parameters if is_environment_path(p.path)] \
+        if problem.is_uncertain else []
+    if not parameters:
+        return environment
+    means = [make_distribution(p.distribution, p.params).mean for p in parameters]
+    paths = tuple(parse_environment_path(p.path) for p in parameters)
+    return environment.sampled(paths, np.array([means], dtype=float))
 
 
 __all__ = [
@@ -98,4 +125,7 @@ __all__ = [
     "Systems",
     "build_environment",
     "build_model",
+    "environment_of",
+    "is_environment_path",
+    "parse_environment_path",
 ]

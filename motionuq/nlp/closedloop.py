@@ -36,6 +36,7 @@ from motionuq.dual import Dual
 from motionuq.errors import SimulationError
 from motionuq.models.base import ArmModel, Environment, JointFeedback, joint_limits_of
 from motionuq.models.integrate import TABLEAUS, FixedStepIntegrator, stable_step
+from motionuq.models.world import environment_of
 from motionuq.nlp.formulation import (
     SampleOutputs,
     SampleTangents,
@@ -133,7 +134,7 @@ class ClosedLoopFormulation(PathPlanFormulation):
         self.joint_path = JointPath(spline, q0, qd0, qf, qdf)
         self.grid = np.asarray(grid, dtype=float)
         self.theta, self.systems = sample_systems(model, theta, workers)
-        self.environment = environment
+        self.environment = environment_of(model, environment, self.theta)
         self.feedback = JointFeedback(
             np.asarray(feedback.kp, dtype=float), np.asarray(feedback.kd, dtype=float)
         )

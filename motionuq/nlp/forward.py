@@ -30,6 +30,7 @@ from motionuq.dual import Dual
 from motionuq.errors import SimulationError
 from motionuq.models.base import ArmModel, Environment
 from motionuq.models.integrate import FixedStepIntegrator
+from motionuq.models.world import environment_of
 from motionuq.nlp.formulation import (
     SampleOutputs,
     SampleTangents,
@@ -67,7 +68,7 @@ class ForwardFormulation:
         self.spline = spline
         self.grid = np.asarray(grid, dtype=float)
         self.theta, self.systems = sample_systems(model, theta, workers)
-        self.environment = environment
+        self.environment = environment_of(model, environment, self.theta)
         self.integrator = FixedStepIntegrator(self.grid, spline.breakpoints, method, max_step)
         # Torque design matrices, computed once: on the stage times (n_steps, n_stages,
         # n_ctrl) for the integrator and on the grid (n_t, n_ctrl) for objectives.

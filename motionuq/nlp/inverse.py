@@ -23,6 +23,7 @@ from numpy.typing import NDArray
 
 from motionuq.dual import Dual
 from motionuq.models.base import ArmModel, Clearances, Environment
+from motionuq.models.world import environment_of
 from motionuq.nlp.formulation import (
     SampleOutputs,
     SampleTangents,
@@ -74,7 +75,7 @@ class InverseFormulation(PathPlanFormulation):
         self.joint_path = JointPath(spline, q0, qd0, qf, qdf)
         self.grid = np.asarray(grid, dtype=float)
         self.theta, self.systems = sample_systems(model, theta)
-        self.environment = environment
+        self.environment = environment_of(model, environment, self.theta)
         self.ends = self.joint_path.ends
         # Design matrices of q, qd, qdd on the grid (n_t, n_ctrl), computed once.
         self._designs = self.joint_path.designs(self.grid)

@@ -8,7 +8,11 @@ motionuq.models.MODEL_KINDS). For a URDF robot (`check_urdf_pose`) the pose must
 the URDF's joint limits, and every collision sphere must clear the obstacles and stay in
 every half-space (skipped when the kind cannot compute the distances, pose_clearances
 returning None); its start and target rates (task.qd0, task.qdf) must lie within the
-URDF's velocity limits (`check_urdf_rates`). ``check_size``: the propagation must fit
+URDF's velocity limits (`check_urdf_rates`). With uncertain environment parameters
+(`check_pose_support`) the poses must clear the environment over the box the
+constraints cover (`constraints.coverage`: the support of a bounded input, the central
+interval of an unbounded one), checked on a grid of SUPPORT_POSE_POINTS points in all
+(corners and the nominal included). ``check_size``: the propagation must fit
 in MAX_PROPAGATION_ELEMENTS floats; for a URDF robot it first checks the uncertain
 parameters against the robot (`check_urdf_parameters`: a link the planned joints move,
 with a mass), the one cross check that load.py runs with the system and the uncertainty
@@ -17,9 +21,13 @@ both read.
 
 from __future__ import annotations
 
+import itertools
 import math
 
+import numpy as np
+
 from motionuq import models
+from motionuq.errors import SpecError
 from motionuq.spec.readers import Reader, fmt
 from motionuq.spec.schema import (
     MAX_PROPAGATION_ELEMENTS,
@@ -29,11 +37,15 @@ from motionuq.spec.schema import (
     Uncertainty,
     UrdfSystem,
     collocation_size,
+    environment_with_value,
     propagation_elements,
     total_degree_basis_size,
 )
 from motionuq.spec.yaml_source import KeyPath
+from motionuq.uq.distributions import make_distribution
 
+SUPPORT_POSE_POINTS = 81
+"""Environment samples the poses are checked at over the covered box (at least 2 a side)."""
 POSE_TOLERANCE = 1e-9
 """Slack [m] of the start/target pose checks (a joint exactly on the wall is inside)."""
 LIMIT_TOLERANCE = 1e-12
@@ -69,6 +81,39 @@ def check_pose(r: Reader, path: KeyPath, q: tuple[float, ...], system: System | 
                     f"the {which} pose has {joint} outside the wall's half-plane "
                     f"({fmt(-distance)} m behind the wall)",
                 )
+
+
+def check_pose_support(r: Reader, path: KeyPath, q: tuple[float, ...],
+                       system: System | UrdfSystem, environment: Environment,
+                       uncertainty: Uncertainty, coverage: float) -> None:
+    """A start or target pose must clear an uncertain environment over the box the
+    constraints cover (module docstring): the first environment sample at which
+    `check_pose` fails is the error, at the pose's key, naming the sample."""
+    parameters = [p for p in uncertainty.parameters if models.is_environment_path(p.path)]
+    if not parameters:
+        return
+    marginals = [make_distribution(p.distribution, p.params) for p in uncertainty.parameters]
+    unbounded = sum(not d.is_bounded for d in marginals)
+    each = coverage ** (1.0 / unbounded) if unbounded else coverage
+    side = max(2, round(SUPPORT_POSE_POINTS ** (1.0 / len(parameters))))
+    axes = []
+    for parameter in parameters:
+        d = make_distribution(parameter.distribution, parameter.params)
+        low, high = d.to_physical(np.array(d.standard_box(each)))
+        axes.append(sorted({*np.linspace(low, high, side).tolist(), float(d.mean)}))
+    for values in itertools.product(*axes):
+        moved = environment
+        for parameter, value in zip(parameters, values, strict=True):
+            moved = environment_with_value(moved, parameter.path, value)
+        try:
+            check_pose(r, path, q, system, moved)
+        except SpecError as error:
+            sample = ", ".join(f"{p.path} = {fmt(v)}" for p, v in zip(parameters, values,
+                                                                        strict=True))
+            raise r.error(path, f"{error.message}, with {sample}, inside the box the "
+                                f"constraints cover (coverage {fmt(coverage)}): no plan "
+                                "can clear it; move the pose or narrow the distribution"
+                          ) from None
 
 
 def check_urdf_pose(r: Reader, path: KeyPath, q: tuple[float, ...], system: UrdfSystem,

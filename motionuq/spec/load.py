@@ -17,7 +17,12 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from motionuq.errors import SpecError
-from motionuq.spec.crosschecks import check_pose, check_size, check_urdf_rates
+from motionuq.spec.crosschecks import (
+    check_pose,
+    check_pose_support,
+    check_size,
+    check_urdf_rates,
+)
 from motionuq.spec.overrides import apply_overrides
 from motionuq.spec.readers import Failed, Reader, choice, mapping
 from motionuq.spec.schema import FORMULATIONS, INVERSE_MIN_CONTROL_POINTS, Controls, Problem
@@ -77,7 +82,7 @@ def read_problem(r: Reader, overrides: tuple[str, ...]) -> Problem:
     kind = peek_kind(data["system"])
     environment = r.attempt(read_environment, ("environment",), data.get("environment"), kind)
     uncertainty = r.attempt(read_uncertainty, ("uncertainty",), data.get("uncertainty"),
-                            system, kind, n_joints)
+                            system, kind, n_joints, environment)
     objective = r.attempt(read_objective, ("objective",), data.get("objective"), uncertainty)
     constraints = r.attempt(read_constraints, ("constraints",), data.get("constraints"))
     solver = r.attempt(read_solver, ("solver",), data.get("solver"))
@@ -95,6 +100,11 @@ def read_problem(r: Reader, overrides: tuple[str, ...]) -> Problem:
             r.attempt(check_pose, ("task", key), getattr(task, key), system, environment)
         for key in ("qd0", "qdf"):
             r.attempt(check_urdf_rates, ("task", key), getattr(task, key), system)
+    if not r.failed(system, task, environment, uncertainty, constraints) and not r.errors \
+            and uncertainty is not None:
+        for key in ("q0", "qf"):
+            r.attempt(check_pose_support, ("task", key), getattr(task, key), system,
+                      environment, uncertainty, constraints.coverage)
     if not r.failed(system, task, uncertainty):
         r.attempt(check_size, system, task, uncertainty)
     sections = (name, system, task, controls, environment, uncertainty, objective,

@@ -451,6 +451,8 @@ class Problem:
 
         KeyError for a path that is not a parameter of this problem.
         """
+        if models.is_environment_path(path):
+            return _environment_value(self.environment, path)
         try:
             parsed = models.kind(self.system.kind).parse_path(path)
         except ValueError as error:
@@ -472,9 +474,12 @@ class Problem:
         """A copy with the parameters at the given paths set to the given values (e.g. one
         sample of the uncertain inputs); the resolved com and inertia do not follow a new
         length or mass. KeyError for an unknown path."""
-        system, task = self.system, self.task
+        system, task, environment = self.system, self.task, self.environment
         for path, value in values.items():
             self.nominal_value(path)  # checks the path
+            if models.is_environment_path(path):
+                environment = environment_with_value(environment, path, float(value))
+                continue
             parsed = models.kind(system.kind).parse_path(path)
             key, index = parsed.key, parsed.index
             value = float(value)
@@ -494,7 +499,62 @@ class Problem:
                 vector = list(getattr(task, key))
                 vector[index] = value
                 task = dataclasses.replace(task, **{key: tuple(vector)})
-        return dataclasses.replace(self, system=system, task=task)
+        return dataclasses.replace(self, system=system, task=task, environment=environment)
+
+
+def _environment_value(environment: Environment, path: str) -> float:
+    """The file's value of an environment path (an offset: 0) [m]; KeyError for an
+    obstacle, plane or key the environment lacks."""
+    try:
+        parsed = models.parse_environment_path(path)
+    except ValueError as error:
+        raise KeyError(str(error)) from None
+    if parsed.key == "offset":
+        planes = (environment.half_spaces if parsed.group == "half_spaces"
+                  else (environment.wall,) if environment.wall is not None else ())
+        if (parsed.index is not None and parsed.index >= len(planes)) or not planes:
+            raise KeyError(f"{path!r}: no such plane")
+        return 0.0
+    if parsed.index >= len(environment.obstacles):
+        raise KeyError(f"{path!r}: no obstacle {parsed.index}")
+    value = getattr(environment.obstacles[parsed.index], parsed.key, None)
+    if value is None:
+        raise KeyError(f"{path!r}: obstacle {parsed.index} has no {parsed.key}")
+    if parsed.component is None:
+        return float(value)
+    if parsed.component >= len(value):
+        raise KeyError(f"{path!r}: component {parsed.component} out of range")
+    return float(value[parsed.component])
+
+
+def _moved(point: tuple[float, ...], normal: tuple[float, ...], offset: float) -> tuple:
+    return tuple(float(p + offset * n) for p, n in zip(point, normal, strict=True))
+
+
+def environment_with_value(environment: Environment, path: str, value: float) -> Environment:
+    """`Problem.with_values` of one checked environment path: an obstacle's centre, radius
+    or size set, or a plane's point moved by the offset along its normal."""
+    parsed = models.parse_environment_path(path)
+    if parsed.group == "wall":
+        wall = environment.wall
+        return dataclasses.replace(environment, wall=dataclasses.replace(
+            wall, point=_moved(wall.point, wall.normal, value)))
+    if parsed.group == "half_spaces":
+        planes = list(environment.half_spaces)
+        plane = planes[parsed.index]
+        planes[parsed.index] = dataclasses.replace(
+            plane, point=_moved(plane.point, plane.normal, value))
+        return dataclasses.replace(environment, half_spaces=tuple(planes))
+    obstacles = list(environment.obstacles)
+    obstacle = obstacles[parsed.index]
+    if parsed.component is None:
+        obstacle = dataclasses.replace(obstacle, **{parsed.key: value})
+    else:
+        vector = list(getattr(obstacle, parsed.key))
+        vector[parsed.component] = value
+        obstacle = dataclasses.replace(obstacle, **{parsed.key: tuple(vector)})
+    obstacles[parsed.index] = obstacle
+    return dataclasses.replace(environment, obstacles=tuple(obstacles))
 
 
 def _urdf_value(system: UrdfSystem, task: Task, parsed: Any, path: str) -> float:

@@ -28,6 +28,10 @@ agree (the face normal); on an edge or a corner the distance is not differentiab
 the face normal of the largest excess is returned. A sphere centred exactly at a ball's
 centre gets a zero tangent (a subgradient of |c - b| there).
 
+An uncertain environment (`motionuq.models.world`, `sampled`) has a leading sample axis
+m on the obstacle arrays and the planes' offsets plane_offsets (m, n_h) (n . a moved
+along n); its distances take the points' sample axis (m = n_s, or either of them 1).
+
 Tangents (..., n_dir) follow by the chain rule in real arithmetic: d distance = grad .
 d c, with points.tangent (n_s, n_t, n_pts, 3, n_dir). Everything is vectorised; the
 largest intermediate is three times the obstacle output, (n_s, n_t, n_pts, n_x, 3).
@@ -35,13 +39,14 @@ largest intermediate is three times the obstacle output, (n_s, n_t, n_pts, n_x, 
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from motionuq.dual import Dual
 from motionuq.models.base import Clearances
+from motionuq.models.world import EnvironmentPath, per_sample
 
 
 def rotation_from_rpy(roll: float, pitch: float, yaw: float) -> NDArray:
@@ -102,6 +107,67 @@ class SpatialEnvironment:
     box_centers: NDArray
     box_half_sizes: NDArray
     box_rotations: NDArray
+    file_order: tuple[tuple[str, int], ...] | None = None
+    """Obstacle I of the problem file as ("ball", k) or ("box", k) (None: balls, then boxes)."""
+    plane_offsets: NDArray | None = None
+    """Sampled: n . a of every plane per sample (m, n_h) [m] (None: from plane_points)."""
+
+    @property
+    def is_sampled(self) -> bool:
+        """Whether the obstacle and plane arrays have a leading sample axis (`sampled`)."""
+        return self.ball_radii.ndim == 2
+
+    @property
+    def _file_order(self) -> tuple[tuple[str, int], ...]:
+        if self.file_order is not None:
+            return self.file_order
+        n_b = self.ball_radii.shape[-1]
+        return (*(("ball", k) for k in range(n_b)),
+                *(("box", k) for k in range(self.box_centers.shape[-2])))
+
+    def sampled(self, paths: tuple[EnvironmentPath, ...], values: NDArray) -> SpatialEnvironment:
+        """The environment of m samples: values (m, k) of the k environment paths replace
+        the file's (an offset moves half-space I's plane along its normal from the file's
+        point); the rest is the same for every sample."""
+        values = np.atleast_2d(np.asarray(values, dtype=float))
+        m = len(values)
+
+        def rows(array: NDArray, tail: int) -> NDArray:
+            return np.array(np.broadcast_to(array, (m, *array.shape[array.ndim - tail:])))
+
+        base = (self.plane_offsets if self.plane_offsets is not None
+                else np.sum(self.plane_points * self.plane_normals, axis=-1))
+        arrays = {
+            "ball_centers": rows(self.ball_centers, 2), "ball_radii": rows(self.ball_radii, 1),
+            "box_centers": rows(self.box_centers, 2),
+            "box_half_sizes": rows(self.box_half_sizes, 2), "plane_offsets": rows(base, 1),
+        }
+        plane = np.sum(self.plane_points * self.plane_normals, axis=-1)
+        order = self._file_order
+        for column, path in enumerate(paths):
+            value = values[:, column]
+            if path.group == "half_spaces":
+                arrays["plane_offsets"][:, path.index] = plane[path.index] + value
+                continue
+            if path.group != "obstacles":
+                raise ValueError(f"a spatial environment has no parameter {path}")
+            shape, k = order[path.index]
+            if path.key == "center":
+                arrays[f"{shape}_centers"][:, k, path.component] = value
+            elif path.key == "radius" and shape == "ball":
+                arrays["ball_radii"][:, k] = value
+            elif path.key == "size" and shape == "box":
+                arrays["box_half_sizes"][:, k, path.component] = 0.5 * value
+            else:
+                raise ValueError(f"obstacle {path.index} (a {shape}) has no {path.key}")
+        return replace(self, file_order=order, **arrays)
+
+    def _sampled(self, array: NDArray, lead: int, tail: int) -> NDArray:
+        """A sampled array (m, *shape) shaped for points with `lead` axes before (n_pts, 3)
+        (unchanged when the environment is not sampled)."""
+        if not self.is_sampled:
+            return array
+        return per_sample(array, lead + 1, array.shape[array.ndim - tail:])
 
     @classmethod
     def create(
@@ -160,7 +226,7 @@ class SpatialEnvironment:
 
     @property
     def n_obstacles(self) -> int:
-        return len(self.ball_radii) + len(self.box_centers)
+        return self.ball_radii.shape[-1] + self.box_centers.shape[-2]
 
     @property
     def has_wall(self) -> bool:
@@ -175,22 +241,30 @@ class SpatialEnvironment:
 
     def _wall(self, centers: NDArray) -> NDArray:
         """n . (c - a) - r_p (..., n_pts, n_h) of centres (..., n_pts, 3)."""
-        offsets = np.sum(self.plane_points * self.plane_normals, axis=-1)  # (n_h,)
+        if self.is_sampled:
+            offsets = self._sampled(self.plane_offsets, centers.ndim - 2, 1)
+        else:
+            offsets = np.sum(self.plane_points * self.plane_normals, axis=-1)  # (n_h,)
         return centers @ self.plane_normals.T - offsets - self.sphere_radii[:, None]
 
     def _balls(self, centers: NDArray) -> tuple[NDArray, NDArray]:
         """Signed distances (..., n_pts, n_b) and their gradients (..., n_pts, n_b, 3) in c."""
-        gap = centers[..., None, :] - self.ball_centers  # (..., n_pts, n_b, 3)
+        lead = centers.ndim - 2
+        # (..., n_pts, n_b, 3)
+        gap = centers[..., None, :] - self._sampled(self.ball_centers, lead, 2)
         length = np.sqrt(np.sum(gap**2, axis=-1))
         unit = gap / np.where(length > 0.0, length, 1.0)[..., None]
-        return length - self.ball_radii - self.sphere_radii[:, None], unit
+        radii = self._sampled(self.ball_radii, lead, 1)
+        return length - radii - self.sphere_radii[:, None], unit
 
     def _boxes(self, centers: NDArray) -> tuple[NDArray, NDArray]:
         """Signed distances (..., n_pts, n_x) and their gradients (..., n_pts, n_x, 3) in c."""
-        offset = centers[..., None, :] - self.box_centers  # (..., n_pts, n_x, 3)
+        lead = centers.ndim - 2
+        # (..., n_pts, n_x, 3)
+        offset = centers[..., None, :] - self._sampled(self.box_centers, lead, 2)
         local = np.einsum("...xi,xij->...xj", offset, self.box_rotations)  # Q^T offset
         side = np.where(local >= 0.0, 1.0, -1.0)
-        excess = np.abs(local) - self.box_half_sizes
+        excess = np.abs(local) - self._sampled(self.box_half_sizes, lead, 2)
         beyond = np.maximum(excess, 0.0)
         outside = np.sqrt(np.sum(beyond**2, axis=-1))
         deepest = np.max(excess, axis=-1)
@@ -224,11 +298,16 @@ class SpatialEnvironment:
         (..., n_dir) by the chain rule when points has them, (n_s, n_t, n_pts, 3, n_dir)
         (interface `Environment`)."""
         centers = np.asarray(points.value, dtype=float)
+        m = len(self.ball_radii) if self.is_sampled else 1
+        if m > len(centers):  # one geometry, m worlds
+            centers = np.broadcast_to(centers, (m, *centers.shape[1:]))
         if points.tangent is None:
             wall, obstacles = self.point_distances(centers)
             return Clearances(Dual(wall), Dual(obstacles))
         self._check(centers)
         dcenters = points.tangent  # (n_s, n_t, n_pts, 3, n_dir)
+        if m > len(dcenters):
+            dcenters = np.broadcast_to(dcenters, (m, *dcenters.shape[1:]))
         wall = self._wall(centers)
         dwall = self.plane_normals @ dcenters  # (n_s, n_t, n_pts, n_h, n_dir)
         balls, ball_grad = self._balls(centers)

@@ -15,6 +15,7 @@ as (cos, sin) of its angle); a sphere's centre is its frame's placement applied 
 
 from __future__ import annotations
 
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -43,7 +44,13 @@ def _environment(system: Any, environment: Any) -> Any:
 
     balls = [o for o in environment.obstacles if not hasattr(o, "size")]
     boxes = [o for o in environment.obstacles if hasattr(o, "size")]
-    return SpatialEnvironment.create(
+    counts = {"ball": 0, "box": 0}
+    order = []
+    for obstacle in environment.obstacles:  # file index -> ("ball" | "box", k)
+        shape = "box" if hasattr(obstacle, "size") else "ball"
+        order.append((shape, counts[shape]))
+        counts[shape] += 1
+    return replace(SpatialEnvironment.create(
         [sphere.radius for sphere in system.collision],
         plane_points=[h.point for h in environment.half_spaces],
         plane_normals=[h.normal for h in environment.half_spaces],
@@ -52,7 +59,7 @@ def _environment(system: Any, environment: Any) -> Any:
         box_centers=[b.center for b in boxes],
         box_sizes=[b.size for b in boxes],
         box_rpy=[b.rpy for b in boxes] or None,
-    )
+    ), file_order=tuple(order))
 
 
 def configuration(model: Any, system: Any, q: Any) -> NDArray:

@@ -35,6 +35,7 @@ from motionuq.spec.schema import (
     DISTRIBUTIONS,
     MIN_LINK_LENGTH,
     NONPHYSICAL_PROBABILITY,
+    URDF_KIND,
     Collocation,
     System,
     Truncation,
@@ -54,11 +55,12 @@ _POSITIVE = {"normal": ("std",), "beta": ("alpha", "beta"), "gamma": ("shape", "
 
 
 def read_uncertainty(r: Reader, path: KeyPath, raw: Any, system: Any, kind: str | None,
-                     n_joints: int | None) -> Uncertainty | None:
+                     n_joints: int | None, environment: Any = None) -> Uncertainty | None:
     """``system``: the read System, or FAILED (then supports are not checked); ``kind``:
     the system's kind, whose parameter paths are valid, even when the system is in error
     (None: unknown, paths are not checked); ``n_joints``: the file's number of joints
-    (None: unknown, joint indices are not checked)."""
+    (None: unknown, joint indices are not checked); ``environment``: the read Environment
+    (None or FAILED: environment paths are checked for their form only)."""
     if raw is None:
         return None
     raw = mapping(r, path, raw, UNCERTAINTY_KEYS, ("parameters",), null_is_empty=False)
@@ -79,7 +81,7 @@ def read_uncertainty(r: Reader, path: KeyPath, raw: Any, system: Any, kind: str 
     collocation = r.optional(raw, "collocation", Collocation(), read_collocation, path)
     truncation = r.optional(raw, "truncation", Truncation(), read_truncation, path)
     parameters = r.attempt(read_parameters, (*path, "parameters"), raw["parameters"], system,
-                           kind, n_joints)
+                           kind, n_joints, environment)
     if r.failed(order, tolerance, max_loo, collocation, truncation, parameters):
         raise Failed
     return Uncertainty(order=order, collocation=collocation, parameters=parameters,
@@ -116,7 +118,8 @@ def read_truncation(r: Reader, path: KeyPath, raw: Any) -> Truncation:
 
 
 def read_parameters(
-    r: Reader, path: KeyPath, raw: Any, system: Any, kind: str | None, n_joints: int | None
+    r: Reader, path: KeyPath, raw: Any, system: Any, kind: str | None, n_joints: int | None,
+    environment: Any = None,
 ) -> tuple[UncertainParameter, ...]:
     if not isinstance(raw, dict) or not raw:
         raise r.error(path, "expected a mapping of parameter paths to distributions "
@@ -124,16 +127,20 @@ def read_parameters(
                             f"1.5}}), found {describe(raw)}; leave out 'uncertainty' "
                             "for a deterministic problem")
     parameters = [r.attempt(read_parameter, (*path, key), key, value, system, kind,
-                            n_joints) for key, value in raw.items()]
+                            n_joints, environment) for key, value in raw.items()]
     if r.failed(*parameters):
         raise Failed
     return tuple(parameters)
 
 
 def read_parameter(r: Reader, path: KeyPath, key: str, raw: Any, system: Any,
-                   kind: str | None, n_joints: int | None) -> UncertainParameter:
-    """One parameter: its path (one of ``kind``'s, its joint index below ``n_joints``)
-    and its distribution; supports are checked against a read ``system``."""
+                   kind: str | None, n_joints: int | None,
+                   environment: Any = None) -> UncertainParameter:
+    """One parameter: its path (one of ``kind``'s, its joint index below ``n_joints``, or
+    an environment path naming an obstacle or plane of ``environment``) and its
+    distribution; supports are checked against a read ``system``."""
+    if models.is_environment_path(key):
+        return read_environment_parameter(r, path, key, raw, kind, environment)
     parsed = None
     if kind is not None:
         try:
@@ -144,6 +151,15 @@ def read_parameter(r: Reader, path: KeyPath, key: str, raw: Any, system: Any,
     if index is not None and n_joints is not None and index >= n_joints:
         raise r.error(path, f"index {index} out of range: the arm has "
                             f"{n_joints} joints (valid 0..{n_joints - 1})", N_JOINTS)
+    distribution, params = read_distribution(r, path, raw)
+    if not r.failed(system) and parsed is not None:
+        check_support(r, path, parsed, distribution, params, system)
+    return UncertainParameter(path=key, distribution=distribution, params=params,
+                              line=r.doc.line(path))
+
+
+def read_distribution(r: Reader, path: KeyPath, raw: Any) -> tuple[str, dict[str, float]]:
+    """A parameter's distribution name and its parameters (checked)."""
     if not isinstance(raw, dict) or "distribution" not in raw:
         raise r.error(path, "expected a mapping with 'distribution' (one of "
                             f"{', '.join(DISTRIBUTIONS)}) and its parameters, "
@@ -159,10 +175,73 @@ def read_parameter(r: Reader, path: KeyPath, key: str, raw: Any, system: Any,
     if r.failed(*params.values()):
         raise Failed
     check_distribution(r, path, distribution, params)
-    if not r.failed(system) and parsed is not None:
-        check_support(r, path, parsed, distribution, params, system)
+    return distribution, params
+
+
+def read_environment_parameter(r: Reader, path: KeyPath, key: str, raw: Any,
+                               kind: str | None, environment: Any) -> UncertainParameter:
+    """An uncertain obstacle centre, radius or size, or a plane's offset along its normal
+    (`motionuq.models.world`): its form, then (with a read ``environment``) that the
+    obstacle or plane exists and has the key, then its distribution; a radius or size
+    may put at most NONPHYSICAL_PROBABILITY on values <= 0."""
+    try:
+        parsed = models.parse_environment_path(key)
+    except ValueError as error:
+        raise r.error(path, str(error)) from None
+    if kind is not None and environment is not None and not r.failed(environment):
+        check_environment_path(r, path, parsed, kind, environment)
+    distribution, params = read_distribution(r, path, raw)
+    if parsed.key in ("radius", "size"):
+        frozen = distributions.make_distribution(distribution, params).scipy_frozen()
+        with warnings.catch_warnings(), np.errstate(all="ignore"):
+            warnings.simplefilter("ignore")
+            outside = float(frozen.cdf(0.0))
+        if not outside <= NONPHYSICAL_PROBABILITY:
+            shown = ", ".join(f"{k}={fmt(v)}" for k, v in params.items())
+            raise r.error(path, f"{distribution}({shown}) puts probability {outside:.3g} on "
+                                f"an obstacle {parsed.key} <= 0; at most "
+                                f"{NONPHYSICAL_PROBABILITY:g} is allowed")
     return UncertainParameter(path=key, distribution=distribution, params=params,
                               line=r.doc.line(path))
+
+
+def check_environment_path(r: Reader, path: KeyPath, parsed: Any, kind: str,
+                           environment: Any) -> None:
+    """The obstacle or plane an environment path names exists and has its key."""
+    spatial = kind == URDF_KIND
+    if parsed.group == "wall":
+        if spatial:
+            raise r.error(path, "a urdf robot has half_spaces, not a wall: use "
+                                "environment.half_spaces.I.offset")
+        if environment.wall is None:
+            raise r.error(path, "the problem has no wall (environment.wall)")
+        return
+    if parsed.group == "half_spaces":
+        if not spatial:
+            raise r.error(path, "a planar-serial problem has a wall, not half_spaces: use "
+                                "environment.wall.offset")
+        count = len(environment.half_spaces)
+        if parsed.index >= count:
+            raise r.error(path, f"no half-space {parsed.index}: the problem has {count} "
+                                f"(environment.half_spaces)")
+        return
+    count = len(environment.obstacles)
+    if parsed.index >= count:
+        valid = f"valid 0..{count - 1}" if count else "it has none"
+        raise r.error(path, f"no obstacle {parsed.index}: the problem has {count} "
+                            f"(environment.obstacles; {valid})")
+    obstacle = environment.obstacles[parsed.index]
+    shape = "box" if hasattr(obstacle, "size") else "sphere" if spatial else "circle"
+    if parsed.key == "radius" and shape == "box":
+        raise r.error(path, f"obstacle {parsed.index} is a box: it has a size "
+                            f"(environment.obstacles.{parsed.index}.size.K), not a radius")
+    if parsed.key == "size" and shape != "box":
+        raise r.error(path, f"obstacle {parsed.index} is a {shape}: it has a radius, "
+                            "not a size")
+    dims = 3 if spatial else 2
+    if parsed.component is not None and parsed.component >= dims:
+        raise r.error(path, f"component {parsed.component} out of range: a {shape}'s "
+                            f"{parsed.key} has {dims} (valid 0..{dims - 1})")
 
 
 def check_distribution(r: Reader, path: KeyPath, distribution: str,
