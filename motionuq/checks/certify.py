@@ -131,6 +131,12 @@ class CertifyResult:
         Chance mode: `constraints.probability` p, and whether the interval's upper end is at
         most 1 - p (the true share of systems keeping every constraint is at least p with
         95 % confidence). NaN and False in the other modes.
+    covered_geometric_violation, covered_torque_violation, covered_joint_limit_violation :
+        float
+        `geometric_violation`, `torque_violation` and `joint_limit_violation` over the
+        systems inside the coverage box only (the support grid and the random systems
+        inside): what worst-case mode promises and its verdict reads (the same numbers
+        when every input is bounded; NaN in files certified before they existed).
 
     `as_section()` is the flat dict stored in a result file's `certify` group (the field
     names, in this order, as keys): what `motionuq show` reads back.
@@ -169,6 +175,9 @@ class CertifyResult:
     share_violating_random_high: float = float("nan")
     probability: float = float("nan")
     probability_holds: bool = False
+    covered_geometric_violation: float = float("nan")
+    covered_torque_violation: float = float("nan")
+    covered_joint_limit_violation: float = float("nan")
 
     def as_section(self) -> dict:
         """The result as a result file's `certify` group: field name -> value, in order."""
@@ -351,6 +360,7 @@ def certify(
     # every system, over by rounding only when clipped); a joint path, the torque a system
     # needs to follow it (inverse) or asks of its drives (closed loop: they saturate).
     exceeding = excess > torque_rounding(low, high)
+    geometric_all = worst.copy()
     geometric = float(np.max(worst)) if np.isfinite(np.max(worst)) else float("-inf")
     colliding = worst > RESOLUTION
     share_geometric = float(np.mean(colliding))
@@ -372,6 +382,7 @@ def certify(
     worst_theta = theta[index] if theta.shape[1] else np.empty(0)
     paths = built.paths
     outside = outside_coverage(built, random_theta)
+    covered = ~np.concatenate([outside, np.zeros(len(theta) - n_random, dtype=bool)])
     broken_random = broken[:n_random]
     interval = clopper_pearson(int(np.sum(broken_random)), n_random) if n_random else (0.0, 1.0)
     chance = built.is_uncertain and built.constraints.mode == "chance"
@@ -412,4 +423,13 @@ def certify(
         share_violating_random_high=interval[1],
         probability=probability,
         probability_holds=bool(chance and interval[1] <= 1.0 - probability),
+        covered_geometric_violation=_largest(geometric_all, covered),
+        covered_torque_violation=_largest(excess, covered),
+        covered_joint_limit_violation=_largest(joints, covered),
     )
+
+
+def _largest(values: NDArray, mask: NDArray) -> float:
+    """The largest of values (n_s,) where mask (n_s,) holds; -inf when it holds nowhere."""
+    chosen = np.asarray(values)[mask]
+    return float(np.max(chosen)) if chosen.size else float("-inf")

@@ -166,9 +166,15 @@ class _Verdict:
     joint_increment: float = 0.0
 
 
+def _covered(covered: float, overall: float) -> float:
+    """A violation over the covered systems, the overall one when it is not recorded."""
+    return overall if math.isnan(covered) else covered
+
+
 def _verdict(built: Built, check: CertifyResult) -> _Verdict:
-    """Worst-case mode: certified when no system breaks a constraint by more than half the
-    tolerance, broken beyond the tolerance. Chance mode: certified when the upper end of
+    """Worst-case mode: certified when no system inside the coverage box (the support
+    grid and the random systems inside; every system when all inputs are bounded) breaks
+    a constraint by more than half the tolerance, broken beyond the tolerance. Chance mode: certified when the upper end of
     the 95 % Clopper-Pearson interval of the violating share is at most 1 - p, broken
     otherwise (p is not shown to hold); the next margin adds half the worst violation.
     Torque limits count for joint-path plans (the torque a system needs, or asks of its
@@ -183,6 +189,14 @@ def _verdict(built: Built, check: CertifyResult) -> _Verdict:
     torque_tol = torque_tolerance(*built.torque_limits)
     joint = max(check.joint_limit_violation, 0.0)
     if built.constraints.mode != "chance":
+        # Worst-case promises the systems inside the coverage box (all of them when every
+        # input is bounded): the verdict reads those.
+        geometric = max(_covered(check.covered_geometric_violation, check.geometric_violation),
+                        0.0)
+        torque = max(_covered(check.covered_torque_violation, check.torque_violation),
+                     0.0) if built.is_inverse else 0.0
+        joint = max(_covered(check.covered_joint_limit_violation,
+                             check.joint_limit_violation), 0.0)
         reasons = []
         if geometric > TOLERANCE / 2:
             reasons.append(f"a system breaks a constraint on the true dynamics by "

@@ -178,6 +178,8 @@ def check_urdf_parameters(r: Reader, system: UrdfSystem, uncertainty: Uncertaint
     moved = dict(system.link_masses)
     fine = True
     for parameter in uncertainty.parameters:
+        if models.is_environment_path(parameter.path):
+            continue
         parsed = parse(parameter.path)
         if not parsed.is_link:
             continue
