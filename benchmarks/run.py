@@ -24,6 +24,7 @@ from benchmarks import (
     scaling,
     solve,
     urdf,
+    world,
 )
 
 BENCHMARKS = {
@@ -35,6 +36,7 @@ BENCHMARKS = {
     "scaling": scaling,
     "batch": batch,
     "urdf": urdf,
+    "world": world,
 }
 
 
