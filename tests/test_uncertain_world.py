@@ -10,6 +10,8 @@ systems computed here, the worst case by the coverage box's quantile.
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 from scipy import stats
@@ -21,6 +23,7 @@ from motionuq.checks.montecarlo import sample_parameters
 from motionuq.dual import Dual
 from motionuq.errors import SpecError
 from motionuq.models import environment_of
+from motionuq.models.urdf.environment import SpatialEnvironment
 from motionuq.models.world import (
     DistinctSystems,
     EnvironmentPath,
@@ -259,3 +262,50 @@ def test_the_sampled_environment_is_the_nominal_one_per_sample(environment_only)
 def test_bad_environment_parameters_are_input_errors(parameter: str, message: str) -> None:
     with pytest.raises(SpecError, match=message):
         planar("    " + parameter)
+
+
+def test_a_sampled_spatial_environment_is_each_sample_built_alone() -> None:
+    """SpatialEnvironment.sampled: sample s's distances and tangents are those of the
+    environment created from the file's description with sample s's values (a half-space
+    moved along its normal, a sphere's centre and radius, a box's centre and size, the
+    obstacles in file order: box, sphere), at one geometry shared by the samples."""
+    radii = np.array([0.05, 0.08])
+    plane_point, plane_normal = np.array([0.0, 0.0, 0.1]), np.array([0.0, 0.6, 0.8])
+    box = dict(center=np.array([0.4, 0.1, 0.2]), size=np.array([0.2, 0.3, 0.25]),
+               rpy=np.array([0.1, -0.2, 0.3]))
+    ball = dict(center=np.array([-0.3, 0.2, 0.5]), radius=0.12)
+
+    def create(offset: float, box_center: np.ndarray, box_size: np.ndarray,
+               ball_center: np.ndarray, ball_radius: float) -> SpatialEnvironment:
+        return SpatialEnvironment.create(
+            radii, plane_points=[plane_point + offset * plane_normal],
+            plane_normals=[plane_normal], ball_centers=[ball_center],
+            ball_radii=[ball_radius], box_centers=[box_center], box_sizes=[box_size],
+            box_rpy=[box["rpy"]])
+
+    nominal = replace(create(0.0, box["center"], box["size"], ball["center"], ball["radius"]),
+                      file_order=(("box", 0), ("ball", 0)))
+    paths = (EnvironmentPath("half_spaces", 0, "offset"),
+             EnvironmentPath("obstacles", 0, "center", 2),
+             EnvironmentPath("obstacles", 0, "size", 1),
+             EnvironmentPath("obstacles", 1, "center", 0),
+             EnvironmentPath("obstacles", 1, "radius"))
+    values = np.array([[0.02, 0.25, 0.35, -0.25, 0.1], [-0.01, 0.15, 0.2, -0.35, 0.15]])
+    sampled = nominal.sampled(paths, values)
+    rng = np.random.default_rng(0)
+    points = Dual(rng.uniform(-0.5, 0.6, (1, 5, 2, 3)), rng.normal(size=(1, 5, 2, 3, 4)))
+    got = sampled.clearances(points)
+    for s, (offset, cz, sy, bx, br) in enumerate(values):
+        alone = create(offset, box["center"] + [0, 0, cz - box["center"][2]],
+                       box["size"] + [0, sy - box["size"][1], 0],
+                       ball["center"] + [bx - ball["center"][0], 0, 0], br)
+        want = alone.clearances(points)
+        # Both keep the balls first, then the boxes (the file order maps paths only).
+        tolerance = rounding_tolerance(1.0, 40)
+        np.testing.assert_allclose(got.wall.value[s], want.wall.value[0], rtol=0, atol=tolerance)
+        np.testing.assert_allclose(got.wall.tangent[s], want.wall.tangent[0], rtol=0,
+                                   atol=tolerance)
+        np.testing.assert_allclose(got.obstacles.value[s], want.obstacles.value[0], rtol=0,
+                                   atol=tolerance)
+        np.testing.assert_allclose(got.obstacles.tangent[s], want.obstacles.tangent[0],
+                                   rtol=0, atol=tolerance)

@@ -174,9 +174,10 @@ def _covered(covered: float, overall: float) -> float:
 def _verdict(built: Built, check: CertifyResult) -> _Verdict:
     """Worst-case mode: certified when no system inside the coverage box (the support
     grid and the random systems inside; every system when all inputs are bounded) breaks
-    a constraint by more than half the tolerance, broken beyond the tolerance. Chance mode: certified when the upper end of
-    the 95 % Clopper-Pearson interval of the violating share is at most 1 - p, broken
-    otherwise (p is not shown to hold); the next margin adds half the worst violation.
+    a constraint by more than half the tolerance, broken beyond the tolerance. Chance
+    mode: certified when the upper end of the 95 % Clopper-Pearson interval of the
+    violating share is at most 1 - p, broken otherwise (p is not shown to hold); the next
+    margin adds half the worst violation.
     Torque limits count for joint-path plans (the torque a system needs, or asks of its
     drives, over a limit), with `torque_tolerance` and a torque margin of their own; an
     open-loop plan's torques are the plan's, clipped to the limits. Joint limits are hard

@@ -112,17 +112,19 @@ class Environment:
         """Wall distances (n_s, n_t, n) of joints 1..n and link-circle distances (n_s, n_t, n,
         n_obs) of the base, joint and tip positions points (n_s, n_t, n+1, 2), with tangents
         (..., n_dir) by the chain rule when points has them (interface `Environment`)."""
-        if self.is_sampled and len(points.value) < len(self.radii):  # one geometry, m worlds
+        shared = self.is_sampled and len(points.value) < len(self.radii)
+        djoints = points.tangent
+        if shared:  # one geometry, m worlds: the geometry's tangents stay one
             points = _every(points, len(self.radii))
         joints = points.value
         if points.tangent is None:
             return Clearances(
                 Dual(self.wall_distances(joints)), Dual(self.obstacle_distances(joints))
             )
-        djoints = points.tangent
         if self.has_wall:
             wall = self.wall_distances(joints)
             dwall = np.einsum("stjxd,x->stjd", djoints[:, :, 1:], self.wall_normal)
+            dwall = np.broadcast_to(dwall, (*wall.shape, dwall.shape[-1]))
         else:
             wall = np.zeros((*joints.shape[:2], 0))
             dwall = np.zeros((*joints.shape[:2], 0, djoints.shape[-1]))
@@ -138,8 +140,13 @@ class Environment:
         gap = to_center - s[..., None] * along
         distance = np.sqrt(np.sum(gap**2, axis=-1))
         unit = gap / distance[..., None]
-        d_start = np.einsum("stjox,stjxd->stjod", unit * (1.0 - s[..., None]), djoints[:, :, :-1])
-        d_end = np.einsum("stjox,stjxd->stjod", unit * s[..., None], djoints[:, :, 1:])
+        if shared:  # the one geometry's tangents against every world's unit vectors
+            d_start = _contract(unit * (1.0 - s[..., None]), djoints[:, :, :-1])
+            d_end = _contract(unit * s[..., None], djoints[:, :, 1:])
+        else:
+            d_start = np.einsum("stjox,stjxd->stjod", unit * (1.0 - s[..., None]),
+                                djoints[:, :, :-1])
+            d_end = np.einsum("stjox,stjxd->stjod", unit * s[..., None], djoints[:, :, 1:])
         return Clearances(Dual(wall, dwall), Dual(distance - radii, -(d_start + d_end)))
 
     def point_obstacle_distances(self, points: NDArray) -> NDArray:
@@ -154,3 +161,10 @@ def _every(points: Dual, m: int) -> Dual:
     if points.tangent is None:
         return Dual(value)
     return Dual(value, np.broadcast_to(points.tangent, (m, *points.tangent.shape[1:])))
+
+
+def _contract(unit: NDArray, tangent: NDArray) -> NDArray:
+    """sum_x unit[s, t, j, o, x] tangent[0, t, j, x, d] -> (n_s, n_t, n, n_obs, n_dir): the
+    planar sum of two products (x has two entries), broadcast over the samples."""
+    return (unit[..., 0, None] * tangent[:, :, :, None, 0]
+            + unit[..., 1, None] * tangent[:, :, :, None, 1])
