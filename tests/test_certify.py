@@ -69,6 +69,9 @@ SECTION_KEYS = (
     "share_violating_random_high",
     "probability",
     "probability_holds",
+    "covered_geometric_violation",
+    "covered_torque_violation",
+    "covered_joint_limit_violation",
 )
 NEW_KEYS = (
     "coverage",

@@ -207,6 +207,11 @@ def test_certify_draws_the_environment() -> None:
     assert low <= result.share_geometric_violating <= high
     assert 0.05 < result.share_geometric_violating < 0.95  # the check can fail either way
     assert abs(result.geometric_violation - np.max(worst)) <= slack
+    # Worst-case's verdict reads the systems inside the coverage box: the offset (normal)
+    # within mu +- z sigma, z = Phi^-1((1 + coverage)/2), the radius (bounded) anywhere.
+    z = stats.norm.ppf(0.5 * (1.0 + built.constraints.coverage))
+    inside = np.abs(theta[:, 0] - WALL_MEAN) <= z * WALL_STD
+    assert abs(result.covered_geometric_violation - np.max(worst[inside])) <= slack
 
 
 def test_sobol_indices_tell_the_payload_from_the_obstacle() -> None:
@@ -309,3 +314,20 @@ def test_a_sampled_spatial_environment_is_each_sample_built_alone() -> None:
                                    atol=tolerance)
         np.testing.assert_allclose(got.obstacles.tangent[s], want.obstacles.tangent[0],
                                    rtol=0, atol=tolerance)
+
+
+def test_the_replay_integrates_one_arm_for_an_uncertain_world() -> None:
+    """The true dynamics of an open-loop plan with only the obstacle uncertain: every
+    system moves as the nominal arm (one reference integration, handed to each), and the
+    deterministic problem's replay is the same integration (identity)."""
+    from motionuq.checks.replay import true_trajectories
+
+    built = build(planar(CENTER_Y, order=2, formulation="forward"))
+    plan = initial_plan(built)
+    theta = np.array([[0.9], [0.95], [1.0]])
+    motion = true_trajectories(built, plan, theta, built.grid)
+    alone = true_trajectories(built, plan, np.empty((1, 0)), built.grid)
+    assert motion.states.shape[0] == 3  # exact: one per system
+    for s in range(3):  # identity: the one integration of the nominal arm
+        np.testing.assert_array_equal(motion.states[s], alone.states[0])
+        np.testing.assert_array_equal(motion.points[s], alone.points[0])
