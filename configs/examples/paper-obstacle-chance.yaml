@@ -6,7 +6,10 @@
 # dynamics do not depend on the obstacle: only the distinct payloads among the samples are
 # integrated.
 #
-# Measured: see the README ("An uncertain world").
+# Measured (`motionuq solve configs/examples/paper-obstacle-chance.yaml`, a shared 2-CPU
+# machine): converged in 65 s, effort 8347 (N m)^2 (the payload-only chance design: 8292);
+# certify on 10,000 random systems and the 400-point support grid: 0.50 % of the random
+# ones break a constraint, 95 % Clopper-Pearson interval [0.37 %, 0.66 %] <= 1 - p: holds.
 name: paper-obstacle-chance
 system:
   kind: planar-serial

@@ -7,7 +7,11 @@
 # depend on the crate, so the torques are the payload's alone: order 1 is exact for them;
 # order 2 for the clearances to the moving crate.
 #
-# Measured: see the README ("An uncertain world").
+# Measured (`motionuq solve configs/robots/panda-crate-uncertain.yaml`, a shared 2-CPU
+# machine): converged in 80 s (13 s deterministic warm start), effort 33614 (N m)^2; its
+# final check (the systems `motionuq certify` draws): 0 of 2256 systems (2000 random, none
+# of them outside the covered box, and 256 on the support grid) break a constraint, the
+# closest 0.65 mm clear (payload 0.5 kg, the crate at a corner of the box).
 name: panda-crate-uncertain
 system:
   kind: urdf
