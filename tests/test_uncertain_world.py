@@ -331,3 +331,32 @@ def test_the_replay_integrates_one_arm_for_an_uncertain_world() -> None:
     for s in range(3):  # identity: the one integration of the nominal arm
         np.testing.assert_array_equal(motion.states[s], alone.states[0])
         np.testing.assert_array_equal(motion.points[s], alone.points[0])
+
+
+def test_a_half_space_offset_is_exact_from_order_1_on_a_urdf_robot() -> None:
+    """The Panda's table (half-space z >= 0) moved along its normal by a normal offset
+    (mean -1 cm, std 5 mm), order 1: every sphere's wall statistic is the closed form,
+    mean z_c - r - mu, std sigma (the distance is linear in the offset), on the path
+    the record's geometry places (the same for every sample)."""
+    from pathlib import Path
+
+    from motionuq.spec import load_problem
+
+    mean, std = -0.01, 0.005
+    path = Path(__file__).resolve().parents[1] / "configs/robots/panda-crate-uncertain.yaml"
+    problem = load_problem(path, (
+        "uncertainty.order=1", "task.time_points=13",
+        "uncertainty.parameters={environment.half_spaces.0.offset: "
+        f"{{distribution: normal, mean: {mean}, std: {std}}}}}"))
+    built = build(problem)
+    planning = planning_problem(built)
+    plan = initial_plan(built)
+    record = plan_record(built, plan, "simulated", "", problem=planning)
+    outputs = planning.formulation.outputs(plan)
+    centers = outputs.points[0]  # (n_t, n_pts, 3): one geometry (no uncertain length)
+    radii = np.array([sphere.radius for sphere in problem.system.collision])
+    want = centers[..., 2] - radii - mean  # (n_t, n_pts): one half-space
+    # Rounding: the fit over 6 points of distances up to the arm's height (~1.2 m).
+    tolerance = rounding_tolerance(1.5, 60)
+    assert np.max(np.abs(record.wall_mean - want)) <= tolerance
+    assert np.max(np.abs(record.wall_std - std)) <= tolerance
