@@ -30,6 +30,7 @@ from motionuq.models.world import (
     parse_environment_path,
 )
 from motionuq.nlp.assemble import build, formulation, initial_plan, planning_problem
+from motionuq.nlp.formulation import inverse_dynamics_dual
 from motionuq.planning.record import plan_record, sobol_section
 from motionuq.spec import load_problem_text
 
@@ -360,3 +361,28 @@ def test_a_half_space_offset_is_exact_from_order_1_on_a_urdf_robot() -> None:
     tolerance = rounding_tolerance(1.5, 60)
     assert np.max(np.abs(record.wall_mean - want)) <= tolerance
     assert np.max(np.abs(record.wall_std - std)) <= tolerance
+
+
+def test_each_sample_gets_its_own_robots_torques() -> None:
+    """A joint path with the payload and the obstacle uncertain: the torques (and their
+    tangents) computed once per distinct payload are each sample's own robot's, the
+    payload's problem realised one arm per sample along the same path."""
+    built = build(planar(PAYLOAD + "\n" + CENTER_Y, order=2))
+    inverse = formulation(built)
+    plan = initial_plan(built)
+    got = inverse.outputs(plan, with_directions=True).torque_dual
+    robot = built.model.robot.systems(built.gpc.theta[:, :1])  # one arm per sample
+    q, qd, qdd = inverse.joint_path.at(plan, inverse._designs, inverse._tangents)
+    n_s = inverse.n_samples
+
+    def every(v: Dual) -> Dual:
+        return Dual(np.repeat(v.value[:, None], n_s, axis=1),
+                    np.repeat(v.tangent[:, None], n_s, axis=1))
+
+    want = inverse_dynamics_dual(robot, every(q), every(qd), every(qdd))
+    # Rounding: the inverse dynamics and its Jacobian products (tens of operations) at the
+    # size of the torques and of their tangents (two batches of another composition).
+    for have, truth in ((got.value, want.value), (got.tangent, want.tangent)):
+        tolerance = rounding_tolerance(float(np.max(np.abs(truth))), 100)
+        assert np.max(np.abs(have - np.moveaxis(truth, 1, 0))) <= tolerance
+    assert np.ptp(got.value[:, -1, 0]) > 0.1  # the payload moves the torques
