@@ -17,7 +17,12 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from motionuq.errors import SpecError
-from motionuq.spec.crosschecks import check_pose, check_size, check_urdf_rates
+from motionuq.spec.crosschecks import (
+    check_pose,
+    check_pose_support,
+    check_size,
+    check_urdf_rates,
+)
 from motionuq.spec.overrides import apply_overrides
 from motionuq.spec.readers import Failed, Reader, choice, mapping
 from motionuq.spec.schema import FORMULATIONS, INVERSE_MIN_CONTROL_POINTS, Controls, Problem
@@ -79,7 +84,7 @@ def read_problem(r: Reader, overrides: tuple[str, ...]) -> Problem:
                          time_points)
     environment = r.attempt(read_environment, ("environment",), data.get("environment"), kind)
     uncertainty = r.attempt(read_uncertainty, ("uncertainty",), data.get("uncertainty"),
-                            system, kind, n_joints)
+                            system, kind, n_joints, environment)
     objective = r.attempt(read_objective, ("objective",), data.get("objective"), uncertainty)
     constraints = r.attempt(read_constraints, ("constraints",), data.get("constraints"))
     solver = r.attempt(read_solver, ("solver",), data.get("solver"))
@@ -102,6 +107,13 @@ def read_problem(r: Reader, overrides: tuple[str, ...]) -> Problem:
         if not r.failed(final):
             r.attempt(check_pose, target_pose_path(final), final.qf, system, environment)
             task = final
+    if not r.failed(system, task, environment, uncertainty, constraints) and not r.errors \
+            and uncertainty is not None:
+        # The poses clear the environment over the box worst-case covers (an uncertain
+        # world): the start, and the final pose however it was given.
+        for path, pose in ((("task", "q0"), task.q0), (target_pose_path(task), task.qf)):
+            r.attempt(check_pose_support, path, pose, system, environment, uncertainty,
+                      constraints.coverage)
     if not r.failed(system, task, uncertainty):
         r.attempt(check_size, system, task, uncertainty)
     sections = (name, system, task, controls, environment, uncertainty, objective,
