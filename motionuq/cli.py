@@ -468,3 +468,7 @@ def main() -> None:
     """Entry point of the ``motionuq`` script (SIGTERM is handled like Ctrl-C: exit 130)."""
     signal.signal(signal.SIGTERM, _terminate)
     app()
+
+
+if __name__ == "__main__":  # python -m motionuq.cli, as python -m motionuq
+    main()

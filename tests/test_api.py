@@ -160,3 +160,13 @@ def test_version_and_help():
     assert "URDF" in help_text and "planar" in help_text and "--version" in help_text
     assert "planar arms and URDF robots" in cli.HELP
     assert "URDF" in mq.__doc__ and "planar manipulators" not in mq.__doc__
+
+
+@pytest.mark.parametrize("module", ["motionuq", "motionuq.cli"])
+def test_python_dash_m_runs_the_command(module):
+    """`python -m motionuq` and `python -m motionuq.cli` are the `motionuq` command (the
+    second ran nothing and exited 0 before it had a `__main__` guard)."""
+    outcome = subprocess.run([sys.executable, "-m", module, "--version"], cwd=ROOT,
+                             capture_output=True, text=True, timeout=60)
+    assert outcome.returncode == 0, outcome.stderr
+    assert outcome.stdout == f"motionuq {mq.__version__}\n"
