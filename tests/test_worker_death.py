@@ -86,7 +86,8 @@ def test_batch_keeps_every_finished_problem_when_a_worker_dies(tmp_path: Path) -
         "(see batch-summary.json)",
         "rerun the same command to solve the other 2",
     )
-    assert sorted(p.name for p in out.iterdir()) == ["batch-summary.json", "first.h5"]
+    assert sorted(p.name for p in out.iterdir()) == [
+        "batch-summary.json", "batch-table.csv", "first.h5"]
     first = hdf5.read_plan(out / "first.h5")
     assert first.status == "converged"
     summary = json.loads((out / "batch-summary.json").read_text())
@@ -111,7 +112,7 @@ def test_batch_keeps_every_finished_problem_when_a_worker_dies(tmp_path: Path) -
         np.testing.assert_array_equal(record.control_points, first.control_points)
         assert record.objective == first.objective
     assert sorted(p.name for p in out.iterdir()) == [
-        "batch-summary.json", "doomed.h5", "first.h5", "last.h5"
+        "batch-summary.json", "batch-table.csv", "doomed.h5", "first.h5", "last.h5"
     ]
 
 
@@ -131,7 +132,7 @@ def test_sweep_keeps_every_finished_point_when_a_worker_dies(tmp_path: Path) -> 
         f"the sweep broke off: {DEATH}; 3 of 4 points are saved in {path}",
         "rerun the same command to finish",
     )
-    assert [p.name for p in out.iterdir()] == [path.name]
+    assert [p.name for p in out.iterdir()] == [path.name]  # the table comes with the end
     before = hdf5.read_pareto(path)
     assert sorted(before.points) == [0, 1, 3]
     assert all(p.plan.status == "converged" for p in before.points.values())
@@ -153,7 +154,8 @@ def test_sweep_keeps_every_finished_point_when_a_worker_dies(tmp_path: Path) -> 
         # the workers): a rerun of the same solves.
         np.testing.assert_array_equal(after.points[k].plan.control_points,  # identity, above
                                       reference.points[k].plan.control_points)
-    assert [p.name for p in out.iterdir()] == [path.name]
+    assert sorted(p.name for p in out.iterdir()) == sorted(
+        [path.name, path.name.replace(".h5", "-table.csv")])
 
 
 def _die_on_flag(item: tuple[int, str]) -> int:

@@ -158,7 +158,8 @@ def _verdict(built: Built, check: CertifyResult) -> _Verdict:
     mode: certified when the upper end of the 95 % Clopper-Pearson interval of the
     violating share is at most 1 - p, broken otherwise (p is not shown to hold); the next
     margin adds half the worst violation.
-    Torque limits count for joint-path plans (the torque a system needs, or asks of its
+    Joint limits are the exception: every system drawn counts for them, in or out of the
+    box. Torque limits count for joint-path plans (the torque a system needs, or asks of its
     drives, over a limit), with `torque_tolerance` and a torque margin of their own; an
     open-loop plan's torques are the plan's, clipped to the limits. Joint limits are hard
     (every plan): in worst-case mode a system past one by more than certify's RESOLUTION
@@ -176,8 +177,7 @@ def _verdict(built: Built, check: CertifyResult) -> _Verdict:
                         0.0)
         torque = max(_covered(check.covered_torque_violation, check.torque_violation),
                      0.0) if built.is_inverse else 0.0
-        joint = max(_covered(check.covered_joint_limit_violation,
-                             check.joint_limit_violation), 0.0)
+        # A joint limit is hard (SPEC): every system counts, inside the box or not.
         reasons = []
         if geometric > TOLERANCE / 2:
             reasons.append(f"a system breaks a constraint on the true dynamics by "
