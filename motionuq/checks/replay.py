@@ -1,7 +1,8 @@
 """A plan replayed on the true dynamics: what really happens to each realised system.
 
-The reference integrator (`motionuq.models.reference`: scipy's adaptive DOP853, rtol
-1e-10) runs the plan as the robot would, by the problem's formulation:
+The reference integrator (`motionuq.models.reference`: adaptive DOP853, rtol 1e-10, the
+model's compiled one per system or scipy's, `numerics.reference`) runs the plan as the
+robot would, by the problem's formulation:
 
 - forward (open loop): the torque spline, the same for every system;
 - inverse (position control, ideal tracking): every system follows the planned path
@@ -25,7 +26,12 @@ from numpy.typing import NDArray
 from scipy.interpolate import BSpline
 
 from motionuq.models.base import Systems
-from motionuq.models.reference import reference_closed_loop, reference_trajectory
+from motionuq.models.reference import (
+    TabulatedLaw,
+    compiled_reference,
+    reference_closed_loop,
+    reference_trajectory,
+)
 from motionuq.nlp.assemble import Built
 
 
@@ -122,6 +128,49 @@ class TrackingLaw:
         """The applied (saturated) torque (n_s, n) at time t of states x (n_s, 2n)."""
         return np.clip(self.commanded(t, x), self.low, self.high)
 
+    def tabulated(self) -> TabulatedLaw:
+        """The law as the compiled reference integrator takes it (the same table)."""
+        return TabulatedLaw(self.table.breaks, self.table.coefficients, self.kp, self.kd,
+                            self.low, self.high)
+
+
+def open_loop_law(torque: BSpline) -> TabulatedLaw:
+    """An open-loop torque spline (n,) [N m] as a `TabulatedLaw`: on each knot interval a
+    polynomial of the spline's degree, held by a Chebyshev series of that degree (exact up
+    to rounding), no feedback, no saturation."""
+    n = np.asarray(torque.c).shape[-1]
+    zeros = np.zeros(n)
+
+    def reference(t: NDArray) -> NDArray:
+        tau = np.asarray(torque(t))
+        return np.concatenate([np.zeros_like(tau), np.zeros_like(tau), tau], axis=-1)
+
+    table = PiecewiseChebyshev(np.unique(torque.t), reference, degree=int(torque.k))
+    return TabulatedLaw(table.breaks, table.coefficients, zeros, zeros,
+                        np.full(n, -np.inf), np.full(n, np.inf))
+
+
+def closed_loop_states(built: Built, systems: Systems, law: TrackingLaw, grid: NDArray) -> NDArray:
+    """Relative states (n_t, n_s, 2n) on the grid [s] of the systems under the PD law, by the
+    reference `numerics.reference` chooses (scipy when the model has no compiled one)."""
+    states = None
+    if built.reference == "compiled":
+        states = compiled_reference(systems, law.tabulated(), grid)
+    if states is None:
+        states = reference_closed_loop(systems, law, law.breakpoints, systems.x0, grid)
+    return states
+
+
+def open_loop_states(built: Built, systems: Systems, torque: BSpline, grid: NDArray) -> NDArray:
+    """Relative states (n_t, n_s, 2n) on the grid [s] of the systems under the torque spline,
+    by the reference `numerics.reference` chooses (as `closed_loop_states`)."""
+    states = None
+    if built.reference == "compiled":
+        states = compiled_reference(systems, open_loop_law(torque), grid)
+    if states is None:
+        states = reference_trajectory(systems, torque, systems.x0, grid)
+    return states
+
 
 def tracking_law(built: Built, control_points: NDArray) -> TrackingLaw:
     """The PD law of a closed-loop plan (joint-path control points (n_ctrl, n) [rad])."""
@@ -142,8 +191,7 @@ def true_trajectories(
     n_s = systems.n_samples
     if built.is_closed_loop:
         law = tracking_law(built, control_points)
-        states = reference_closed_loop(systems, law, law.breakpoints, systems.x0, grid)
-        states = np.moveaxis(states, 1, 0)  # (n_s, n_t, 2n)
+        states = np.moveaxis(closed_loop_states(built, systems, law, grid), 1, 0)  # (n_s, n_t, 2n)
         torque = law.commanded(grid, states)
     elif built.is_inverse:
         q, qd, qdd = (np.asarray(spline.derivative(k)(grid) if k else spline(grid))
@@ -153,7 +201,7 @@ def true_trajectories(
                                          for v in (q, qd, qdd)))
         torque = np.moveaxis(tau, 1, 0)
     else:
-        states = np.moveaxis(reference_trajectory(systems, spline, systems.x0, grid), 1, 0)
+        states = np.moveaxis(open_loop_states(built, systems, spline, grid), 1, 0)
         torque = spline(grid)[None]
     if built.is_inverse and not built.is_closed_loop and not built.model.geometry_is_uncertain:
         # One path, one geometry: placed once (for the nominal arm) and shared.

@@ -1,4 +1,5 @@
-"""Reference ("true dynamics") integration with scipy's adaptive DOP853.
+"""Reference ("true dynamics") integration with scipy's adaptive DOP853, or with a model's
+compiled per-system DOP853 (`compiled_reference`).
 
 Independent of the fixed-step integrator the planner differentiates: used by Monte Carlo
 checks, `motionuq certify` and the tests as the ground truth. The torques are evaluated at
@@ -6,12 +7,18 @@ every right-hand-side call — an open-loop torque spline by scipy's BSpline, or
 feedback law tau(t, x) (`reference_closed_loop`: a PD controller tracking a planned path,
 saturated at the torque limits) — and the integration restarts at every knot so that no
 adaptive step straddles a jump in the torque's derivatives.
+
+`compiled_reference` integrates a chunk of systems in one compiled call when the model
+has one (`reference_states`; the planar arm: `motionuq.models.planar.reference_kernel`),
+each system with its own adaptive steps, under a `TabulatedLaw`; scipy's `solve_ivp` here
+stacks the systems of a chunk into one system (one step sequence for all).
 """
 
 from __future__ import annotations
 
 import itertools
 from collections.abc import Callable
+from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
@@ -23,6 +30,42 @@ from motionuq.models.base import Systems
 
 REFERENCE_RTOL = 1e-10
 REFERENCE_ATOL = 1e-12
+
+
+@dataclass(frozen=True, eq=False)
+class TabulatedLaw:
+    """tau(t, x) = clip(tau_ff(t) + kp (q_ref(t) - q) + kd (qd_ref(t) - qd), low, high) on
+    relative states x = [q, qd], the reference r = [q_ref, qd_ref, tau_ff] (3n,) a
+    Chebyshev series on each interval between breaks (n_int + 1,) [s]: coefficients
+    (n_int, k, 3n) of T_0..T_(k-1) in u = (2 t - left - right) / (right - left); kp
+    [N m/rad], kd [N m s/rad], low, high [N m] (n,). An open-loop torque: kp = kd = 0,
+    q_ref = qd_ref = 0 and infinite limits. The integration restarts at every break."""
+
+    breaks: NDArray
+    coefficients: NDArray
+    kp: NDArray
+    kd: NDArray
+    low: NDArray
+    high: NDArray
+
+
+def compiled_reference(
+    systems: Systems,
+    law: TabulatedLaw,
+    grid: NDArray,
+    rtol: float = REFERENCE_RTOL,
+    atol: float = REFERENCE_ATOL,
+) -> NDArray | None:
+    """Relative states [q, qd] (n_t, n_s, 2n) on the grid [s] of every system of the batch
+    from its x0 at grid[0] under the law, by the model's compiled reference integrator
+    (`reference_states(law, grid, rtol, atol)`); None when the model has none or the grid
+    does not start at the law's first break and end inside its last."""
+    integrate = getattr(systems, "reference_states", None)
+    grid = np.asarray(grid, dtype=float)
+    # exact: the grid and the breaks start at the same time (0) by construction
+    if integrate is None or grid[0] != law.breaks[0] or grid[-1] > law.breaks[-1]:
+        return None
+    return integrate(law, grid, rtol, atol)
 
 
 def reference_trajectory(

@@ -138,6 +138,11 @@ class Built:
         return int(self.problem.numerics.seed)
 
     @property
+    def reference(self) -> str:
+        """The true-dynamics reference integrator, `numerics.reference`."""
+        return self.problem.numerics.reference
+
+    @property
     def max_loo_error(self) -> float:
         """Largest accepted leave-one-out error of a converged plan's surrogate
         (`uncertainty.max_loo_error`; see `motionuq.planning.record.outcome_record`)."""

@@ -30,9 +30,8 @@ from datetime import UTC, datetime
 import numpy as np
 import scipy
 
-from motionuq.checks.replay import TrackingLaw, true_trajectories
+from motionuq.checks.replay import TrackingLaw, closed_loop_states, true_trajectories
 from motionuq.errors import SimulationError
-from motionuq.models.reference import reference_closed_loop
 from motionuq.nlp.assemble import Built, planning_problem
 from motionuq.nlp.forward import SampleOutputs
 from motionuq.nlp.program import Evaluation, PlanningProblem
@@ -233,8 +232,7 @@ def replay_state_error(
             law = TrackingLaw(built.spline.spline(control_points), built.model.nominal(),
                               feedback.kp, feedback.kd, np.full(n, -np.inf), np.full(n, np.inf))
             systems = built.model.systems(theta) if theta.shape[1] else built.model.nominal()
-            states = np.moveaxis(reference_closed_loop(
-                systems, law, law.breakpoints, systems.x0, built.grid), 1, 0)  # fmt: skip
+            states = np.moveaxis(closed_loop_states(built, systems, law, built.grid), 1, 0)
         else:
             states = true_trajectories(built, control_points, theta, built.grid).states
     except SimulationError:

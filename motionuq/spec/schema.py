@@ -31,6 +31,11 @@ DEFAULT_METHOD = "dop853"
 """Default integration method name."""
 INTEGRATION_METHODS = ("rk4", "rk45", "dop853")
 """Integration method names (numerics.method)."""
+REFERENCE_ENGINES = ("compiled", "scipy")
+"""The true-dynamics reference integrator (numerics.reference): the compiled per-system
+DOP853 of a chunk (models that have one; the others use scipy), or scipy's `solve_ivp`."""
+DEFAULT_REFERENCE = "compiled"
+"""Default reference integrator."""
 DEFAULT_MAX_STEP: float | None = None
 """Default largest integration step [s]; None = one step per task-grid interval (and knot)."""
 
@@ -399,11 +404,13 @@ class Solver:
 @dataclass(frozen=True)
 class Numerics:
     """Integration method, largest step [s] (None = one step per grid interval and knot) and
-    the seed of random choices (collocation points, extra starts)."""
+    the seed of random choices (collocation points, extra starts), and the reference
+integrator of the true dynamics (REFERENCE_ENGINES)."""
 
     method: str = DEFAULT_METHOD
     max_step: float | None = DEFAULT_MAX_STEP
     seed: int = 0
+    reference: str = DEFAULT_REFERENCE
 
 
 @dataclass(frozen=True)

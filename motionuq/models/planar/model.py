@@ -25,12 +25,14 @@ import numpy as np
 from numpy.typing import NDArray
 
 from motionuq.dual import COMPLEX_STEP, Dual
+from motionuq.errors import SimulationError
 from motionuq.models.base import JointFeedback
 from motionuq.models.integrate import FixedStepIntegrator
 from motionuq.models.planar.dynamics import ArmParameters, PlanarArm
 from motionuq.models.planar.family import ArmFamily
 from motionuq.models.planar.kinematics import joint_positions, tip_position
 from motionuq.models.planar.paths import parse_path
+from motionuq.models.reference import TabulatedLaw
 
 
 def _load_kernels() -> ModuleType | None:
@@ -234,6 +236,43 @@ class PlanarSystems:
             np.ascontiguousarray(PlanarArm.to_absolute(x)), np.ascontiguousarray(force),
         )  # fmt: skip
         return PlanarArm.to_relative(slope)  # [phid, phidd] -> [qd, qdd]
+
+    def reference_states(
+        self, law: TabulatedLaw, grid: NDArray, rtol: float, atol: float
+    ) -> NDArray | None:
+        """Relative states (n_t, n_s, 2n) on grid (n_t,) [s] from x0 under the law, every arm
+        by the compiled adaptive DOP853 (`reference_kernel`, `models.reference`); None
+        without numba. Raises SimulationError at the first system whose step fails."""
+        if KERNELS is None:
+            return None
+        return self.reference_run(law, grid, rtol, atol)[0]
+
+    def reference_run(
+        self, law: TabulatedLaw, grid: NDArray, rtol: float, atol: float
+    ) -> tuple[NDArray, NDArray]:
+        """`reference_states` (compiled, numba required) and the accepted steps (n_s,) of
+        every system."""
+        from motionuq.models.planar import reference_kernel
+
+        arm = self.arm
+        damping = arm.damping_abs
+        states, status, time, steps = reference_kernel.integrate_reference(
+            np.ascontiguousarray(arm.D, dtype=float),
+            np.ascontiguousarray(arm.gravity_moment, dtype=float),
+            np.ascontiguousarray(self._zero_damping if damping is None else damping, dtype=float),
+            damping is not None,
+            np.ascontiguousarray(self.x0, dtype=float),
+            *(np.ascontiguousarray(v, dtype=float) for v in (
+                law.breaks, law.coefficients, law.kp, law.kd, law.low, law.high, grid)),
+            float(rtol), float(atol),
+        )  # fmt: skip
+        failed = np.flatnonzero(status)
+        if failed.size:
+            raise SimulationError(
+                "reference integration failed: the step fell below 10 ulp of t",
+                sample=int(failed[0]), time=float(time[failed[0]]),
+            )
+        return states, steps
 
     @cached_property
     def _zero_damping(self) -> NDArray:

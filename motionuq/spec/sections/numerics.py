@@ -1,15 +1,22 @@
 """``numerics``: integration method, largest step max_step [s] (null = one step per grid
-interval and knot) and the seed of random choices."""
+interval and knot), the seed of random choices and the true-dynamics reference integrator."""
 
 from __future__ import annotations
 
 from typing import Any
 
 from motionuq.spec.readers import Failed, Reader, choice, integer, mapping, number
-from motionuq.spec.schema import DEFAULT_MAX_STEP, DEFAULT_METHOD, INTEGRATION_METHODS, Numerics
+from motionuq.spec.schema import (
+    DEFAULT_MAX_STEP,
+    DEFAULT_METHOD,
+    DEFAULT_REFERENCE,
+    INTEGRATION_METHODS,
+    REFERENCE_ENGINES,
+    Numerics,
+)
 from motionuq.spec.yaml_source import KeyPath
 
-NUMERICS_KEYS = ("method", "max_step", "seed")
+NUMERICS_KEYS = ("method", "max_step", "seed", "reference")
 
 
 def read_numerics(r: Reader, path: KeyPath, raw: Any) -> Numerics:
@@ -20,6 +27,7 @@ def read_numerics(r: Reader, path: KeyPath, raw: Any) -> Numerics:
         max_step = r.optional(raw, "max_step", None, number, path, gt=0.0,
                               what="largest step [s], or null")
     seed = r.optional(raw, "seed", 0, integer, path, ge=0)
-    if r.failed(method, max_step, seed):
+    reference = r.optional(raw, "reference", DEFAULT_REFERENCE, choice, path, REFERENCE_ENGINES)
+    if r.failed(method, max_step, seed, reference):
         raise Failed
-    return Numerics(method=method, max_step=max_step, seed=seed)
+    return Numerics(method=method, max_step=max_step, seed=seed, reference=reference)

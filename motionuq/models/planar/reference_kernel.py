@@ -1,0 +1,302 @@
+"""Compiled adaptive DOP853 of a batch of planar arms: the reference ("true dynamics")
+integrator of certify and Monte Carlo, one call per chunk of systems.
+
+Every system is integrated on its own, with its own step sequence, error estimate and
+step control: Hairer's DOP853 (the 8(5,3) embedded pair and its 7th-order dense output,
+coefficients as scipy ships them in `scipy.integrate._ivp.dop853_coefficients`), the
+step-size rule and the starting step of Hairer, Norsett & Wanner, Solving ODEs I, II.4
+and II.10, as scipy's `solve_ivp(method="DOP853")` applies them (safety 0.9, factors in
+[0.2, 10], error exponent -1/8, the mixed 5th/3rd-order error norm). The integration
+restarts at every breakpoint of the input (the knots of its splines), so that no step
+straddles a jump in its derivatives, and the dense output fills the grid times of each
+accepted step.
+
+It is not the planner's kernel (`kernels.integrate_arm`: fixed steps, tangents), and its
+right-hand side `_rhs` is its own (value only, the link angles' cosines and sines once a
+stage), held to scipy's `solve_ivp` on `PlanarSystems.state_derivative` in the tests.
+
+The input is a tracking law on relative states x = [q, qd] (n_x = 2n):
+tau(t, x) = clip(tau_ff(t) + kp (q_ref(t) - q) + kd (qd_ref(t) - qd), low, high), its
+reference r(t) = [q_ref, qd_ref, tau_ff] (3n,) a Chebyshev series on every interval
+between breakpoints (coefficients (n_int, k, 3n); open loop: kp = kd = 0, q_ref = qd_ref
+= 0, low = -inf, high = inf, so tau = tau_ff exactly).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+from scipy.integrate._ivp import dop853_coefficients as _dop853
+
+
+N_STAGES = int(_dop853.N_STAGES)  # 12 stages of the step; row 12 is f(t + h, y_new)
+A = np.ascontiguousarray(_dop853.A, dtype=float)  # (16, 16): the stages; row 12 the weights B
+C = np.ascontiguousarray(_dop853.C, dtype=float)  # (16,)
+E3 = np.ascontiguousarray(_dop853.E3, dtype=float)  # (13,)
+E5 = np.ascontiguousarray(_dop853.E5, dtype=float)  # (13,)
+D = np.ascontiguousarray(_dop853.D, dtype=float)  # (4, 16): dense-output weights
+SAFETY = 0.9
+MIN_FACTOR = 0.2
+MAX_FACTOR = 10.0
+ERROR_EXPONENT = -1.0 / 8.0  # -1 / (error estimator order 7 + 1)
+
+FAILED_STEP = 1  # status of a system whose step fell below 10 ulp of t (or not finite)
+
+
+@njit(cache=True, fastmath=False, inline="always")
+def _rhs(
+    t, x, left, right, coefficients, kp, kd, low, high, d_mat, gravity, damping, has_damping,
+    out, row, scratch, chol,
+):  # fmt: skip
+    """out[row] (n_x,) <- dx/dt of relative state x (n_x,) at time t in [left, right] of the
+    interval whose Chebyshev coefficients are coefficients (k, 3n); scratch (6, max(k,
+    3n)) and chol (n, n) are work arrays. The arm's equations in absolute angles phi
+    (`motionuq.models.planar.dynamics`): D o cos(phi_k - phi_m) phidd = Q - (D o sin(phi_k
+    - phi_m)) phid^2 - g G cos(phi) - C phid, the differences' cosines and sines from those
+    of the angles (one cos and one sin per link), Cholesky-solved."""
+    n = x.shape[0] // 2
+    k = coefficients.shape[0]
+    # Rows of scratch (indexed, not sliced: a view a call costs more than the arithmetic).
+    cheb, reference, cos_phi, sin_phi, phid, acc = 0, 1, 2, 3, 4, 5
+    u = (2.0 * t - left - right) / (right - left)
+    u = min(1.0, max(-1.0, u))
+    scratch[cheb, 0] = 1.0
+    if k > 1:
+        scratch[cheb, 1] = u
+    for p in range(2, k):
+        scratch[cheb, p] = 2.0 * u * scratch[cheb, p - 1] - scratch[cheb, p - 2]
+    for m in range(3 * n):
+        total = 0.0
+        for p in range(k):
+            total += scratch[cheb, p] * coefficients[p, m]
+        scratch[reference, m] = total
+    # tau (saturated), then Q_k = tau_k - tau_(k+1), and the absolute angles and rates.
+    phi = 0.0
+    rate = 0.0
+    for i in range(n):
+        tau = scratch[reference, 2 * n + i] + kp[i] * (scratch[reference, i] - x[i]) + kd[i] * (
+            scratch[reference, n + i] - x[n + i])  # fmt: skip
+        scratch[acc, i] = min(high[i], max(low[i], tau))
+        phi += x[i]
+        rate += x[n + i]
+        scratch[cos_phi, i] = math.cos(phi)
+        scratch[sin_phi, i] = math.sin(phi)
+        scratch[phid, i] = rate
+    for i in range(n - 1):
+        scratch[acc, i] -= scratch[acc, i + 1]
+    for a in range(n):
+        total = scratch[acc, a] - gravity[a] * scratch[cos_phi, a]
+        for m in range(n):
+            cos_d = scratch[cos_phi, a] * scratch[cos_phi, m] + scratch[sin_phi, a] * scratch[sin_phi, m]
+            sin_d = scratch[sin_phi, a] * scratch[cos_phi, m] - scratch[cos_phi, a] * scratch[sin_phi, m]
+            total -= d_mat[a, m] * sin_d * scratch[phid, m] * scratch[phid, m]
+            if has_damping:
+                total -= damping[a, m] * scratch[phid, m]
+            chol[a, m] = d_mat[a, m] * cos_d
+        scratch[acc, a] = total
+    for j in range(n):  # Cholesky H = L L^T, L in the lower triangle
+        total = chol[j, j]
+        for p in range(j):
+            total -= chol[j, p] * chol[j, p]
+        chol[j, j] = math.sqrt(total)
+        for i in range(j + 1, n):
+            total = chol[i, j]
+            for p in range(j):
+                total -= chol[i, p] * chol[j, p]
+            chol[i, j] = total / chol[j, j]
+    for i in range(n):
+        total = scratch[acc, i]
+        for p in range(i):
+            total -= chol[i, p] * scratch[acc, p]
+        scratch[acc, i] = total / chol[i, i]
+    for i in range(n - 1, -1, -1):
+        total = scratch[acc, i]
+        for p in range(i + 1, n):
+            total -= chol[p, i] * scratch[acc, p]
+        scratch[acc, i] = total / chol[i, i]
+    for i in range(n):
+        out[row, i] = x[n + i]
+        out[row, n + i] = scratch[acc, i] - (scratch[acc, i - 1] if i > 0 else 0.0)
+
+
+@njit(cache=True, fastmath=False)
+def _stages(
+    first, last, t, h, x, stages, trial, left, right, coefficients, kp, kd, low, high, d_mat,
+    gravity, damping, has_damping, scratch, chol,
+):  # fmt: skip
+    """stages[st] <- f(t + C[st] h, x + h sum_(p < st) A[st, p] stages[p]) for st in
+    [first, last): the only call site of `_rhs` (inlined once, so the compile stays small
+    and no call overhead is paid per stage); trial (n_x,) is left holding the last stage's
+    state (y_new after stage N_STAGES). first = 0, last = 1 gives stages[0] = f(t, x)."""
+    n_x = x.shape[0]
+    for st in range(first, last):
+        for i in range(n_x):
+            total = 0.0
+            for p in range(st):  # row N_STAGES of A is B: the state y_new
+                total += A[st, p] * stages[p, i]
+            trial[i] = x[i] + h * total
+        _rhs(t + C[st] * h, trial, left, right, coefficients, kp, kd, low, high, d_mat,
+             gravity, damping, has_damping, stages, st, scratch, chol)  # fmt: skip
+
+
+@njit(cache=True, fastmath=False)
+def _rms(v, scale_rtol, y, atol):
+    """RMS of v / (atol + |y| rtol) over the components."""
+    total = 0.0
+    for i in range(v.shape[0]):
+        total += (v[i] / (atol + abs(y[i]) * scale_rtol)) ** 2
+    return math.sqrt(total / v.shape[0])
+
+
+@njit(cache=True, fastmath=False)
+def integrate_reference(
+    d_mat, gravity, damping, has_damping, x0, breaks, coefficients, kp, kd, low, high, grid,
+    rtol, atol,
+):  # fmt: skip
+    """Relative states (n_t, n_s, n_x) on grid (n_t,) [s] (inside [breaks[0], breaks[-1]])
+    of the n_s arms d_mat (n_s, n, n), gravity (n_s, n), damping (n_s, n, n) (absolute
+    rates; has_damping False: none) from x0 (n_s, n_x), under the law (module docstring:
+    breaks (n_int + 1,), coefficients (n_int, k, 3n), kp, kd, low, high (n,)); returns
+    (states, status (n_s,) 0 or FAILED_STEP, time (n_s,) [s] of the failure, accepted
+    steps (n_s,)). A failed system's states after its failure are NaN."""
+    n_s, n_x = x0.shape
+    n = n_x // 2
+    n_t = grid.shape[0]
+    k = coefficients.shape[1]
+    out = np.full((n_t, n_s, n_x), np.nan)
+    status = np.zeros(n_s, dtype=np.int64)
+    fail_time = np.zeros(n_s)
+    n_steps = np.zeros(n_s, dtype=np.int64)
+    scratch = np.empty((6, max(k, 3 * n)))
+    chol = np.empty((n, n))
+    stages = np.empty((A.shape[0], n_x))
+    x = np.empty(n_x)
+    y_new = np.empty(n_x)
+    trial = np.empty(n_x)
+    f0 = np.empty(n_x)
+    f1 = np.empty(n_x)
+    probe = np.empty((1, n_x))
+    interpolant = np.empty((7, n_x))
+    for s in range(n_s):
+        d_s, g_s, c_s = d_mat[s], gravity[s], damping[s]
+        for i in range(n_x):
+            x[i] = x0[s, i]
+        g = 0
+        failed = False
+        for j in range(breaks.shape[0] - 1):
+            left, right = breaks[j], breaks[j + 1]
+            if g >= n_t:
+                break  # every grid time filled
+            if not right > left:
+                continue
+            coef = coefficients[j]
+            _stages(0, 1, left, 0.0, x, stages, trial, left, right, coef, kp, kd, low, high,
+                    d_s, g_s, c_s, has_damping, scratch, chol)  # fmt: skip
+            for i in range(n_x):
+                f0[i] = stages[0, i]
+            # The starting step (Hairer, Norsett & Wanner II.4), as scipy selects it.
+            length = right - left
+            d0 = _rms(x, rtol, x, atol)
+            d1 = _rms(f0, rtol, x, atol)
+            h0 = 1e-6 if (d0 < 1e-5 or d1 < 1e-5) else 0.01 * d0 / d1
+            h0 = min(h0, length)
+            for i in range(n_x):
+                y_new[i] = x[i] + h0 * f0[i]
+            _stages(0, 1, left + h0, 0.0, y_new, probe, trial, left, right, coef, kp, kd, low,
+                    high, d_s, g_s, c_s, has_damping, scratch, chol)  # fmt: skip
+            for i in range(n_x):
+                f1[i] = probe[0, i]
+            for i in range(n_x):
+                f1[i] -= f0[i]
+            d2 = _rms(f1, rtol, x, atol) / h0
+            if d1 <= 1e-15 and d2 <= 1e-15:
+                h1 = max(1e-6, h0 * 1e-3)
+            else:
+                h1 = (0.01 / max(d1, d2)) ** (1.0 / 8.0)
+            h_abs = min(100.0 * h0, h1, length)
+            t = left
+            while t < right:
+                min_step = 10.0 * abs(np.nextafter(t, np.inf) - t)
+                h_abs = max(h_abs, min_step)
+                rejected = False
+                while True:
+                    if not h_abs >= min_step:
+                        failed = True
+                        break
+                    t_new = min(t + h_abs, right)
+                    h = t_new - t
+                    h_abs = h
+                    for i in range(n_x):
+                        stages[0, i] = f0[i]
+                    _stages(1, N_STAGES + 1, t, h, x, stages, trial, left, right, coef, kp, kd,
+                            low, high, d_s, g_s, c_s, has_damping, scratch, chol)  # fmt: skip
+                    for i in range(n_x):
+                        y_new[i] = trial[i]
+                    err5 = 0.0
+                    err3 = 0.0
+                    for i in range(n_x):
+                        scale = atol + max(abs(x[i]), abs(y_new[i])) * rtol
+                        e5 = 0.0
+                        e3 = 0.0
+                        for p in range(N_STAGES + 1):
+                            e5 += E5[p] * stages[p, i]
+                            e3 += E3[p] * stages[p, i]
+                        err5 += (e5 / scale) ** 2
+                        err3 += (e3 / scale) ** 2
+                    if err5 == 0.0 and err3 == 0.0:
+                        error = 0.0
+                    else:
+                        error = h * err5 / math.sqrt((err5 + 0.01 * err3) * n_x)
+                    if error < 1.0:
+                        factor = MAX_FACTOR
+                        if error > 0.0:
+                            factor = min(MAX_FACTOR, SAFETY * error**ERROR_EXPONENT)
+                        if rejected:
+                            factor = min(1.0, factor)
+                        h_abs *= factor
+                        break
+                    shrink = SAFETY * error**ERROR_EXPONENT
+                    h_abs *= shrink if shrink > MIN_FACTOR else MIN_FACTOR  # NaN: MIN_FACTOR
+                    rejected = True
+                if failed:
+                    break
+                n_steps[s] += 1
+                if g < n_t and grid[g] <= t_new:
+                    # Dense output: three more stages, then the 7th-degree interpolant.
+                    _stages(N_STAGES + 1, A.shape[0], t, h, x, stages, trial, left, right, coef,
+                            kp, kd, low, high, d_s, g_s, c_s, has_damping, scratch, chol)  # fmt: skip
+                    for i in range(n_x):
+                        delta = y_new[i] - x[i]
+                        interpolant[0, i] = delta
+                        interpolant[1, i] = h * stages[0, i] - delta
+                        interpolant[2, i] = 2.0 * delta - h * (stages[N_STAGES, i] + stages[0, i])
+                        for r in range(D.shape[0]):
+                            total = 0.0
+                            for p in range(A.shape[0]):
+                                total += D[r, p] * stages[p, i]
+                            interpolant[3 + r, i] = h * total
+                    while g < n_t and grid[g] <= t_new:
+                        theta = (grid[g] - t) / h
+                        for i in range(n_x):
+                            value = 0.0
+                            for r in range(6, -1, -1):
+                                value += interpolant[r, i]
+                                value *= theta if (6 - r) % 2 == 0 else 1.0 - theta
+                            out[g, s, i] = x[i] + value
+                        g += 1
+                for i in range(n_x):
+                    x[i] = y_new[i]
+                    f0[i] = stages[N_STAGES, i]
+                t = t_new
+            if failed:
+                status[s] = FAILED_STEP
+                fail_time[s] = t
+                break
+        if not failed:
+            for i in range(n_x):
+                if not math.isfinite(x[i]):
+                    status[s] = FAILED_STEP
+                    fail_time[s] = breaks[-1]
+    return out, status, fail_time, n_steps
