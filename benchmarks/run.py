@@ -16,6 +16,7 @@ from pathlib import Path
 import benchmarks  # noqa: F401  (sets OPENBLAS_NUM_THREADS before numpy is imported)
 from benchmarks import (
     batch,
+    certify,
     common,
     evaluation,
     formulations,
@@ -35,6 +36,7 @@ BENCHMARKS = {
     "scaling": scaling,
     "batch": batch,
     "urdf": urdf,
+    "certify": certify,
 }
 
 

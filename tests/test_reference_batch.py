@@ -13,10 +13,11 @@ at most sqrt(n_x) (rtol max|x| + atol); the global error is at most the sum over
 system's accepted steps when the flow does not amplify an earlier error (stated
 assumption: the paper arm hangs and swings, the upright arm is held by its feedback),
 plus the truth's distance to scipy's rtol-1e-13 run, bounded by its 10x looser twin
-(`integration_bounds.tighter_run_error`), plus the rounding of the steps. The estimate assumes a smooth right-hand side: a law that
-switches into saturation inside a step has a kink there, which the error estimate of an
-embedded pair does not see (the upright task shortened to 1 s saturates and breaks the
-bound 1.4-fold, as scipy alone would); the cases here do not saturate. A wrong tableau
+(`integration_bounds.tighter_run_error`), plus the rounding of the steps. The estimate
+assumes a smooth right-hand side: a law that switches into saturation inside a step has
+a kink there, which the error estimate of an embedded pair does not see (the upright
+task shortened to 1 s saturates and broke the bound 1.4-fold when this was written);
+the closed-loop case is checked not to saturate. A wrong tableau
 coefficient, a wrong error norm or a dense output off by one stage breaks it by orders
 of magnitude (the order drops from 8 to at most 5).
 """
@@ -61,7 +62,7 @@ def case(name: str):
     theta = sample_parameters(built, n_systems, np.random.default_rng(7))
     systems = built.model.systems(theta)
     fine = np.linspace(0.0, built.duration, 10 * (len(built.grid) - 1) + 1)
-    fine = fine[: int(round(share * (len(fine) - 1))) + 1]
+    fine = fine[: round(share * (len(fine) - 1)) + 1]
     if built.is_closed_loop:
         law = replay.tracking_law(built, plan)
         return built, plan, systems, fine, law, law.breakpoints, law.tabulated()
@@ -97,6 +98,10 @@ def test_compiled_reference_is_within_its_error_bound_of_the_truth(name: str) ->
             size, steps, strict=True)])  # fmt: skip
     error = np.max(np.abs(states - tight), axis=0)
     assert np.all(error <= bound), float(np.max(error / bound))
+    law = case(name)[4]
+    if isinstance(law, replay.TrackingLaw):  # the smoothness the bound assumes
+        commanded = law.commanded(fine, np.moveaxis(tight, 1, 0))
+        assert np.all((commanded > law.low) & (commanded < law.high))
 
 
 @pytest.mark.parametrize("name", list(CASES))
@@ -114,7 +119,8 @@ def test_compiled_reference_runs_scipys_algorithm_per_system(name: str) -> None:
         ends = np.unique(np.append(table.breaks[table.breaks < fine[-1]], fine[-1]))
         for left, right in itertools.pairwise(ends):
             solution = solve_ivp(
-                lambda t, y: one.state_derivative(y[None], law(t, y[None]))[0], (left, right),
+                lambda t, y, one=one: one.state_derivative(y[None], law(t, y[None]))[0],
+                (left, right),
                 x, method="DOP853", rtol=REFERENCE_RTOL, atol=REFERENCE_ATOL, dense_output=True,
             )  # fmt: skip
             inside = (fine >= left) & (fine <= right)

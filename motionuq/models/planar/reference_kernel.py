@@ -30,7 +30,6 @@ import numpy as np
 from numba import njit
 from scipy.integrate._ivp import dop853_coefficients as _dop853
 
-
 N_STAGES = int(_dop853.N_STAGES)  # 12 stages of the step; row 12 is f(t + h, y_new)
 A = np.ascontiguousarray(_dop853.A, dtype=float)  # (16, 16): the stages; row 12 the weights B
 C = np.ascontiguousarray(_dop853.C, dtype=float)  # (16,)
@@ -87,10 +86,12 @@ def _rhs(
     for i in range(n - 1):
         scratch[acc, i] -= scratch[acc, i + 1]
     for a in range(n):
-        total = scratch[acc, a] - gravity[a] * scratch[cos_phi, a]
+        cos_a = scratch[cos_phi, a]
+        sin_a = scratch[sin_phi, a]
+        total = scratch[acc, a] - gravity[a] * cos_a
         for m in range(n):
-            cos_d = scratch[cos_phi, a] * scratch[cos_phi, m] + scratch[sin_phi, a] * scratch[sin_phi, m]
-            sin_d = scratch[sin_phi, a] * scratch[cos_phi, m] - scratch[cos_phi, a] * scratch[sin_phi, m]
+            cos_d = cos_a * scratch[cos_phi, m] + sin_a * scratch[sin_phi, m]
+            sin_d = sin_a * scratch[cos_phi, m] - cos_a * scratch[sin_phi, m]
             total -= d_mat[a, m] * sin_d * scratch[phid, m] * scratch[phid, m]
             if has_damping:
                 total -= damping[a, m] * scratch[phid, m]
@@ -265,8 +266,9 @@ def integrate_reference(
                 n_steps[s] += 1
                 if g < n_t and grid[g] <= t_new:
                     # Dense output: three more stages, then the 7th-degree interpolant.
-                    _stages(N_STAGES + 1, A.shape[0], t, h, x, stages, trial, left, right, coef,
-                            kp, kd, low, high, d_s, g_s, c_s, has_damping, scratch, chol)  # fmt: skip
+                    _stages(N_STAGES + 1, A.shape[0], t, h, x, stages, trial, left, right,
+                            coef, kp, kd, low, high, d_s, g_s, c_s, has_damping, scratch,
+                            chol)  # fmt: skip
                     for i in range(n_x):
                         delta = y_new[i] - x[i]
                         interpolant[0, i] = delta
