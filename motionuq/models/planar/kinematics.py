@@ -30,5 +30,14 @@ def joint_positions(q: ArrayLike, lengths: ArrayLike) -> NDArray:
 
 
 def tip_position(q: ArrayLike, lengths: ArrayLike) -> NDArray:
-    """Tip (end-effector) position [m], shape (..., 2), of relative joint angles q [rad]."""
-    return joint_positions(q, lengths)[..., -1, :]
+    """Tip (end-effector) position [m], shape (..., 2), of relative joint angles q [rad]:
+    joint_positions' last point, summed link by link in the same order (the same bits),
+    without placing the joints between."""
+    phi = absolute_angles(q)
+    lengths = np.broadcast_to(np.asarray(lengths), phi.shape)
+    x = lengths[..., 0] * np.cos(phi[..., 0])
+    y = lengths[..., 0] * np.sin(phi[..., 0])
+    for k in range(1, phi.shape[-1]):
+        x = x + lengths[..., k] * np.cos(phi[..., k])
+        y = y + lengths[..., k] * np.sin(phi[..., k])
+    return np.stack([x, y], axis=-1)

@@ -313,8 +313,9 @@ class PlanarSystems:
         return joint_positions(q, lengths)
 
     def tip(self, q: NDArray) -> NDArray:
-        """Tip (n_s, ..., 2) [m] of q (n_s, ..., n)."""
-        return self.points(q)[..., -1, :]
+        """Tip (n_s, ..., 2) [m] of q (n_s, ..., n): the last of `points`, alone."""
+        lengths = self.params.lengths.reshape(self.n_samples, *([1] * (q.ndim - 2)), -1)
+        return tip_position(q, lengths)
 
 
 @dataclass(frozen=True)

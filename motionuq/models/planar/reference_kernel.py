@@ -36,6 +36,12 @@ C = np.ascontiguousarray(_dop853.C, dtype=float)  # (16,)
 E3 = np.ascontiguousarray(_dop853.E3, dtype=float)  # (13,)
 E5 = np.ascontiguousarray(_dop853.E5, dtype=float)  # (13,)
 D = np.ascontiguousarray(_dop853.D, dtype=float)  # (4, 16): dense-output weights
+# The nonzero entries of every row of A, so that no zero coefficient is multiplied (the
+# sums keep their order: the same bits). A_COLUMNS[st, :A_COUNT[st]] index row st.
+A_COUNT = np.array([np.count_nonzero(A[st, :st]) for st in range(A.shape[0])], dtype=np.int64)
+A_COLUMNS = np.zeros(A.shape, dtype=np.int64)
+for _st in range(A.shape[0]):
+    A_COLUMNS[_st, : A_COUNT[_st]] = np.flatnonzero(A[_st, :_st])
 SAFETY = 0.9
 MIN_FACTOR = 0.2
 MAX_FACTOR = 10.0
@@ -135,7 +141,8 @@ def _stages(
     for st in range(first, last):
         for i in range(n_x):
             total = 0.0
-            for p in range(st):  # row N_STAGES of A is B: the state y_new
+            for c in range(A_COUNT[st]):  # row N_STAGES of A is B: the state y_new
+                p = A_COLUMNS[st, c]
                 total += A[st, p] * stages[p, i]
             trial[i] = x[i] + h * total
         _rhs(t + C[st] * h, trial, left, right, coefficients, kp, kd, low, high, d_mat,
