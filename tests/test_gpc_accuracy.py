@@ -127,7 +127,9 @@ def _reference_tips(
     weights = np.prod(
         np.stack([g.ravel() for g in np.meshgrid(*[r[1] for r in rules], indexing="ij")], 1), 1
     )
-    built = build(problem)
+    # scipy's reference (numerics.reference), so that the tighter run below takes effect.
+    numerics = dataclasses.replace(problem.numerics, reference="scipy")
+    built = build(dataclasses.replace(problem, numerics=numerics))
     integrate = functools.partial(
         reference_trajectory, rtol=REFERENCE_RTOL / 10, atol=REFERENCE_ATOL / 10
     )

@@ -24,9 +24,11 @@ def joint_positions(q: ArrayLike, lengths: ArrayLike) -> NDArray:
     """
     phi = absolute_angles(q)
     lengths = np.asarray(lengths)
-    steps = np.stack([lengths * np.cos(phi), lengths * np.sin(phi)], axis=-1)
-    base = np.zeros((*steps.shape[:-2], 1, 2), dtype=steps.dtype)
-    return np.concatenate([base, np.cumsum(steps, axis=-2)], axis=-2)
+    x_steps = lengths * np.cos(phi)
+    out = np.zeros((*x_steps.shape[:-1], x_steps.shape[-1] + 1, 2), dtype=x_steps.dtype)
+    np.cumsum(x_steps, axis=-1, out=out[..., 1:, 0])
+    np.cumsum(lengths * np.sin(phi), axis=-1, out=out[..., 1:, 1])
+    return out
 
 
 def tip_position(q: ArrayLike, lengths: ArrayLike) -> NDArray:
