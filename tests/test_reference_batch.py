@@ -17,9 +17,9 @@ plus the truth's distance to scipy's rtol-1e-13 run, bounded by its 10x looser t
 assumes a smooth right-hand side: a law that switches into saturation inside a step has
 a kink there, which the error estimate of an embedded pair does not see (the upright
 task shortened to 1 s saturates and broke the bound 1.4-fold when this was written);
-the closed-loop case is checked not to saturate. A wrong tableau
-coefficient, a wrong error norm or a dense output off by one stage breaks it by orders
-of magnitude (the order drops from 8 to at most 5).
+the closed-loop case is checked not to saturate. Breaks it catches (paper-open, when
+this was written): a dense-output stage row of A off by 1e-3 (346x the bound), the 5th-
+order error estimate 10x too optimistic (7.4x the bound: the steps grow too long).
 """
 
 from __future__ import annotations
@@ -42,6 +42,7 @@ from motionuq.models.reference import (
     reference_closed_loop,
     reference_trajectory,
 )
+from motionuq.models.urdf.dynamics import UrdfSystems
 from motionuq.nlp import assemble
 from motionuq.spec import load_problem
 
@@ -147,5 +148,7 @@ def test_reference_is_selectable_and_a_urdf_robot_falls_back_to_scipy() -> None:
     np.testing.assert_array_equal(stacked, np.moveaxis(reference_trajectory(
         systems, spline, systems.x0, fine), 1, 0))
     assert np.max(np.abs(compiled - stacked)) > 0.0  # two engines, not one
-    # A model without a compiled reference integrates by scipy (None: no compiled one).
+    # A model without a compiled reference integrates by scipy (None: no compiled one);
+    # a URDF robot has none (Pinocchio cannot run inside the compiled call).
     assert compiled_reference(object(), table, fine) is None
+    assert not hasattr(UrdfSystems, "reference_states")
