@@ -16,6 +16,7 @@ from pathlib import Path
 import benchmarks  # noqa: F401  (sets OPENBLAS_NUM_THREADS before numpy is imported)
 from benchmarks import (
     batch,
+    certify,
     common,
     evaluation,
     formulations,
@@ -37,6 +38,7 @@ BENCHMARKS = {
     "batch": batch,
     "urdf": urdf,
     "world": world,
+    "certify": certify,
 }
 
 

@@ -24,11 +24,22 @@ def joint_positions(q: ArrayLike, lengths: ArrayLike) -> NDArray:
     """
     phi = absolute_angles(q)
     lengths = np.asarray(lengths)
-    steps = np.stack([lengths * np.cos(phi), lengths * np.sin(phi)], axis=-1)
-    base = np.zeros((*steps.shape[:-2], 1, 2), dtype=steps.dtype)
-    return np.concatenate([base, np.cumsum(steps, axis=-2)], axis=-2)
+    x_steps = lengths * np.cos(phi)
+    out = np.zeros((*x_steps.shape[:-1], x_steps.shape[-1] + 1, 2), dtype=x_steps.dtype)
+    np.cumsum(x_steps, axis=-1, out=out[..., 1:, 0])
+    np.cumsum(lengths * np.sin(phi), axis=-1, out=out[..., 1:, 1])
+    return out
 
 
 def tip_position(q: ArrayLike, lengths: ArrayLike) -> NDArray:
-    """Tip (end-effector) position [m], shape (..., 2), of relative joint angles q [rad]."""
-    return joint_positions(q, lengths)[..., -1, :]
+    """Tip (end-effector) position [m], shape (..., 2), of relative joint angles q [rad]:
+    joint_positions' last point, summed link by link in the same order (the same bits),
+    without placing the joints between."""
+    phi = absolute_angles(q)
+    lengths = np.broadcast_to(np.asarray(lengths), phi.shape)
+    x = lengths[..., 0] * np.cos(phi[..., 0])
+    y = lengths[..., 0] * np.sin(phi[..., 0])
+    for k in range(1, phi.shape[-1]):
+        x = x + lengths[..., k] * np.cos(phi[..., k])
+        y = y + lengths[..., k] * np.sin(phi[..., k])
+    return np.stack([x, y], axis=-1)
