@@ -44,6 +44,7 @@ from motionuq.models.reference import (
 )
 from motionuq.models.urdf.dynamics import UrdfSystems
 from motionuq.nlp import assemble
+from motionuq.planning.starts import default_initial_guess
 from motionuq.spec import load_problem
 
 CASES = {
@@ -59,7 +60,7 @@ def case(name: str):
     """Built, plan, systems, fine grid, the law (callable and tabulated) of a case."""
     path, overrides, n_systems, share = CASES[name]
     built = assemble.build(load_problem(path, overrides))
-    plan = assemble.default_initial_guess(built)
+    plan = default_initial_guess(built)
     theta = sample_parameters(built, n_systems, np.random.default_rng(7))
     systems = built.model.systems(theta)
     fine = np.linspace(0.0, built.duration, 10 * (len(built.grid) - 1) + 1)
