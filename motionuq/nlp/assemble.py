@@ -232,6 +232,7 @@ def formulation(
             method=built.problem.numerics.method,
             max_step=max_step(built.problem),
             workers=1 if nominal else built.sample_workers,
+            integrator=built.problem.numerics.closed_loop_integrator,
         )
     if built.is_inverse:
         return InverseFormulation(

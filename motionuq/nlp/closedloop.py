@@ -34,7 +34,9 @@ from numpy.typing import NDArray
 
 from motionuq.dual import Dual
 from motionuq.errors import SimulationError
+from motionuq.models import implicit
 from motionuq.models.base import ArmModel, Environment, JointFeedback, joint_limits_of
+from motionuq.models.implicit import LinearlyImplicitIntegrator, accurate_step
 from motionuq.models.integrate import TABLEAUS, FixedStepIntegrator, stable_step
 from motionuq.nlp.formulation import (
     SampleOutputs,
@@ -46,6 +48,9 @@ from motionuq.nlp.formulation import (
 from motionuq.nlp.joint_path import JointPath, PathPlanFormulation
 from motionuq.nlp.splines import ClampedSpline
 
+CLOSED_LOOP_INTEGRATORS = ("explicit", "implicit")
+"""`numerics.closed_loop_integrator`: the explicit Runge-Kutta tableau of numerics.method at
+its stable step, or the linearly implicit W-method (`motionuq.models.implicit`)."""
 STABILITY_POSES = 11
 """Poses on the straight joint-space line from q0 to qf where the closed loop's rates are
 taken (the mass matrix, and so the fastest mode, changes along the way: 1.8x on the paper
@@ -107,7 +112,9 @@ class ClosedLoopFormulation(PathPlanFormulation):
     step also at most `stable_step`: 0.8 of the method's stability limit along every
     eigenvalue of the closed loop linearised at the `stability_poses`
     (`closed_loop_rates`; `motionuq.models.integrate.stable_step`); workers: cores the
-    batch's motion may be split over (`sample_systems`).
+    batch's motion may be split over (`sample_systems`). integrator: `explicit` (the
+    above) or `implicit`: the linearly implicit W-method of `motionuq.models.implicit`
+    (method then ignored), its step set by accuracy (`accurate_step`), at most max_step.
     """
 
     name = "closed-loop"
@@ -127,6 +134,7 @@ class ClosedLoopFormulation(PathPlanFormulation):
         method: str = "rk45",
         max_step: float | None = None,
         workers: int = 1,
+        integrator: str = "explicit",
     ) -> None:
         self.model = model
         self.spline = spline
@@ -137,12 +145,24 @@ class ClosedLoopFormulation(PathPlanFormulation):
         self.feedback = JointFeedback(
             np.asarray(feedback.kp, dtype=float), np.asarray(feedback.kd, dtype=float)
         )
-        # Stiff gains on light joints make fast closed-loop modes: the explicit method's
-        # step must keep every one inside its stability region.
-        rates = closed_loop_rates(model, stability_poses(model, q0, qf), self.feedback)
-        self.stable_step = stable_step(TABLEAUS[method], rates)
-        step = self.stable_step if max_step is None else min(max_step, self.stable_step)
-        self.integrator = FixedStepIntegrator(self.grid, spline.breakpoints, method, step)
+        if integrator not in CLOSED_LOOP_INTEGRATORS:
+            raise ValueError(f"unknown closed-loop integrator {integrator!r}; valid: "
+                             f"{CLOSED_LOOP_INTEGRATORS}")  # fmt: skip
+        if integrator == "implicit":
+            # The feedback and damping terms are implicit: the step is set by accuracy.
+            duration = float(self.grid[-1] - self.grid[0])
+            step = accurate_step(spline.breakpoints - self.grid[0], duration, max_step)
+            self.stable_step = np.inf
+            self.integrator = LinearlyImplicitIntegrator(
+                self.grid, spline.breakpoints, implicit.DEFAULT_W_METHOD, step
+            )
+        else:
+            # Stiff gains on light joints make fast closed-loop modes: the explicit
+            # method's step must keep every one inside its stability region.
+            rates = closed_loop_rates(model, stability_poses(model, q0, qf), self.feedback)
+            self.stable_step = stable_step(TABLEAUS[method], rates)
+            step = self.stable_step if max_step is None else min(max_step, self.stable_step)
+            self.integrator = FixedStepIntegrator(self.grid, spline.breakpoints, method, step)
         self._nominal = model.nominal()
         # Path design matrices at the stage times (n_steps, n_stages, n_ctrl) and on the
         # grid (n_t, n_ctrl), computed once.
@@ -184,11 +204,19 @@ class ClosedLoopFormulation(PathPlanFormulation):
         q, qd, qdd = self.joint_path.at(control_points, self._stage_designs, tangents)
         kp, kd = self.feedback.kp, self.feedback.kd
         tau_ff = self._feedforward(q, qd, qdd)
-        drive = (tau_ff.value + kp * q.value + kd * qd.value)[..., None]
+        drive = tau_ff.value + kp * q.value + kd * qd.value
+        implicit = isinstance(self.integrator, LinearlyImplicitIntegrator)
+        if implicit:  # the W-method's time column (motionuq.models.implicit, eq. 2)
+            weights = self.integrator.rate_weights[..., None]  # (n_steps, n_stages, 1)
+            drive = drive + weights * (kp * qd.value[:, :1] + kd * qdd.value[:, :1])
         if not with_directions:
-            return drive
+            return drive[..., None]
         d_drive = tau_ff.tangent + kp[:, None] * q.tangent + kd[:, None] * qd.tangent
-        return np.concatenate([drive, d_drive], axis=-1)
+        if implicit:
+            d_drive = d_drive + weights[..., None] * (
+                kp[:, None] * qd.tangent[:, :1] + kd[:, None] * qdd.tangent[:, :1]
+            )
+        return np.concatenate([drive[..., None], d_drive], axis=-1)
 
     def outputs(
         self, control_points: NDArray, with_directions: bool = False

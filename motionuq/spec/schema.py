@@ -31,6 +31,11 @@ DEFAULT_METHOD = "dop853"
 """Default integration method name."""
 INTEGRATION_METHODS = ("rk4", "rk45", "dop853")
 """Integration method names (numerics.method)."""
+CLOSED_LOOP_INTEGRATORS = ("explicit", "implicit")
+"""numerics.closed_loop_integrator: the closed loop's explicit Runge-Kutta tableau
+(numerics.method) at its stable step, or the linearly implicit W-method (system.kind urdf;
+motionuq.models.implicit)."""
+DEFAULT_CLOSED_LOOP_INTEGRATOR = "explicit"
 DEFAULT_MAX_STEP: float | None = None
 """Default largest integration step [s]; None = one step per task-grid interval (and knot)."""
 
@@ -398,12 +403,14 @@ class Solver:
 
 @dataclass(frozen=True)
 class Numerics:
-    """Integration method, largest step [s] (None = one step per grid interval and knot) and
-    the seed of random choices (collocation points, extra starts)."""
+    """Integration method, largest step [s] (None = one step per grid interval and knot),
+    the seed of random choices (collocation points, extra starts) and the closed loop's
+    integrator (`CLOSED_LOOP_INTEGRATORS`)."""
 
     method: str = DEFAULT_METHOD
     max_step: float | None = DEFAULT_MAX_STEP
     seed: int = 0
+    closed_loop_integrator: str = DEFAULT_CLOSED_LOOP_INTEGRATOR
 
 
 @dataclass(frozen=True)

@@ -45,6 +45,7 @@ from numpy.typing import NDArray
 
 from motionuq.dual import Dual
 from motionuq.models.base import JointFeedback
+from motionuq.models.implicit import is_linearly_implicit
 from motionuq.models.integrate import FixedStepIntegrator
 from motionuq.models.urdf.robot import Chain, Robot, RobotBatch
 
@@ -336,6 +337,178 @@ def _tangent_slopes(stage, u, addresses, strides, kp, rate, out):
                     target[c] += along_q * dq[c] + along_v * dv[c] + m * du[c]
 
 
+class _ImplicitStepper(_Stepper):
+    """One linearly implicit integration of a batch (`motionuq.models.implicit`, eq. 1):
+    per stage one compiled call forms the stage state, w, p and the net torques
+    (`_w_stage_inputs`), one Pinocchio call per sample runs the armatured model (M + A,
+    A = h gamma D + (h gamma)^2 Kp: copies of the samples' models, `UrdfSystems._implicit`,
+    whose armature is rewritten whenever the step length changes), one compiled call forms
+    the slopes and their tangents (`_w_value_slopes`, `_w_tangent_slopes`). Layout as
+    `_Stepper`."""
+
+    def __init__(self, systems, integrator, kp, rate) -> None:
+        super().__init__(systems, integrator, kp, rate)
+        models, datas, armatures, base = systems._implicit()
+        self.armatures = armatures
+        self.base = base
+        self.calls = tuple(
+            (model, data, self.q[s], self.v[s], self.net[s])
+            for s, (model, data) in enumerate(zip(models, datas, strict=True))
+        )
+
+    def _set_armature(self, h: float) -> None:
+        hg = h * self.integrator.tableau.gamma
+        for s, view in enumerate(self.armatures):
+            view[:] = self.base[s] + hg * self.rate[s] + hg * hg * self.kp
+
+    def run(self, torque: NDArray) -> NDArray:
+        """The states (and tangents) at the grid times, (n_t, n_s, 2n, n_col)."""
+        systems, integrator = self.systems, self.integrator
+        tableau = integrator.tableau
+        n_s, n = systems.n_samples, systems.n_joints
+        n_col = torque.shape[-1]
+        n_stages = tableau.n_stages
+        x = np.zeros((n_s, 2 * n, n_col))
+        x[:, :, 0] = systems.x0
+        stage = np.empty_like(x)
+        combined = np.empty_like(x)
+        w = np.empty((n_s, n, n_col))
+        p = np.empty((n_s, n, n_col))
+        slopes = np.empty((n_stages, n_s, 2 * n, n_col))
+        total = np.empty(x.size)
+        flat_x, flat_slopes = x.reshape(-1), slopes.reshape(n_stages, -1)  # views
+        grid_index = integrator.grid_index
+        out = np.empty((len(integrator.grid), n_s, 2 * n, n_col))
+        out[0] = x
+        next_out = 1
+        alpha = np.ascontiguousarray(tableau.alpha)
+        gamma_off = np.ascontiguousarray(tableau.gamma_off)
+        b = np.ascontiguousarray(tableau.b)
+        gamma = tableau.gamma
+        derivatives = pin.computeABADerivatives if n_col > 1 else pin.aba
+        calls = self.calls
+        self._set_armature(float(integrator.steps[0]))
+        for model, data, q, v, net in calls:  # Data buffers sized before their addresses
+            pin.computeABADerivatives(model, data, q, v, net)
+        names = ("ddq", "ddq_dq", "ddq_dv", "Minv") if n_col > 1 else ("ddq",)
+        buffers = _Buffers(calls, names)
+        q, v, net, kp, rate = self.q, self.v, self.net, self.kp, self.rate
+        last = np.nan
+        with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+            for step, h in enumerate(integrator.steps):
+                if h != last:
+                    self._set_armature(float(h))
+                    last = h
+                hg = h * gamma
+                inputs = torque[step]
+                for s in range(n_stages):
+                    _w_stage_inputs(x, slopes, alpha[s], gamma_off[s], h, hg, s, stage, combined,
+                                    total, w, p, inputs[s], kp, rate, q, v, net)  # fmt: skip
+                    for model, data, qs, vs, nets in calls:
+                        derivatives(model, data, qs, vs, nets)
+                    if n_col > 1:
+                        _w_tangent_slopes(stage, w, p, inputs[s], hg, buffers.addresses,
+                                          buffers.strides, kp, rate, slopes[s])  # fmt: skip
+                    else:
+                        _w_value_slopes(w, hg, buffers.addresses, buffers.strides, slopes[s])
+                _combine(flat_x, flat_slopes, b, h, n_stages, flat_x, total)
+                while next_out < len(grid_index) and grid_index[next_out] == step + 1:
+                    out[next_out] = x
+                    next_out += 1
+        buffers.check()
+        if not np.all(np.isfinite(out[-1])):
+            integrator.raise_non_finite(out.reshape(len(out), n_s, -1))
+        return out
+
+
+@njit(cache=True)
+def _w_stage_inputs(x, slopes, alpha, gamma_off, h, hg, n_prev, stage, combined, total, w, p,
+                    u, kp, rate, q, v, net):  # fmt: skip
+    """The W-method's stage (`motionuq.models.implicit`, eq. 1), every column: the stage
+    state stage = x + h sum_j alpha_j k_j, combined = sum_j gamma_j k_j, w = v_stage + h
+    combined_v, p = q_stage + h combined_q + hg w (each (n_s, n, n_col)); and as rows for
+    Pinocchio q, v of the stage and the net torques net = u - rate o w - kp o p (n_s, n)."""
+    n_s, n = q.shape
+    n_col = x.shape[2]
+    flat_slopes = slopes.reshape(slopes.shape[0], -1)
+    _combine(x.reshape(-1), flat_slopes, alpha, h, n_prev, stage.reshape(-1), total)
+    flat = combined.reshape(-1)
+    for e in range(flat.size):
+        flat[e] = 0.0
+    for j in range(n_prev):
+        weight = gamma_off[j]
+        if weight != 0.0:
+            row = flat_slopes[j]
+            for e in range(flat.size):
+                flat[e] += weight * row[e]
+    for s in range(n_s):
+        for i in range(n):
+            for c in range(n_col):
+                rate_value = stage[s, n + i, c] + h * combined[s, n + i, c]
+                w[s, i, c] = rate_value
+                p[s, i, c] = stage[s, i, c] + h * combined[s, i, c] + hg * rate_value
+            q[s, i] = stage[s, i, 0]
+            v[s, i] = stage[s, n + i, 0]
+            net[s, i] = u[i, 0] - rate[s, i] * w[s, i, 0] - kp[i] * p[s, i, 0]
+
+
+@njit(cache=True)
+def _w_value_slopes(w, hg, addresses, strides, out):
+    """out = [kq, kv] (n_s, 2n, 1): kv the armatured ABA's ddq read from every Data,
+    kq = w + hg kv (`motionuq.models.implicit`, eq. 1)."""
+    n_s, n, _ = w.shape
+    for s in range(n_s):
+        acc = _read(addresses[s, 0], strides[s, 0], n)
+        step = strides[s, 0, 0]
+        for i in range(n):
+            kv = acc[i * step]
+            out[s, n + i, 0] = kv
+            out[s, i, 0] = w[s, i, 0] + hg * kv
+
+
+@njit(cache=True)
+def _w_tangent_slopes(stage, w, p, u, hg, addresses, strides, kp, rate, out):
+    """out (n_s, 2n, n_col): kv and its tangents
+
+        d kv = dABA/dq dq + dABA/dv dv + (M + A)^-1 (du - rate o dw - kp o dp),
+
+    dq, dv the stage state's tangents, and kq = w + hg kv, every column (`_tangent_slopes`'
+    layout: ddq, ddq_dq, ddq_dv, Minv of the armatured model in every Data)."""
+    n_s, n_x, n_col = stage.shape
+    n = n_x // 2
+    for s in range(n_s):
+        acc = _read(addresses[s, 0], strides[s, 0], n)
+        jac_q = _read(addresses[s, 1], strides[s, 1], n)
+        jac_v = _read(addresses[s, 2], strides[s, 2], n)
+        minv = _read(addresses[s, 3], strides[s, 3], n)
+        step = strides[s, 0, 0]
+        rq, cq = strides[s, 1, 0], strides[s, 1, 1]
+        rv, cv = strides[s, 2, 0], strides[s, 2, 1]
+        rm, cm = strides[s, 3, 0], strides[s, 3, 1]
+        for i in range(n):
+            target = out[s, n + i]
+            target[0] = acc[i * step]
+            for c in range(1, n_col):
+                target[c] = 0.0
+            for k in range(n):
+                m = minv[i * rm + k * cm]
+                along_q = jac_q[i * rq + k * cq]
+                along_v = jac_v[i * rv + k * cv]
+                dq = stage[s, k]
+                dv = stage[s, n + k]
+                du = u[k]
+                dw = w[s, k]
+                dp = p[s, k]
+                damp = rate[s, k]
+                stiff = kp[k]
+                for c in range(1, n_col):
+                    target[c] += (along_q * dq[c] + along_v * dv[c]
+                                  + m * (du[c] - damp * dw[c] - stiff * dp[c]))  # fmt: skip
+        for i in range(n):
+            for c in range(n_col):
+                out[s, i, c] = w[s, i, c] + hg * out[s, n + i, c]
+
+
 POOL_SIZE = 32
 """Data workspaces of the inverse dynamics (`UrdfSystems._at_points`): points per chunk."""
 
@@ -388,6 +561,7 @@ class UrdfSystems:
         state = self.__dict__.copy()
         del state["datas"]
         state.pop("_pools", None)
+        state.pop("_implicit_copies", None)
         return state
 
     def __setstate__(self, state: dict) -> None:
@@ -435,7 +609,8 @@ class UrdfSystems:
             raise ValueError(f"expected torques {(*needed, 'n_col')}, got {torque.shape}")
         kp = np.zeros(n) if feedback is None else np.asarray(feedback.kp, dtype=float)
         rate = self.damping if feedback is None else self.damping + feedback.kd
-        stepper = _Stepper(self, integrator, kp, np.ascontiguousarray(rate, dtype=float))
+        kind = _ImplicitStepper if is_linearly_implicit(integrator) else _Stepper
+        stepper = kind(self, integrator, kp, np.ascontiguousarray(rate, dtype=float))
         raw = stepper.run(torque)
         return UrdfMotion(raw, self.robot.chain, self.robot.n_points)
 
@@ -452,6 +627,22 @@ class UrdfSystems:
         for s, (model, data) in enumerate(zip(self.models, self.datas, strict=True)):
             out[s, n:] = pin.aba(model, data, q[s], v[s], net[s])
         return out
+
+    def _implicit(self) -> tuple[tuple, tuple, tuple, NDArray]:
+        """Copies of the samples' models and their Data for the linearly implicit stepper
+        (which rewrites their armature: the originals stay as they are), views of the
+        copies' armature vectors (n,) and the originals' armature (n_s, n), made on first use."""
+        cached = self.__dict__.get("_implicit_copies")
+        if cached is None:
+            models = tuple(pin.Model(model) for model in self.models)
+            datas = tuple(model.createData() for model in models)
+            base = np.array([np.array(model.armature, dtype=float) for model in self.models])
+            views = tuple(model.armature for model in models)
+            for view in views:
+                if not (view.dtype == np.float64 and view.shape == (self.n_joints,)):
+                    raise RuntimeError(f"Pinocchio's model.armature is {view.dtype} {view.shape}")
+            cached = self.__dict__["_implicit_copies"] = (models, datas, views, base)
+        return cached
 
     # ------------------------------------------------------------------ inverse dynamics
     def _per_sample(self, *arrays: NDArray) -> tuple[NDArray, ...]:

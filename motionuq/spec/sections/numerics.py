@@ -1,15 +1,22 @@
 """``numerics``: integration method, largest step max_step [s] (null = one step per grid
-interval and knot) and the seed of random choices."""
+interval and knot), the seed of random choices and the closed loop's integrator."""
 
 from __future__ import annotations
 
 from typing import Any
 
 from motionuq.spec.readers import Failed, Reader, choice, integer, mapping, number
-from motionuq.spec.schema import DEFAULT_MAX_STEP, DEFAULT_METHOD, INTEGRATION_METHODS, Numerics
+from motionuq.spec.schema import (
+    CLOSED_LOOP_INTEGRATORS,
+    DEFAULT_CLOSED_LOOP_INTEGRATOR,
+    DEFAULT_MAX_STEP,
+    DEFAULT_METHOD,
+    INTEGRATION_METHODS,
+    Numerics,
+)
 from motionuq.spec.yaml_source import KeyPath
 
-NUMERICS_KEYS = ("method", "max_step", "seed")
+NUMERICS_KEYS = ("method", "max_step", "seed", "closed_loop_integrator")
 
 
 def read_numerics(r: Reader, path: KeyPath, raw: Any) -> Numerics:
@@ -20,6 +27,9 @@ def read_numerics(r: Reader, path: KeyPath, raw: Any) -> Numerics:
         max_step = r.optional(raw, "max_step", None, number, path, gt=0.0,
                               what="largest step [s], or null")
     seed = r.optional(raw, "seed", 0, integer, path, ge=0)
-    if r.failed(method, max_step, seed):
+    closed_loop = r.optional(raw, "closed_loop_integrator", DEFAULT_CLOSED_LOOP_INTEGRATOR,
+                             choice, path, CLOSED_LOOP_INTEGRATORS)  # fmt: skip
+    if r.failed(method, max_step, seed, closed_loop):
         raise Failed
-    return Numerics(method=method, max_step=max_step, seed=seed)
+    return Numerics(method=method, max_step=max_step, seed=seed,
+                    closed_loop_integrator=closed_loop)  # fmt: skip
