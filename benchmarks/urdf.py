@@ -33,6 +33,14 @@ adaptive reference (DOP853, rtol 1e-10) on the closed-loop solution, and the por
 beside every wall time of ours the CPU time of this process (`*_cpu_*`, `time.process_time`),
 which a busy machine inflates far less (the targets are judged on the wall medians).
 
+The same closed loop integrated by the linearly implicit W-method (`IMPLICIT`:
+`numerics.closed_loop_integrator: implicit`, its step set by accuracy), measured in the
+same run beside RK4: `implicit_gradient` (1 core) and `implicit_gradient_2_cores`,
+`implicit_solve` and `implicit_solve_2_cores`, its joint-angle and rate errors against
+DOP853 on its solution and on the deterministic optimum (the RK4 loop's too), and
+`implicit_effort_relative_to_rk4` (the two optima's effort). Targets (issue 20): value +
+gradient <= 0.08 s and solve <= 10 s on 2 cores, the effort within 0.1 % of RK4's.
+
 Targets (issue 12): closed-loop value + gradient <= 0.3 s, closed-loop solve <= 60 s
 on 2 cores, inverse solve <= 5 s, the port >= 20x slower per gradient and per solve
 (against our one-core figures). The closed-loop targets are judged on the two-core
@@ -43,6 +51,7 @@ give the same plan bit for bit (`closed_loop_solve_2_cores_same_plan`).
 from __future__ import annotations
 
 import dataclasses
+import os
 import time
 from pathlib import Path
 
@@ -62,12 +71,20 @@ CLOSED_LOOP = (
     "numerics.method=rk4",
     f"numerics.max_step={CLOSED_LOOP_STEP}",
 )
+IMPLICIT = (
+    *CLOSED_LOOP[:-2],
+    "numerics.closed_loop_integrator=implicit",
+    "numerics.max_step=null",  # the step set by accuracy (motionuq.models.implicit)
+)
 INVERSE = ("formulation=inverse",)
 TARGETS_S = {
     "closed_loop_gradient_2_cores": 0.3,
     "closed_loop_solve_2_cores": 60.0,
     "inverse_solve": 5.0,
+    "implicit_gradient_2_cores": 0.08,
+    "implicit_solve_2_cores": 10.0,
 }
+TARGET_SAME_EFFORT = 1e-3  # implicit vs RK4 closed-loop optimum: relative effort (issue 20)
 TARGET_SPEEDUP = 20.0
 
 
@@ -170,6 +187,8 @@ def run(quick: bool = False, out_dir: Path | None = None, repeats: int | None = 
     record["closed_loop_overrides"] = list(CLOSED_LOOP)
     record["inverse_overrides"] = list(INVERSE)
     closed, inverse = build(CLOSED_LOOP), build(INVERSE)
+    implicit = build(IMPLICIT)
+    record["implicit_overrides"] = list(IMPLICIT)
 
     # One uncertain value + gradient of the closed loop, on one core and on two: blocks
     # of n_evaluations, each after three warm-up evaluations, alternating block by block
@@ -179,18 +198,39 @@ def run(quick: bool = False, out_dir: Path | None = None, repeats: int | None = 
     problem = assemble.planning_problem(closed)
     split = assemble.planning_problem(dataclasses.replace(closed, sample_workers=2))
     split.formulation.systems.start()
+    implicit_problem = assemble.planning_problem(implicit)
+    implicit_split = assemble.planning_problem(dataclasses.replace(implicit, sample_workers=2))
+    implicit_split.formulation.systems.start()
     start = assemble.initial_plan(closed)
     formulation = problem.formulation
     common.log(f"{NAME}: closed-loop value + gradient, {n_blocks} blocks of {n_evaluations} "
-               "each on 1 and 2 cores")  # fmt: skip
-    timed, timed_split = [], []
+               "each on 1 and 2 cores, RK4 and implicit")  # fmt: skip
+    timed, timed_split, timed_implicit, timed_implicit_split = [], [], [], []
     for _ in range(n_blocks):
-        for nlp, times in ((problem, timed), (split, timed_split)):
+        for nlp, times in ((problem, timed), (split, timed_split),
+                           (implicit_problem, timed_implicit),
+                           (implicit_split, timed_implicit_split)):  # fmt: skip
             for _ in range(3):
                 nlp.evaluate(start, True)
             times += [_timed(lambda nlp=nlp: nlp.evaluate(start, True))
                       for _ in range(n_evaluations)]  # fmt: skip
     split.formulation.systems.close()
+    implicit_split.formulation.systems.close()
+    record.update(common.timings("implicit_gradient", [t[0] for t in timed_implicit]))
+    record.update(common.timings("implicit_gradient_cpu", [t[1] for t in timed_implicit]))
+    record.update(common.timings("implicit_gradient_2_cores",
+                                 [t[0] for t in timed_implicit_split]))  # fmt: skip
+    implicit_integrator = implicit_problem.formulation.integrator
+    record.update(
+        {
+            "implicit_method": implicit_integrator.method,
+            "implicit_steps": implicit_integrator.n_steps,
+            "implicit_stages": implicit_integrator.n_steps
+            * implicit_integrator.tableau.n_stages,
+            "implicit_largest_step_s": float(implicit_integrator.steps.max()),
+            "load_after_gradients": list(os.getloadavg()),
+        }
+    )
     record.update(common.timings("closed_loop_gradient", [t[0] for t in timed]))
     record.update(common.timings("closed_loop_gradient_cpu", [t[1] for t in timed]))
     record.update(common.timings("closed_loop_gradient_2_cores", [t[0] for t in timed_split]))
@@ -209,7 +249,8 @@ def run(quick: bool = False, out_dir: Path | None = None, repeats: int | None = 
     )
 
     # The solves, alternating so that a load change hits both alike.
-    names = ("closed_loop_solve", "closed_loop_solve_2_cores", "inverse_solve")
+    names = ("closed_loop_solve", "closed_loop_solve_2_cores", "inverse_solve",
+             "implicit_solve", "implicit_solve_2_cores")  # fmt: skip
     outcomes: dict[str, list] = {name: [] for name in names}
     solve_seconds: dict[str, list[float]] = {name: [] for name in names}
     solve_cpu: dict[str, list[float]] = {name: [] for name in names}
@@ -218,6 +259,8 @@ def run(quick: bool = False, out_dir: Path | None = None, repeats: int | None = 
             ("inverse_solve", inverse, n_inverse, None),
             ("closed_loop_solve", closed, n_closed, None),
             ("closed_loop_solve_2_cores", closed, n_closed, Runner(2)),
+            ("implicit_solve", implicit, n_closed, None),
+            ("implicit_solve_2_cores", implicit, n_closed, Runner(2)),
         ):
             if k >= count:
                 continue
@@ -242,6 +285,30 @@ def run(quick: bool = False, out_dir: Path | None = None, repeats: int | None = 
     accuracy = _accuracy(closed, solution.result.control_points)
     reference = accuracy.pop("reference")
     record.update({f"closed_loop_{k}": v for k, v in accuracy.items()})
+    implicit_solution = outcomes["implicit_solve"][-1].result
+    deterministic = solution.deterministic
+    for label, built in (("closed_loop", closed), ("implicit", implicit)):
+        for plan_name, plan_points in (
+            ("on_implicit_solution", implicit_solution.control_points),
+            ("on_deterministic_optimum",
+             None if deterministic is None else deterministic.control_points),
+        ):  # fmt: skip
+            if plan_points is None:
+                continue
+            found = _accuracy(built, plan_points)
+            found.pop("reference")
+            record.update({f"{label}_{k}_{plan_name}": v for k, v in found.items()})
+    rk4_effort = record["closed_loop_solve_objective"]
+    implicit_effort = record["implicit_solve_objective"]
+    record["implicit_effort_relative_to_rk4"] = (
+        None if rk4_effort is None or implicit_effort is None
+        else float(implicit_effort / rk4_effort - 1.0)
+    )  # fmt: skip
+    record["target_same_effort_relative"] = TARGET_SAME_EFFORT
+    record["pass_implicit_same_effort"] = bool(
+        record["implicit_effort_relative_to_rk4"] is not None
+        and abs(record["implicit_effort_relative_to_rk4"]) <= TARGET_SAME_EFFORT
+    )
 
     # The port, from the same start (value and gradient) and the same warm start (SLSQP).
     port = port_problem(assemble.planning_problem(closed))
@@ -346,6 +413,59 @@ def rows(record: dict) -> list[tuple[str, str, str]]:
             f"target >= {record['target_speedup']:g}x: {passed['solve']}",
         )
     )
+    out.append(
+        (
+            "implicit closed loop: value+gradient",
+            common.cell(record, "implicit_gradient"),
+            f"1 core: {record['implicit_stages']} {record['implicit_method']} stages (RK4 "
+            f"{record['closed_loop_stages']}), CPU "
+            f"{record['implicit_gradient_cpu_median_s'] * 1e3:.0f} ms",
+        )
+    )
+    out.append(
+        (
+            "implicit closed loop: value+gradient, 2 cores",
+            common.cell(record, "implicit_gradient_2_cores"),
+            common.verdict(record, "implicit_gradient_2_cores"),
+        )
+    )
+    for name, label in (
+        ("implicit_solve", "implicit closed-loop solve"),
+        ("implicit_solve_2_cores", "implicit closed-loop solve, 2 cores"),
+    ):
+        objective = record[f"{name}_objective"]
+        shown = "-" if objective is None else f"{objective:.6g}"
+        out.append(
+            (
+                label,
+                common.cell(record, name),
+                f"{record[f'{name}_status']}, effort {shown}, "
+                f"{record[f'{name}_iterations_all_runs']} iterations; "
+                + common.verdict(record, name),
+            )
+        )
+    relative = record["implicit_effort_relative_to_rk4"]
+    out.append(
+        (
+            "implicit vs RK4 optimum",
+            "-" if relative is None else f"{100 * relative:+.3f} %",
+            "effort; target within 0.1 %: "
+            + ("pass" if record["pass_implicit_same_effort"] else "FAIL"),
+        )
+    )
+    for plan_name in ("on_implicit_solution", "on_deterministic_optimum"):
+        key = f"implicit_max_angle_error_rad_{plan_name}"
+        if key in record:
+            out.append(
+                (
+                    f"implicit integration error {plan_name.replace('_', ' ')}",
+                    f"{record[key]:.1e} rad",
+                    f"rates {record[f'implicit_max_rate_error_rad_s_{plan_name}']:.1e} rad/s; "
+                    f"RK4 {record[f'closed_loop_max_angle_error_rad_{plan_name}']:.1e} rad, "
+                    f"{record[f'closed_loop_max_rate_error_rad_s_{plan_name}']:.1e} rad/s "
+                    "(vs DOP853 rtol 1e-10)",
+                )
+            )
     out.append(
         (
             "closed-loop integration error",

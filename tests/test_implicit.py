@@ -37,8 +37,14 @@ from motionuq.spec import load_problem
 
 ROOT = Path(__file__).resolve().parents[1]
 TEST_ARM = ROOT / "tests" / "data" / "urdf-problems" / "test-arm.yaml"
+PAPER = ROOT / "configs" / "paper" / "uncertain-effort.yaml"
 CLOSED = ("formulation=inverse", "controller.kind=pd", "controller.kp=[400, 200]",
           "controller.kd=[40, 20]", "numerics.closed_loop_integrator=implicit")  # fmt: skip
+PROBLEMS = {
+    "urdf": (TEST_ARM, CLOSED),
+    "planar": (PAPER, (*CLOSED, "controls.control_points=10", "task.time_points=21",
+                       "uncertainty.order=2")),
+}  # fmt: skip
 
 
 def _scalar_error(name: str, lam: float, h: float) -> float:
@@ -192,11 +198,12 @@ def _closed_loop(built, theta: np.ndarray, max_step: float | None) -> ClosedLoop
     )  # fmt: skip
 
 
-@pytest.fixture(scope="module")
-def formulation():
-    """The test arm's closed loop on two robots, the nominal one and a collocation node,
-    at the problem's own step (`assemble.max_step`: at most duration / 200)."""
-    built = assemble.build(load_problem(TEST_ARM, CLOSED))
+@pytest.fixture(scope="module", params=sorted(PROBLEMS))
+def formulation(request):
+    """The test arm's (URDF) and the paper arm's (planar kernel) closed loop on two arms,
+    the nominal one and a collocation node, at the problem's own step (`assemble.max_step`:
+    at most duration / 200)."""
+    built = assemble.build(load_problem(*PROBLEMS[request.param]))
     theta = np.array([_nominal(built), built.gpc.theta[-1]])
     return built, _closed_loop(built, theta, assemble.max_step(built.problem))
 
@@ -254,3 +261,38 @@ def test_closed_loop_is_accurate_against_the_reference(formulation) -> None:
     path_error = max(np.abs(states[0, :, :n] - q_ref).max(),
                      np.abs(states[0, :, n:] - qd_ref).max())  # fmt: skip
     assert path_error <= 2.0 * estimate + 1e-8
+
+
+def test_planar_kernel_is_the_urdf_steppers_w_method() -> None:
+    """The planar kind's W-method kernel (absolute angles, Cholesky of H + A) against the
+    URDF stepper (Pinocchio's armatured ABA) on the same two-link arm from a URDF: two
+    engines, one scheme; values and tangents, on gains RK4 could not step."""
+    from test_urdf_dynamics import planar_arm, planar_spec
+
+    from motionuq.models.planar.model import PlanarSystems
+    from motionuq.models.urdf.model import UrdfModel
+
+    model = UrdfModel.from_spec(planar_spec(), [0.3, -0.4], uncertain_paths=("payload.mass",))
+    payloads = np.array([0.2, 1.4])
+    systems = model.systems(payloads[:, None])
+    planar = PlanarSystems(planar_arm(payloads), systems.x0)
+    integrator = LinearlyImplicitIntegrator(np.linspace(0.0, 0.5, 6), [0.23], "ros34pw2",
+                                            max_step=0.02)  # fmt: skip
+    rng = np.random.default_rng(5)
+    torque = np.empty((integrator.n_steps, 4, 2, 4))
+    torque[..., 0] = np.array([25.0, 6.0]) * np.cos(3 * integrator.stage_times)[..., None]
+    torque[..., 1:] = rng.normal(size=(integrator.n_steps, 4, 2, 3))
+    feedback = JointFeedback(kp=np.array([4000.0, 2000.0]), kd=np.array([400.0, 200.0]))
+    ours = systems.motion(integrator, torque, feedback)
+    theirs = planar.motion(integrator, torque, feedback)
+    # Rounding of two formulations (relative vs absolute angles, ABA vs a Cholesky solve of
+    # condition <= 1e3) through 28 steps of 4 stages: values of order 1, tangents of order
+    # 1e-2..1: far below 1e-9.
+    pairs = [
+        (ours.states.value, theirs.states.value),
+        (ours.states.tangent, theirs.states.tangent),
+        (ours.tip.value[..., [0, 2]], theirs.tip.value),
+        (ours.tip.tangent[..., [0, 2], :], theirs.tip.tangent),
+    ]
+    for got, expected in pairs:
+        np.testing.assert_allclose(got, expected, rtol=1e-9, atol=1e-9)

@@ -197,7 +197,7 @@ class LinearlyImplicitIntegrator:
     def integrate(self, *args, **kwargs):
         raise TypeError(
             "the linearly implicit closed-loop integrator needs the model's own stepper "
-            "(numerics.closed_loop_integrator: implicit is available for system.kind urdf)"
+            "(the URDF and planar models have one)"
         )
 
     def raise_non_finite(self, out: NDArray) -> None:

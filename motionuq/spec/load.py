@@ -90,11 +90,6 @@ def read_problem(r: Reader, overrides: tuple[str, ...]) -> Problem:
             and formulation != "inverse":
         r.note(("controller",), "a controller tracks a planned joint path: it needs "
                                 f"formulation: inverse (found formulation: {formulation})")
-    if not r.failed(numerics, system) and numerics.closed_loop_integrator == "implicit" \
-            and system.kind != "urdf":
-        r.note(("numerics", "closed_loop_integrator"), "the implicit closed-loop integrator "
-                                                       "is built for system.kind: urdf only "
-                                                       f"(found {system.kind})")
     if not r.failed(system, task, environment):
         for key in ("q0", "qf"):
             r.attempt(check_pose, ("task", key), getattr(task, key), system, environment)

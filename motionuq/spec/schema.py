@@ -33,8 +33,8 @@ INTEGRATION_METHODS = ("rk4", "rk45", "dop853")
 """Integration method names (numerics.method)."""
 CLOSED_LOOP_INTEGRATORS = ("explicit", "implicit")
 """numerics.closed_loop_integrator: the closed loop's explicit Runge-Kutta tableau
-(numerics.method) at its stable step, or the linearly implicit W-method (system.kind urdf;
-motionuq.models.implicit)."""
+(numerics.method) at its stable step, or the linearly implicit W-method
+(motionuq.models.implicit)."""
 DEFAULT_CLOSED_LOOP_INTEGRATOR = "explicit"
 DEFAULT_MAX_STEP: float | None = None
 """Default largest integration step [s]; None = one step per task-grid interval (and knot)."""

@@ -206,3 +206,131 @@ def state_derivatives(d_mat, gravity, damping, has_damping, y, force):
         for i in range(n_x):
             out[s, i] = slope[i, 0]
     return out
+
+
+@njit(cache=True, fastmath=False)
+def _w_slope(
+    n, n_col, d_mat, gravity, damping, stiffness, armature, hg, stage, w, p, force, out,
+    chol, trig, work,
+):  # fmt: skip
+    """The W-method's stage slope (`motionuq.models.implicit`, eq. 1) of one sample in
+    absolute angles, value column 0 and tangent columns:
+
+        (H + A) kv = Q - (D o sin(delta)) phid^2 - g G cos(phi) - C w - K p,  kq = w + hg kv,
+        (H + A) dkv = dQ + [d of the phi-, phid-terms at the stage] - dH kv - C dw - K dp,
+
+    H = D o cos(delta) at the stage's phi, A = hg C + hg^2 K (armature (n, n)); C damping and
+    K stiffness (n, n); w, p (n, n_col) the stage's implicit rates and angles. The same
+    Cholesky factor serves the value and every tangent. chol (n, n), trig (2, n, n), work
+    (n, n_col) scratch; out (2n, n_col)."""
+    cos_d = trig[0]
+    sin_d = trig[1]
+    for k in range(n):
+        acc = force[k, 0] - gravity[k] * math.cos(stage[k, 0])
+        for m in range(n):
+            delta = stage[k, 0] - stage[m, 0]
+            cos_d[k, m] = d_mat[k, m] * math.cos(delta)
+            sin_d[k, m] = d_mat[k, m] * math.sin(delta)
+            acc -= sin_d[k, m] * stage[n + m, 0] * stage[n + m, 0]
+            acc -= damping[k, m] * w[m, 0] + stiffness[k, m] * p[m, 0]
+            chol[k, m] = cos_d[k, m] + armature[k, m]
+        work[k, 0] = acc
+    for j in range(n):
+        total = chol[j, j]
+        for q in range(j):
+            total -= chol[j, q] * chol[j, q]
+        chol[j, j] = math.sqrt(total)
+        for i in range(j + 1, n):
+            total = chol[i, j]
+            for q in range(j):
+                total -= chol[i, q] * chol[j, q]
+            chol[i, j] = total / chol[j, j]
+    _cholesky_solve(n, chol, work, 0)
+    if n_col > 1:
+        for k in range(n):
+            gravity_sin = gravity[k] * math.sin(stage[k, 0])
+            for c in range(1, n_col):
+                work[k, c] = force[k, c] + gravity_sin * stage[k, c]
+            for m in range(n):
+                phid_m = stage[n + m, 0]
+                along_delta = sin_d[k, m] * work[m, 0] - cos_d[k, m] * phid_m * phid_m
+                along_rate = -2.0 * sin_d[k, m] * phid_m
+                damp = damping[k, m]
+                stiff = stiffness[k, m]
+                for c in range(1, n_col):
+                    work[k, c] += (along_delta * (stage[k, c] - stage[m, c])
+                                   + along_rate * stage[n + m, c]
+                                   - damp * w[m, c] - stiff * p[m, c])  # fmt: skip
+        _cholesky_solve_tangents(n, n_col, chol, work)
+    for k in range(n):
+        for c in range(n_col):
+            out[n + k, c] = work[k, c]
+            out[k, c] = w[k, c] + hg * work[k, c]
+
+
+@njit(cache=True, fastmath=False)
+def integrate_arm_w(
+    d_mat, gravity, damping, stiffness, y0, forces, alpha, gamma_off, gamma, b, steps, record,
+):  # fmt: skip
+    """The linearly implicit W-method (`motionuq.models.implicit`) of every sample; returns
+    the states at the recorded steps, as `integrate_arm` (same arguments, the W tableau's
+    alpha, gamma_off (n_stages, n_stages), gamma and b in place of a and b; damping and
+    stiffness always given, zeros for none; forces the stage drives of eq. 2)."""
+    n_s, n_x, n_col = y0.shape
+    n = n_x // 2
+    n_steps, n_stages = forces.shape[0], forces.shape[1]
+    n_out = 0
+    for r in record:
+        if r + 1 > n_out:
+            n_out = r + 1
+    out = np.empty((n_out, n_s, n_x, n_col))
+    k = np.empty((n_stages, n_x, n_col))
+    y = np.empty((n_x, n_col))
+    stage = np.empty((n_x, n_col))
+    combined = np.empty((n_x, n_col))
+    w = np.empty((n, n_col))
+    p = np.empty((n, n_col))
+    armature = np.empty((n, n))
+    chol = np.empty((n, n))
+    trig = np.empty((2, n, n))
+    work = np.empty((n, n_col))
+    for s in range(n_s):
+        for i in range(n_x):
+            for c in range(n_col):
+                y[i, c] = y0[s, i, c]
+        if record[0] >= 0:
+            out[record[0], s] = y
+        for step in range(n_steps):
+            h = steps[step]
+            hg = h * gamma
+            for i in range(n):
+                for m in range(n):
+                    armature[i, m] = hg * damping[s, i, m] + hg * hg * stiffness[s, i, m]
+            for st in range(n_stages):
+                stage[:, :] = y
+                combined[:, :] = 0.0
+                for q in range(st):
+                    coefficient = h * alpha[st, q]
+                    weight = gamma_off[st, q]
+                    for i in range(n_x):
+                        for c in range(n_col):
+                            stage[i, c] += coefficient * k[q, i, c]
+                            combined[i, c] += weight * k[q, i, c]
+                for i in range(n):
+                    for c in range(n_col):
+                        w[i, c] = stage[n + i, c] + h * combined[n + i, c]
+                        p[i, c] = stage[i, c] + h * combined[i, c] + hg * w[i, c]
+                _w_slope(
+                    n, n_col, d_mat[s], gravity[s], damping[s], stiffness[s], armature, hg,
+                    stage, w, p, forces[step, st], k[st], chol, trig, work,
+                )  # fmt: skip
+            for st in range(n_stages):
+                coefficient = h * b[st]
+                if coefficient != 0.0:
+                    for i in range(n_x):
+                        for c in range(n_col):
+                            y[i, c] += coefficient * k[st, i, c]
+            slot = record[step + 1]
+            if slot >= 0:
+                out[slot, s] = y
+    return out

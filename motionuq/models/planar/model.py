@@ -26,6 +26,7 @@ from numpy.typing import NDArray
 
 from motionuq.dual import COMPLEX_STEP, Dual
 from motionuq.models.base import JointFeedback
+from motionuq.models.implicit import is_linearly_implicit
 from motionuq.models.integrate import FixedStepIntegrator
 from motionuq.models.planar.dynamics import ArmParameters, PlanarArm
 from motionuq.models.planar.family import ArmFamily
@@ -179,6 +180,8 @@ class PlanarSystems:
         arm = self.arm
         n_col = y0.shape[-1]
         stiffness, feedback_damping = self._absolute_feedback(feedback)
+        if is_linearly_implicit(integrator):
+            return self._integrate_w(integrator, y0, forces, stiffness, feedback_damping)
         if KERNELS is None:
             if n_col == 1:
                 def rhs(x: NDArray, force: NDArray) -> NDArray:
@@ -215,6 +218,37 @@ class PlanarSystems:
         if not np.all(np.isfinite(out[-1])):
             # A value or a tangent overflowed (the tangents can while the values stay
             # finite, on an unstable arm): every column of every sample is looked at.
+            integrator.raise_non_finite(out.reshape(*out.shape[:2], -1))
+        return out
+
+    def _integrate_w(self, integrator, y0, forces, stiffness, feedback_damping) -> NDArray:
+        """`integrate_absolute` by the linearly implicit W-method (`motionuq.models.implicit`:
+        the compiled kernel's `integrate_arm_w`, the damping and stiffness implicit)."""
+        if KERNELS is None:
+            raise TypeError("the implicit closed-loop integrator needs the compiled kernel "
+                            "(numba)")  # fmt: skip
+        arm = self.arm
+        n = arm.n_joints
+        zeros = np.zeros((y0.shape[0], n, n))
+        damping = arm._damping_with(feedback_damping)
+        record = np.full(integrator.n_steps + 1, -1, dtype=np.int64)
+        record[integrator.grid_index] = np.arange(len(integrator.grid))
+        tab = integrator.tableau
+        out = KERNELS.integrate_arm_w(
+            np.ascontiguousarray(arm.D, dtype=float),
+            np.ascontiguousarray(arm.gravity_moment, dtype=float),
+            np.ascontiguousarray(zeros if damping is None else damping, dtype=float),
+            np.ascontiguousarray(zeros if stiffness is None else stiffness, dtype=float),
+            np.ascontiguousarray(y0, dtype=float),
+            np.ascontiguousarray(forces, dtype=float),
+            np.ascontiguousarray(tab.alpha),
+            np.ascontiguousarray(tab.gamma_off),
+            float(tab.gamma),
+            np.ascontiguousarray(tab.b),
+            np.ascontiguousarray(integrator.steps),
+            record,
+        )
+        if not np.all(np.isfinite(out[-1])):
             integrator.raise_non_finite(out.reshape(*out.shape[:2], -1))
         return out
 
