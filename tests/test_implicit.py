@@ -296,3 +296,26 @@ def test_planar_kernel_is_the_urdf_steppers_w_method() -> None:
     ]
     for got, expected in pairs:
         np.testing.assert_allclose(got, expected, rtol=1e-9, atol=1e-9)
+
+
+def test_graded_start_keeps_every_node_and_grows_the_steps_geometrically() -> None:
+    from motionuq.models.implicit import GRADING_RATIO
+
+    grid = np.linspace(0.0, 1.0, 11)
+    regular = LinearlyImplicitIntegrator(grid, [0.33], "ros34pw2", max_step=0.02)
+    graded = LinearlyImplicitIntegrator(grid, [0.33], "ros34pw2", max_step=0.02,
+                                        graded_start=6)  # fmt: skip
+    end = 0.02 / (GRADING_RATIO - 1.0)  # the graded span's length, about
+    later = regular.nodes[regular.nodes >= end]
+    assert set(later) <= set(graded.nodes)  # exact: the regular nodes after it, kept
+    assert np.array_equal(graded.nodes[graded.grid_index], grid)  # exact: grid times kept
+    assert 0.33 in set(graded.nodes)  # exact: the knot, kept
+    steps = graded.steps
+    # The first step is the largest over 2^6, step k at most that times ratio^k (a kept
+    # grid time or knot only splits one), none beyond the regular step (rounding of a
+    # cumulative sum of ~25 terms: below 1e-12 relative).
+    assert steps[0] == pytest.approx(0.02 / 64, rel=1e-12)
+    k = np.arange(len(steps))
+    bound = np.minimum(0.02 / 64 * GRADING_RATIO**k, 0.02)
+    assert np.all(steps <= bound * (1 + 1e-12))
+    assert len(graded.steps) < len(regular.steps) + 50

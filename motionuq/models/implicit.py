@@ -49,18 +49,29 @@ gamma + sum_j gamma_ij): the model receives the stage drive
 in the path, so its tangents are too. With it the scalar test problem is second order
 uniformly in lambda (tests/test_implicit.py).
 
-The tableau is ROS2 (Verwer, Spee, Blom, Hundsdorfer 1999, SIAM J. Sci. Comput. 20):
-gamma = 1 + 1/sqrt(2), second order for any T (a W-method), L-stable (R(infinity) = 0). T_i
-changes with the stage (it must: the ABA of (1) runs at q_i), by O(h), which moves the
-step's local error at O(h^3) only: the method stays second order (measured in the tests).
+The tableaus (`W_TABLEAUS`): ROS34PW2 (Rang, Angermann 2005, BIT 45; the closed loop's,
+DEFAULT_W_METHOD): four stages, third order for any T, L-stable, stiffly accurate; and
+ROS2 (Verwer, Spee, Blom, Hundsdorfer 1999, SIAM J. Sci. Comput. 20): two stages, second
+order, L-stable, kept for comparison (on the Panda at 1.25 ms it still misses the rates by
+5e-5 rad/s: second order is too coarse for a path with 18 rad/s^2 of acceleration). T_i
+changes with the stage (it must: the ABA of (1) runs at q_i), by O(h); on stiff problems
+both keep at least second order (tests/test_implicit.py), ROS34PW2 with error constants
+~1e2 smaller on the test problem.
 
 The step (`accurate_step`): set by accuracy, not stiffness, from the smoothest part of the
 problem the closed loop cannot change: the reference path is a spline whose knot interval
-dt_knot the planner chooses, and the loop follows it. STEPS_PER_KNOT steps per knot
-interval (at most the problem's max_step) held the joint states within about 1e-6 rad and
-rad/s of DOP853 at rtol 1e-10 on the Panda's deterministic and uncertain optima
-(benchmarks/README.md), a hundredth of the replay rule's 1e-4, which every plan record
-checks again on the true dynamics (`motionuq.planning.record`).
+dt_knot the planner chooses, and the loop follows it: STEPS_PER_KNOT steps per knot
+interval, at most the problem's max_step. One more place sets the step: the start. Every
+arm but the nominal one starts on the path with a drive that is not its own (the path
+starts with its largest acceleration, 18 rad/s^2 on the Panda's optimum), which excites
+the loop's mid-fast modes (|lambda| h ~ 1..10 at the regular step); so the steps from t = 0
+grow geometrically, by GRADING_RATIO, from the step over 2^GRADED_START until they reach
+it (a span of ~10 steps, ~35 more steps). Measured on the Panda (benchmarks/urdf.py, 15
+robots, 2 s, kp 100 / kd 20 on the large joints, 337 steps of at most 7.1 ms, graded start):
+the joint rates within 1.7e-5 rad/s of DOP853 at rtol 1e-10 on the deterministic optimum
+(without the graded start 8.9e-5, all at t = 0.04 s; RK4 at 1.63 ms: 2.0e-5), six times
+inside the replay rule's 1e-4, which every plan record checks again on the true dynamics
+(`motionuq.planning.record`).
 """
 
 from __future__ import annotations
@@ -75,6 +86,10 @@ from motionuq.models.integrate import FixedStepIntegrator, step_nodes
 
 DEFAULT_W_METHOD = "ros34pw2"
 """The W-method of the closed loop (`W_TABLEAUS`)."""
+GRADED_START = 6
+"""Halvings of the first step toward t = 0 (`LinearlyImplicitIntegrator`; module docstring)."""
+GRADING_RATIO = 1.1
+"""Growth of the graded steps at the start (`LinearlyImplicitIntegrator`)."""
 STEPS_PER_KNOT = 40
 """Steps per knot interval of the reference path (`accurate_step`; module docstring)."""
 
@@ -171,15 +186,23 @@ class LinearlyImplicitIntegrator:
         breakpoints: NDArray | None = None,
         method: str = "ros2",
         max_step: float | None = None,
+        graded_start: int = 0,
     ) -> None:
         if method not in W_TABLEAUS:
             raise ValueError(f"unknown W-method {method!r}; valid: {sorted(W_TABLEAUS)}")
         self.tableau = W_TABLEAUS[method]
         self.method = method
         self.grid = np.asarray(grid, dtype=float)
-        self.nodes, self.grid_index = step_nodes(
+        nodes, _ = step_nodes(
             self.grid, np.empty(0) if breakpoints is None else breakpoints, max_step
         )
+        if graded_start > 0 and len(nodes) > 1:
+            kept, _ = step_nodes(
+                self.grid, np.empty(0) if breakpoints is None else breakpoints, None
+            )
+            nodes = _graded(nodes, kept, graded_start)
+        self.nodes = nodes
+        self.grid_index = np.clip(np.searchsorted(nodes, self.grid), 0, len(nodes) - 1)
         self.steps = np.diff(self.nodes)
         self.stage_times = self.nodes[:-1, None] + self.steps[:, None] * self.tableau.c[None, :]
 
@@ -203,6 +226,24 @@ class LinearlyImplicitIntegrator:
     def raise_non_finite(self, out: NDArray) -> None:
         """`FixedStepIntegrator.raise_non_finite` on this grid."""
         FixedStepIntegrator.raise_non_finite(self, out)  # type: ignore[arg-type]
+
+
+def _graded(nodes: NDArray, kept: NDArray, halvings: int) -> NDArray:
+    """The step nodes (m,) with the steps from nodes[0] growing geometrically, by
+    GRADING_RATIO a step, from the largest step over 2^halvings until they reach it (a
+    span of about largest / (GRADING_RATIO - 1)): the graded nodes replace the regular
+    ones inside the span; the grid times and knots there (kept) stay nodes."""
+    largest = float(np.diff(nodes).max())
+    sizes = [largest * 2.0**-halvings]
+    while sizes[-1] * GRADING_RATIO < largest:
+        sizes.append(sizes[-1] * GRADING_RATIO)
+    graded = nodes[0] + np.cumsum(sizes)
+    end = graded[-1]
+    if end >= nodes[-1]:
+        return nodes
+    inside = kept[(kept > nodes[0]) & (kept < end)]
+    return np.unique(np.concatenate([nodes[(nodes <= nodes[0]) | (nodes >= end)], graded,
+                                     inside]))  # fmt: skip
 
 
 def is_linearly_implicit(integrator: object) -> bool:

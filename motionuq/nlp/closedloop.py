@@ -154,7 +154,8 @@ class ClosedLoopFormulation(PathPlanFormulation):
             step = accurate_step(spline.breakpoints - self.grid[0], duration, max_step)
             self.stable_step = np.inf
             self.integrator = LinearlyImplicitIntegrator(
-                self.grid, spline.breakpoints, implicit.DEFAULT_W_METHOD, step
+                self.grid, spline.breakpoints, implicit.DEFAULT_W_METHOD, step,
+                graded_start=implicit.GRADED_START,
             )
         else:
             # Stiff gains on light joints make fast closed-loop modes: the explicit
