@@ -319,3 +319,32 @@ def test_graded_start_keeps_every_node_and_grows_the_steps_geometrically() -> No
     bound = np.minimum(0.02 / 64 * GRADING_RATIO**k, 0.02)
     assert np.all(steps <= bound * (1 + 1e-12))
     assert len(graded.steps) < len(regular.steps) + 50
+
+
+def test_an_implicit_closed_loop_plan_is_converged_and_true(tmp_path: Path) -> None:
+    """Through `motionuq solve`: the test arm tracked by PD (default gains), integrated
+    by the W-method, converges (exit 0) with its collocation systems replayed on the true
+    dynamics far inside the replay rule's tolerance, to the explicit loop's optimum
+    within 0.1 % of effort (issue 20's acceptance)."""
+    from typer.testing import CliRunner
+
+    from motionuq import cli
+    from motionuq.output import hdf5
+
+    base = ("formulation=inverse", "controller.kind=pd", "uncertainty.order=1")
+    records = {}
+    for integrator in ("implicit", "explicit"):
+        out = tmp_path / integrator
+        args = ["solve", str(TEST_ARM), "-o", str(out), "--no-figures", "-q"]
+        for override in (*base, f"numerics.closed_loop_integrator={integrator}"):
+            args += ["--set", override]
+        result = CliRunner().invoke(cli.app, args)
+        assert result.exit_code == 0, result.output
+        records[integrator] = hdf5.read_plan(out / "test-arm.h5")
+    implicit, explicit = records["implicit"], records["explicit"]
+    assert implicit.status == "converged"
+    assert implicit.attrs["integration_method"] == "ros34pw2"
+    assert implicit.attrs["replay_state_error"] <= 0.1 * REPLAY_TOLERANCE
+    effort = {k: float(r.objective["total"]) for k, r in records.items()}
+    assert abs(effort["implicit"] / effort["explicit"] - 1.0) <= 1e-3, effort
+    assert explicit.attrs["integration_method"] != "ros34pw2"
