@@ -277,6 +277,10 @@ def run(quick: bool = False, out_dir: Path | None = None, repeats: int | None = 
         outcomes["closed_loop_solve_2_cores"][-1].result.control_points,
         solution.result.control_points,
     ))  # fmt: skip
+    record["implicit_solve_2_cores_same_plan"] = bool(np.array_equal(
+        outcomes["implicit_solve_2_cores"][-1].result.control_points,
+        outcomes["implicit_solve"][-1].result.control_points,
+    ))  # fmt: skip
     ours_iterations = _uncertain_iterations(solution)
     record["closed_loop_uncertain_iterations"] = ours_iterations
 
