@@ -22,6 +22,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
+from motionuq.errors import SimulationError
 from motionuq.models.base import JointFeedback
 from motionuq.models.implicit import (
     W_TABLEAUS,
@@ -163,7 +164,7 @@ def test_urdf_implicit_tangents_equal_central_differences(arm) -> None:
     feedback = JointFeedback(kp=np.array([2000.0, 1000.0]), kd=np.array([400.0, 200.0]))
     rk4 = FixedStepIntegrator(grid, None, "rk4", max_step=0.025)
     hold = systems.inverse_dynamics(systems.x0[:, :2], np.zeros((2, 2)), np.zeros((2, 2)))[0]
-    with pytest.raises(Exception, match="non-finite"):
+    with pytest.raises(SimulationError, match="non-finite"):
         systems.motion(rk4, np.broadcast_to(hold[:, None], (rk4.n_steps, 4, 2, 1)).copy()
                        + 0.0, feedback)  # fmt: skip
     rng = np.random.default_rng(8)

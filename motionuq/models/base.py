@@ -151,8 +151,10 @@ class Systems(Protocol):
         times, torque (n_steps, n_stages, n, n_col): column 0 the torque, columns 1.. its
         tangents along the decision directions (the initial state has zero tangents).
         With feedback, the joints receive torque - kp q - kd qd instead (closed loop; the
-        feedback term's tangents follow the states'). Raises SimulationError when a state
-        stops being finite."""
+        feedback term's tangents follow the states'). The integrator may also be a
+        `motionuq.models.implicit.LinearlyImplicitIntegrator` (the closed loop's W-method,
+        which the model runs itself; a model without it raises TypeError). Raises
+        SimulationError when a state stops being finite."""
         ...
 
     def state_derivative(self, x: NDArray, tau: NDArray) -> NDArray:
