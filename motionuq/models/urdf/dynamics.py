@@ -349,7 +349,8 @@ class _ImplicitStepper(_Stepper):
     def __init__(self, systems, integrator, kp, rate) -> None:
         super().__init__(systems, integrator, kp, rate)
         models, datas, armatures, base = systems._implicit()
-        self.armatures = armatures
+        self.armatures = armatures  # held: the addresses below point into them
+        self.armature_addresses = np.array([v.ctypes.data for v in armatures], dtype=np.intp)
         self.base = base
         self.calls = tuple(
             (model, data, self.q[s], self.v[s], self.net[s])
@@ -357,9 +358,10 @@ class _ImplicitStepper(_Stepper):
         )
 
     def _set_armature(self, h: float) -> None:
+        """armature = base + hg rate + hg^2 kp in every copy (eq. 1, hg = h gamma), written
+        in place by one compiled call."""
         hg = h * self.integrator.tableau.gamma
-        for s, view in enumerate(self.armatures):
-            view[:] = self.base[s] + hg * self.rate[s] + hg * hg * self.kp
+        _write_armature(self.armature_addresses, self.base, self.rate, self.kp, hg)
 
     def run(self, torque: NDArray) -> NDArray:
         """The states (and tangents) at the grid times, (n_t, n_s, 2n, n_col)."""
@@ -422,6 +424,16 @@ class _ImplicitStepper(_Stepper):
 
 
 @njit(cache=True)
+def _write_armature(addresses, base, rate, kp, hg):
+    """The armature vector (n,) at each address: base[s] + hg rate[s] + hg^2 kp."""
+    n_s, n = base.shape
+    for s in range(n_s):
+        target = carray(_pointer(addresses[s]), (n,))
+        for i in range(n):
+            target[i] = base[s, i] + hg * rate[s, i] + hg * hg * kp[i]
+
+
+@njit(cache=True)
 def _w_stage_inputs(x, slopes, alpha, gamma_off, h, hg, n_prev, stage, combined, total, w, p,
                     u, kp, rate, q, v, net):  # fmt: skip
     """The W-method's stage (`motionuq.models.implicit`, eq. 1), every column: the stage
@@ -476,6 +488,7 @@ def _w_tangent_slopes(stage, w, p, u, hg, addresses, strides, kp, rate, out):
     layout: ddq, ddq_dq, ddq_dv, Minv of the armatured model in every Data)."""
     n_s, n_x, n_col = stage.shape
     n = n_x // 2
+    torque = np.empty((n, n_col))  # du - rate o dw - kp o dp of one sample
     for s in range(n_s):
         acc = _read(addresses[s, 0], strides[s, 0], n)
         jac_q = _read(addresses[s, 1], strides[s, 1], n)
@@ -485,6 +498,11 @@ def _w_tangent_slopes(stage, w, p, u, hg, addresses, strides, kp, rate, out):
         rq, cq = strides[s, 1, 0], strides[s, 1, 1]
         rv, cv = strides[s, 2, 0], strides[s, 2, 1]
         rm, cm = strides[s, 3, 0], strides[s, 3, 1]
+        for k in range(n):
+            damp = rate[s, k]
+            stiff = kp[k]
+            for c in range(1, n_col):
+                torque[k, c] = u[k, c] - damp * w[s, k, c] - stiff * p[s, k, c]
         for i in range(n):
             target = out[s, n + i]
             target[0] = acc[i * step]
@@ -496,14 +514,9 @@ def _w_tangent_slopes(stage, w, p, u, hg, addresses, strides, kp, rate, out):
                 along_v = jac_v[i * rv + k * cv]
                 dq = stage[s, k]
                 dv = stage[s, n + k]
-                du = u[k]
-                dw = w[s, k]
-                dp = p[s, k]
-                damp = rate[s, k]
-                stiff = kp[k]
+                dtau = torque[k]
                 for c in range(1, n_col):
-                    target[c] += (along_q * dq[c] + along_v * dv[c]
-                                  + m * (du[c] - damp * dw[c] - stiff * dp[c]))  # fmt: skip
+                    target[c] += along_q * dq[c] + along_v * dv[c] + m * dtau[c]
         for i in range(n):
             for c in range(n_col):
                 out[s, i, c] = w[s, i, c] + hg * out[s, n + i, c]
@@ -638,9 +651,14 @@ class UrdfSystems:
             datas = tuple(model.createData() for model in models)
             base = np.array([np.array(model.armature, dtype=float) for model in self.models])
             views = tuple(model.armature for model in models)
-            for view in views:
-                if not (view.dtype == np.float64 and view.shape == (self.n_joints,)):
-                    raise RuntimeError(f"Pinocchio's model.armature is {view.dtype} {view.shape}")
+            for model, view in zip(models, views, strict=True):
+                # Written in place by address (`_write_armature`): a contiguous float64
+                # vector that is the model's own storage (a second view shares its address).
+                if not (view.dtype == np.float64 and view.shape == (self.n_joints,)
+                        and view.strides == (view.itemsize,)
+                        and model.armature.ctypes.data == view.ctypes.data):  # fmt: skip
+                    raise RuntimeError(f"Pinocchio's model.armature is {view.dtype} {view.shape}"
+                                       " and not the model's storage")  # fmt: skip
             cached = self.__dict__["_implicit_copies"] = (models, datas, views, base)
         return cached
 
