@@ -36,6 +36,11 @@ REFERENCE_ENGINES = ("compiled", "scipy")
 DOP853 of a chunk (models that have one; the others use scipy), or scipy's `solve_ivp`."""
 DEFAULT_REFERENCE = "compiled"
 """Default reference integrator."""
+CLOSED_LOOP_INTEGRATORS = ("explicit", "implicit")
+"""numerics.closed_loop_integrator: the closed loop's explicit Runge-Kutta tableau
+(numerics.method) at its stable step, or the linearly implicit W-method
+(motionuq.models.implicit)."""
+DEFAULT_CLOSED_LOOP_INTEGRATOR = "explicit"
 DEFAULT_MAX_STEP: float | None = None
 """Default largest integration step [s]; None = one step per task-grid interval (and knot)."""
 
@@ -446,14 +451,16 @@ class Solver:
 
 @dataclass(frozen=True)
 class Numerics:
-    """Integration method, largest step [s] (None = one step per grid interval and knot) and
-    the seed of random choices (collocation points, extra starts), and the reference
-integrator of the true dynamics (REFERENCE_ENGINES)."""
+    """Integration method, largest step [s] (None = one step per grid interval and knot),
+    the seed of random choices (collocation points, extra starts), the reference integrator
+    of the true dynamics (REFERENCE_ENGINES) and the closed loop's integrator
+    (`CLOSED_LOOP_INTEGRATORS`)."""
 
     method: str = DEFAULT_METHOD
     max_step: float | None = DEFAULT_MAX_STEP
     seed: int = 0
     reference: str = DEFAULT_REFERENCE
+    closed_loop_integrator: str = DEFAULT_CLOSED_LOOP_INTEGRATOR
 
 
 @dataclass(frozen=True)

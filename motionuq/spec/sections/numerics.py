@@ -1,5 +1,6 @@
 """``numerics``: integration method, largest step max_step [s] (null = one step per grid
-interval and knot), the seed of random choices and the true-dynamics reference integrator."""
+interval and knot), the seed of random choices, the true-dynamics reference integrator and
+the closed loop's integrator."""
 
 from __future__ import annotations
 
@@ -7,6 +8,8 @@ from typing import Any
 
 from motionuq.spec.readers import Failed, Reader, choice, integer, mapping, number
 from motionuq.spec.schema import (
+    CLOSED_LOOP_INTEGRATORS,
+    DEFAULT_CLOSED_LOOP_INTEGRATOR,
     DEFAULT_MAX_STEP,
     DEFAULT_METHOD,
     DEFAULT_REFERENCE,
@@ -16,7 +19,7 @@ from motionuq.spec.schema import (
 )
 from motionuq.spec.yaml_source import KeyPath
 
-NUMERICS_KEYS = ("method", "max_step", "seed", "reference")
+NUMERICS_KEYS = ("method", "max_step", "seed", "reference", "closed_loop_integrator")
 
 
 def read_numerics(r: Reader, path: KeyPath, raw: Any) -> Numerics:
@@ -28,6 +31,9 @@ def read_numerics(r: Reader, path: KeyPath, raw: Any) -> Numerics:
                               what="largest step [s], or null")
     seed = r.optional(raw, "seed", 0, integer, path, ge=0)
     reference = r.optional(raw, "reference", DEFAULT_REFERENCE, choice, path, REFERENCE_ENGINES)
-    if r.failed(method, max_step, seed, reference):
+    closed_loop = r.optional(raw, "closed_loop_integrator", DEFAULT_CLOSED_LOOP_INTEGRATOR,
+                             choice, path, CLOSED_LOOP_INTEGRATORS)  # fmt: skip
+    if r.failed(method, max_step, seed, reference, closed_loop):
         raise Failed
-    return Numerics(method=method, max_step=max_step, seed=seed, reference=reference)
+    return Numerics(method=method, max_step=max_step, seed=seed, reference=reference,
+                    closed_loop_integrator=closed_loop)  # fmt: skip
