@@ -259,3 +259,32 @@ def test_the_result_file_records_the_target(tmp_path: Path) -> None:
     np.testing.assert_allclose(printed, problem.task.qf, rtol=5e-6, atol=0)  # 6 digits
     # And the file's problem re-runs from the same final pose.
     assert load_problem_text(record.problem_yaml).task.qf == problem.task.qf  # identity
+
+
+def _with_table_offset(std: float) -> str:
+    """panda-target.yaml (its target searched for) with the table's height uncertain:
+    `environment.half_spaces.0.offset` normal, mean 0, std ``std`` [m]."""
+    data = _data(EXAMPLE)
+    del data["task"]["target"]["qf"]  # search again: the dump holds the resolved angles
+    data["uncertainty"]["parameters"]["environment.half_spaces.0.offset"] = {
+        "distribution": "normal", "mean": 0.0, "std": std}
+    return yaml.safe_dump(data, sort_keys=False)
+
+
+def test_in_an_uncertain_world_the_target_pose_clears_the_covered_box() -> None:
+    """The search takes the nearest solution that clears every environment of the box the
+    constraints cover, not only the file's: with the table's height normal (std 1 cm,
+    coverage 0.999: +-3.3 cm) the tip's sphere 2 cm above it cannot clear it, and the error
+    names the sample; at std 0.1 mm the nominal solution clears the whole box and is the
+    one found (the same angles as with a certain table)."""
+    with pytest.raises(SpecError) as info:
+        load_problem_text(_with_table_offset(0.01), "table.yaml")
+    error = info.value
+    assert error.key_path == "task.target"
+    assert re.search(r"reached only in collision: .* outside half-space 0 .*, with "
+                     r"environment\.half_spaces\.0\.offset = [0-9.e-]+, inside the box the "
+                     r"constraints cover", error.message), error.message
+    certain = load_problem(EXAMPLE).task
+    narrow = load_problem_text(_with_table_offset(1e-4), "narrow.yaml").task
+    # identity: the same search from the same starts; the covered box only filters.
+    assert narrow.qf == certain.qf and narrow.resolution.seed == certain.resolution.seed

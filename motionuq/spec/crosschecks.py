@@ -83,15 +83,16 @@ def check_pose(r: Reader, path: KeyPath, q: tuple[float, ...], system: System | 
                 )
 
 
-def check_pose_support(r: Reader, path: KeyPath, q: tuple[float, ...],
-                       system: System | UrdfSystem, environment: Environment,
-                       uncertainty: Uncertainty, coverage: float) -> None:
-    """A start or target pose must clear an uncertain environment over the box the
-    constraints cover (module docstring): the first environment sample at which
-    `check_pose` fails is the error, at the pose's key, naming the sample."""
+def covered_environments(environment: Environment, uncertainty: Uncertainty | None,
+                         coverage: float) -> list[tuple[str, Environment]]:
+    """The environments of the box the constraints cover (module docstring), each with its
+    sample written out (``path = value, ...``): a grid of about SUPPORT_POSE_POINTS points
+    over the environment parameters, their means included; [] when none is uncertain."""
+    if uncertainty is None:
+        return []
     parameters = [p for p in uncertainty.parameters if models.is_environment_path(p.path)]
     if not parameters:
-        return
+        return []
     marginals = [make_distribution(p.distribution, p.params) for p in uncertainty.parameters]
     unbounded = sum(not d.is_bounded for d in marginals)
     each = coverage ** (1.0 / unbounded) if unbounded else coverage
@@ -101,15 +102,27 @@ def check_pose_support(r: Reader, path: KeyPath, q: tuple[float, ...],
         d = make_distribution(parameter.distribution, parameter.params)
         low, high = d.to_physical(np.array(d.standard_box(each)))
         axes.append(sorted({*np.linspace(low, high, side).tolist(), float(d.mean)}))
+    covered = []
     for values in itertools.product(*axes):
         moved = environment
         for parameter, value in zip(parameters, values, strict=True):
             moved = environment_with_value(moved, parameter.path, value)
+        sample = ", ".join(f"{p.path} = {fmt(v)}" for p, v in zip(parameters, values,
+                                                                    strict=True))
+        covered.append((sample, moved))
+    return covered
+
+
+def check_pose_support(r: Reader, path: KeyPath, q: tuple[float, ...],
+                       system: System | UrdfSystem, environment: Environment,
+                       uncertainty: Uncertainty, coverage: float) -> None:
+    """A start or target pose must clear an uncertain environment over the box the
+    constraints cover (module docstring): the first environment sample at which
+    `check_pose` fails is the error, at the pose's key, naming the sample."""
+    for sample, moved in covered_environments(environment, uncertainty, coverage):
         try:
             check_pose(r, path, q, system, moved)
         except SpecError as error:
-            sample = ", ".join(f"{p.path} = {fmt(v)}" for p, v in zip(parameters, values,
-                                                                        strict=True))
             raise r.error(path, f"{error.message}, with {sample}, inside the box the "
                                 f"constraints cover (coverage {fmt(coverage)}): no plan "
                                 "can clear it; move the pose or narrow the distribution"

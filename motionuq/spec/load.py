@@ -22,6 +22,7 @@ from motionuq.spec.crosschecks import (
     check_pose_support,
     check_size,
     check_urdf_rates,
+    covered_environments,
 )
 from motionuq.spec.overrides import apply_overrides
 from motionuq.spec.readers import Failed, Reader, choice, mapping
@@ -101,9 +102,12 @@ def read_problem(r: Reader, overrides: tuple[str, ...]) -> Problem:
         r.attempt(check_pose, ("task", "q0"), task.q0, system, environment)
         for key in ("qd0", "qdf"):
             r.attempt(check_urdf_rates, ("task", key), getattr(task, key), system)
-        # A Cartesian target gives qf by inverse kinematics (None until then).
+        # A Cartesian target gives qf by inverse kinematics (None until then), clear of the
+        # environment and, in an uncertain world, of every environment its covered box holds.
+        covered = [] if task.target is None or r.failed(uncertainty, constraints) \
+            else covered_environments(environment, uncertainty, constraints.coverage)
         final = task if task.target is None else r.attempt(resolve_target, task, system,
-                                                            environment)
+                                                            environment, covered)
         if not r.failed(final):
             r.attempt(check_pose, target_pose_path(final), final.qf, system, environment)
             task = final

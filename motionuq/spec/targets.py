@@ -16,6 +16,7 @@ clearances are then checked as a given qf's are (`crosschecks.check_pose`).
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Sequence
 from typing import Any
 
 from motionuq import models
@@ -54,10 +55,12 @@ def _tolerances(orientation: bool) -> str:
     return f"{text} and {fmt(TARGET_ORIENTATION_TOLERANCE)} rad" if orientation else text
 
 
-def resolve_target(r: Reader, task: Task, system: UrdfSystem,
-                   environment: Environment) -> Task:
+def resolve_target(r: Reader, task: Task, system: UrdfSystem, environment: Environment,
+                   covered: Sequence[tuple[str, Environment]] = ()) -> Task:
     """``task`` with ``qf`` resolved from its target (frame filled in) and its
-    ``resolution``; raises the located SpecError when there is none."""
+    ``resolution``; raises the located SpecError when there is none. ``covered``: the
+    environments of an uncertain world's covered box with their samples written out
+    (`crosschecks.covered_environments`), which the solution clears too."""
     target = task.target
     assert target is not None
     kind = models.kind(system.kind)
@@ -69,6 +72,7 @@ def resolve_target(r: Reader, task: Task, system: UrdfSystem,
         system, environment, target, task.q0,
         position_tolerance=TARGET_POSITION_TOLERANCE,
         orientation_tolerance=TARGET_ORIENTATION_TOLERANCE, given=given,
+        environments=tuple(moved for _, moved in covered),
     )
     if outcome.frame_issue is not None:
         raise r.error((*TARGET, "frame"), outcome.frame_issue)
@@ -83,6 +87,9 @@ def resolve_target(r: Reader, task: Task, system: UrdfSystem,
         where = (f"inside obstacle {hit.index} (a {hit.shape}; {fmt(hit.depth)} m of overlap)"
                  if hit.what == "obstacle"
                  else f"outside half-space {hit.index} ({fmt(hit.depth)} m beyond its plane)")
+        if hit.world:
+            where += (f", with {covered[hit.world - 1][0]}, inside the box the constraints "
+                      "cover")
         raise r.error(TARGET, f"the target is reached only in collision: each of the "
                               f"{outcome.reached} joint solutions found (of {outcome.seeds} "
                               f"starts) has a collision sphere in the environment; the "

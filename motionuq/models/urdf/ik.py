@@ -36,6 +36,8 @@ to the lower seed.
 
 from __future__ import annotations
 
+import dataclasses
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -85,7 +87,9 @@ class TargetFit:
 class Collision:
     """The deepest collision of a pose: collision sphere ``sphere`` (on ``frame``) is
     ``depth`` [m] > 0 inside obstacle ``index`` (``what`` = "obstacle", in the file's order;
-    ``shape`` "sphere" or "box") or beyond half-space ``index`` (``what`` = "half-space")."""
+    ``shape`` "sphere" or "box") or beyond half-space ``index`` (``what`` = "half-space"),
+    in ``world`` (0: the given environment; k >= 1: the k-th of `solve_target`'s
+    ``environments``)."""
 
     what: str
     index: int
@@ -93,6 +97,7 @@ class Collision:
     sphere: int
     frame: str
     depth: float
+    world: int = 0
 
 
 @dataclass(frozen=True)
@@ -266,11 +271,14 @@ def solve_target(
     position_tolerance: float,
     orientation_tolerance: float,
     given: Any = None,
+    environments: Sequence[Any] = (),
 ) -> TargetOutcome:
     """The planned joint angles that reach ``target`` (module docstring), nearest to q0 (n,)
     [rad], within the tolerances [m, rad], inside the joint limits and clear of the
     environment. ``given`` (n,) [rad]: no search, the outcome of that one pose (its
-    residuals; its limits and collisions are the caller's pose checks)."""
+    residuals; its limits and collisions are the caller's pose checks). ``environments``:
+    more environments every solution must clear as well (an uncertain world's covered box:
+    the nearest solution clear of all of them is taken)."""
     issue = frame_issue(system, target.frame)
     if issue is not None:
         return TargetOutcome(frame_issue=issue)
@@ -291,7 +299,12 @@ def solve_target(
                      key=lambda fit: (float(np.linalg.norm(fit.q - q0)), fit.seed))
     collision = None
     for fit in reached:
-        found = deepest_collision(system, environment, fit.q)
+        found = None
+        for world, placed in enumerate((environment, *environments)):
+            found = deepest_collision(system, placed, fit.q)
+            if found is not None:
+                found = dataclasses.replace(found, world=world)
+                break
         if found is None:
             return TargetOutcome(solution=fit, best=best, seeds=len(starts),
                                  reached=len(reached))
