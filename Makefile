@@ -21,12 +21,12 @@ $(STAMP): pyproject.toml $(LOCK)
 	touch $(STAMP)
 
 test: $(STAMP)
-	$(PY) -m ruff check motionuq tests benchmarks
+	$(PY) -m ruff check motionuq tests benchmarks docs
 	$(VENV)/bin/lint-imports
 	MOTIONUQ_LOCK='$(LOCK)' OPENBLAS_NUM_THREADS=1 $(PY) -m pytest -q -n $(TEST_WORKERS)
 
 lint: $(STAMP)
-	$(PY) -m ruff check motionuq tests benchmarks
+	$(PY) -m ruff check motionuq tests benchmarks docs
 	$(VENV)/bin/lint-imports
 
 # The suite on the oldest versions pyproject.toml admits (constraints-oldest.txt), in a

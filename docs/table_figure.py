@@ -12,13 +12,9 @@ from __future__ import annotations
 
 import sys
 
-import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-import pandas as pd  # noqa: E402
-
+import numpy as np
+import pandas as pd
+from matplotlib.figure import Figure  # no pyplot: no GUI backend, nothing global
 
 MARKERS = {"deterministic": "s", "sigma": "o", "worst-case": "^", "chance": "D"}
 
@@ -27,7 +23,8 @@ def main(table: str, figure: str) -> None:
     df = pd.read_csv(table)
     std = df[["terminal_error_std_x", "terminal_error_std_y", "terminal_error_std_z"]]
     df["std_norm"] = np.sqrt((std.fillna(0.0) ** 2).sum(axis=1))
-    fig, ax = plt.subplots(figsize=(6, 4))
+    fig = Figure(figsize=(6, 4))
+    ax = fig.subplots()
     for index, (mode, group) in enumerate(df.groupby("mode")):
         converged = group["status"] == "converged"
         color, marker = f"C{index}", MARKERS.get(mode, "x")
@@ -45,7 +42,6 @@ def main(table: str, figure: str) -> None:
     ax.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(figure, dpi=100)
-    plt.close(fig)
 
 
 if __name__ == "__main__":

@@ -14,6 +14,7 @@ import hashlib
 import json
 import runpy
 import shutil
+import subprocess
 import sys
 from pathlib import Path
 
@@ -131,3 +132,12 @@ def test_the_docs_script_draws_a_figure_from_the_table(study, tmp_path, monkeypa
     assert pixels.shape[0] > 100 and pixels.shape[1] > 100
     # Not a blank canvas: some pixels are far from white (the points, axes, labels).
     assert np.mean(np.min(pixels[..., :3], axis=-1) < 0.5) > 0.001
+
+
+def test_the_docs_scripts_are_ruff_clean():
+    """`make lint` checks docs/ too (its scripts are run by the suite and read by users)."""
+    makefile = (ROOT / "Makefile").read_text()
+    assert "ruff check motionuq tests benchmarks docs" in makefile
+    run = subprocess.run([sys.executable, "-m", "ruff", "check", "docs"], cwd=ROOT,
+                         capture_output=True, text=True)  # fmt: skip
+    assert run.returncode == 0, run.stdout
