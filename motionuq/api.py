@@ -27,7 +27,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from motionuq import progress as progress_display
 from motionuq.checks.certify import CertifyResult
@@ -308,6 +308,14 @@ def _plain(value: object) -> object:
     raise TypeError(f"cannot write a {type(value).__name__} as a YAML value")
 
 
+def _count(value: object, name: str, minimum: int = 1) -> int:
+    """`value` as a whole number >= minimum (what the CLI's option takes), else SpecError
+    with key path `name`. None passes through for the caller's default."""
+    if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < minimum:
+        raise SpecError(f"expected a whole number >= {minimum}, got {value!r}", key_path=name)
+    return int(value)
+
+
 def _problem(problem_or_path: Problem | PathLike) -> Problem:
     if isinstance(problem_or_path, Problem):
         return problem_or_path
@@ -333,6 +341,7 @@ def solve(
     (`Result.save`). workers: cores a worst-case or chance design's certification and an
     expensive batch's motion may use (the same numbers for any number). A plan that does
     not converge is a Result with that status, not an exception."""
+    workers = _count(workers, "workers")
     problem = _problem(problem_or_path)
     with _display(progress) as display, workflows.command_runner(
         None, workers, backend
@@ -354,7 +363,11 @@ def certify(
     `motionuq certify` does (samples None: 2,000 random systems, a chance design's
     100 / (1 - p); seed None: the problem's). A Result gets the certification in memory
     (`result.certification`; `result.save` writes it); a path is certified in the file,
-    as the CLI does."""
+    as the CLI does. SpecError for samples < 1 or workers < 1 (key paths `samples`,
+    `workers`)."""
+    samples = None if samples is None else _count(samples, "samples")
+    seed = None if seed is None else _count(seed, "seed", 0)
+    workers = _count(workers, "workers")
     with _display(progress) as display:
         counter = display.counter("certified systems")
         if not isinstance(result, Result):
@@ -370,7 +383,7 @@ def certify(
 
 def simulate(
     problem: Problem | PathLike,
-    plan: Result | NDArray | PathLike | None = None,
+    plan: Result | ArrayLike | PathLike | None = None,
     *,
     monte_carlo: int = 0,
     workers: int = 1,
@@ -378,22 +391,29 @@ def simulate(
     progress: bool = False,
 ) -> Result:
     """Propagate one plan through the uncertain dynamics (gPC), as `motionuq simulate`
-    does: plan None (the file's `controls.initial`, else the default guess), a Result, an
-    array of control points (n_ctrl, n_joints) on the problem's spline, or a plan file
-    (`simulate --plan`). monte_carlo: also sample the true dynamics that many times
-    (`Result.monte_carlo` then holds the comparison). Status `simulated`."""
+    does: plan None (the file's `controls.initial`, else the default guess), a Result (of a
+    problem with the same formulation, duration and spline), control points
+    (n_ctrl, n_joints) on the problem's spline (any array-like: an array, nested lists), or
+    a plan file (`simulate --plan`). SpecError (key path `plan`) for a plan that is not
+    one of this problem (`motionuq.commands.workflows.checked_plan`). monte_carlo: also
+    sample the true dynamics that many times (`Result.monte_carlo` then holds the
+    comparison). Status `simulated`."""
+    monte_carlo = _count(monte_carlo, "monte_carlo", 0)
+    workers = _count(workers, "workers")
     problem = _problem(problem)
     built = build(problem)
     if plan is None:
         control_points, source = initial_plan(built), workflows.plan_source(problem)
     elif isinstance(plan, Result):
-        control_points = _checked(plan.record.control_points, built, "the Result's plan")
+        control_points = workflows.checked_plan(
+            workflows.GivenPlan.of_record(plan.record), built, None, "plan"
+        )
         source = str(plan.path) if plan.path else f"a Result of {plan.name}"
-    elif isinstance(plan, np.ndarray):
-        control_points, source = _checked(plan, built, "plan"), "control points given"
-    else:
-        control_points = workflows.plan_from_file(Path(plan), built)
+    elif isinstance(plan, str | os.PathLike):
+        control_points = workflows.plan_from_file(Path(plan), built, "plan")
         source = workflows.plan_source(problem, Path(plan))
+    else:
+        control_points, source = _points(plan, built), "control points given"
     with _display(progress) as display, workflows.command_runner(
         None, workers, backend
     ) as runner:
@@ -404,14 +424,15 @@ def simulate(
     return Result(record)
 
 
-def _checked(points: NDArray, built: Any, what: str) -> NDArray:
-    """Control points of the problem's spline shape (n_ctrl, n_joints), finite."""
-    points = np.asarray(points, dtype=float)
-    expected = (built.spline.n_ctrl, built.model.n_joints)
-    if points.shape != expected or not np.all(np.isfinite(points)):
-        raise SpecError(f"{what}: expected finite control points of shape {expected}, got "
-                        f"shape {points.shape}", key_path="plan")
-    return points
+def _points(plan: ArrayLike, built: Any) -> NDArray:
+    """Control points given as an array-like (n_ctrl, n_joints) on the problem's spline
+    (`workflows.checked_plan`); SpecError (key path `plan`) for anything else."""
+    try:
+        points = np.asarray(plan, dtype=float)
+    except (TypeError, ValueError) as error:
+        raise SpecError(f"expected control points (an array of numbers), got "
+                        f"{type(plan).__name__}: {error}", key_path="plan") from None  # fmt: skip
+    return workflows.checked_plan(workflows.GivenPlan(points), built, None, "plan")
 
 
 def load_result(path: PathLike) -> Result:
@@ -437,8 +458,9 @@ def pareto_sweep(
     it when called again. SpecError for a deterministic problem or an unknown method."""
     from motionuq.commands import pareto
 
+    workers = _count(workers, "workers")
     problem = _problem(problem_or_path)
-    if points < 2:
+    if isinstance(points, bool) or not isinstance(points, int | np.integer) or points < 2:
         raise SpecError(f"a sweep needs at least 2 points, got {points}", key_path="points")
     with _display(progress) as display:
         path, record = pareto.sweep(

@@ -160,3 +160,44 @@ def test_version_and_help():
     assert "URDF" in help_text and "planar" in help_text and "--version" in help_text
     assert "planar arms and URDF robots" in cli.HELP
     assert "URDF" in mq.__doc__ and "planar manipulators" not in mq.__doc__
+
+
+def test_simulate_refuses_a_plan_of_another_problem_or_formulation(solved, tmp_path):
+    """One check (`workflows.checked_plan`) for a Result, a result file and an export: the
+    torque plan of the coarse (forward, 1.5 s) problem is no joint path of its inverse
+    form, and no plan of the same problem over 3.0 s (same shape, other knots)."""
+    result, path = solved
+    inverse = mq.load_problem(PAPER, (*COARSE, "formulation=inverse"))
+    longer = mq.load_problem(PAPER, (*COARSE, "task.duration=3.0"))
+    for plan in (result, path):
+        with pytest.raises(mq.SpecError, match="torque spline") as error:
+            mq.simulate(inverse, plan)
+        assert error.value.key_path == "plan"
+        with pytest.raises(mq.SpecError, match=r"lasts 1\.5 s, the problem's task 3 s"):
+            mq.simulate(longer, plan)
+    sets = [arg for text in COARSE for arg in ("--set", text)]
+    cli_run = invoke("simulate", PAPER, *sets, "--set", "formulation=inverse", "--plan", path,
+                     "-o", tmp_path, "-q", "--no-figures")  # fmt: skip
+    assert cli_run.exit_code == 2 and "--plan: the plan is a torque spline" in cli_run.stderr
+    assert path.name in cli_run.stderr and not list(tmp_path.glob("*.h5"))
+
+
+def test_the_api_checks_its_arguments_as_the_cli_does(solved):
+    result, _ = solved
+    problem = mq.load_problem(PAPER, COARSE)
+    for samples in (0, -1, 2.5, True):
+        with pytest.raises(mq.SpecError) as error:
+            mq.certify(result, samples=samples)
+        assert error.value.key_path == "samples"
+    for workers in (0, -2, 1.5):
+        with pytest.raises(mq.SpecError) as error:
+            mq.solve(problem, workers=workers)
+        assert error.value.key_path == "workers"
+    with pytest.raises(mq.SpecError) as error:
+        mq.simulate(problem, [["a", 0]] * 8)
+    assert error.value.key_path == "plan"
+    # An array-like (nested lists) is control points, as an array is.
+    as_lists = mq.simulate(problem, result.plan.control_points.tolist())
+    # identity: the same floats, the same propagation
+    np.testing.assert_array_equal(as_lists.statistics.tip_std, result.statistics.tip_std)
+    assert mq.simulate(problem, [[0, 0]] * 8).status == "simulated"

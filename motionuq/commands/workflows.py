@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+import yaml
 
 from motionuq.checks.certify import CertifyResult, certify
 from motionuq.checks.montecarlo import compare, monte_carlo
@@ -70,28 +71,120 @@ EXPORT_FIT_TOLERANCE = 1e-9
 size: the samples of a plan of this problem lie on its spline to rounding (~1e-15); a
 larger residual means the export is of another problem (other knots, another duration)."""
 
+KNOT_TOLERANCE = 1e-12
+"""[s] Largest difference of a plan's knots (and duration) from the problem's: both are
+the same arithmetic on the task's duration, equal to rounding (~1e-16 s x t_f)."""
 
-def plan_from_export(path: Path, built: Built) -> np.ndarray:
+PLAN_KINDS = {"forward": "torque", "inverse": "joint-path"}
+"""What a formulation's spline is of: torques [N m] (forward) or a joint path [rad]."""
+
+
+@dataclass(frozen=True)
+class GivenPlan:
+    """A plan handed to `simulate`, with what it says of itself (None: not known, not
+    checked): control points (n_ctrl, n_joints) (None for an export's samples, fitted
+    after the check), the knots (n_ctrl + degree + 1,) [s] and degree of its spline (None:
+    bare control points, taken on the problem's knots), its kind (`PLAN_KINDS`: a torque
+    spline or a joint path), its duration [s] and its number of joints."""
+
+    control_points: np.ndarray | None
+    knots: np.ndarray | None = None
+    degree: int | None = None
+    kind: str | None = None
+    duration: float | None = None
+    n_joints: int | None = None
+
+    @classmethod
+    def of_record(cls, record: PlanRecord) -> GivenPlan:
+        """The plan of a result record (a solve's, a simulation's, a sweep point's)."""
+        knots = np.asarray(record.knots, dtype=float)
+        return cls(np.asarray(record.control_points, dtype=float), knots, int(record.degree),
+                   PLAN_KINDS.get(record_formulation(record)), float(knots[-1] - knots[0]))
+
+
+def record_formulation(record: PlanRecord) -> str:
+    """The formulation of the problem a record holds (`attrs`, else its resolved YAML;
+    the YAML leaves the default, forward, out)."""
+    if record.attrs.get("formulation"):
+        return str(record.attrs["formulation"])
+    return yaml_formulation(record.problem_yaml)
+
+
+def yaml_formulation(problem_yaml: str) -> str:
+    """The `formulation` of a resolved problem's YAML text (forward when absent)."""
+    try:
+        data = yaml.safe_load(problem_yaml)
+    except yaml.YAMLError:
+        data = None
+    value = data.get("formulation") if isinstance(data, dict) else None
+    return str(value) if value else "forward"
+
+
+def checked_plan(
+    plan: GivenPlan, built: Built, file: str | None = None, key_path: str = "plan"
+) -> np.ndarray | None:
+    """The plan's control points once it is known to be a plan of this problem: its kind
+    against the problem's formulation (a torque plan is no joint path), its joints, its
+    duration [s], then its spline (degree, knots within KNOT_TOLERANCE) and the control
+    points' shape (n_ctrl, n_joints), finite. SpecError naming `file` and `key_path`
+    otherwise. The one check of every plan `simulate` takes (a Result, a plan file, an
+    export, an array)."""
+
+    def fail(message: str) -> SpecError:
+        return SpecError(message, file=file, key_path=key_path)
+
+    formulation = built.problem.formulation
+    wanted = PLAN_KINDS[formulation]
+    n_joints = built.model.n_joints
+    if plan.kind is not None and plan.kind != wanted:
+        given = {v: k for k, v in PLAN_KINDS.items()}[plan.kind]
+        raise fail(f"the plan is a {plan.kind} spline (a {given} plan); the problem "
+                   f"(formulation {formulation}) plans a {wanted} spline")  # fmt: skip
+    if plan.n_joints is not None and plan.n_joints != n_joints:
+        raise fail(f"the plan is of {plan.n_joints} joints; the problem plans {n_joints}")
+    if plan.duration is not None and (
+        abs(plan.duration - built.duration) > KNOT_TOLERANCE * max(1.0, built.duration)
+    ):
+        raise fail(f"the plan lasts {plan.duration:.12g} s, the problem's task "
+                   f"{built.duration:.12g} s (a spline not on the same knots)")  # fmt: skip
+    points = plan.control_points
+    if points is None:
+        return None
+    expected = (built.spline.n_ctrl, n_joints)
+    knots = built.spline.knots if plan.knots is None else np.asarray(plan.knots, dtype=float)
+    degree = built.spline.degree if plan.degree is None else int(plan.degree)
+    if (
+        points.shape != expected
+        or degree != built.spline.degree
+        or knots.shape != built.spline.knots.shape
+        or not np.allclose(knots, built.spline.knots, rtol=0, atol=KNOT_TOLERANCE)
+    ):
+        raise fail(
+            f"the plan has {points.shape[0] if points.ndim else '?'} control points of "
+            f"degree {degree} for {points.shape[1] if points.ndim == 2 else '?'} joints; "
+            f"the problem needs {expected[0]} of degree {built.spline.degree} for "
+            f"{expected[1]} joints (shape {expected}) on the same knots"
+        )
+    if not np.all(np.isfinite(points)):
+        raise fail("the plan's control points are not all finite")
+    return points
+
+
+def plan_from_export(path: Path, built: Built, key_path: str = "--plan") -> np.ndarray:
     """Control points (n_ctrl, n) of a `motionuq export` of a plan of this problem: the
     least-squares fit on the problem's spline of the samples the plan's spline gave (the
     effort of an open-loop torque plan, the positions of a joint path), so exact to the
     fit's rounding (cond(B) u |samples|: the export's text holds every float exactly).
-    SpecError when the export does not lie on the problem's spline."""
+    SpecError when the export is not of this problem's kind of plan, joints and duration
+    (`checked_plan`) or does not lie on its spline."""
     plan = trajectory.read_export(path)
     header = plan.header
-    path_plan = built.is_inverse
-    if (header.formulation == "forward") == path_plan or len(plan.joint_names) != (
-        built.model.n_joints
-    ):
-        raise SpecError(
-            f"the export is of a {header.formulation} plan of {len(plan.joint_names)} joints; "
-            f"the problem plans {built.problem.formulation} for {built.model.n_joints}",
-            file=str(path),
-        )
-    if abs(header.duration_s - built.duration) > EXPORT_FIT_TOLERANCE * built.duration:
-        raise SpecError(f"the export lasts {header.duration_s} s, the problem's task "
-                        f"{built.duration} s", file=str(path))  # fmt: skip
-    samples = plan.positions if path_plan else plan.effort
+    checked_plan(
+        GivenPlan(None, kind=PLAN_KINDS.get(header.formulation), duration=header.duration_s,
+                  n_joints=len(plan.joint_names)),
+        built, str(path), key_path,
+    )  # fmt: skip
+    samples = plan.positions if built.is_inverse else plan.effort
     points = built.spline.fit(plan.time, samples)
     residual = float(np.max(np.abs(built.spline.design_matrix(plan.time) @ points - samples)))
     if residual > EXPORT_FIT_TOLERANCE * max(1.0, float(np.max(np.abs(samples)))):
@@ -99,48 +192,38 @@ def plan_from_export(path: Path, built: Built) -> np.ndarray:
             f"the export's samples are {residual:.3g} off the problem's spline: not a plan "
             "of this problem (other knots or degree?)",
             file=str(path),
+            key_path=key_path,
         )
     return points
 
 
-def plan_from_file(path: Path, built: Built) -> np.ndarray:
-    """Control points (n_ctrl, n_joints) of a plan file, checked against the problem's
-    spline: an HDF5 file with /solution/control_points and /solution/knots (a motionuq
-    result file, or a minimal one another tool wrote: same knots and degree required), or
-    the control points alone as .npy or .csv (one row per control point, one column per
-    joint; comma-separated, `#` comments), taken on the problem's knots, or a `motionuq
-    export` of a plan of this problem (.csv starting `# motionuq export`, .json, .npz:
-    `plan_from_export`)."""
-    expected = (built.spline.n_ctrl, built.model.n_joints)
+def plan_from_file(path: Path, built: Built, key_path: str = "--plan") -> np.ndarray:
+    """Control points (n_ctrl, n_joints) of a plan file, checked against the problem
+    (`checked_plan`): an HDF5 file with /solution/control_points and /solution/knots (a
+    motionuq result file, whose formulation is checked too, or a minimal one another tool
+    wrote: same knots and degree required), or the control points alone as .npy or .csv
+    (one row per control point, one column per joint; comma-separated, `#` comments),
+    taken on the problem's knots, or a `motionuq export` of a plan of this problem (.csv
+    starting `# motionuq export`, .json, .npz: `plan_from_export`)."""
     suffix = path.suffix.lower()
-    knots, degree = built.spline.knots, built.spline.degree
     if trajectory.is_export(path):
-        points = plan_from_export(path, built)
-    elif suffix in (".npy", ".csv"):
-        points = _read_array(path, suffix)
+        return plan_from_export(path, built, key_path)
+    if suffix in (".npy", ".csv"):
+        given = GivenPlan(_read_array(path, suffix))
     elif suffix in (".h5", ".hdf5") or path.is_file():
         solution = hdf5.read_solution(path)
-        points, knots, degree = solution.control_points, solution.knots, solution.degree
+        formulation = solution.formulation or (
+            None if solution.problem_yaml is None else yaml_formulation(solution.problem_yaml)
+        )
+        kind = None if formulation is None else PLAN_KINDS.get(formulation)
+        knots = solution.knots
+        duration = float(knots[-1] - knots[0]) if knots.size else None
+        given = GivenPlan(solution.control_points, knots, solution.degree, kind, duration)
     else:
         raise SpecError(f"no such plan file (expected one of {', '.join(PLAN_SUFFIXES)})",
-                        file=str(path))
-    if (
-        points.shape != expected
-        or degree != built.spline.degree
-        or knots.shape != built.spline.knots.shape
-        or not np.allclose(knots, built.spline.knots, rtol=0, atol=1e-12)
-    ):
-        raise SpecError(
-            f"the plan has {points.shape[0]} control points of degree {degree} for "
-            f"{points.shape[1] if points.ndim == 2 else '?'} joints; the problem needs "
-            f"{expected[0]} of degree {built.spline.degree} for {expected[1]} joints "
-            "on the same knots",
-            file=str(path),
-            key_path="solution/control_points",
-        )
-    if not np.all(np.isfinite(points)):
-        raise SpecError("the plan's control points are not all finite", file=str(path),
-                        key_path="solution/control_points")
+                        file=str(path), key_path=key_path)  # fmt: skip
+    points = checked_plan(given, built, str(path), key_path)
+    assert points is not None  # the given plan has control points
     return points
 
 
@@ -212,7 +295,8 @@ def simulate(
     problem = load_problem(problem_path, overrides)
     built = build(problem)
     control_points = (
-        plan_from_file(plan_path, built) if plan_path is not None else initial_plan(built)
+        plan_from_file(plan_path, built, "--plan") if plan_path is not None
+        else initial_plan(built)
     )
     with command_runner(runner, workers, backend, scheduler) as active:
         record = simulate_record(

@@ -461,11 +461,15 @@ def read_plan(path: str | os.PathLike[str]) -> PlanRecord:
 class Solution:
     """A plan as another tool may write it: control points (n_ctrl, n_joints), the full
     knot vector (n_ctrl + degree + 1,) [s] and the degree (from the `degree` attribute of
-    /solution, else len(knots) - n_ctrl - 1)."""
+    /solution, else len(knots) - n_ctrl - 1), and what a motionuq result file says of
+    the problem (None in another tool's file): the root `formulation` attribute (a
+    joint-path plan's) and the resolved problem's YAML."""
 
     control_points: NDArray
     knots: NDArray
     degree: int
+    formulation: str | None = None
+    problem_yaml: str | None = None
 
 
 def read_solution(path: str | os.PathLike[str]) -> Solution:
@@ -494,7 +498,11 @@ def read_solution(path: str | os.PathLike[str]) -> Solution:
             raise reader.fail(f"/solution/control_points must be (n_ctrl, n_joints) and "
                               f"/solution/knots a vector; found {points.shape}, {knots.shape}")
         degree = h5["solution"].attrs.get("degree", len(knots) - points.shape[0] - 1)
-    return Solution(points, knots, int(_decode_attr(degree)))
+        formulation, problem_yaml = (
+            None if name not in h5.attrs else str(_decode_attr(h5.attrs[name]))
+            for name in ("formulation", "problem_yaml")
+        )
+    return Solution(points, knots, int(_decode_attr(degree)), formulation, problem_yaml)
 
 
 def read_pareto(path: str | os.PathLike[str]) -> ParetoRecord:
