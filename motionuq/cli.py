@@ -346,12 +346,16 @@ def export_command(
         float, typer.Option("--rate", help="Samples per second [Hz]; its period must divide "
                             "the duration.")
     ] = 1000.0,
-    fmt: Annotated[str, typer.Option("--format", "-f", help="csv, json (ROS JointTrajectory) "
-                                     "or npz.")] = "csv",
+    fmt: Annotated[
+        str | None,
+        typer.Option("--format", "-f", help="csv, json (ROS JointTrajectory) or npz "
+                     "(default: -o's suffix, else csv).", show_default=False),
+    ] = None,
     out: Annotated[
         Path | None,
-        typer.Option("--out", "-o", help="Output file (default: RESULT with the format's "
-                     "suffix).", show_default=False),
+        typer.Option("--out", "-o", help="Output file, its suffix the format (default: "
+                     "RESULT with the format's suffix; a folder: FOLDER/RESULT.FMT).",
+                     show_default=False),
     ] = None,
     force: Annotated[
         bool, typer.Option("--force", help="Export a plan that is not converged (the header "
@@ -377,10 +381,15 @@ def table_command(
         list[Path],
         typer.Argument(help="Result files or folders (searched for *.h5).", show_default=False),
     ],
-    fmt: Annotated[str, typer.Option("--format", "-f", help="csv or json.")] = "csv",
+    fmt: Annotated[
+        str | None,
+        typer.Option("--format", "-f", help="csv or json (default: -o's suffix, else csv).",
+                     show_default=False),
+    ] = None,
     out: Annotated[
         Path | None,
-        typer.Option("--out", "-o", help="Output file (default: print).", show_default=False),
+        typer.Option("--out", "-o", help="Output file, its suffix the format (default: "
+                     "print; a folder: FOLDER/table.FMT).", show_default=False),
     ] = None,
 ) -> None:
     """One row per result file or sweep point: a study as a table (CSV or JSON)."""

@@ -287,3 +287,30 @@ def test_each_robot_example_exports_to_json_holding_rate_times_duration_plus_one
     positions = np.array([p["positions"] for p in document["points"]])
     # The path keeps inside the URDF's limits (the default path: q0 to qf, both inside).
     assert np.all(lower <= positions.min(axis=0)) and np.all(positions.max(axis=0) <= upper)
+
+
+def test_the_format_is_the_suffix_of_o_unless_given(results, tmp_path):
+    """-o's suffix chooses the format when --format is absent; an unknown suffix without
+    --format, or a suffix that contradicts it, is exit 2; a folder gets RESULT.FMT."""
+    source = results["forward"]
+    for fmt in ("npz", "json", "csv"):
+        out = tmp_path / f"x.{fmt}"
+        run = _invoke("export", source, "-o", out)
+        assert run.exit_code == 0, run.stderr
+        assert trajectory.read_export(out).header.samples == 1501  # exact: integers
+    assert np.load(tmp_path / "x.npz")["positions"].shape == (1501, 2)  # exact: ints
+    assert "points" in json.loads((tmp_path / "x.json").read_text())
+    unknown = _invoke("export", source, "-o", tmp_path / "x.txt")
+    assert unknown.exit_code == 2 and "-o: " in unknown.stderr and "--format" in unknown.stderr
+    clash = _invoke("export", source, "-f", "json", "-o", tmp_path / "y.csv")
+    assert clash.exit_code == 2 and "--format json" in clash.stderr and "y.csv" in clash.stderr
+    assert not (tmp_path / "y.csv").exists() and not (tmp_path / "x.txt").exists()
+    asked = _invoke("export", source, "-f", "json", "-o", tmp_path / "plan.txt")
+    assert asked.exit_code == 0 and json.loads((tmp_path / "plan.txt").read_text())["points"]
+    folder = tmp_path / "folder"
+    folder.mkdir()
+    into = _invoke("export", source, "-o", folder)
+    assert into.exit_code == 0, into.stderr
+    assert trajectory.is_export(folder / f"{source.stem}.csv")
+    assert _invoke("export", source, "-f", "npz", "-o", folder).exit_code == 0
+    assert (folder / f"{source.stem}.npz").is_file()

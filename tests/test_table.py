@@ -108,6 +108,20 @@ def test_the_table_command_reads_a_folder_skipping_what_is_no_result(study, tmp_
         assert point["objective_effort"] == plans[index].objective["effort"]  # identity
     assert by_file[("paper-deterministic.h5", None)]["certify_share"] is None
 
+    # -o's suffix is the format (no --format); a folder gets FOLDER/table.FMT.
+    by_suffix = tmp_path / "by-suffix.json"
+    run = CliRunner().invoke(cli.app, ["table", str(folder), "-o", str(by_suffix)])
+    assert run.exit_code == 0 and json.loads(by_suffix.read_text()) == rows
+    into = tmp_path / "into"
+    into.mkdir()
+    run = CliRunner().invoke(cli.app, ["table", str(folder), "-o", str(into)])
+    assert run.exit_code == 0 and (into / "table.csv").read_text().startswith("file,point")
+    for args, words in ((["-o", str(tmp_path / "t.txt")], "-o: "),
+                        (["-o", str(tmp_path / "t.csv"), "-f", "json"], "--format json"),
+                        (["-o", str(tmp_path / "t.npz")], "-o: ")):  # fmt: skip
+        run = CliRunner().invoke(cli.app, ["table", str(folder), *args])
+        assert run.exit_code == 2 and words in run.stderr, (args, run.stderr)
+
     printed = CliRunner().invoke(cli.app, ["table", str(folder / "paper-deterministic.h5")])
     assert printed.exit_code == 0 and printed.stdout.splitlines()[0].startswith("file,point")
     assert len(printed.stdout.splitlines()) == 2

@@ -33,6 +33,7 @@ from pathlib import Path
 import numpy as np
 from scipy.interpolate import BSpline
 
+from motionuq.commands.target import output_target
 from motionuq.errors import ResultFileError, SpecError
 from motionuq.models.reference import reference_trajectory
 from motionuq.nlp.assemble import Built, build
@@ -181,18 +182,17 @@ def default_path(result_path: Path, fmt: str) -> Path:
 def export(
     result_path: Path,
     rate: float = DEFAULT_RATE,
-    fmt: str = "csv",
+    fmt: str | None = None,
     out: Path | None = None,
     force: bool = False,
 ) -> ExportOutput:
     """Sample the plan of a result file at `rate` [Hz] and write it as `fmt` (csv, json,
-    npz) to `out` (default: the result file with the format's suffix). SpecError for bad
-    arguments, ResultFileError for a missing file, a sweep file or a plan that is not
-    `converged` without `force`."""
+    npz; None: `out`'s suffix, else csv) to `out` (default: the result file with the
+    format's suffix; a folder: FOLDER/RESULT-STEM.FMT; `motionuq.commands.target`).
+    SpecError for bad arguments, ResultFileError for a missing file, a sweep file or a
+    plan that is not `converged` without `force`."""
     result_path = Path(result_path)
-    if fmt not in EXPORT_FORMATS:
-        raise SpecError(f"unknown format {fmt!r}; valid: {', '.join(EXPORT_FORMATS)}",
-                        key_path="--format")  # fmt: skip
+    target, fmt = output_target(out, fmt, EXPORT_FORMATS, result_path.stem)
     if not np.isfinite(rate) or rate <= 0 or rate > MAX_RATE:
         sample_count(rate, 1.0)  # the argument's own error, before any file is read
     record = hdf5.read_any(result_path)
@@ -208,7 +208,7 @@ def export(
     built = _problem_of(record, result_path)
     plan = sample_plan(record, built, rate, str(result_path),
                        forced=record.status != "converged")  # fmt: skip
-    target = Path(out) if out is not None else default_path(result_path, fmt)
+    target = target if target is not None else default_path(result_path, fmt)
     if target.resolve() == result_path.resolve():
         raise SpecError("the export would overwrite the result file", key_path="-o")
     target.parent.mkdir(parents=True, exist_ok=True)

@@ -13,6 +13,7 @@ from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from motionuq.commands.target import output_target
 from motionuq.errors import ResultFileError, SpecError
 from motionuq.output import hdf5
 from motionuq.output.table import TABLE_FORMATS, TableRow, record_rows, table_text, write_table
@@ -46,12 +47,16 @@ def result_files(sources: Iterable[Path]) -> list[Path]:
     return files
 
 
-def table(sources: Iterable[Path], fmt: str = "csv", out: Path | None = None) -> TableOutput:
-    """The study table of the sources (module docstring), written to `out` when given,
-    else returned as text."""
-    if fmt not in TABLE_FORMATS:
-        raise SpecError(f"unknown format {fmt!r}; valid: {', '.join(TABLE_FORMATS)}",
-                        key_path="--format")  # fmt: skip
+TABLE_NAME = "table"  # the file's stem when `-o` is a folder: FOLDER/table.FMT
+
+
+def table(
+    sources: Iterable[Path], fmt: str | None = None, out: Path | None = None
+) -> TableOutput:
+    """The study table of the sources (module docstring) as `fmt` (csv, json; None:
+    `out`'s suffix, else csv), written to `out` when given (a folder: FOLDER/table.FMT;
+    `motionuq.commands.target`), else returned as text."""
+    out, fmt = output_target(out, fmt, TABLE_FORMATS, TABLE_NAME)
     sources = list(sources)
     output = TableOutput(rows=[])
     for path in result_files(sources):
