@@ -22,7 +22,7 @@ import h5py
 import numpy as np
 import pandas as pd
 import pytest
-from tests_support import ROOT
+from tests_support import ROOT, rounding_tolerance
 from typer.testing import CliRunner
 
 from motionuq import cli
@@ -84,6 +84,9 @@ def test_the_table_command_reads_a_folder_skipping_what_is_no_result(study, tmp_
     # A sweep file of two points (the batch's plans standing in for its points).
     plans = [hdf5.read_plan(folder / f"{n}.h5")
              for n in ("paper-uncertain-effort", "paper-terminal-variance")]  # fmt: skip
+    for weight, plan in zip((1.0, 0.0), plans, strict=True):
+        plan.objective["weight"] = weight  # as a sweep stores it (planning/pareto.py)
+        plan.problem_yaml = plans[0].problem_yaml  # a sweep's points share their YAML
     points = {i: ParetoPoint(i, w, p) for i, (w, p) in enumerate(zip((1.0, 0.0), plans,
                                                                        strict=True))}
     sweep = ParetoRecord(plans[0].problem_yaml, np.array([1.0, 0.0]), points)
@@ -99,13 +102,28 @@ def test_the_table_command_reads_a_folder_skipping_what_is_no_result(study, tmp_
     by_file = {(Path(r["file"]).name, r["point"]): r for r in rows}
     row = by_file[("paper-uncertain-effort.h5", None)]
     assert row["certify_systems"] == result.systems  # exact: integers
+    # The share is over the random systems alone: share x n_r is a whole count of them.
+    assert row["certify_random_systems"] == result.random_systems == 20  # exact: samples
+    assert result.systems > result.random_systems  # the support grid's systems besides
+    broken = row["certify_share"] * row["certify_random_systems"]
+    assert abs(broken - round(broken)) <= rounding_tolerance(20.0, 2)
     assert row["certify_share"] == result.share_violating_random  # identity: stored float
     assert row["certify_low"] <= row["certify_share"] <= row["certify_high"]
     assert row["certify_low"] == result.share_violating_random_low  # identity
+    hashes = set()
     for index, weight in enumerate((1.0, 0.0)):
         point = by_file[("sweep-pareto.h5", index)]
         assert point["weight"] == weight  # exact: the stored input
         assert point["objective_effort"] == plans[index].objective["effort"]  # identity
+        # The sweep's weight is its column, no term; a point's own total is not comparable
+        # between points (raw effort at the anchor, normalised sums else): left empty.
+        assert "objective_weight" not in point and point["objective_total"] is None
+        line = f"# pareto point: method weighted, weight {weight!r}\n"
+        expected = hashlib.sha256((plans[index].problem_yaml + line).encode()).hexdigest()
+        assert point["problem_sha256"] == expected
+        hashes.add(point["problem_sha256"])
+    assert len(hashes) == 2  # one hash a point, whatever problem_yaml they share
+    assert row["objective_total"] == hdf5.read_plan(certified).objective["total"]  # identity
     assert by_file[("paper-deterministic.h5", None)]["certify_share"] is None
 
     # -o's suffix is the format (no --format); a folder gets FOLDER/table.FMT.

@@ -10,18 +10,27 @@ value does not apply):
                            uncertainty)
     status                 the result's status
     weight, epsilon        a sweep point's weight on effort, its bound eps [m]
-    objective_TERM         every objective term the files hold (objective_total first)
+    objective_TERM         every objective term the files hold (objective_total first;
+                           `weight` and `epsilon`, a sweep's, are their own columns).
+                           objective_total is the plan's own objective as solved, so
+                           empty for a sweep point: the effort anchor solves raw effort,
+                           the other points a sum normalised by the anchors (or effort
+                           under a bound); compare the points by their terms
     max_violation          the largest constraint violation on the grid (<= 0 feasible)
     terminal_error_mean_x, _y, _z, terminal_error_std_x, _y, _z
                            the terminal tip error's mean and std [m] (z empty: planar)
-    certify_systems, certify_share, certify_low, certify_high
-                           when certified (a `certify` group): systems checked, the share
-                           of random systems breaking a constraint and its 95 %
-                           Clopper-Pearson interval
+    certify_systems, certify_random_systems, certify_share, certify_low, certify_high
+                           when certified (a `certify` group): every system checked (the
+                           random ones and the support grid's), the random ones n_r, the
+                           share of the random systems breaking a constraint and its 95 %
+                           Clopper-Pearson interval (share x n_r systems broke one)
     wall_seconds, iterations
                            the solve's wall time [s] and SLSQP iterations
     overrides              the `--set` overrides applied (CSV: joined by "; ")
-    seed, problem_sha256   the problem's seed and the SHA-256 of its resolved YAML
+    seed, problem_sha256   the problem's seed and the SHA-256 of its resolved YAML; for a
+                           sweep point, of the point's resolved YAML followed by the line
+                           `# pareto point: method M, weight W[, epsilon E]` (repr floats):
+                           what that point solved, one hash a point
     message                the result's message
 
 The rows are built from the records alone (`motionuq.records`), so a batch and a sweep
@@ -50,6 +59,7 @@ __all__ = ["TABLE_FORMATS", "TableRow", "record_rows", "table_text", "write_tabl
 TABLE_FORMATS = ("csv", "json")
 OVERRIDE_PREFIX = "# override: "  # how `motionuq.spec.dump` records an override
 _AXES = ("x", "y", "z")
+NOT_TERMS = ("weight", "epsilon")  # a sweep point's objective entries that are no term
 
 
 @dataclass(frozen=True)
@@ -71,6 +81,7 @@ class TableRow:
     terminal_error_mean: tuple[float, ...]
     terminal_error_std: tuple[float, ...]
     certify_systems: int | None
+    certify_random_systems: int | None
     certify_share: float | None
     certify_low: float | None
     certify_high: float | None
@@ -124,21 +135,35 @@ def _number(value: Any) -> float | None:
     return number if math.isfinite(number) else None
 
 
+def point_hash(problem_yaml: str, method: str, weight: float, epsilon: float | None) -> str:
+    """SHA-256 of a sweep point's problem: its resolved YAML and the line of the point's
+    own settings (module docstring), so points of other weights hash apart."""
+    line = f"# pareto point: method {method}, weight {float(weight)!r}"
+    if epsilon is not None and math.isfinite(epsilon):
+        line += f", epsilon {float(epsilon)!r}"
+    return hashlib.sha256(f"{problem_yaml}{line}\n".encode()).hexdigest()
+
+
 def plan_row(
     record: PlanRecord,
     file: str,
     point: int | None = None,
     weight: float | None = None,
     epsilon: float | None = None,
+    sha256: str | None = None,
 ) -> TableRow:
-    """The row of one plan record (a result file's, or a sweep point's)."""
+    """The row of one plan record (a result file's, or a sweep point's: `point` its index,
+    `sha256` its `point_hash`)."""
     problem = _problem_fields(record.problem_yaml)
     certify = record.sections.get("certify") or {}
     iterations = record.timing.get("iterations")
     seed = record.attrs.get("seed", problem["seed"])
-    sha = record.attrs.get("problem_sha256") or hashlib.sha256(
+    sha = sha256 or record.attrs.get("problem_sha256") or hashlib.sha256(
         record.problem_yaml.encode()
     ).hexdigest()
+    objective = {str(k): float(v) for k, v in record.objective.items() if k not in NOT_TERMS}
+    if point is not None:
+        objective.pop("total", None)  # the point's own objective: not comparable (docstring)
     return TableRow(
         file=file,
         point=point,
@@ -150,11 +175,13 @@ def plan_row(
         status=record.status,
         weight=_number(weight),
         epsilon=_number(epsilon),
-        objective={str(k): float(v) for k, v in record.objective.items()},
+        objective=objective,
         max_violation=_number(record.constraints.get("max_violation")),
         terminal_error_mean=tuple(float(v) for v in record.terminal_error_mean),
         terminal_error_std=tuple(float(v) for v in record.terminal_error_std),
         certify_systems=int(certify["systems"]) if "systems" in certify else None,
+        certify_random_systems=int(certify["random_systems"])
+        if "random_systems" in certify else None,
         certify_share=_number(certify.get("share_violating_random")),
         certify_low=_number(certify.get("share_violating_random_low")),
         certify_high=_number(certify.get("share_violating_random_high")),
@@ -174,7 +201,7 @@ def record_rows(record: PlanRecord | ParetoRecord, file: str | os.PathLike[str])
         return [plan_row(record, file)]
     return [
         plan_row(p.plan, file, index, p.weight if record.method == "weighted" else None,
-                 p.epsilon)
+                 p.epsilon, point_hash(p.plan.problem_yaml, record.method, p.weight, p.epsilon))
         for index, p in sorted(record.points.items())
     ]  # fmt: skip
 
@@ -202,7 +229,8 @@ def row_dict(row: TableRow, terms: list[str]) -> dict[str, Any]:
         for i, axis in enumerate(_AXES):
             out[f"{name}_{axis}"] = _number(values[i]) if i < len(values) else None
     out.update(
-        certify_systems=row.certify_systems, certify_share=row.certify_share,
+        certify_systems=row.certify_systems,
+        certify_random_systems=row.certify_random_systems, certify_share=row.certify_share,
         certify_low=row.certify_low, certify_high=row.certify_high,
         wall_seconds=row.wall_seconds, iterations=row.iterations,
         overrides=list(row.overrides), seed=row.seed, problem_sha256=row.problem_sha256,
