@@ -56,10 +56,17 @@ def _invoke(*args: str):
 def test_the_grid_holds_rate_times_duration_plus_one_samples_ending_at_t_f(results):
     plan = export.export(results["forward"], out=results["forward"].with_suffix(".a.csv")).plan
     assert len(plan.time) == round(RATE * 1.5) + 1  # exact: integers
-    assert plan.time[0] == 0.0 and plan.time[-1] == 1.5  # exact: k/n with k = n is 1.0
-    # One control period apart: t_k = k / rate, rounded on operands up to t_f.
-    np.testing.assert_allclose(plan.time, np.arange(1501) / RATE, rtol=0,
-                               atol=rounding_tolerance(1.5, 4))  # fmt: skip
+    assert plan.time[0] == 0.0 and plan.time[-1] == 1.5  # exact: the duration itself
+    # One control period apart: t_k is the float nearest k / rate, one division each,
+    # written as its shortest text (1.499, not 1.4989999999999999).
+    np.testing.assert_array_equal(plan.time, [k / RATE for k in range(1501)])  # exact: k/rate
+    text = results["forward"].with_suffix(".a.csv").read_text().splitlines()
+    rows = [line for line in text if not line.startswith("#")][1:]
+    assert [row.split(",")[0] for row in rows[1498:1501]] == ["1.498", "1.499", "1.5"]
+    # The JSON nanoseconds are those of the same floats: k ms, exactly.
+    stamps = trajectory.time_from_start(plan.time)
+    assert all(s["sec"] * 10**9 + s["nanosec"] == k * 10**6
+               for k, s in enumerate(stamps))  # exact: integers  # fmt: skip
 
 
 def test_an_open_loop_export_is_the_torque_spline_and_the_nominal_arm_under_it(results):

@@ -1,8 +1,9 @@
 """`motionuq export`: a result's plan sampled at a controller's rate, in a file it plays.
 
-The samples are at t_k = k t_f / N, k = 0..N, N = rate × t_f (a whole number: a rate
-whose period does not divide the duration is refused), so the first is t = 0 and the
-last exactly t_f: N + 1 samples, one control period apart.
+The samples are at t_k = k / rate, k = 0..N, N = rate × t_f (a whole number: a rate
+whose period does not divide the duration is refused), the first t = 0 and the last
+exactly t_f: N + 1 samples, one control period apart (`motionuq.output.trajectory.
+export_times`: each the float nearest k / rate, so 1.499 s and not 1.4989999999999999).
 
 What the columns are, by formulation (`ExportHeader.motion`, `.effort_source`):
 
@@ -38,7 +39,7 @@ from motionuq.errors import ResultFileError, SpecError
 from motionuq.models.reference import reference_trajectory
 from motionuq.nlp.assemble import Built, build
 from motionuq.output import hdf5
-from motionuq.output.trajectory import EXPORT_FORMATS, write_export
+from motionuq.output.trajectory import EXPORT_FORMATS, export_times, write_export
 from motionuq.planning.record import problem_hash
 from motionuq.records import ExportHeader, ParetoRecord, PlanRecord, SampledPlan
 from motionuq.spec import load_problem_text
@@ -88,9 +89,9 @@ def sample_count(rate: float, duration: float) -> int:
     return int(n)
 
 
-def sample_times(duration: float, n: int) -> np.ndarray:
-    """t_k = k t_f / n, k = 0..n (n + 1,) [s]: the last exactly t_f."""
-    return np.arange(n + 1) / n * float(duration)
+def sample_times(rate: float, duration: float, n: int) -> np.ndarray:
+    """t_k = k / rate, k = 0..n, the last exactly t_f (n + 1,) [s] (`export_times`)."""
+    return export_times(rate, duration, n)
 
 
 def _problem_of(record: PlanRecord, path: Path) -> Built:
@@ -132,7 +133,7 @@ def sample_plan(
 ) -> SampledPlan:
     """The record's plan sampled at `rate` [Hz] (module docstring)."""
     n = sample_count(rate, built.duration)
-    times = sample_times(built.duration, n)
+    times = sample_times(rate, built.duration, n)
     spline = BSpline(np.asarray(record.knots, float), np.asarray(record.control_points, float),
                      int(record.degree))  # fmt: skip
     nominal = built.model.nominal()

@@ -15,12 +15,18 @@ CSV or JSON export holds the same numbers as the NPZ one.
   ``effort``, ``time_from_start: {sec, nanosec}``) and one more key, ``motionuq``, the
   export header (drop it to have the message alone). ``time_from_start`` is the sample
   time rounded to the nearest nanosecond (``sec`` whole seconds, ``0 <= nanosec < 1e9``);
-  the exact time of sample k is k × duration_s / (samples - 1), which `read_export`
-  recovers after checking that the rounded times agree with it within a nanosecond.
+  the exact time of sample k is `export_times`' (k / rate_hz, the last duration_s), which
+  `read_export` recovers after checking that the rounded times agree with it within a
+  nanosecond.
 - **NPZ**: arrays ``time_from_start`` (n_k,), ``positions``, ``velocities``,
   ``accelerations``, ``effort`` (n_k, n), ``joint_names`` (n,), ``kp``, ``kd`` (n,) of a
   closed loop, and ``header``, the export header as JSON text (a 0-d string array:
   ``np.load(path)`` needs no pickle).
+
+The times (`export_times`) are t_k = k / rate [s], computed as that one division (the
+float nearest k / rate: 1.499, not k × (t_f / N) = 1.4989999999999999), and the last
+sample exactly t_f; the CSV prints them as Python's repr, the shortest text of that float,
+and the JSON nanoseconds are its nearest whole nanosecond.
 
 Every write is atomic (`motionuq.output.atomic`).
 """
@@ -41,7 +47,7 @@ from motionuq.errors import SpecError
 from motionuq.output.atomic import atomic_path, write_text
 from motionuq.records import ExportHeader, SampledPlan
 
-__all__ = ["EXPORT_FORMATS", "is_export", "read_export", "write_export"]
+__all__ = ["EXPORT_FORMATS", "export_times", "is_export", "read_export", "write_export"]
 
 EXPORT_FORMATS = ("csv", "json", "npz")
 EXPORT_FORMAT_VERSION = 1
@@ -50,6 +56,15 @@ _FIELDS = ("positions", "velocities", "accelerations", "effort")
 _CSV_COLUMNS = ("position", "velocity", "acceleration", "effort")  # one per field, per joint
 NANOSECONDS = 1_000_000_000
 TIME_ROUNDING = 1e-9  # [s] JSON times are whole nanoseconds (module docstring)
+OLDER_TIMES = 4 * float(np.finfo(float).eps)  # k t_f / N of older exports vs k / rate: rounding
+
+
+def export_times(rate: float, duration: float, n: int) -> NDArray:
+    """The n + 1 sample times t_k = k / rate (k = 0..n-1) and t_n = duration [s] (n + 1,)
+    of an export at `rate` [Hz] over `duration` [s] = n / rate (module docstring)."""
+    times = np.arange(n + 1) / float(rate)
+    times[-1] = float(duration)
+    return times
 
 
 def _json_value(value: Any) -> Any:
@@ -169,10 +184,11 @@ def is_export(path: Path) -> bool:
 
 
 def _exact_times(header: ExportHeader, times: NDArray, path: Path, slack: float) -> NDArray:
-    """The export's grid k t_f / (n_k - 1) after checking the file's times agree with it
-    within `slack` [s]."""
+    """The export's grid (`export_times`) after checking the file's times agree with it
+    within `slack` [s] (plus the rounding by which an older export's k t_f / N differs)."""
     n_k = int(header.samples)
-    grid = np.arange(n_k) / (n_k - 1) * float(header.duration_s)
+    grid = export_times(float(header.rate_hz), float(header.duration_s), n_k - 1)
+    slack += OLDER_TIMES * float(header.duration_s)
     if times.shape != grid.shape or np.max(np.abs(times - grid)) > slack:
         raise SpecError(
             f"time_from_start does not hold the {n_k} samples of rate {header.rate_hz} Hz "
