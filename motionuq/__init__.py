@@ -36,12 +36,15 @@ _LAZY = {
     **dict.fromkeys(
         (
             "Certification",
+            "Constraints",
+            "MonteCarlo",
             "ObjectiveTerms",
             "ParetoSweep",
             "Plan",
             "Problem",
             "Result",
             "Statistics",
+            "Timing",
             "certify",
             "load_problem",
             "load_result",

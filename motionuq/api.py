@@ -31,6 +31,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from motionuq import progress as progress_display
 from motionuq.checks.certify import CertifyResult
+from motionuq.checks.montecarlo import MonteCarloComparison
 from motionuq.commands import workflows
 from motionuq.errors import ResultFileError, SpecError
 from motionuq.nlp.assemble import build
@@ -47,12 +48,15 @@ the worst violation, its interval (`motionuq.checks.certify.CertifyResult`)."""
 
 __all__ = [
     "Certification",
+    "Constraints",
+    "MonteCarlo",
     "ObjectiveTerms",
     "ParetoSweep",
     "Plan",
     "Problem",
     "Result",
     "Statistics",
+    "Timing",
     "certify",
     "load_problem",
     "load_result",
@@ -81,6 +85,76 @@ class ObjectiveTerms:
     def of(cls, objective: Mapping[str, float]) -> ObjectiveTerms:
         names = [f.name for f in dataclasses.fields(cls)]
         return cls(**{n: float(objective.get(n, float("nan"))) for n in names})
+
+
+def _known(cls: type, values: Mapping[str, Any]) -> dict[str, Any]:
+    """The entries of `values` that are fields of the dataclass `cls` (a newer file's
+    other entries left out; `Result.record` holds them all)."""
+    names = {f.name for f in dataclasses.fields(cls)}
+    return {k: v for k, v in values.items() if k in names}
+
+
+@dataclass(frozen=True)
+class Constraints:
+    """The constraint summary of a plan (the result file's /constraints), NaN or None
+    where the record does not hold it. Violations are > 0 where broken, <= 0 kept:
+
+    max_violation: largest over every constraint of the NLP [m, rad, rad/s or N m];
+    geometric_violation [m], torque_violation [N m], joint_violation [rad or rad/s]: the
+    largest of each kind (-inf: none constrained); terminal_residual: the largest
+    terminal equality residual [rad, rad/s]; min_obstacle_statistic, min_wall_statistic
+    [m]: the smallest constraint statistic (mean - k std, or the worst case) over the
+    constrained grid times (inf: none); mode and sigma_factor: `constraints.mode` and k;
+    max_terminal_std, terminal_std_slack [m]: an epsilon sweep point's bound and its slack;
+    margin [m], torque_margin [N m], joint_margin [rad, rad/s]: certify-and-tighten's."""
+
+    max_violation: float = float("nan")
+    geometric_violation: float = float("nan")
+    torque_violation: float = float("nan")
+    joint_violation: float = float("nan")
+    terminal_residual: float = float("nan")
+    min_obstacle_statistic: float = float("nan")
+    min_wall_statistic: float = float("nan")
+    mode: str | None = None
+    sigma_factor: float = float("nan")
+    max_terminal_std: float | None = None
+    terminal_std_slack: float | None = None
+    margin: float | None = None
+    torque_margin: float | None = None
+    joint_margin: float | None = None
+
+    @classmethod
+    def of(cls, values: Mapping[str, Any]) -> Constraints:
+        return cls(**_known(cls, values))
+
+
+@dataclass(frozen=True)
+class Timing:
+    """The solve's wall times [s] and counters (the result file's /timing; NaN or None
+    where not held, e.g. a simulation): wall_seconds in all, deterministic_seconds and
+    uncertain_seconds of the two stages; SLSQP iterations, function and gradient
+    evaluations and propagations summed over every start, starts_tried, and
+    iterations_final of the start that was kept."""
+
+    wall_seconds: float = float("nan")
+    deterministic_seconds: float = float("nan")
+    uncertain_seconds: float = float("nan")
+    iterations: int | None = None
+    function_evaluations: int | None = None
+    gradient_evaluations: int | None = None
+    propagations: int | None = None
+    starts_tried: int | None = None
+    iterations_final: int | None = None
+
+    @classmethod
+    def of(cls, values: Mapping[str, Any]) -> Timing:
+        return cls(**_known(cls, values))
+
+
+MonteCarlo = MonteCarloComparison
+"""`Result.monte_carlo`: the gPC tip statistics against a Monte Carlo of the true
+dynamics (`motionuq.checks.montecarlo.MonteCarloComparison`: n_samples, seed,
+tip_mean_max_error, tip_std_max_error [m], their standard errors, ...)."""
 
 
 @dataclass(frozen=True)
@@ -128,8 +202,9 @@ class Result:
     status: one of `motionuq.records.STATUSES` (`converged` only when SLSQP converged and
     nothing known breaks a constraint on the true dynamics); message: why; objective,
     plan, statistics: typed views of `record`; certification: the last `certify` of it
-    (None before); constraints: the record's constraint summary (`max_violation` <= 0:
-    feasible); timing: wall time [s] and counters; path: the file it was read from or
+    (None before); constraints: the constraint summary (`Constraints`: `max_violation`
+    <= 0 feasible); timing: wall times [s] and counters (`Timing`); monte_carlo: the
+    comparison of `simulate(..., monte_carlo=N)` (`MonteCarlo`); path: the file it was read from or
     saved to (None for a result in memory only).
     """
 
@@ -186,8 +261,8 @@ class Result:
         return Statistics(**{n: getattr(self.record, n) for n in names})
 
     @property
-    def constraints(self) -> dict[str, Any]:
-        return dict(self.record.constraints)
+    def constraints(self) -> Constraints:
+        return Constraints.of(self.record.constraints)
 
     @property
     def max_violation(self) -> float:
@@ -195,27 +270,33 @@ class Result:
         return float(self.record.constraints.get("max_violation", float("nan")))
 
     @property
-    def timing(self) -> dict[str, float]:
-        return dict(self.record.timing)
+    def timing(self) -> Timing:
+        return Timing.of(self.record.timing)
 
     @property
     def certification(self) -> Certification | None:
         section = self.record.sections.get("certify")
         if not section:
             return None
-        names = {f.name for f in dataclasses.fields(CertifyResult)}
         try:
-            return CertifyResult(**{k: v for k, v in section.items() if k in names})
+            return CertifyResult(**_known(CertifyResult, section))
         except TypeError as error:  # a file of an older layout: some field missing
             raise ResultFileError(
                 f"{self.path or '<result>'}: its certify section is incomplete: {error}"
             ) from None
 
     @property
-    def monte_carlo(self) -> dict[str, Any] | None:
+    def monte_carlo(self) -> MonteCarlo | None:
         """The gPC-vs-Monte Carlo comparison of `simulate(..., monte_carlo=N)`, else None."""
         section = self.record.sections.get("monte_carlo")
-        return dict(section) if section else None
+        if not section:
+            return None
+        try:
+            return MonteCarloComparison(**_known(MonteCarloComparison, section))
+        except TypeError as error:  # a file of an older layout: some field missing
+            raise ResultFileError(
+                f"{self.path or '<result>'}: its monte_carlo section is incomplete: {error}"
+            ) from None
 
     def save(self, path: PathLike) -> Path:
         """Write the result file (HDF5, atomically) at `path`; returns the path, which

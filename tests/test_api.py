@@ -10,6 +10,7 @@ defaults, another seed, another start order) would break.
 
 from __future__ import annotations
 
+import dataclasses
 import subprocess
 import sys
 import tomllib
@@ -58,6 +59,17 @@ def test_solve_is_the_cli_solve(solved):
     np.testing.assert_array_equal(result.statistics.tip_std, result.record.tip_std)
     assert result.plan.kind == "torque" and result.plan.degree == 3  # exact: the file's
     assert result.max_violation <= 0 and result.certification is None
+    # Typed, frozen records of the file's /constraints and /timing (no string keys).
+    constraints, timing = result.constraints, result.timing
+    assert isinstance(constraints, mq.Constraints) and isinstance(timing, mq.Timing)
+    stored = result.record
+    assert constraints.max_violation == stored.constraints["max_violation"]  # identity
+    assert constraints.mode == "sigma" and constraints.margin is None
+    assert timing.iterations == stored.timing["iterations"] == record.timing["iterations"]
+    assert timing.wall_seconds == stored.timing["wall_seconds"]  # identity: the float
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        timing.iterations = 0  # type: ignore[misc]
+    assert result.monte_carlo is None
 
 
 def test_certify_is_the_cli_certify(solved, tmp_path):
@@ -96,10 +108,11 @@ def test_simulate_takes_every_kind_of_plan(solved, tmp_path):
     # identity: simulating the solved plan reproduces the solve's statistics (same code)
     np.testing.assert_array_equal(from_result.statistics.q_mean, result.statistics.q_mean)
     quiet = mq.simulate(problem, result, monte_carlo=8).monte_carlo
+    assert isinstance(quiet, mq.MonteCarlo)
     shown = mq.simulate(problem, result, monte_carlo=8, progress=True).monte_carlo
-    assert quiet["n_samples"] == 8  # exact: monte_carlo
+    assert quiet.n_samples == 8  # exact: monte_carlo
     # identity: the progress display only watches (same seed, same samples)
-    assert quiet["tip_std_max_error"] == shown["tip_std_max_error"]
+    assert quiet.tip_std_max_error == shown.tip_std_max_error
     with pytest.raises(mq.SpecError, match=r"shape \(8, 2\)"):
         mq.simulate(problem, np.zeros((3, 2)))
     assert invoke("simulate", PAPER, *[a for t in COARSE for a in ("--set", t)], "--plan", path,
