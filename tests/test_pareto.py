@@ -73,6 +73,9 @@ def test_sweep_is_the_same_for_one_and_two_workers(tmp_path):
     assert [float(r["objective_effort"]) for r in rows] == efforts.tolist()  # identity, above
     weights = [one.points[k].weight for k in range(5)]
     assert [float(r["weight"]) for r in rows] == weights  # identity: as above
+    # No pseudo-term, no point total (incomparable), and one problem hash a point.
+    assert "objective_weight" not in rows[0] and {r["objective_total"] for r in rows} == {""}
+    assert len({r["problem_sha256"] for r in rows}) == 5  # exact: distinct texts
 
 
 def _motionuq(*args: str) -> list[str]:

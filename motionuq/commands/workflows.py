@@ -138,7 +138,8 @@ def checked_plan(
     n_joints = built.model.n_joints
     if plan.kind is not None and plan.kind != wanted:
         given = {v: k for k, v in PLAN_KINDS.items()}[plan.kind]
-        raise fail(f"the plan is a {plan.kind} spline (a {given} plan); the problem "
+        article = "an" if given[0] in "aeiou" else "a"
+        raise fail(f"the plan is a {plan.kind} spline ({article} {given} plan); the problem "
                    f"(formulation {formulation}) plans a {wanted} spline")  # fmt: skip
     if plan.n_joints is not None and plan.n_joints != n_joints:
         raise fail(f"the plan is of {plan.n_joints} joints; the problem plans {n_joints}")
