@@ -10,6 +10,7 @@ defaults, another seed, another start order) would break.
 
 from __future__ import annotations
 
+import dataclasses
 import subprocess
 import sys
 import tomllib
@@ -58,6 +59,17 @@ def test_solve_is_the_cli_solve(solved):
     np.testing.assert_array_equal(result.statistics.tip_std, result.record.tip_std)
     assert result.plan.kind == "torque" and result.plan.degree == 3  # exact: the file's
     assert result.max_violation <= 0 and result.certification is None
+    # Typed, frozen records of the file's /constraints and /timing (no string keys).
+    constraints, timing = result.constraints, result.timing
+    assert isinstance(constraints, mq.Constraints) and isinstance(timing, mq.Timing)
+    stored = result.record
+    assert constraints.max_violation == stored.constraints["max_violation"]  # identity
+    assert constraints.mode == "sigma" and constraints.margin is None
+    assert timing.iterations == stored.timing["iterations"] == record.timing["iterations"]
+    assert timing.wall_seconds == stored.timing["wall_seconds"]  # identity: the float
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        timing.iterations = 0  # type: ignore[misc]
+    assert result.monte_carlo is None
 
 
 def test_certify_is_the_cli_certify(solved, tmp_path):
@@ -96,10 +108,11 @@ def test_simulate_takes_every_kind_of_plan(solved, tmp_path):
     # identity: simulating the solved plan reproduces the solve's statistics (same code)
     np.testing.assert_array_equal(from_result.statistics.q_mean, result.statistics.q_mean)
     quiet = mq.simulate(problem, result, monte_carlo=8).monte_carlo
+    assert isinstance(quiet, mq.MonteCarlo)
     shown = mq.simulate(problem, result, monte_carlo=8, progress=True).monte_carlo
-    assert quiet["n_samples"] == 8  # exact: monte_carlo
+    assert quiet.n_samples == 8  # exact: monte_carlo
     # identity: the progress display only watches (same seed, same samples)
-    assert quiet["tip_std_max_error"] == shown["tip_std_max_error"]
+    assert quiet.tip_std_max_error == shown.tip_std_max_error
     with pytest.raises(mq.SpecError, match=r"shape \(8, 2\)"):
         mq.simulate(problem, np.zeros((3, 2)))
     assert invoke("simulate", PAPER, *[a for t in COARSE for a in ("--set", t)], "--plan", path,
@@ -170,3 +183,44 @@ def test_python_dash_m_runs_the_command(module):
                              capture_output=True, text=True, timeout=60)
     assert outcome.returncode == 0, outcome.stderr
     assert outcome.stdout == f"motionuq {mq.__version__}\n"
+
+
+def test_simulate_refuses_a_plan_of_another_problem_or_formulation(solved, tmp_path):
+    """One check (`workflows.checked_plan`) for a Result, a result file and an export: the
+    torque plan of the coarse (forward, 1.5 s) problem is no joint path of its inverse
+    form, and no plan of the same problem over 3.0 s (same shape, other knots)."""
+    result, path = solved
+    inverse = mq.load_problem(PAPER, (*COARSE, "formulation=inverse"))
+    longer = mq.load_problem(PAPER, (*COARSE, "task.duration=3.0"))
+    for plan in (result, path):
+        with pytest.raises(mq.SpecError, match="torque spline") as error:
+            mq.simulate(inverse, plan)
+        assert error.value.key_path == "plan"
+        with pytest.raises(mq.SpecError, match=r"lasts 1\.5 s, the problem's task 3 s"):
+            mq.simulate(longer, plan)
+    sets = [arg for text in COARSE for arg in ("--set", text)]
+    cli_run = invoke("simulate", PAPER, *sets, "--set", "formulation=inverse", "--plan", path,
+                     "-o", tmp_path, "-q", "--no-figures")  # fmt: skip
+    assert cli_run.exit_code == 2 and "--plan: the plan is a torque spline" in cli_run.stderr
+    assert path.name in cli_run.stderr and not list(tmp_path.glob("*.h5"))
+
+
+def test_the_api_checks_its_arguments_as_the_cli_does(solved):
+    result, _ = solved
+    problem = mq.load_problem(PAPER, COARSE)
+    for samples in (0, -1, 2.5, True):
+        with pytest.raises(mq.SpecError) as error:
+            mq.certify(result, samples=samples)
+        assert error.value.key_path == "samples"
+    for workers in (0, -2, 1.5):
+        with pytest.raises(mq.SpecError) as error:
+            mq.solve(problem, workers=workers)
+        assert error.value.key_path == "workers"
+    with pytest.raises(mq.SpecError) as error:
+        mq.simulate(problem, [["a", 0]] * 8)
+    assert error.value.key_path == "plan"
+    # An array-like (nested lists) is control points, as an array is.
+    as_lists = mq.simulate(problem, result.plan.control_points.tolist())
+    # identity: the same floats, the same propagation
+    np.testing.assert_array_equal(as_lists.statistics.tip_std, result.statistics.tip_std)
+    assert mq.simulate(problem, [[0, 0]] * 8).status == "simulated"

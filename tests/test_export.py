@@ -56,10 +56,17 @@ def _invoke(*args: str):
 def test_the_grid_holds_rate_times_duration_plus_one_samples_ending_at_t_f(results):
     plan = export.export(results["forward"], out=results["forward"].with_suffix(".a.csv")).plan
     assert len(plan.time) == round(RATE * 1.5) + 1  # exact: integers
-    assert plan.time[0] == 0.0 and plan.time[-1] == 1.5  # exact: k/n with k = n is 1.0
-    # One control period apart: t_k = k / rate, rounded on operands up to t_f.
-    np.testing.assert_allclose(plan.time, np.arange(1501) / RATE, rtol=0,
-                               atol=rounding_tolerance(1.5, 4))  # fmt: skip
+    assert plan.time[0] == 0.0 and plan.time[-1] == 1.5  # exact: the duration itself
+    # One control period apart: t_k is the float nearest k / rate, one division each,
+    # written as its shortest text (1.499, not 1.4989999999999999).
+    np.testing.assert_array_equal(plan.time, [k / RATE for k in range(1501)])  # exact: k/rate
+    text = results["forward"].with_suffix(".a.csv").read_text().splitlines()
+    rows = [line for line in text if not line.startswith("#")][1:]
+    assert [row.split(",")[0] for row in rows[1498:1501]] == ["1.498", "1.499", "1.5"]
+    # The JSON nanoseconds are those of the same floats: k ms, exactly.
+    stamps = trajectory.time_from_start(plan.time)
+    assert all(s["sec"] * 10**9 + s["nanosec"] == k * 10**6
+               for k, s in enumerate(stamps))  # exact: integers  # fmt: skip
 
 
 def test_an_open_loop_export_is_the_torque_spline_and_the_nominal_arm_under_it(results):
@@ -287,3 +294,30 @@ def test_each_robot_example_exports_to_json_holding_rate_times_duration_plus_one
     positions = np.array([p["positions"] for p in document["points"]])
     # The path keeps inside the URDF's limits (the default path: q0 to qf, both inside).
     assert np.all(lower <= positions.min(axis=0)) and np.all(positions.max(axis=0) <= upper)
+
+
+def test_the_format_is_the_suffix_of_o_unless_given(results, tmp_path):
+    """-o's suffix chooses the format when --format is absent; an unknown suffix without
+    --format, or a suffix that contradicts it, is exit 2; a folder gets RESULT.FMT."""
+    source = results["forward"]
+    for fmt in ("npz", "json", "csv"):
+        out = tmp_path / f"x.{fmt}"
+        run = _invoke("export", source, "-o", out)
+        assert run.exit_code == 0, run.stderr
+        assert trajectory.read_export(out).header.samples == 1501  # exact: integers
+    assert np.load(tmp_path / "x.npz")["positions"].shape == (1501, 2)  # exact: ints
+    assert "points" in json.loads((tmp_path / "x.json").read_text())
+    unknown = _invoke("export", source, "-o", tmp_path / "x.txt")
+    assert unknown.exit_code == 2 and "-o: " in unknown.stderr and "--format" in unknown.stderr
+    clash = _invoke("export", source, "-f", "json", "-o", tmp_path / "y.csv")
+    assert clash.exit_code == 2 and "--format json" in clash.stderr and "y.csv" in clash.stderr
+    assert not (tmp_path / "y.csv").exists() and not (tmp_path / "x.txt").exists()
+    asked = _invoke("export", source, "-f", "json", "-o", tmp_path / "plan.txt")
+    assert asked.exit_code == 0 and json.loads((tmp_path / "plan.txt").read_text())["points"]
+    folder = tmp_path / "folder"
+    folder.mkdir()
+    into = _invoke("export", source, "-o", folder)
+    assert into.exit_code == 0, into.stderr
+    assert trajectory.is_export(folder / f"{source.stem}.csv")
+    assert _invoke("export", source, "-f", "npz", "-o", folder).exit_code == 0
+    assert (folder / f"{source.stem}.npz").is_file()

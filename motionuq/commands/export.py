@@ -1,8 +1,9 @@
 """`motionuq export`: a result's plan sampled at a controller's rate, in a file it plays.
 
-The samples are at t_k = k t_f / N, k = 0..N, N = rate × t_f (a whole number: a rate
-whose period does not divide the duration is refused), so the first is t = 0 and the
-last exactly t_f: N + 1 samples, one control period apart.
+The samples are at t_k = k / rate, k = 0..N, N = rate × t_f (a whole number: a rate
+whose period does not divide the duration is refused), the first t = 0 and the last
+exactly t_f: N + 1 samples, one control period apart (`motionuq.output.trajectory.
+export_times`: each the float nearest k / rate, so 1.499 s and not 1.4989999999999999).
 
 What the columns are, by formulation (`ExportHeader.motion`, `.effort_source`):
 
@@ -33,11 +34,12 @@ from pathlib import Path
 import numpy as np
 from scipy.interpolate import BSpline
 
+from motionuq.commands.target import output_target
 from motionuq.errors import ResultFileError, SpecError
 from motionuq.models.reference import reference_trajectory
 from motionuq.nlp.assemble import Built, build
 from motionuq.output import hdf5
-from motionuq.output.trajectory import EXPORT_FORMATS, write_export
+from motionuq.output.trajectory import EXPORT_FORMATS, export_times, write_export
 from motionuq.planning.record import problem_hash
 from motionuq.records import ExportHeader, ParetoRecord, PlanRecord, SampledPlan
 from motionuq.spec import load_problem_text
@@ -87,9 +89,9 @@ def sample_count(rate: float, duration: float) -> int:
     return int(n)
 
 
-def sample_times(duration: float, n: int) -> np.ndarray:
-    """t_k = k t_f / n, k = 0..n (n + 1,) [s]: the last exactly t_f."""
-    return np.arange(n + 1) / n * float(duration)
+def sample_times(rate: float, duration: float, n: int) -> np.ndarray:
+    """t_k = k / rate, k = 0..n, the last exactly t_f (n + 1,) [s] (`export_times`)."""
+    return export_times(rate, duration, n)
 
 
 def _problem_of(record: PlanRecord, path: Path) -> Built:
@@ -131,7 +133,7 @@ def sample_plan(
 ) -> SampledPlan:
     """The record's plan sampled at `rate` [Hz] (module docstring)."""
     n = sample_count(rate, built.duration)
-    times = sample_times(built.duration, n)
+    times = sample_times(rate, built.duration, n)
     spline = BSpline(np.asarray(record.knots, float), np.asarray(record.control_points, float),
                      int(record.degree))  # fmt: skip
     nominal = built.model.nominal()
@@ -181,18 +183,17 @@ def default_path(result_path: Path, fmt: str) -> Path:
 def export(
     result_path: Path,
     rate: float = DEFAULT_RATE,
-    fmt: str = "csv",
+    fmt: str | None = None,
     out: Path | None = None,
     force: bool = False,
 ) -> ExportOutput:
     """Sample the plan of a result file at `rate` [Hz] and write it as `fmt` (csv, json,
-    npz) to `out` (default: the result file with the format's suffix). SpecError for bad
-    arguments, ResultFileError for a missing file, a sweep file or a plan that is not
-    `converged` without `force`."""
+    npz; None: `out`'s suffix, else csv) to `out` (default: the result file with the
+    format's suffix; a folder: FOLDER/RESULT-STEM.FMT; `motionuq.commands.target`).
+    SpecError for bad arguments, ResultFileError for a missing file, a sweep file or a
+    plan that is not `converged` without `force`."""
     result_path = Path(result_path)
-    if fmt not in EXPORT_FORMATS:
-        raise SpecError(f"unknown format {fmt!r}; valid: {', '.join(EXPORT_FORMATS)}",
-                        key_path="--format")  # fmt: skip
+    target, fmt = output_target(out, fmt, EXPORT_FORMATS, result_path.stem)
     if not np.isfinite(rate) or rate <= 0 or rate > MAX_RATE:
         sample_count(rate, 1.0)  # the argument's own error, before any file is read
     record = hdf5.read_any(result_path)
@@ -208,7 +209,7 @@ def export(
     built = _problem_of(record, result_path)
     plan = sample_plan(record, built, rate, str(result_path),
                        forced=record.status != "converged")  # fmt: skip
-    target = Path(out) if out is not None else default_path(result_path, fmt)
+    target = target if target is not None else default_path(result_path, fmt)
     if target.resolve() == result_path.resolve():
         raise SpecError("the export would overwrite the result file", key_path="-o")
     target.parent.mkdir(parents=True, exist_ok=True)
