@@ -23,6 +23,15 @@ formulation; the realised torques on the grid follow from the states, per sample
 dtau = dtau_ff + Kp (dq_ref - dq) + Kd (dqd_ref - dqd). No saturation here (the
 statistical torque limits keep the plan inside the limits; `certify` and Monte Carlo
 saturate on the true dynamics and report how often they must).
+
+Joint limits of the tracked motion (a model with finite ones: a URDF robot): the
+tracking deviation is uncertain, so the states get statistical joint-limit rows
+(`motionuq.nlp.program`) beside the reference path's hull rows. They are imposed on
+certify's own check grid (`check_grid`, FINE_FACTOR times finer than the task grid), so
+that certify's fine grid finds nothing between the rows' times: the integrator's grid is
+then the check grid, the task grid's outputs every FINE_FACTOR-th state of it
+(`limit_states` holds them all), the geometry placed at the task times only. A model
+without joint limits (the planar arm) integrates on the task grid, as before.
 """
 
 from __future__ import annotations
@@ -37,9 +46,11 @@ from motionuq.errors import SimulationError
 from motionuq.models.base import ArmModel, Environment, JointFeedback, joint_limits_of
 from motionuq.models.integrate import TABLEAUS, FixedStepIntegrator, stable_step
 from motionuq.nlp.formulation import (
+    FINE_FACTOR,
     SampleOutputs,
     SampleTangents,
     inverse_dynamics_dual,
+    check_grid,
     sample_systems,
     with_parameters,
 )
@@ -142,7 +153,10 @@ class ClosedLoopFormulation(PathPlanFormulation):
         rates = closed_loop_rates(model, stability_poses(model, q0, qf), self.feedback)
         self.stable_step = stable_step(TABLEAUS[method], rates)
         step = self.stable_step if max_step is None else min(max_step, self.stable_step)
-        self.integrator = FixedStepIntegrator(self.grid, spline.breakpoints, method, step)
+        # The tracked motion's joint limits are rows on the check grid (module docstring).
+        self.limit_factor = FINE_FACTOR if joint_limits_of(model) is not None else 1
+        integration_grid = check_grid(self.grid) if self.limit_factor > 1 else self.grid
+        self.integrator = FixedStepIntegrator(integration_grid, spline.breakpoints, method, step)
         self._nominal = model.nominal()
         # Path design matrices at the stage times (n_steps, n_stages, n_ctrl) and on the
         # grid (n_t, n_ctrl), computed once.
@@ -201,24 +215,37 @@ class ClosedLoopFormulation(PathPlanFormulation):
             motion = self.systems.motion(self.integrator, drive, self.feedback)
         except SimulationError as error:
             raise with_parameters(error, self.model.uncertain_paths, self.theta) from None
-        clearances = self.environment.clearances(motion.points)
-        torque = self._realised_torque(control_points, motion.states, with_directions)
+        limit_states = None
+        if self.limit_factor > 1:
+            # Integrated on the check grid: the task grid is every limit_factor-th time, and
+            # the geometry is placed there only.
+            limit_states = motion.states
+            states = _every(limit_states, self.limit_factor, slice(None))
+            points, tip = self.systems.geometry_dual(
+                _every(states, 1, slice(None, self.n_joints))
+            )
+        else:
+            states, points, tip = motion.states, motion.points, motion.tip
+        clearances = self.environment.clearances(points)
+        torque = self._realised_torque(control_points, states, with_directions)
         if not with_directions:
             return SampleOutputs(
-                states=motion.states.value,
-                points=motion.points.value,
-                tip=motion.tip.value,
+                states=states.value,
+                points=points.value,
+                tip=tip.value,
                 wall=clearances.wall.value,
                 obstacles=clearances.obstacles.value,
                 torque=torque.value,
+                limit_states=None if limit_states is None else limit_states.value,
             )
         return SampleTangents(
-            states_dual=motion.states,
-            points_dual=motion.points,
-            tip_dual=motion.tip,
+            states_dual=states,
+            points_dual=points,
+            tip_dual=tip,
             wall_dual=clearances.wall,
             obstacles_dual=clearances.obstacles,
             torque_dual=torque,
+            limit_states_dual=limit_states,
         )
 
     def _realised_torque(
@@ -243,6 +270,15 @@ class ClosedLoopFormulation(PathPlanFormulation):
         """The nominal arm's torques (n_t, n) [N m]: the feedforward (it tracks exactly)."""
         q, qd, qdd = self.joint_path.at(control_points, self._grid_designs, None)
         return self._feedforward(q, qd, qdd).value
+
+
+def _every(states: Dual, factor: int, columns: slice) -> Dual:
+    """Every factor-th time of per-sample states (n_s, n_f, k[, n_dir]), the given state
+    columns, contiguous (with their tangents)."""
+    value = np.ascontiguousarray(states.value[:, ::factor, columns])
+    if states.tangent is None:
+        return Dual(value)
+    return Dual(value, np.ascontiguousarray(states.tangent[:, ::factor, columns]))
 
 
 __all__ = ["ClosedLoopFormulation"]

@@ -18,7 +18,14 @@ Outputs, ensemble axis first (n_s samples, n_t grid times): states [q, qd] (n_s,
 (n_s, n_t, n_dim) [m]; wall (n_s, n_t, n_wall) and obstacles (n_s, n_t, n_bodies, n_obs)
 signed distances [m] (positive clear); torque, the joint torques (n_s, n_t, n) [N m] (a
 leading axis of one when they are the same for every sample: the forward formulation's
-planned torques; per sample in the inverse formulation, where they follow from the path).
+planned torques; per sample in the inverse formulation, where they follow from the path);
+limit_states, the states on the joint-limit grid (n_s, n_f, 2n) when a formulation keeps
+its joint limits on a grid finer than the task grid (`check_grid`: the closed loop's
+tracked motion), else None.
+
+The check grid (`check_grid`): certify replays a plan on a grid FINE_FACTOR times finer
+than the task grid, so that a violation between grid times is reported, not hidden; the
+closed loop's statistical joint-limit rows are imposed on the same times.
 """
 
 from __future__ import annotations
@@ -36,6 +43,19 @@ from motionuq.models.base import ArmModel, Systems, integrates_per_sample
 from motionuq.models.integrate import FixedStepIntegrator
 from motionuq.models.split import SplitSystems
 from motionuq.nlp.splines import ClampedSpline
+
+FINE_FACTOR = 10
+"""The check grid has FINE_FACTOR intervals in every task-grid interval (`check_grid`)."""
+
+
+def check_grid(grid: NDArray) -> NDArray:
+    """The check grid (FINE_FACTOR (n_t - 1) + 1,) [s] of a uniform task grid (n_t,) [s]:
+    evenly spaced from grid[0] to grid[-1] (certify's times), every FINE_FACTOR-th time
+    the task grid's own (they agree to the last bit or two of the evenly spaced ones)."""
+    grid = np.asarray(grid, dtype=float)
+    fine = np.linspace(grid[0], grid[-1], FINE_FACTOR * (len(grid) - 1) + 1)
+    fine[::FINE_FACTOR] = grid
+    return fine
 
 
 class _OutputViews:
@@ -66,14 +86,16 @@ class SampleOutputs(_OutputViews):
     wall: NDArray
     obstacles: NDArray
     torque: NDArray | None = None
+    limit_states: NDArray | None = None
 
 
 @dataclass(frozen=True)
 class SampleTangents(_OutputViews):
     """Every sample's outputs on the grid with their tangents, as real `Dual` pairs.
 
-    states_dual, points_dual, tip_dual, wall_dual, obstacles_dual: the fields of
-    `SampleOutputs` (same units and value shapes) with tangents (..., n_dir). The attributes
+    states_dual, points_dual, tip_dual, wall_dual, obstacles_dual, torque_dual,
+    limit_states_dual: the fields of `SampleOutputs` (same units and value shapes) with
+    tangents (..., n_dir). The attributes
     of `SampleOutputs` (`states`, `points`, `tip`, `wall`, `obstacles`) are here in the
     complex-step form (value + i h tangent, direction axis second), built on first access.
     """
@@ -84,6 +106,11 @@ class SampleTangents(_OutputViews):
     wall_dual: Dual
     obstacles_dual: Dual
     torque_dual: Dual | None = None
+    limit_states_dual: Dual | None = None
+
+    @cached_property
+    def limit_states(self) -> NDArray | None:
+        return None if self.limit_states_dual is None else self.limit_states_dual.complex_step()
 
     @cached_property
     def torque(self) -> NDArray | None:

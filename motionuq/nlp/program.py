@@ -437,12 +437,16 @@ class PlanningProblem:
                   for sign, bound in ((1.0, low), (-1.0, high))]  # fmt: skip
         return self._limit_rows(torque, blocks)
 
-    def _limit_rows(self, quantity: Dual, blocks: list[tuple[NDArray, float, NDArray]]) -> Dual:
+    def _limit_rows(
+        self, quantity: Dual, blocks: list[tuple[NDArray, float, NDArray]], pool: int = 1
+    ) -> Dual:
         """The statistic (`statistic_with_tangent`) of sign * (quantity[..., columns] -
         bound[finite]) for every block (columns (k,) the finite entries of bound, sign,
         bound) of a per-sample quantity (n_cp, n_t, m) [with tangents (..., n_dir)], block
         after block, each time-major: (rows,) with the Jacobian (rows, n_x) when quantity
-        has tangents. Blocks without a column are left out."""
+        has tangents. Blocks without a column are left out. pool > 1: one row per pool
+        consecutive times (n_t a multiple of pool), the smallest of their statistics, with
+        its tangent (Danskin, as the worst-case minimum)."""
         values, jacobians = [], []
         for columns, sign, bound in blocks:
             if not columns.size:
@@ -454,6 +458,8 @@ class PlanningProblem:
             else:
                 tangent = sign * quantity.tangent[..., columns, :]
             statistic = self.statistic_with_tangent(Dual(value, tangent))
+            if pool > 1:
+                statistic = _pool_minimum(statistic, pool)
             values.append(statistic.value.reshape(-1))
             jacobians.append(statistic.tangent.reshape(values[-1].size, -1))
         if not values:
@@ -524,17 +530,24 @@ class PlanningProblem:
             return Dual(value)
         return Dual(value, _stack(jacobians, self.n_x))
 
-    def _joint_rows(self, states: Dual) -> Dual:
+    def _joint_rows(self, states: Dual, limit_states: Dual | None = None) -> Dual:
         """Statistical joint limits at every grid time after t = 0, (m,) [rad, rad/s] with
         the Jacobian (m, n_x) when the per-sample states (n_cp, n_t, 2n) have tangents: the
         statistic (`statistic_with_tangent`) of q - lower, upper - q, qd + v_max, v_max -
         qd, each block time-major (row t * n_finite + j), only finite limits. Chance mode
-        takes the sigma rows (as `statistic_with_tangent` does)."""
+        takes the sigma rows (as `statistic_with_tangent` does). With the states on the
+        check grid (limit_states (n_cp, n_f, 2n), n_f - 1 = F (n_t - 1): the closed loop's
+        tracked motion), the statistic at every check time after t = 0 and row t the
+        smallest over the F check times of (t_{t-1}, t_t]: the same rows, none of the
+        check grid's times left out."""
+        if limit_states is not None:
+            states = limit_states
         after_start = Dual(states.value[:, 1:],
                            None if states.tangent is None else states.tangent[:, 1:])  # fmt: skip
+        pool = (states.value.shape[1] - 1) // (len(self.formulation.grid) - 1)
         blocks = [(offset + np.flatnonzero(np.isfinite(bound)), sign, bound)
                   for offset, sign, bound in self._joint_bounds()]  # fmt: skip
-        return self._limit_rows(after_start, blocks)
+        return self._limit_rows(after_start, blocks, pool)
 
     # ------------------------------------------------------------------ constraints
     def _constraint_rows(self, values: Dual) -> Dual:
@@ -653,7 +666,11 @@ class PlanningProblem:
             if self.hull_limits:
                 parts.append(self._hull_rows(control_points, with_gradient))  # margin inside
             if self.grid_limits:
-                grid = self._joint_rows(states)
+                limit_states = (outputs.limit_states_dual if with_gradient
+                                else outputs.limit_states)  # fmt: skip
+                if limit_states is not None and not with_gradient:
+                    limit_states = Dual(limit_states)
+                grid = self._joint_rows(states, limit_states)
                 parts.append(Dual(grid.value - self.settings.joint_margin, grid.tangent))
             row = _concatenate(parts, self.n_x, with_gradient)
             if row.value.size:
@@ -681,6 +698,17 @@ class PlanningProblem:
             evaluation.inequality_jacobian = _stack([r.tangent for r in rows], self.n_x)
             evaluation.equality_jacobian = _stack([e.tangent for e in equalities], self.n_x)
         return evaluation
+
+
+def _pool_minimum(statistic: Dual, pool: int) -> Dual:
+    """The smallest of every pool consecutive times of a statistic (n_t, k) with its
+    tangent (n_t, k, n_dir): (n_t / pool, k) and (n_t / pool, k, n_dir), the tangent the
+    minimiser's (Danskin)."""
+    value = statistic.value.reshape(-1, pool, *statistic.value.shape[1:])
+    tangent = statistic.tangent.reshape(*value.shape, statistic.tangent.shape[-1])
+    where = np.argmin(value, axis=1)[:, None]
+    smallest = np.take_along_axis(value, where, axis=1)[:, 0]
+    return Dual(smallest, np.take_along_axis(tangent, where[..., None], axis=1)[:, 0])
 
 
 def _stack(jacobians: list[NDArray], n_x: int) -> NDArray:

@@ -36,6 +36,16 @@ tightened re-solve failed, the rounds ran out, or the final check found a violat
 status is `not-certified`, with the worst violation in the message; the margin reported is
 the one the returned plan was solved with.
 
+Hard limits (SPEC, "Robot tasks"): a URDF's joint position and velocity limits hold for
+every system at every instant, in every mode. A plan that certify finds with any system
+beyond one (by more than RESOLUTION, on its check grid) is never `converged`: in
+worst-case and chance modes the rounds add a joint margin until none is (`_verdict`), and
+a plan the final check still finds beyond one is `not-certified`; in sigma mode (and for
+a deterministic problem) nothing is tightened, but a converged plan of a robot with joint
+limits is certified once on the systems `motionuq certify` draws by default
+(`hard_limit_check`), that certification is stored, and the plan is `not-certified` when
+some system leaves a joint limit (exit 1, as every status but `converged`).
+
 Chance (`constraints.mode: chance`): the same rounds, with the verdict on the share of
 random systems that break a constraint (CERTIFY_SAMPLES a round, `chance_samples(p)` in
 the final check: 10,000 at p = 0.99): certified when the upper end of its 95 %
@@ -182,6 +192,7 @@ def _verdict(built: Built, check: CertifyResult) -> _Verdict:
     torque = max(check.torque_violation, 0.0) if built.is_inverse else 0.0
     torque_tol = torque_tolerance(*built.torque_limits)
     joint = max(check.joint_limit_violation, 0.0)
+    hard = joint > RESOLUTION  # a hard limit (SPEC): no system may pass it at all
     if built.constraints.mode != "chance":
         reasons = []
         if geometric > TOLERANCE / 2:
@@ -190,12 +201,12 @@ def _verdict(built: Built, check: CertifyResult) -> _Verdict:
         if torque > torque_tol / 2:
             reasons.append(f"a system needs {torque:.4g} N m beyond a torque limit on the "
                            f"true dynamics (tolerance {torque_tol:.3g} N m)")
-        if joint > RESOLUTION:  # a hard limit (SPEC): no system may pass it at all
+        if hard:
             reasons.append(f"a system leaves a joint limit on the true dynamics by "
                            f"{joint:.4g} rad or rad/s (a hard limit)")
         return _Verdict(
             certified=not reasons,
-            broken=geometric > TOLERANCE or torque > torque_tol or joint > JOINT_TOLERANCE,
+            broken=geometric > TOLERANCE or torque > torque_tol or hard,
             increment=geometric + TOLERANCE / 2 if geometric > TOLERANCE / 2 else 0.0,
             torque_increment=torque + torque_tol / 2 if torque > torque_tol / 2 else 0.0,
             joint_increment=joint + JOINT_TOLERANCE / 2 if joint > RESOLUTION else 0.0,
@@ -209,8 +220,8 @@ def _verdict(built: Built, check: CertifyResult) -> _Verdict:
     k = round(check.share_violating_random * n)
     _, upper = clopper_pearson(k, n)
     return _Verdict(
-        certified=upper <= allowed,
-        broken=upper > allowed,
+        certified=upper <= allowed and not hard,
+        broken=upper > allowed or hard,
         increment=max(geometric / 2, TOLERANCE) if geometric > RESOLUTION or not (
             torque_broken or joint_broken) else 0.0,
         torque_increment=max(torque / 2, torque_tol) if torque_broken else 0.0,
@@ -219,10 +230,43 @@ def _verdict(built: Built, check: CertifyResult) -> _Verdict:
         f"Clopper-Pearson upper bound {upper:.4g} > 1 - p = {allowed:g}; worst by "
         f"{check.worst_violation:.4g} m" + (f", torque by {torque:.4g} N m" if torque else "")
         + (f", a joint limit by {joint:.4g} rad or rad/s" if joint else "")
-        + ")",
+        + ")"
+        + (f"; {_hard_limit_reason(check)}" if hard else ""),
         share=k / n,
         upper=upper,
     )
+
+
+def _hard_limit_reason(check: CertifyResult) -> str:
+    """In words: how many systems certify finds beyond a hard (joint) limit, and by how
+    much."""
+    beyond = round(check.share_joint_limit_exceeding * check.systems)
+    return (f"{beyond} of {check.systems} systems leave a joint position or velocity limit "
+            f"on the true dynamics (by up to {check.joint_limit_violation:.4g} rad or rad/s; "
+            "a hard limit)")
+
+
+def hard_limit_check(
+    built: Built, result: SolveResult, certification: CertifyResult | None,
+    runner: Runner | None,
+) -> tuple[SolveResult, CertifyResult | None]:
+    """The hard-limit rule (module docstring): a converged plan of a robot with joint
+    limits, not certified yet (sigma mode, a deterministic problem), is certified on the
+    systems `motionuq certify` draws by default (CERTIFY_SAMPLES, the problem's seed);
+    a plan whose certification finds any system beyond a joint limit is `not-certified`.
+    Returns the plan (its status and message) and the certification (None: none made)."""
+    if result.status != "converged" or built.joint_limits is None:
+        return result, certification
+    if certification is None:
+        certification = certify(built, result.control_points, CERTIFY_SAMPLES, built.seed,
+                                runner)  # fmt: skip
+    if certification.share_joint_limit_exceeding > 0.0:
+        result = dataclasses.replace(
+            result,
+            status="not-certified",
+            message=f"{result.message}; not certified: {_hard_limit_reason(certification)}",
+        )
+    return result, certification
 
 
 @dataclass
@@ -232,7 +276,9 @@ class PlanOutcome:
     margin [m]: the margin on every geometric constraint that `result` was solved with
     (torque_margin [N m]: on the statistical torque limits of a joint-path plan);
     certification: the final check of a worst-case or chance plan on the systems the
-    default `motionuq certify` draws (None in sigma mode or when it was not reached);
+    default `motionuq certify` draws, or the hard-limit check of a sigma-mode or
+    deterministic plan of a robot with joint limits (`hard_limit_check`; None when there
+    was none or it was not reached);
     joint_margin [rad, rad/s]: on the joint-limit rows.
     """
 
@@ -390,9 +436,13 @@ def plan(
         starts += summaries
         all_runs += runs
         if not uncertain:
+            deterministic_result, certification = hard_limit_check(
+                built, deterministic_result, None, runner
+            )
             timing["wall_seconds"] = time.perf_counter() - started
             _add_counters(timing, all_runs)
-            return PlanOutcome(deterministic_result, None, starts, [], timing)
+            return PlanOutcome(deterministic_result, None, starts, [], timing,
+                               certification=certification)  # fmt: skip
     t0 = time.perf_counter()
     if warm_start is not None:
         uncertain_candidates = [("previous-order", np.asarray(warm_start, dtype=float))]
@@ -422,6 +472,7 @@ def plan(
             _tighten(built, final, progress, runner)
         )
         all_runs += runs
+    final, certification = hard_limit_check(built, final, certification, runner)
     timing["uncertain_seconds"] = time.perf_counter() - t0
     timing["wall_seconds"] = time.perf_counter() - started
     _add_counters(timing, all_runs)

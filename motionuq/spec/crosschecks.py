@@ -8,7 +8,10 @@ motionuq.models.MODEL_KINDS). For a URDF robot (`check_urdf_pose`) the pose must
 the URDF's joint limits, and every collision sphere must clear the obstacles and stay in
 every half-space (skipped when the kind cannot compute the distances, pose_clearances
 returning None); its start and target rates (task.qd0, task.qdf) must lie within the
-URDF's velocity limits (`check_urdf_rates`). ``check_size``: the propagation must fit
+URDF's velocity limits (`check_urdf_rates`); for a planned joint path (formulation:
+inverse) the control points the end conditions fix next to the ends, P_1 = q0 + qd0 h/p
+and P_{n-2} = qf - qdf h/p, must lie inside the position limits too (`check_path_ends`:
+the path's hull rows hold them, and no plan can move them). ``check_size``: the propagation must fit
 in MAX_PROPAGATION_ELEMENTS floats; for a URDF robot it first checks the uncertain
 parameters against the robot (`check_urdf_parameters`: a link the planned joints move,
 with a mass), the one cross check that load.py runs with the system and the uncertainty
@@ -23,6 +26,7 @@ from motionuq import models
 from motionuq.spec.readers import Reader, fmt
 from motionuq.spec.schema import (
     MAX_PROPAGATION_ELEMENTS,
+    Controls,
     Environment,
     System,
     Task,
@@ -123,6 +127,34 @@ def check_urdf_rates(r: Reader, path: KeyPath, qd: tuple[float, ...],
         if not abs(value) <= limit + LIMIT_TOLERANCE:
             r.note((*path, i), f"{fmt(value)} rad/s is beyond the URDF velocity limit of "
                                f"{system.joints[i]} ({fmt(limit)} rad/s)")
+
+
+def check_path_ends(r: Reader, task: Task, controls: Controls, system: System | UrdfSystem
+                    ) -> None:
+    """A planned joint path (formulation: inverse) of a URDF robot: the control points
+    P_1 = q0 + qd0 h/p and P_{n-2} = qf - qdf h/p that the end conditions fix (h = duration /
+    (control_points - degree), the clamped spline's knot spacing; `motionuq.nlp.joint_path`)
+    inside the URDF's position limits, each joint beyond recorded at task.qd0.I or
+    task.qdf.I: the path's convex-hull rows keep them and no plan can move them, so the
+    program would be infeasible (an outward rate near a limit). Planar arms have no limits."""
+    if not isinstance(system, UrdfSystem):
+        return
+    lever = task.duration / (controls.control_points - controls.degree) / controls.degree
+    ends = (("qd0", "second", task.q0, task.qd0, 1.0), ("qdf", "last but one", task.qf,
+                                                        task.qdf, -1.0))  # fmt: skip
+    for key, which, q, qd, sign in ends:
+        for i, (value, rate, (lower, upper)) in enumerate(
+            zip(q, qd, system.position_limits, strict=True)
+        ):
+            point = value + sign * rate * lever
+            if not lower - LIMIT_TOLERANCE <= point <= upper + LIMIT_TOLERANCE:
+                end = "q0 + qd0" if sign > 0 else "qf - qdf"
+                r.note(("task", key, i),
+                       f"the joint path's {which} control point, {end} x {fmt(lever)} s = "
+                       f"{fmt(point)} rad, is outside the URDF limits of {system.joints[i]} "
+                       f"[{fmt(lower)}, {fmt(upper)}]: the end conditions fix it, so no plan "
+                       f"keeps the path inside them; give a slower {key}.{i} or one away from "
+                       "the limit, or more control points")
 
 
 def check_urdf_parameters(r: Reader, system: UrdfSystem, uncertainty: Uncertainty) -> bool:

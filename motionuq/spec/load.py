@@ -17,7 +17,12 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from motionuq.errors import SpecError
-from motionuq.spec.crosschecks import check_pose, check_size, check_urdf_rates
+from motionuq.spec.crosschecks import (
+    check_path_ends,
+    check_pose,
+    check_size,
+    check_urdf_rates,
+)
 from motionuq.spec.overrides import apply_overrides
 from motionuq.spec.readers import Failed, Reader, choice, mapping
 from motionuq.spec.schema import FORMULATIONS, INVERSE_MIN_CONTROL_POINTS, Controls, Problem
@@ -95,6 +100,9 @@ def read_problem(r: Reader, overrides: tuple[str, ...]) -> Problem:
             r.attempt(check_pose, ("task", key), getattr(task, key), system, environment)
         for key in ("qd0", "qdf"):
             r.attempt(check_urdf_rates, ("task", key), getattr(task, key), system)
+    if not r.failed(system, task, controls, formulation) and formulation == "inverse" \
+            and not r.errors:
+        r.attempt(check_path_ends, task, controls, system)
     if not r.failed(system, task, uncertainty):
         r.attempt(check_size, system, task, uncertainty)
     sections = (name, system, task, controls, environment, uncertainty, objective,
