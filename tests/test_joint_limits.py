@@ -381,7 +381,7 @@ def test_certify_counts_a_path_past_its_limits():
     rows = dict(line.split("  ", 1) for line in certify_table(section).splitlines())
     # Printed to 6 significant digits: within half a unit of the 6th, rel 5e-6.
     assert float(rows["joint limit excess [rad or rad/s]"]) == pytest.approx(excess, rel=5e-6)
-    assert float(rows["share leaving a joint limit"]) == 1.0
+    assert float(rows["share beyond a hard (joint) limit"]) == 1.0
     assert "worst violation [m; rad or rad/s]" in rows
 
 

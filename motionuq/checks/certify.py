@@ -48,9 +48,9 @@ from motionuq.checks.replay import true_trajectories
 from motionuq.dual import Dual
 from motionuq.models.base import JointLimits
 from motionuq.nlp.assemble import Built
+from motionuq.nlp.formulation import FINE_FACTOR
 from motionuq.parallel import Runner
 
-FINE_FACTOR = 10
 TOLERANCE = 1e-4  # [m] a violation beyond this counts as "broken by more than 0.1 mm"
 TORQUE_TOLERANCE = 1e-5  # of the largest finite torque limit: the torque counterpart
 JOINT_TOLERANCE = 1e-4  # [rad or rad/s] the joint-limit counterpart of TOLERANCE

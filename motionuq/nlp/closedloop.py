@@ -49,8 +49,8 @@ from motionuq.nlp.formulation import (
     FINE_FACTOR,
     SampleOutputs,
     SampleTangents,
-    inverse_dynamics_dual,
     check_grid,
+    inverse_dynamics_dual,
     sample_systems,
     with_parameters,
 )

@@ -188,6 +188,9 @@ def plan_summary(record: PlanRecord) -> str:
     joint = record.constraints.get("joint_violation")
     if joint is not None and math.isfinite(float(joint)):  # the arm has joint limits
         rows.append(("joint limit violation", f"{_cell(joint)} rad or rad/s"))
+    hard = hard_limit_text(record.sections.get("certify"))
+    if hard is not None:
+        rows.append(("beyond a hard limit (certify)", hard))
     attrs = record.attrs
     replay = attrs.get("replay_state_error")
     if replay is not None and float(replay) > 0:  # 0: nothing integrated
@@ -240,6 +243,21 @@ def plan_summary(record: PlanRecord) -> str:
     if "monte_carlo" in record.sections:
         out.append("gPC vs Monte Carlo:\n" + monte_carlo_table(record.sections["monte_carlo"]))
     return "\n\n".join(out)
+
+
+def hard_limit_text(result: Mapping[str, Any] | None) -> str | None:
+    """The share of certified systems beyond a hard limit (a joint position or velocity
+    limit, any joint, any time of certify's check grid, by more than its resolution) in
+    words, from a `certify` section; None without one or without joint limits."""
+    if result is None:
+        return None
+    excess = float(result.get("joint_limit_violation", -math.inf))
+    if not math.isfinite(excess):
+        return None
+    share = float(result["share_joint_limit_exceeding"])
+    systems = int(result["systems"])
+    return (f"{round(share * systems)} of {systems} systems (share {_cell(share)}); largest "
+            f"excess {_cell(excess)} rad or rad/s")
 
 
 def loo_warnings(record: PlanRecord) -> list[str]:
@@ -329,7 +347,7 @@ def certify_table(result: Mapping[str, Any]) -> str:
         *(
             [
                 ("joint limit excess [rad or rad/s]", result["joint_limit_violation"]),
-                ("share leaving a joint limit", result["share_joint_limit_exceeding"]),
+                ("share beyond a hard (joint) limit", result["share_joint_limit_exceeding"]),
             ]
             if joints
             else []

@@ -42,9 +42,10 @@ beyond one (by more than RESOLUTION, on its check grid) is never `converged`: in
 worst-case and chance modes the rounds add a joint margin until none is (`_verdict`), and
 a plan the final check still finds beyond one is `not-certified`; in sigma mode (and for
 a deterministic problem) nothing is tightened, but a converged plan of a robot with joint
-limits is certified once on the systems `motionuq certify` draws by default
-(`hard_limit_check`), that certification is stored, and the plan is `not-certified` when
-some system leaves a joint limit (exit 1, as every status but `converged`).
+limits is checked once (`hard_limit_check`: a closed loop's tracked motion on the systems
+`motionuq certify` draws by default, that certification stored in the file; a planned
+path that every system follows on certify's check grid), and the plan is `not-certified`
+when some system leaves a joint limit (exit 1, as every status but `converged`).
 
 Chance (`constraints.mode: chance`): the same rounds, with the verdict on the share of
 random systems that break a constraint (CERTIFY_SAMPLES a round, `chance_samples(p)` in
@@ -73,6 +74,7 @@ from motionuq.checks.certify import (
     TOLERANCE,
     CertifyResult,
     certify,
+    joint_limit_excess,
     torque_rounding,
     torque_tolerance,
 )
@@ -85,6 +87,7 @@ from motionuq.nlp.assemble import (
     path_torque,
     planning_problem,
 )
+from motionuq.nlp.formulation import check_grid
 from motionuq.parallel import Runner
 from motionuq.planning.slsqp import (
     ProgressCallback,
@@ -250,23 +253,48 @@ def hard_limit_check(
     built: Built, result: SolveResult, certification: CertifyResult | None,
     runner: Runner | None,
 ) -> tuple[SolveResult, CertifyResult | None]:
-    """The hard-limit rule (module docstring): a converged plan of a robot with joint
-    limits, not certified yet (sigma mode, a deterministic problem), is certified on the
-    systems `motionuq certify` draws by default (CERTIFY_SAMPLES, the problem's seed);
-    a plan whose certification finds any system beyond a joint limit is `not-certified`.
-    Returns the plan (its status and message) and the certification (None: none made)."""
+    """The hard-limit rule (module docstring) for a converged plan of a robot with joint
+    limits. Its certification, when it has one (worst-case, chance), decides. Otherwise:
+    a closed loop with uncertain parameters (its tracked motion, uncertain) is certified
+    on the systems `motionuq certify` draws by default (CERTIFY_SAMPLES, the problem's
+    seed) and that certification returned; a planned path that every system follows (the
+    inverse formulation, and the deterministic closed loop, whose nominal arm tracks it
+    exactly) is checked on certify's check grid itself, the same for every system
+    (`path_limit_excess`). A plan found beyond a joint limit (by more than RESOLUTION) is
+    `not-certified`. An open-loop plan (forward) keeps its statistical rows unchecked here.
+    Returns the plan and the certification (None: none was made)."""
     if result.status != "converged" or built.joint_limits is None:
         return result, certification
-    if certification is None:
+    if certification is None and built.is_closed_loop and built.is_uncertain:
         certification = certify(built, result.control_points, CERTIFY_SAMPLES, built.seed,
                                 runner)  # fmt: skip
-    if certification.share_joint_limit_exceeding > 0.0:
-        result = dataclasses.replace(
-            result,
-            status="not-certified",
-            message=f"{result.message}; not certified: {_hard_limit_reason(certification)}",
-        )
-    return result, certification
+    if certification is not None:
+        if certification.share_joint_limit_exceeding > 0.0:
+            reason = _hard_limit_reason(certification)
+        else:
+            return result, certification
+    elif built.is_inverse:
+        excess = path_limit_excess(built, result.control_points)
+        if not excess > RESOLUTION:
+            return result, certification
+        reason = (f"the planned path, which every system follows, leaves a joint position or "
+                  f"velocity limit by {excess:.4g} rad or rad/s on certify's check grid (a "
+                  "hard limit)")
+    else:
+        return result, certification
+    return dataclasses.replace(
+        result, status="not-certified", message=f"{result.message}; not certified: {reason}"
+    ), certification
+
+
+def path_limit_excess(built: Built, control_points: NDArray) -> float:
+    """The largest excess [rad or rad/s] of a planned joint path (n_ctrl, n) over the joint
+    limits on certify's check grid (`check_grid`): max of lower - q, q - upper, |qd| -
+    v_max (<= 0: within), as certify computes it for every system that follows the path."""
+    fine = check_grid(built.grid)
+    spline = built.spline.spline(control_points)
+    states = np.concatenate([spline(fine), spline.derivative()(fine)], axis=-1)
+    return float(joint_limit_excess(states[None], built.joint_limits)[0])
 
 
 @dataclass
