@@ -161,7 +161,8 @@ def test_a_sigma_solve_keeps_the_limits_at_every_instant(monkeypatch):
     inverse formulation had, still the closed loop's) the converged path runs past a rate
     limit between grid times, and certify counts every system broken; with the hull rows
     the path keeps every limit at 10,000 instants to certify's RESOLUTION, and certify's
-    share beyond a joint limit is 0."""
+    share beyond a joint limit is 0. The grid-row plan is `not-certified` (a hard limit),
+    the hull-row plan `converged`."""
     monkeypatch.setattr(certify_module, "SUPPORT_GRID_TOTAL", 4)
     problem = load_problem(PANDA, overrides=COARSE_PANDA)
     robot = IndependentRobot(problem)
@@ -172,7 +173,10 @@ def test_a_sigma_solve_keeps_the_limits_at_every_instant(monkeypatch):
         monkeypatch.setattr(inverse.InverseFormulation, "joint_limits_on_hull", hull)
         monkeypatch.setattr(inverse.InverseFormulation, "joint_limits_on_grid", not hull)
         result = plan(built).result
-        assert result.status == "converged", result.message
+        # A path past a hard limit is never converged (SPEC): the grid-row path is checked
+        # on certify's check grid and found past a rate limit.
+        assert result.status == ("converged" if hull else "not-certified"), result.message
+        assert hull or "leaves a joint position or velocity limit" in result.message
         outcomes[hull] = result
     # Grid rows: within the limits at the grid times, past them in between.
     grid = outcomes[False]

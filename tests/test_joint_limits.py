@@ -387,15 +387,16 @@ def test_certify_counts_a_path_past_its_limits():
 
 def test_the_verdict_holds_a_joint_limit_hard():
     """Worst-case mode, a joint limit is hard (SPEC): within certify's RESOLUTION
-    certified; beyond it not certified (however little: 4e-5 rad is below half the
-    geometric-style tolerance, and still not certified); beyond JOINT_TOLERANCE broken; the
-    next joint margin adds the excess and half the tolerance, and no geometric margin (a
-    metre cannot move an angle)."""
+    certified; beyond it not certified and broken (however little: 4e-5 rad is below half
+    the geometric-style tolerance, and still broken: a plan the final check finds so is
+    `not-certified`, never `converged`); the next joint margin adds the excess and half the
+    tolerance, and no geometric margin (a metre cannot move an angle). Chance mode: the
+    same, whatever the share's interval says (a hard limit is not a chance constraint)."""
     built = _built(*INVERSE, "constraints.mode=worst-case")
     base = certify(built, initial_plan(built), n_samples=4, seed=2)
     clear = dataclasses.replace(base, geometric_violation=-1.0, torque_violation=-1.0)
-    for excess, certified, broken in ((0.5e-9, True, False), (0.4e-4, False, False),
-                                      (0.7e-4, False, False), (3e-4, False, True)):  # fmt: skip
+    for excess, certified, broken in ((0.5e-9, True, False), (0.4e-4, False, True),
+                                      (0.7e-4, False, True), (3e-4, False, True)):  # fmt: skip
         verdict = _verdict(built, dataclasses.replace(clear, joint_limit_violation=excess))
         assert (verdict.certified, verdict.broken) == (certified, broken), excess
         assert verdict.increment == 0.0 and verdict.torque_increment == 0.0
@@ -406,6 +407,14 @@ def test_the_verdict_holds_a_joint_limit_hard():
             assert "joint limit" in verdict.reason
     no_limits = dataclasses.replace(clear, joint_limit_violation=-math.inf)
     assert _verdict(built, no_limits).certified
+    chance = _built(*INVERSE, "constraints.mode=chance", "constraints.probability=0.9")
+    # 0 of 10,000 random systems breaking: the interval's upper end, 3.7e-4, is far below
+    # 1 - p = 0.1, so only the hard limit can refuse the plan.
+    quiet = dataclasses.replace(clear, random_systems=10_000, share_violating_random=0.0)
+    for excess, certified in ((0.5e-9, True), (0.4e-4, False)):
+        verdict = _verdict(chance, dataclasses.replace(quiet, joint_limit_violation=excess))
+        assert (verdict.certified, verdict.broken) == (certified, not certified), excess
+        assert (verdict.joint_increment > 0.0) == (not certified)
 
 
 def test_worst_case_needs_no_joint_margin_on_the_hull():
