@@ -1,15 +1,15 @@
 """Hard joint limits of the closed loop's tracked motion (issue 19, part 1).
 
 The two-joint test robot (tests/data/urdf-problems/test-arm.yaml, limits [-3, 3] and
-[-2.5, 2.5] rad, 2.0 and 2.5 rad/s) tracking a planned path by PD feedback over 0.8 s
-(the rest-to-rest path then asks 2.34 rad/s of the shoulder: the rate rows bind), its
-payload mass uncertain, U[0.3, 1.3] kg (the problem's 0.8 kg its mean, so the nominal arm
-of either reading is the same), order 2, nine grid times (0.1 s apart); no joint damping
-and no payload inertia, so that `robots_support.IndependentRobot` (Pinocchio alone) is
-the same robot. The tracking deviation is uncertain, so the tracked motion's joint limits are statistical
-rows: on certify's check grid (ten times finer than the task grid), held here to the
-statistics of the collocation systems integrated by scipy's solve_ivp on that grid. A
-sigma-mode solve keeps them, so systems in the tail of the distribution pass the rate
+[-2.5, 2.5] rad, 2.0 and 2.5 rad/s) tracking a planned path by PD feedback over 0.8 s (the
+rest-to-rest path then asks 2.34 rad/s of the shoulder: the rate rows bind), its payload
+mass uncertain, U[0.3, 1.3] kg (the problem's 0.8 kg its mean, so the nominal arm of
+either reading is the same), order 2, nine grid times (0.1 s apart); no joint damping and
+no payload inertia, so that `robots_support.IndependentRobot` (Pinocchio alone) is the
+same robot. The tracking deviation is uncertain, so the tracked motion's joint limits are
+statistical rows: on certify's check grid (ten times finer than the task grid), held here
+to the statistics of the collocation systems integrated by scipy's solve_ivp on that grid.
+A sigma-mode solve keeps them, so systems in the tail of the distribution pass the rate
 limit between grid times: certify finds them (a dense solve_ivp replay confirms it), the
 plan is `not-certified` (exit 1), and the summary and `show` print the share.
 """
