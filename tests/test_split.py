@@ -21,10 +21,12 @@ import numpy as np
 import pytest
 
 from motionuq.errors import BrokenRunError, SimulationError
+from motionuq.checks import certify as certify_module
 from motionuq.models import split
 from motionuq.models.split import SplitSystems, _first
 from motionuq.nlp.assemble import build, initial_plan, planning_problem
 from motionuq.parallel import Runner
+from motionuq.planning import planner
 from motionuq.planning.planner import plan
 from motionuq.resident import Resident
 from motionuq.spec import load_problem
@@ -81,7 +83,17 @@ def test_a_cheap_batch_never_splits():
     assert not formulation.systems.splitting
 
 
+def _few_certified_systems(monkeypatch) -> None:
+    """A converged sigma-mode closed loop of a robot with joint limits is certified once for
+    its hard limits (`planner.hard_limit_check`) on the default 2,000 random systems and
+    the support grid (343 for the test arm's three inputs): minutes of closed-loop replays
+    that these tests of the split do not need; 10 and 8 instead."""
+    monkeypatch.setattr(planner, "CERTIFY_SAMPLES", 10)
+    monkeypatch.setattr(certify_module, "SUPPORT_GRID_TOTAL", 8)
+
+
 def test_a_solve_on_two_workers_is_the_solve_on_one(monkeypatch):
+    _few_certified_systems(monkeypatch)
     monkeypatch.setattr(split, "SPLIT_MIN_SECONDS", 0.0)
     monkeypatch.setattr(split, "SLOW_MOTIONS", 1)
     started = []
@@ -234,6 +246,7 @@ def test_the_command_line_solve_splits_with_workers(monkeypatch, tmp_path):
     from motionuq import cli
     from motionuq.output import hdf5
 
+    _few_certified_systems(monkeypatch)
     monkeypatch.setattr(split, "SPLIT_MIN_SECONDS", 0.0)
     monkeypatch.setattr(split, "SLOW_MOTIONS", 1)
     started = []
