@@ -231,3 +231,34 @@ def test_the_summary_and_show_print_the_share(solved):
     assert shown.exit_code == 0, shown.output
     assert line.search(shown.output), shown.output
     assert "share beyond a hard (joint) limit" in shown.output
+
+
+def test_the_pooled_rows_gradient_is_the_minimisers(problem):
+    """The check-grid rows' Jacobian (each row the gradient at its pool's minimiser)
+    against central differences along every decision direction, held to Richardson's
+    estimate of their truncation from steps h and 2h (safety 2) plus the rows' rounding
+    over the step (u x ~1e4 operations x the rows' size / h): a minimiser switching
+    inside a step shows as an O(1) mismatch. The fixed-step propagation is an analytic
+    function of the path, so the differences converge."""
+    built = build(problem)
+    rows_problem = planning_problem(built)
+    formulation = rows_problem.formulation
+    x = formulation.decision_of(initial_plan(built))
+    evaluation = rows_problem.evaluate(formulation.plan_of(x), with_gradient=True)
+    rows = evaluation.joint_rows
+    jacobian = evaluation.inequality_jacobian[rows]
+
+    def at(step):
+        return rows_problem.evaluate(formulation.plan_of(x + step)).inequality[rows]
+
+    h = 1e-4  # [rad] on path control points of ~1 rad
+    near, far = np.empty_like(jacobian), np.empty_like(jacobian)
+    for d in range(rows_problem.n_x):
+        step = np.zeros(rows_problem.n_x)
+        step[d] = h
+        near[:, d] = (at(step) - at(-step)) / (2 * h)
+        far[:, d] = (at(2 * step) - at(-2 * step)) / (4 * h)
+    size = float(np.max(np.abs(evaluation.inequality[rows])))
+    tolerance = 2 * np.abs(near - far) / 3 + rounding_tolerance(size, 10_000) / h
+    assert np.max(np.abs(jacobian)) > 1.0
+    assert np.all(np.abs(jacobian - near) <= tolerance)
