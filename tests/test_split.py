@@ -20,8 +20,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from motionuq.errors import BrokenRunError, SimulationError
 from motionuq.checks import certify as certify_module
+from motionuq.errors import BrokenRunError, SimulationError
 from motionuq.models import split
 from motionuq.models.split import SplitSystems, _first
 from motionuq.nlp.assemble import build, initial_plan, planning_problem

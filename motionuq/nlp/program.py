@@ -67,9 +67,9 @@ statistic of q - lower, upper - q [rad], qd + v_max and v_max - qd [rad/s] (the 
 statistics as the torque rows: mean - k std in sigma and chance mode, the surrogate's
 minimum in worst-case mode); where the formulation gives the states on certify's check
 grid (`SampleOutputs.limit_states`: the closed loop), the statistic at every check time
-and row t the smallest over the check times of (t_{t-1}, t_t] (`_joint_rows`). Both only for finite limits, after the torque rows, without
-the geometric margin but with their own (`ConstraintSettings.joint_margin`, certify-and-tighten);
-`Evaluation.joint_rows` says where they are. Inequality rows, in order: geometric (with
+and row t the smallest over the check times of (t_{t-1}, t_t] (`_joint_rows`). Both only
+for finite limits, after the torque rows, without the geometric margin but with their own
+(`ConstraintSettings.joint_margin`, certify-and-tighten); `Evaluation.joint_rows` says where they are. Inequality rows, in order: geometric (with
 the margin), torque limits, joint limits, the terminal std bound.
 
 Objective terms, each reported alone, weighted and summed:
