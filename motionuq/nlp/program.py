@@ -69,8 +69,9 @@ minimum in worst-case mode); where the formulation gives the states on certify's
 grid (`SampleOutputs.limit_states`: the closed loop), the statistic at every check time
 and row t the smallest over the check times of (t_{t-1}, t_t] (`_joint_rows`). Both only
 for finite limits, after the torque rows, without the geometric margin but with their own
-(`ConstraintSettings.joint_margin`, certify-and-tighten); `Evaluation.joint_rows` says where they are. Inequality rows, in order: geometric (with
-the margin), torque limits, joint limits, the terminal std bound.
+(`ConstraintSettings.joint_margin`, certify-and-tighten); `Evaluation.joint_rows` says
+where they are. Inequality rows, in order: geometric (with the margin), torque limits,
+joint limits, the terminal std bound.
 
 Objective terms, each reported alone, weighted and summed:
 - effort (5): sum over the grid of sum_i tau_i^2 [N^2 m^2]; in the inverse formulation
