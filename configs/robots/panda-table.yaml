@@ -32,7 +32,9 @@
 #   kd: [50, 50, 50, 20, 20, 20, 10]}"`), sigma: converged, 37 s, effort 30006; its
 #   mean - std clearance is 0, and certify (11 min) finds every system penetrating by up to
 #   2.7 mm and over a rate limit by up to 0.046 rad/s (terminal tip error std about 1 mm):
-#   tracking errors make the clearance uncertain. The closed-loop worst-case solve did not
+#   tracking errors make the clearance uncertain. (Measured before joint limits were hard in
+#   every mode: a sigma closed loop that certify finds over a rate limit now ends
+#   not-certified, exit 1; not re-measured.) The closed-loop worst-case solve did not
 #   finish within 15 min (`timeout 900`): its checks integrate every true system.
 name: panda-table
 system:
