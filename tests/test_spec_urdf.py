@@ -239,7 +239,7 @@ COVERED = {
     "collision-center-length", "gravity-length", "offset-length", "damping-length",
     # task and controls
     "q0-length", "q0-outside-limits", "qf-outside-limits", "start-pose-in-obstacle",
-    "qd0-beyond-velocity-limit", "qdf-beyond-velocity-limit",
+    "qd0-beyond-velocity-limit", "qdf-beyond-velocity-limit", "path-end-beyond-limit",
     "target-pose-below-table", "torque-limits-no-effort",
     # uncertain parameter paths
     "path-payload-com-axis", "path-link-not-moved", "path-link-massless",
