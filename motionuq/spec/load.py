@@ -18,6 +18,7 @@ from pathlib import Path
 
 from motionuq.errors import SpecError
 from motionuq.spec.crosschecks import (
+    check_path_ends,
     check_pose,
     check_pose_support,
     check_size,
@@ -118,6 +119,9 @@ def read_problem(r: Reader, overrides: tuple[str, ...]) -> Problem:
         for path, pose in ((("task", "q0"), task.q0), (target_pose_path(task), task.qf)):
             r.attempt(check_pose_support, path, pose, system, environment, uncertainty,
                       constraints.coverage)
+    if not r.failed(system, task, controls, formulation) and formulation == "inverse" \
+            and not r.errors:
+        r.attempt(check_path_ends, task, controls, system)
     if not r.failed(system, task, uncertainty):
         r.attempt(check_size, system, task, uncertainty)
     sections = (name, system, task, controls, environment, uncertainty, objective,
