@@ -35,6 +35,7 @@ from motionuq.nlp.assemble import build, planning_problem
 from motionuq.output import hdf5
 from motionuq.planning import planner
 from motionuq.planning.record import REPLAY_TOLERANCE
+from motionuq.planning.slsqp import SolveResult
 from motionuq.planning.starts import initial_plan
 from motionuq.spec import load_problem
 
@@ -263,3 +264,50 @@ def test_the_pooled_rows_gradient_is_the_minimisers(problem):
     tolerance = 2 * np.abs(near - far) / 3 + rounding_tolerance(size, 10_000) / h
     assert np.max(np.abs(jacobian)) > 1.0
     assert np.all(np.abs(jacobian - near) <= tolerance)
+
+
+OPEN_LOOP = (
+    "task.duration=0.8", "task.time_points=9", "formulation=forward", "uncertainty=null",
+    "system.joint_damping=[0, 0]", "system.payload={mass: 0.8, com: [0, 0, 0.03]}",
+)  # fmt: skip
+
+
+def test_an_open_loop_plan_past_a_rate_limit_between_grid_times_is_not_certified():
+    """A torque plan (formulation forward) of the test arm: the elbow held against gravity
+    at its start angle, the shoulder (about z, 2 rad/s limit) driven up then back, so that
+    its rate peaks between the task-grid times 0.3 and 0.4 s. Replayed here on the test's
+    own Pinocchio model by solve_ivp, the arm keeps the limit at every task-grid time and
+    passes it between them; `planner.hard_limit_check` of the plan, called converged,
+    certifies the nominal arm (nothing is uncertain) on certify's check grid, finds the
+    excess the replay finds there and makes the plan `not-certified`. The elbow held alone
+    (no shoulder drive) stays converged."""
+    problem = load_problem(TEST_ARM, overrides=OPEN_LOOP)
+    built = build(problem)
+    robot = IndependentRobot(problem)
+    hold = robot.torques(np.array([problem.task.q0]), np.zeros((1, 2)), np.zeros((1, 2)))[0]
+    lower, upper, velocity = _limits(problem)
+
+    def replayed(control_points, times):
+        torque = built.spline.spline(control_points)
+        solution = solve_ivp(
+            lambda t, x: np.concatenate([x[2:], robot.acceleration(x[:2], x[2:], torque(t))]),
+            (0.0, problem.task.duration), np.array([*problem.task.q0, 0.0, 0.0]),
+            method="DOP853", rtol=REFERENCE_RTOL, atol=1e-12, t_eval=times)
+        q, qd = solution.y[:2].T, solution.y[2:].T
+        return np.max(np.maximum(np.maximum(lower - q, q - upper), np.abs(qd) - velocity))
+
+    shoulder = np.array([1.0, 1.0, 1.0, 0.5, -1.0, -1.0, -1.0, -1.0]) * 0.98  # [N m]
+    held = np.tile(hold, (built.spline.n_ctrl, 1))
+    driven = held.copy()
+    driven[:, 0] += shoulder
+    grid = np.linspace(0.0, problem.task.duration, problem.task.time_points)
+    fine = _check_times(problem)
+    integration = 1e-7  # [rad/s] both adaptive runs (rtol 1e-10 / 1e-11) on ~2 rad/s
+    assert replayed(driven, grid) < -integration < integration < replayed(driven, fine)
+    for plan, beyond in ((driven, True), (held, False)):
+        converged = SolveResult(plan, "converged", "converged", None)
+        result, certification = planner.hard_limit_check(built, converged, None, None)
+        assert certification is not None and certification.random_systems == 1
+        assert certification.joint_limit_violation == pytest.approx(replayed(plan, fine),
+                                                                    abs=integration)
+        assert (result.status == "not-certified") is beyond, result.message

@@ -18,7 +18,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from motionuq.checks import certify as certify_module
 from motionuq.nlp.assemble import build
+from motionuq.planning import planner
 from motionuq.planning.planner import plan
 from motionuq.planning.record import plan_record
 from motionuq.planning.starts import initial_plan
@@ -130,9 +132,14 @@ def test_the_same_plan_gives_the_same_numbers(formulation: str, uncertain: bool)
     [("formulation=inverse", *INVERSE_LIMITS), ("formulation=forward",)],
     ids=["inverse", "forward"],
 )
-def test_both_kinds_solve_to_the_same_effort(overrides: tuple[str, ...]) -> None:
+def test_both_kinds_solve_to_the_same_effort(overrides: tuple[str, ...], monkeypatch) -> None:
     # One plan() per kind: the deterministic warm start (the paper's Table 6.2) is the
-    # deterministic design, then the uncertain design (sigma mode, 5th-order gPC).
+    # deterministic design, then the uncertain design (sigma mode, 5th-order gPC). The URDF
+    # arm has joint limits, so its converged open-loop plan is certified once for them
+    # (`planner.hard_limit_check`) on 2,000 random systems and the support grid: 40 s of
+    # replays this comparison of efforts does not need; 10 and 8 instead.
+    monkeypatch.setattr(planner, "CERTIFY_SAMPLES", 10)
+    monkeypatch.setattr(certify_module, "SUPPORT_GRID_TOTAL", 8)
     efforts = {}
     for kind, problem in zip(("planar", "urdf"), _pair(*overrides), strict=True):
         outcome = plan(build(problem))

@@ -34,8 +34,10 @@ worst-case and chance modes the rounds add a joint margin until none is (`_verdi
 a plan the final check still finds beyond one is `not-certified`; in sigma mode (and for
 a deterministic problem) nothing is tightened, but a converged plan of a robot with joint
 limits is checked once (`hard_limit_check`: a closed loop's tracked motion on the systems
-`motionuq certify` draws by default, that certification stored in the file; a planned
-path that every system follows on certify's check grid), and the plan is `not-certified`
+`motionuq certify` draws by default, that certification stored in the file, and so is an
+open-loop torque plan's motion, the nominal arm's alone when nothing is uncertain; a
+planned path that every system follows on certify's check grid), and the plan is
+`not-certified`
 when some system leaves a joint limit (exit 1, as every status but `converged`).
 
 Chance (`constraints.mode: chance`): the same rounds, with the verdict on the share of
@@ -256,11 +258,13 @@ def hard_limit_check(
     inverse formulation, and the deterministic closed loop, whose nominal arm tracks it
     exactly) is checked on certify's check grid itself, the same for every system
     (`path_limit_excess`). A plan found beyond a joint limit (by more than RESOLUTION) is
-    `not-certified`. An open-loop plan (forward) keeps its statistical rows unchecked here.
-    Returns the plan and the certification (None: none was made)."""
+    `not-certified`. An open-loop plan (forward: each system's motion under the planned
+    torques is its own) is certified as a closed loop is, on the nominal arm alone when
+    nothing is uncertain. Returns the plan and the certification (None: none was made)."""
     if result.status != "converged" or built.joint_limits is None:
         return result, certification
-    if certification is None and built.is_closed_loop and built.is_uncertain:
+    tracked = built.is_closed_loop and built.is_uncertain
+    if certification is None and (tracked or not built.is_inverse):
         certification = certify(built, result.control_points, CERTIFY_SAMPLES, built.seed,
                                 runner)  # fmt: skip
     if certification is not None:
