@@ -61,6 +61,9 @@ class Built:
     sample_workers: int = 1
     """Cores an uncertain formulation may split its batch's motion over (`solve --workers`;
     `motionuq.models.split`: the same numbers, sooner)."""
+    implicit_step: float | None = None
+    """[s] The implicit closed loop's regular step, fixed by the step rule along a plan
+    (`motionuq.nlp.steprule.with_step`); None: the knot rule's (`implicit.accurate_step`)."""
 
     @property
     def is_uncertain(self) -> bool:
@@ -237,6 +240,7 @@ def formulation(
             max_step=max_step(built.problem),
             workers=1 if nominal else built.sample_workers,
             integrator=built.problem.numerics.closed_loop_integrator,
+            implicit_step=built.implicit_step,
         )
     if built.is_inverse:
         return InverseFormulation(

@@ -115,7 +115,8 @@ class ClosedLoopFormulation(PathPlanFormulation):
     (`closed_loop_rates`; `motionuq.models.integrate.stable_step`); workers: cores the
     batch's motion may be split over (`sample_systems`). integrator: `explicit` (the
     above) or `implicit`: the linearly implicit W-method of `motionuq.models.implicit`
-    (method then ignored), its step set by accuracy (`accurate_step`), at most max_step.
+    (method then ignored), its regular step implicit_step [s] (the step rule's,
+    `motionuq.nlp.steprule`), else the knot rule's (`accurate_step`), at most max_step.
     """
 
     name = "closed-loop"
@@ -136,6 +137,7 @@ class ClosedLoopFormulation(PathPlanFormulation):
         max_step: float | None = None,
         workers: int = 1,
         integrator: str = "explicit",
+        implicit_step: float | None = None,
     ) -> None:
         self.model = model
         self.spline = spline
@@ -152,7 +154,8 @@ class ClosedLoopFormulation(PathPlanFormulation):
         if integrator == "implicit":
             # The feedback and damping terms are implicit: the step is set by accuracy.
             duration = float(self.grid[-1] - self.grid[0])
-            step = accurate_step(spline.breakpoints - self.grid[0], duration, max_step)
+            step = implicit_step if implicit_step is not None else accurate_step(
+                spline.breakpoints - self.grid[0], duration, max_step)
             self.stable_step = np.inf
             self.integrator = LinearlyImplicitIntegrator(
                 self.grid, spline.breakpoints, implicit.DEFAULT_W_METHOD, step,

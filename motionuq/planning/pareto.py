@@ -38,6 +38,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from motionuq.errors import SimulationError, SpecError
+from motionuq.nlp import steprule
 from motionuq.nlp.assemble import build, planning_problem
 from motionuq.parallel import Runner
 from motionuq.planning.planner import plan
@@ -101,7 +102,7 @@ def solve_point(task: PointTask) -> PlanRecord:
     (`task.epsilon` set) effort alone under ||terminal tip-error std|| <= epsilon."""
     problem, weight = task.problem, task.weight
     effort_scale, variance_scale, x0 = task.effort_scale, task.variance_scale, task.x0
-    built = build(problem)
+    built = steprule.with_step(build(problem), task.x0)  # an implicit loop's, along x0
     if task.epsilon is None:
         weights = {
             "effort": weight / effort_scale,
@@ -145,6 +146,7 @@ def _anchor_effort(problem: Problem) -> PlanRecord:
     built = build(dataclasses.replace(problem, objective=objective))
     outcome = plan(built)
     result = outcome.result
+    built = dataclasses.replace(built, implicit_step=outcome.implicit_step)
     record = plan_record(
         built, result.control_points, result.status, result.message, dict(outcome.timing)
     )

@@ -56,6 +56,7 @@ from motionuq.checks.certify import (
     torque_rounding,
     torque_tolerance,
 )
+from motionuq.nlp import steprule
 from motionuq.nlp.assemble import Built, planning_problem
 from motionuq.parallel import Runner
 from motionuq.planning.slsqp import (
@@ -240,6 +241,8 @@ class PlanOutcome:
     certification: CertifyResult | None = None
     torque_margin: float = 0.0
     joint_margin: float = 0.0
+    implicit_step: float | None = None
+    """[s] The implicit closed loop's step the plan was solved with (`Built.implicit_step`)."""
 
 
 def _run_starts(
@@ -327,11 +330,13 @@ def plan(
             return PlanOutcome(deterministic_result, None, starts, [], timing)
     t0 = time.perf_counter()
     if warm_start is not None:
+        built = _step_along(built, warm_start, timing)
         uncertain_candidates = [("previous-order", np.asarray(warm_start, dtype=float))]
         uncertain_candidates += candidates
         n_first = 1
     elif deterministic_result is not None and deterministic_result.status != "failed":
         warm = deterministic_result.control_points
+        built = _step_along(built, warm, timing)
         if built.objective.terminal_variance > 0:
             warm, runs = _variance_continuation(built, warm)
             all_runs += runs
@@ -339,6 +344,7 @@ def plan(
         uncertain_candidates += candidates
         n_first = 1
     else:
+        built = _step_along(built, candidates[0][1], timing)
         uncertain_candidates, n_first = candidates, solver.starts
     final, summaries, runs = _run_starts(
         built, False, uncertain_candidates, n_first, progress, "uncertain"
@@ -359,8 +365,20 @@ def plan(
     _add_counters(timing, all_runs)
     return PlanOutcome(
         final, deterministic_result, starts, tightening, timing, margin, certification,
-        torque_margin, joint_margin,
+        torque_margin, joint_margin, built.implicit_step,
     )
+
+
+def _step_along(built: Built, control_points: NDArray, timing: dict) -> Built:
+    """built with its implicit closed loop's step fixed by the step rule along the
+    uncertain phase's first start (`motionuq.nlp.steprule`; timed as step_rule_seconds),
+    for every SLSQP run that follows; built itself when it has no such loop."""
+    if not steprule.needs_step(built):
+        return built
+    t0 = time.perf_counter()
+    built = steprule.with_step(built, np.asarray(control_points, dtype=float))
+    timing["step_rule_seconds"] = time.perf_counter() - t0
+    return built
 
 
 VARIANCE_CONTINUATION = (1.0, 0.5, 0.2)

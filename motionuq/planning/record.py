@@ -23,6 +23,7 @@ problem's plans by 2e-9 rad/s, a closed loop's by 4e-8).
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import platform
 from datetime import UTC, datetime
@@ -32,6 +33,7 @@ import scipy
 
 from motionuq.checks.replay import TrackingLaw, closed_loop_states, true_trajectories
 from motionuq.errors import SimulationError
+from motionuq.nlp import steprule
 from motionuq.nlp.assemble import Built, planning_problem
 from motionuq.nlp.forward import SampleOutputs
 from motionuq.nlp.program import Evaluation, PlanningProblem
@@ -43,7 +45,7 @@ from motionuq.spec.schema import Task
 from motionuq.uq.lscm import LSCMFit
 from motionuq.uq.sobol import sobol_indices
 
-REPLAY_TOLERANCE = 1e-4  # [rad, rad/s] of the replay's state difference (module docstring)
+REPLAY_TOLERANCE = steprule.REPLAY_TOLERANCE  # [rad, rad/s] (module docstring)
 
 
 def problem_hash(problem_yaml: str) -> str:
@@ -73,6 +75,9 @@ def plan_record(
 ) -> PlanRecord:
     """Statistics of the plan P (n_ctrl, n) for the problem; see the module docstring."""
     control_points = np.asarray(control_points, dtype=float)
+    if problem is None and not deterministic:
+        # An implicit closed loop not solved here: its step by the rule along this plan.
+        built = steprule.with_step(built, control_points)
     problem = problem or planning_problem(built, deterministic=deterministic)
     evaluation: Evaluation = problem.evaluate(control_points, all_terms=True)
     outputs = evaluation.outputs
@@ -399,6 +404,8 @@ def outcome_record(built: Built, outcome: PlanOutcome) -> PlanRecord:
     result = outcome.result
     timing = dict(outcome.timing)
     timing["iterations_final"] = result.iterations
+    if outcome.implicit_step is not None:  # the record is made with the solve's own step
+        built = dataclasses.replace(built, implicit_step=outcome.implicit_step)
     record = solved_record(built, result.control_points, result.status, result.message, timing)
     record.sections["starts"] = {
         f"{k:02d}": start.as_section() for k, start in enumerate(outcome.starts)
