@@ -34,8 +34,10 @@ beside every wall time of ours the CPU time of this process (`*_cpu_*`, `time.pr
 which a busy machine inflates far less (the targets are judged on the wall medians).
 
 The same closed loop integrated by the linearly implicit W-method (`IMPLICIT`:
-`numerics.closed_loop_integrator: implicit`, its step set by accuracy), measured in the
-same run beside RK4: `implicit_gradient` (1 core) and `implicit_gradient_2_cores`,
+`numerics.closed_loop_integrator: implicit`, its step set by accuracy: the step rule of
+`motionuq.nlp.steprule`, along the start for the value + gradient, along the deterministic
+optimum in a solve), measured in the same run beside RK4: `implicit_gradient` (1 core) and
+`implicit_gradient_2_cores`,
 `implicit_solve` and `implicit_solve_2_cores`, its joint-angle and rate errors against
 DOP853 on its solution and on the deterministic optimum (the RK4 loop's too), and
 `implicit_effort_relative_to_rk4` (the two optima's effort). Targets (issue 20): value +
@@ -171,7 +173,7 @@ def run(quick: bool = False, out_dir: Path | None = None, repeats: int | None = 
     inverse solve 3, the port's propagation 2 and its gradient measured; quick: blocks of
     3, 1, 1, 1 and the port's gradient estimated from its propagation (quick: ~4 minutes)."""
     from benchmarks.urdf_port import finite_difference_gradient, port_problem
-    from motionuq.nlp import assemble
+    from motionuq.nlp import assemble, steprule
     from motionuq.parallel import Runner
     from motionuq.planning.planner import plan
     from motionuq.planning.starts import initial_plan
@@ -199,10 +201,15 @@ def run(quick: bool = False, out_dir: Path | None = None, repeats: int | None = 
     problem = assemble.planning_problem(closed)
     split = assemble.planning_problem(dataclasses.replace(closed, sample_workers=2))
     split.formulation.systems.start()
-    implicit_problem = assemble.planning_problem(implicit)
-    implicit_split = assemble.planning_problem(dataclasses.replace(implicit, sample_workers=2))
-    implicit_split.formulation.systems.start()
     start = initial_plan(closed)
+    # The implicit loop's value + gradient with the step the step rule fixes along the
+    # start (`motionuq.nlp.steprule`; a solve fixes it along its deterministic optimum).
+    rule_wall, rule_cpu, stepped = _timed(lambda: steprule.with_step(implicit, start))
+    record["implicit_step_rule_at_start_s"] = rule_wall
+    record["implicit_step_rule_at_start_cpu_s"] = rule_cpu
+    implicit_problem = assemble.planning_problem(stepped)
+    implicit_split = assemble.planning_problem(dataclasses.replace(stepped, sample_workers=2))
+    implicit_split.formulation.systems.start()
     formulation = problem.formulation
     common.log(f"{NAME}: closed-loop value + gradient, {n_blocks} blocks of {n_evaluations} "
                "each on 1 and 2 cores, RK4 and implicit")  # fmt: skip
@@ -292,7 +299,17 @@ def run(quick: bool = False, out_dir: Path | None = None, repeats: int | None = 
     record.update({f"closed_loop_{k}": v for k, v in accuracy.items()})
     implicit_solution = outcomes["implicit_solve"][-1].result
     deterministic = solution.deterministic
-    for label, built in (("closed_loop", closed), ("implicit", implicit)):
+    solve_step = outcomes["implicit_solve"][-1].implicit_step
+    solved = dataclasses.replace(implicit, implicit_step=solve_step)
+    solve_integrator = assemble.formulation(solved).integrator
+    record.update({
+        "implicit_solve_step_s": solve_step,
+        "implicit_solve_steps": solve_integrator.n_steps,
+        "implicit_solve_step_rule_s": outcomes["implicit_solve"][-1].timing.get(
+            "step_rule_seconds"),
+        "implicit_knot_rule_steps": assemble.formulation(implicit).integrator.n_steps,
+    })  # fmt: skip
+    for label, built in (("closed_loop", closed), ("implicit", solved)):
         for plan_name, plan_points in (
             ("on_implicit_solution", implicit_solution.control_points),
             ("on_deterministic_optimum",
@@ -445,10 +462,19 @@ def rows(record: dict) -> list[tuple[str, str, str]]:
                 label,
                 common.cell(record, name),
                 f"{record[f'{name}_status']}, effort {shown}, "
-                f"{record[f'{name}_iterations_all_runs']} iterations; "
-                + common.verdict(record, name),
+                f"{record[f'{name}_iterations_all_runs']} iterations, CPU "
+                f"{record[f'{name}_cpu_median_s']:.1f} s; " + common.verdict(record, name),
             )
         )
+    out.append(
+        (
+            "implicit step rule",
+            f"{record['implicit_solve_steps']} steps",
+            f"the solve's (step {record['implicit_solve_step_s'] * 1e3:.2f} ms, chosen in "
+            f"{record['implicit_solve_step_rule_s']:.2f} s; at the start: "
+            f"{record['implicit_steps']}; the knot rule: {record['implicit_knot_rule_steps']})",
+        )
+    )
     relative = record["implicit_effort_relative_to_rk4"]
     out.append(
         (
