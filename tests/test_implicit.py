@@ -350,3 +350,32 @@ def test_an_implicit_closed_loop_plan_is_converged_and_true(tmp_path: Path) -> N
     effort = {k: float(r.objective["total"]) for k, r in records.items()}
     assert abs(effort["implicit"] / effort["explicit"] - 1.0) <= 1e-3, effort
     assert explicit.attrs["integration_method"] != "ros34pw2"
+
+
+def test_the_step_rule_keeps_the_largest_step_that_meets_its_tolerance() -> None:
+    """`motionuq.nlp.steprule.choose_step` on the paper arm's closed loop along its initial
+    plan, with a tolerance 20x below the knot rule's estimate (so it must shrink the
+    step): the step kept meets it, every larger step tried misses it, the formulation
+    built with it (`Built.implicit_step`) steps at it, and its step-doubling estimate is
+    within 2x of the true error against DOP853 at rtol 1e-10 both ways."""
+    import dataclasses
+
+    from motionuq.nlp import steprule
+    from motionuq.planning.record import replay_state_error
+
+    built = assemble.build(load_problem(*PROBLEMS["planar"]))
+    plan = initial_plan(built)
+    knot = steprule.choose_step(built, plan)
+    tolerance = knot.tried[knot.knot_step] / 20.0
+    choice = steprule.choose_step(built, plan, tolerance)
+    assert choice.step < choice.knot_step and choice.estimate <= tolerance
+    assert all(error > tolerance for step, error in choice.tried.items() if step > choice.step)
+    fixed = dataclasses.replace(built, implicit_step=choice.step)
+    problem = assemble.planning_problem(fixed)
+    assert problem.formulation.integrator.steps.max() <= choice.step * (1.0 + 1e-12)
+    truth = replay_state_error(fixed, problem, plan, problem.evaluate(plan).outputs)
+    # Step doubling of an order >= 2 method: the error of x_h is 4/3 (order 2) to 8/7
+    # (order 3) of |x_h - x_{h/2}|, up to higher-order terms (held at 2x both ways; the
+    # estimate takes 4/3); the reference's own error (rtol 1e-10, ~30 restarts) <= 1e-8.
+    assert truth <= 2.0 * choice.estimate + 1e-8
+    assert truth >= 0.5 * choice.estimate - 1e-8

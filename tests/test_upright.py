@@ -7,6 +7,7 @@ design is solved and certified below, against our own integration of the loop.""
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 import numpy as np
@@ -134,3 +135,39 @@ def test_the_upright_arm_is_certified_in_closed_loop(tmp_path: Path, monkeypatch
     assert max(headroom) < 0.0
     # The payload moves the loop: the two ends' paths differ by > 1 mrad.
     assert np.max(np.abs(states[0, :, :3] - states[1, :, :3])) > 1e-3
+
+
+def test_the_upright_closed_loop_meets_the_replay_rule_implicitly(tmp_path: Path,
+                                                                 monkeypatch) -> None:  # fmt: skip
+    """The reduced closed-loop design above integrated by the W-method
+    (`numerics.closed_loop_integrator: implicit`), its step fixed by the step rule along the
+    deterministic optimum (`motionuq.nlp.steprule`): converged, its replay on the true
+    dynamics within REPLAY_TOLERANCE. On its plan the rule's step-doubling estimate bounds
+    the true error, and the knot rule's step (what the rule replaced) misses the replay
+    tolerance: the rule is what makes the plan pass."""
+    from motionuq.nlp import steprule
+    from motionuq.nlp.assemble import planning_problem
+    from motionuq.planning.record import REPLAY_TOLERANCE, replay_state_error
+
+    monkeypatch.setattr(planner, "TIGHTEN_CHECK_SAMPLES", CLOSED_SAMPLES)
+    monkeypatch.setattr(planner, "CERTIFY_SAMPLES", CLOSED_SAMPLES)
+    monkeypatch.setattr(certify_module, "SUPPORT_GRID_TOTAL", CLOSED_GRID)
+    overrides = (*CLOSED_REDUCED, "numerics.closed_loop_integrator=implicit")
+    record = workflows.solve(UPRIGHT, tmp_path, overrides, figures=False).record
+    assert record.status == "converged", record.message
+    assert record.attrs["integration_method"] == "ros34pw2"
+    assert record.attrs["replay_state_error"] <= REPLAY_TOLERANCE
+    built = build(load_problem(UPRIGHT, overrides))
+    plan = record.control_points
+    choice = steprule.choose_step(built, plan)
+    assert choice.met and choice.step < choice.knot_step
+
+    def true_error(step: float) -> float:
+        problem = planning_problem(dataclasses.replace(built, implicit_step=step))
+        return replay_state_error(built, problem, plan, problem.evaluate(plan).outputs)
+
+    # Step doubling: for a method of order >= 2 the error of x_h is at most 4/3 of
+    # |x_h - x_{h/2}| (the estimate) up to higher-order terms, held at 2x; the reference's
+    # own error (rtol 1e-10 over ~30 restarts) <= 1e-8.
+    assert true_error(choice.step) <= 2.0 * choice.estimate + 1e-8
+    assert true_error(choice.knot_step) > REPLAY_TOLERANCE  # measured 1.7e-4 rad/s

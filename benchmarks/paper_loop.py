@@ -1,0 +1,85 @@
+"""`python -m benchmarks.paper_loop`: the paper's closed loop (reproduce's
+`paper-closed-loop`: configs/paper/uncertain-effort.yaml, PD kp 100 / kd 20, 16 path
+control points) planned with the explicit loop (the default: numerics.method at its
+stable step) and the implicit one (its step by the step rule, `motionuq.nlp.steprule`),
+alternating, REPEATS each, in one run: wall and CPU seconds of `planner.plan`, the steps,
+the effort (and printed to 2 decimals, as results/reference/summary.md does), and each
+loop's largest angle and rate errors against DOP853 at rtol 1e-10 on its own solution.
+Not part of `benchmarks.run` (it measures one question of issue 20, part 1)."""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+import benchmarks  # noqa: F401  (sets OPENBLAS_NUM_THREADS before numpy is imported)
+from benchmarks import common
+from benchmarks.urdf import _accuracy
+
+NAME = "paper_loop"
+ROOT = Path(__file__).resolve().parent.parent
+PAPER = ROOT / "configs" / "paper" / "uncertain-effort.yaml"
+REPEATS = 2
+
+
+def run(out_dir: Path | None = None, repeats: int = REPEATS) -> dict:
+    from motionuq.commands.reproduce import CLOSED_LOOP, FORMS
+    from motionuq.nlp import assemble
+    from motionuq.planning.planner import plan
+    from motionuq.spec import load_problem
+
+    record = common.machine()
+    record["benchmark"] = NAME
+    builts = {
+        kind: assemble.build(load_problem(PAPER, (
+            *FORMS[CLOSED_LOOP], f"numerics.closed_loop_integrator={kind}")))
+        for kind in ("explicit", "implicit")
+    }  # fmt: skip
+    outcomes: dict[str, list] = {kind: [] for kind in builts}
+    wall: dict[str, list[float]] = {kind: [] for kind in builts}
+    cpu: dict[str, list[float]] = {kind: [] for kind in builts}
+    for k in range(repeats):
+        for kind, built in builts.items():
+            common.log(f"{NAME}: {kind} ({k + 1}/{repeats})")
+            w, c = time.perf_counter(), time.process_time()
+            outcomes[kind].append(plan(built))
+            wall[kind].append(time.perf_counter() - w)
+            cpu[kind].append(time.process_time() - c)
+    record["load_after_solves"] = list(os.getloadavg())
+    for kind, built in builts.items():
+        outcome = outcomes[kind][-1]
+        solved = dataclasses.replace(built, implicit_step=outcome.implicit_step)
+        integrator = assemble.formulation(solved).integrator
+        effort = float(outcome.result.evaluation.total)
+        accuracy = _accuracy(solved, outcome.result.control_points)
+        accuracy.pop("reference")
+        record.update(common.timings(f"{kind}_solve", wall[kind]))
+        record.update(common.timings(f"{kind}_solve_cpu", cpu[kind]))
+        record.update({
+            f"{kind}_status": outcome.result.status,
+            f"{kind}_effort": effort,
+            f"{kind}_effort_2_decimals": f"{effort:.2f}",
+            f"{kind}_method": integrator.method,
+            f"{kind}_steps": integrator.n_steps,
+            f"{kind}_stages": integrator.n_steps * integrator.tableau.n_stages,
+            f"{kind}_step_rule_s": outcome.timing.get("step_rule_seconds"),
+            f"{kind}_iterations": outcome.timing.get("iterations"),
+            f"{kind}_same_plan_every_repeat": all(np.array_equal(
+                o.result.control_points, outcome.result.control_points)
+                for o in outcomes[kind]),
+            **{f"{kind}_{key}": value for key, value in accuracy.items()},
+        })  # fmt: skip
+    common.write(NAME, record, out_dir)
+    return record
+
+
+if __name__ == "__main__":
+    found = run()
+    for key in sorted(found):
+        if key.startswith(("explicit", "implicit", "load")):
+            print(f"{key}: {found[key]}", file=sys.stdout)
