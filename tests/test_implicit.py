@@ -379,3 +379,14 @@ def test_the_step_rule_keeps_the_largest_step_that_meets_its_tolerance() -> None
     # estimate takes 4/3); the reference's own error (rtol 1e-10, ~30 restarts) <= 1e-8.
     assert truth <= 2.0 * choice.estimate + 1e-8
     assert truth >= 0.5 * choice.estimate - 1e-8
+
+
+def test_the_closed_loop_integrator_defaults_to_implicit_for_a_urdf_robot_only() -> None:
+    """`numerics.closed_loop_integrator` unset: implicit for a URDF robot, explicit for a
+    planar arm (the paper's numbers rest on it); set, it is what the file says."""
+    base = ("formulation=inverse", "controller.kind=pd")
+    urdf = load_problem(TEST_ARM, base).numerics.closed_loop_integrator
+    planar = load_problem(PAPER, base).numerics.closed_loop_integrator
+    chosen = load_problem(TEST_ARM, (*base, "numerics.closed_loop_integrator=explicit"))
+    assert (urdf, planar, chosen.numerics.closed_loop_integrator) == (
+        "implicit", "explicit", "explicit")  # exact: names

@@ -29,8 +29,10 @@
 # - worst-case (this file): converged, 15 s [43-66 s], effort 31392 [31149]; no joint margin
 #   needed [0.054 rad/s]; certify: 0 of 2400 systems break a constraint.
 # - closed loop (`--set "controller={kind: pd, kp: [600, 600, 600, 600, 250, 150, 50],
-#   kd: [50, 50, 50, 20, 20, 20, 10]}"`), sigma: converged, 37 s, effort 30006; its
-#   mean - std clearance is 0, and certify (11 min) finds every system penetrating by up to
+#   kd: [50, 50, 50, 20, 20, 20, 10]}"`), sigma: converged, 11 s, effort 31104 (the
+#   implicit loop, the URDF default; `numerics.closed_loop_integrator=explicit`: 42 s,
+#   effort 31104; 2026-12-25, load 4-5); its
+#   mean - std clearance is 0, and certify (11 min, an earlier explicit plan) finds every system penetrating by up to
 #   2.7 mm and over a rate limit by up to 0.046 rad/s (terminal tip error std about 1 mm):
 #   tracking errors make the clearance uncertain. The closed-loop worst-case solve did not
 #   finish within 15 min (`timeout 900`): its checks integrate every true system.

@@ -30,8 +30,9 @@
 # - with 12 control points (grid rows, not re-measured): worst-case effort 25803, 5.5 mm
 #   clearance, 111 s (three rounds).
 # - closed loop (`--set "controller={kind: pd, kp: [1000, 1000, 500, 100, 100, 50],
-#   kd: [100, 100, 50, 10, 10, 5]}"`), sigma: converged, 13-25 s, effort 25940; certify
-#   --samples 200 (600 systems, 72 s): every system penetrates by up to 5.2 mm and leaves a
+#   kd: [100, 100, 50, 10, 10, 5]}"`), sigma: converged, 5.4 s, effort 27444 (the
+#   implicit loop, the URDF default; explicit: 6.1 s, effort 27444; 2026-12-25, load 4-6);
+#   certify (an earlier explicit plan) --samples 200 (600 systems, 72 s): every system penetrates by up to 5.2 mm and leaves a
 #   rate limit by up to 0.059 rad/s (tip error std up to 2.9 mm): tracking errors make the
 #   clearance uncertain. Closed-loop worst-case: not run (panda-table.yaml's took > 15 min).
 name: ur5-shelf

@@ -71,11 +71,13 @@ robots, 2 s, kp 100 / kd 20 on the large joints, 337 steps of at most 7.1 ms, gr
 the joint rates within 1.7e-5 rad/s of DOP853 at rtol 1e-10 on the deterministic optimum
 (without the graded start 8.9e-5, all at t = 0.04 s; RK4 at 1.63 ms: 2.0e-5), six times
 inside the replay rule's 1e-4, which every plan record checks again on the true dynamics
-(`motionuq.planning.record`). The rule knows the path, not the arm: on the upright
+(`motionuq.planning.record`). The knot rule knows the path, not the arm: on the upright
 three-link arm of configs/examples/ (tests/test_upright.py's reduced closed loop) the same
 7.1 ms steps leave the rates 1.7e-4 rad/s off (80 per knot interval: 2.9e-5), and the
-replay rule makes that plan `inaccurate`; that is why `explicit` stays the default
-(benchmarks/README.md).
+replay rule makes that plan `inaccurate`. So `accurate_step` is only where the step rule
+starts: `motionuq.nlp.steprule` fixes the step of a solve by step doubling on the
+problem's own systems along the solve's start (the upright loop: 961 steps, replayed
+within 7.7e-6).
 """
 
 from __future__ import annotations

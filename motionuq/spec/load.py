@@ -88,7 +88,7 @@ def read_problem(r: Reader, overrides: tuple[str, ...]) -> Problem:
     objective = r.attempt(read_objective, ("objective",), data.get("objective"), uncertainty)
     constraints = r.attempt(read_constraints, ("constraints",), data.get("constraints"))
     solver = r.attempt(read_solver, ("solver",), data.get("solver"))
-    numerics = r.attempt(read_numerics, ("numerics",), data.get("numerics"))
+    numerics = r.attempt(read_numerics, ("numerics",), data.get("numerics"), kind)
     formulation = r.optional(data, "formulation", "forward", choice, (), FORMULATIONS)
     if not r.failed(formulation, controls) and formulation == "inverse":
         check_inverse_controls(r, controls)

@@ -41,6 +41,10 @@ CLOSED_LOOP_INTEGRATORS = ("explicit", "implicit")
 (numerics.method) at its stable step, or the linearly implicit W-method
 (motionuq.models.implicit)."""
 DEFAULT_CLOSED_LOOP_INTEGRATOR = "explicit"
+"""The closed loop's integrator of a planar arm (the paper's numbers rest on it)."""
+DEFAULT_URDF_CLOSED_LOOP_INTEGRATOR = "implicit"
+"""The closed loop's integrator of a URDF robot (stiff where an axis pair aligns: the
+implicit loop's step is set by accuracy, benchmarks/README.md)."""
 DEFAULT_MAX_STEP: float | None = None
 """Default largest integration step [s]; None = one step per task-grid interval (and knot)."""
 

@@ -13,8 +13,10 @@ from motionuq.spec.schema import (
     DEFAULT_MAX_STEP,
     DEFAULT_METHOD,
     DEFAULT_REFERENCE,
+    DEFAULT_URDF_CLOSED_LOOP_INTEGRATOR,
     INTEGRATION_METHODS,
     REFERENCE_ENGINES,
+    URDF_KIND,
     Numerics,
 )
 from motionuq.spec.yaml_source import KeyPath
@@ -22,7 +24,9 @@ from motionuq.spec.yaml_source import KeyPath
 NUMERICS_KEYS = ("method", "max_step", "seed", "reference", "closed_loop_integrator")
 
 
-def read_numerics(r: Reader, path: KeyPath, raw: Any) -> Numerics:
+def read_numerics(r: Reader, path: KeyPath, raw: Any, kind: str | None = None) -> Numerics:
+    """The section; kind: the system's (`system.kind`), which sets the closed loop's default
+    integrator (implicit for a URDF robot, explicit for a planar arm)."""
     raw = mapping(r, path, raw, NUMERICS_KEYS)
     method = r.optional(raw, "method", DEFAULT_METHOD, choice, path, INTEGRATION_METHODS)
     max_step = DEFAULT_MAX_STEP
@@ -31,7 +35,9 @@ def read_numerics(r: Reader, path: KeyPath, raw: Any) -> Numerics:
                               what="largest step [s], or null")
     seed = r.optional(raw, "seed", 0, integer, path, ge=0)
     reference = r.optional(raw, "reference", DEFAULT_REFERENCE, choice, path, REFERENCE_ENGINES)
-    closed_loop = r.optional(raw, "closed_loop_integrator", DEFAULT_CLOSED_LOOP_INTEGRATOR,
+    default = (DEFAULT_URDF_CLOSED_LOOP_INTEGRATOR if kind == URDF_KIND
+               else DEFAULT_CLOSED_LOOP_INTEGRATOR)  # fmt: skip
+    closed_loop = r.optional(raw, "closed_loop_integrator", default,
                              choice, path, CLOSED_LOOP_INTEGRATORS)  # fmt: skip
     if r.failed(method, max_step, seed, reference, closed_loop):
         raise Failed
