@@ -216,7 +216,10 @@ def plan_auto_order(
             selection.trials.append(OrderTrial(order, float("nan"), float("nan"), result.status))
             return built, outcome, selection
         finer = build(at_order(problem, order + 1))
-        estimate, loo = order_accuracy(built, finer, result.control_points)
+        # An implicit closed loop: both orders at the step the solve fixed (its record's).
+        stepped, finer_stepped = (dataclasses.replace(b, implicit_step=outcome.implicit_step)
+                                  for b in (built, finer))  # fmt: skip
+        estimate, loo = order_accuracy(stepped, finer_stepped, result.control_points)
         selection.trials.append(OrderTrial(order, estimate, loo, result.status))
         if say is not None:
             say(f"order {order}: error estimate {estimate:.3g}, LOO {loo:.3g}")
