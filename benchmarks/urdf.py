@@ -70,11 +70,12 @@ CLOSED_LOOP = (
     "controller.kind=pd",
     "controller.kp=[100,100,100,100,20,20,10]",
     "controller.kd=[20,20,20,20,4,4,2]",
+    "numerics.closed_loop_integrator=explicit",  # RK4 (a URDF robot's default: implicit)
     "numerics.method=rk4",
     f"numerics.max_step={CLOSED_LOOP_STEP}",
 )
 IMPLICIT = (
-    *CLOSED_LOOP[:-2],
+    *CLOSED_LOOP[:-3],
     "numerics.closed_loop_integrator=implicit",
     "numerics.max_step=null",  # the step set by accuracy (motionuq.models.implicit)
 )
