@@ -70,6 +70,7 @@ from motionuq.checks.certify import (
     torque_rounding,
     torque_tolerance,
 )
+from motionuq.errors import SimulationError
 from motionuq.nlp import steprule
 from motionuq.nlp.assemble import Built, planning_problem
 from motionuq.nlp.formulation import check_grid
@@ -261,13 +262,22 @@ def hard_limit_check(
     (`path_limit_excess`). A plan found beyond a joint limit (by more than RESOLUTION) is
     `not-certified`. An open-loop plan (forward: each system's motion under the planned
     torques is its own) is certified as a closed loop is, on the nominal arm alone when
-    nothing is uncertain. Returns the plan and the certification (None: none was made)."""
+    nothing is uncertain; a plan whose certification the reference integrator cannot
+    integrate is `inaccurate` (no verdict on its limits). Returns the plan and the certification (None: none was made)."""
     if result.status != "converged" or built.joint_limits is None:
         return result, certification
     tracked = built.is_closed_loop and built.is_uncertain
     if certification is None and (tracked or not built.is_inverse):
-        certification = certify(built, result.control_points, CERTIFY_SAMPLES, built.seed,
-                                runner)  # fmt: skip
+        try:
+            certification = certify(built, result.control_points, CERTIFY_SAMPLES, built.seed,
+                                    runner)  # fmt: skip
+        except SimulationError as error:
+            # No verdict on the hard limits without the true motion: never `converged`.
+            return dataclasses.replace(result, status="inaccurate", message=(
+                f"{result.message}; inaccurate: replayed on the true dynamics (the reference "
+                "integrator) for the hard-limit check, the reference integrator could not "
+                f"follow the planned systems ({error}): the plan's statistics and "
+                "constraints do not describe the robot")), None
     if certification is not None:
         if certification.share_joint_limit_exceeding > 0.0:
             reason = _hard_limit_reason(certification)
