@@ -263,7 +263,8 @@ def hard_limit_check(
     `not-certified`. An open-loop plan (forward: each system's motion under the planned
     torques is its own) is certified as a closed loop is, on the nominal arm alone when
     nothing is uncertain; a plan whose certification the reference integrator cannot
-    integrate is `inaccurate` (no verdict on its limits). Returns the plan and the certification (None: none was made)."""
+    integrate is `inaccurate` (no verdict on its limits). Returns the plan and the
+    certification (None: none was made)."""
     if result.status != "converged" or built.joint_limits is None:
         return result, certification
     tracked = built.is_closed_loop and built.is_uncertain
