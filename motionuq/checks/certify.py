@@ -44,10 +44,10 @@ from numpy.typing import NDArray
 
 from motionuq.checks.binomial import clopper_pearson
 from motionuq.checks.montecarlo import sample_parameters
-from motionuq.checks.replay import true_trajectories
+from motionuq.checks.replay import TrueStates, placed, shares_one_geometry, true_states
 from motionuq.dual import Dual
-from motionuq.models.base import JointLimits
-from motionuq.models.world import environment_of
+from motionuq.models.base import Environment, JointLimits
+from motionuq.models.world import environment_of, take_rows
 from motionuq.nlp.assemble import Built
 from motionuq.parallel import Runner
 
@@ -285,6 +285,29 @@ def joint_limit_excess(states: NDArray, limits: JointLimits | None) -> NDArray:
     return np.max(excess, axis=(1, 2))
 
 
+def _compiled_check(
+    built: Built, true: TrueStates, env: Environment
+) -> tuple[NDArray, NDArray, NDArray, NDArray] | None:
+    """`_check_chunk`'s numbers by the robots' compiled geometry check (`worst_clearance`:
+    a planar arm; the same bits as placing the points and measuring the clearances in
+    numpy), or None when they have none or every system shares one geometry (placed
+    once anyway)."""
+    check = getattr(true.robots, "worst_clearance", None)
+    if check is None or shares_one_geometry(built):
+        return None
+    n_s = true.states.shape[0] if true.robot is None else len(true.robot)
+    robot = np.arange(n_s) if true.robot is None else true.robot
+    found = check(true.states, env, robot)
+    if found is None:
+        return None
+    worst, tip = found
+    excess = np.broadcast_to(torque_excess(true.torque, *built.torque_limits), n_s)
+    limits = built.joint_limits
+    states = true.states if true.robot is None or limits is None else take_rows(
+        true.states, true.robot)
+    return worst, tip, excess, joint_limit_excess(states, limits)
+
+
 def _check_chunk(task: CertifyChunk) -> tuple[NDArray, NDArray, NDArray, NDArray]:
     """Largest geometric violation [m] (m,) (-inf: no geometric constraint), terminal tip
     (m, n_dim) [m], largest torque excess over the limits [N m] (m,) of the torques the
@@ -292,7 +315,11 @@ def _check_chunk(task: CertifyChunk) -> tuple[NDArray, NDArray, NDArray, NDArray
     of the m systems of one chunk."""
     theta = task.theta
     env = environment_of(task.built.model, task.built.environment, theta)
-    motion = true_trajectories(task.built, task.control_points, theta, task.fine)
+    true = true_states(task.built, task.control_points, theta, task.fine)
+    fast = _compiled_check(task.built, true, env)
+    if fast is not None:
+        return fast
+    motion = placed(task.built, true)
     excess = np.broadcast_to(torque_excess(motion.torque, *task.built.torque_limits), len(theta))
     joints = joint_limit_excess(motion.states, task.built.joint_limits)
     # One geometry shared by every system (a position-controlled path whose geometry no

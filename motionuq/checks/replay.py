@@ -181,13 +181,26 @@ def tracking_law(built: Built, control_points: NDArray) -> TrackingLaw:
                        feedback.kp, feedback.kd, low, high)
 
 
-def true_trajectories(
+@dataclass(frozen=True)
+class TrueStates:
+    """The integrated part of `TrueMotion`, before the geometry is placed: states [q, qd]
+    (n_r, n_t, 2n) of the robots `robots` (a batch of n_r), `robot` (n_s,) the row of
+    every system (None: row s is system s, n_r = n_s) and the torques the n_s systems ask
+    for, (n_s, n_t, n) [N m] (open loop: (1, n_t, n), the plan)."""
+
+    states: NDArray
+    robots: Systems
+    robot: NDArray | None
+    torque: NDArray
+
+
+def true_states(
     built: Built, control_points: NDArray, theta: NDArray, grid: NDArray
-) -> TrueMotion:
+) -> TrueStates:
     """The true dynamics of the plan for parameter samples theta (n_s, n_p) on `grid` [s]
-    (module docstring)."""
+    (module docstring), only the distinct robots integrated (an uncertain environment:
+    motionuq.models.world)."""
     systems = built.model.systems(theta) if theta.shape[1] else built.model.nominal()
-    # Only the distinct robots are integrated (an uncertain environment: motionuq.models.world).
     distinct, index = distinct_of(systems)
     spline = built.spline.spline(control_points)
     n = built.model.n_joints
@@ -196,31 +209,50 @@ def true_trajectories(
         law = tracking_law(built, control_points)
         states = np.moveaxis(closed_loop_states(built, distinct, law, grid), 1, 0)  # (n_d, n_t, 2n)
         torque = law.commanded(grid, states)
-    elif built.is_inverse:
+        if index is not None:
+            torque = take_rows(torque, index)
+        return TrueStates(states, distinct, index, torque)
+    if built.is_inverse:
         q, qd, qdd = (np.asarray(spline.derivative(k)(grid) if k else spline(grid))
                       for k in range(3))
         states = np.broadcast_to(np.concatenate([q, qd], axis=-1), (n_s, len(grid), 2 * n))
         tau = systems.inverse_dynamics(*(np.broadcast_to(v[:, None], (len(grid), n_s, n))
                                          for v in (q, qd, qdd)))
-        torque = np.moveaxis(tau, 1, 0)
-    else:
-        states = np.moveaxis(open_loop_states(built, distinct, spline, grid), 1, 0)
-        torque = spline(grid)[None]
-    if built.is_inverse and not built.is_closed_loop and not built.model.geometry_is_uncertain:
+        return TrueStates(states, systems, None, np.moveaxis(tau, 1, 0))
+    states = np.moveaxis(open_loop_states(built, distinct, spline, grid), 1, 0)
+    return TrueStates(states, distinct, index, spline(grid)[None])
+
+
+def shares_one_geometry(built: Built) -> bool:
+    """Whether every system follows one path with one geometry (position control, no
+    uncertain geometry): its points are placed once and shared."""
+    return built.is_inverse and not built.is_closed_loop and not built.model.geometry_is_uncertain
+
+
+def true_trajectories(
+    built: Built, control_points: NDArray, theta: NDArray, grid: NDArray
+) -> TrueMotion:
+    """The true dynamics of the plan for parameter samples theta (n_s, n_p) on `grid` [s]
+    (module docstring)."""
+    return placed(built, true_states(built, control_points, theta, grid))
+
+
+def placed(built: Built, true: TrueStates) -> TrueMotion:
+    """The motion of `true_states` with its geometry placed, per system."""
+    n = built.model.n_joints
+    n_s = true.states.shape[0] if true.robot is None else len(true.robot)
+    if shares_one_geometry(built):
         # One path, one geometry: placed once (for the nominal arm) and shared.
         nominal = built.model.nominal()
-        q = np.ascontiguousarray(states[:1, :, :n])
+        q = np.ascontiguousarray(true.states[:1, :, :n])
         points, tip = nominal.points(q), nominal.tip(q)
         points = np.broadcast_to(points, (n_s, *points.shape[1:]))
         tip = np.broadcast_to(tip, (n_s, *tip.shape[1:]))
-        return TrueMotion(np.asarray(states), points, tip, torque)
-    if index is not None and (built.is_closed_loop or not built.is_inverse):
-        # Integrated per distinct robot: its geometry placed there, handed to its systems.
-        q = np.ascontiguousarray(states[..., :n])
-        points, tip = distinct.points(q), distinct.tip(q)
-        if built.is_closed_loop:
-            torque = take_rows(torque, index)
-        return TrueMotion(take_rows(states, index), take_rows(points, index),
-                          take_rows(tip, index), torque)
-    q = np.ascontiguousarray(states[..., :n])
-    return TrueMotion(np.asarray(states), systems.points(q), systems.tip(q), torque)
+        return TrueMotion(np.asarray(true.states), points, tip, true.torque)
+    # Integrated per distinct robot: its geometry placed there, handed to its systems.
+    q = np.ascontiguousarray(true.states[..., :n])
+    points, tip = true.robots.points(q), true.robots.tip(q)
+    if true.robot is None:
+        return TrueMotion(np.asarray(true.states), points, tip, true.torque)
+    return TrueMotion(take_rows(true.states, true.robot), take_rows(points, true.robot),
+                      take_rows(tip, true.robot), true.torque)

@@ -30,6 +30,7 @@ from motionuq.models.base import JointFeedback
 from motionuq.models.implicit import is_linearly_implicit
 from motionuq.models.integrate import FixedStepIntegrator
 from motionuq.models.planar.dynamics import ArmParameters, PlanarArm
+from motionuq.models.planar.environment import Environment
 from motionuq.models.planar.family import ArmFamily
 from motionuq.models.planar.kinematics import joint_positions, tip_position
 from motionuq.models.planar.paths import parse_path
@@ -345,6 +346,35 @@ class PlanarSystems:
         """Base, joints and tip (n_s, ..., n+1, 2) [m] of q (n_s, ..., n)."""
         lengths = self.params.lengths.reshape(self.n_samples, *([1] * (q.ndim - 2)), -1)
         return joint_positions(q, lengths)
+
+    def worst_clearance(
+        self, states: NDArray, environment: Environment, robot: NDArray
+    ) -> tuple[NDArray, NDArray] | None:
+        """Per system, the largest violation [m] of the wall and obstacle constraints over
+        the grid (-inf: nothing constrained) and the tip [m] at its last time, (m,) and (m,
+        2), of states [q, qd] (n_s, n_t, 2n) of these arms, system j being arm robot[j]
+        (m,) in `environment` (nominal, or sampled with m samples): what `points`, the
+        environment's `clearances` and a max over the times give, the same bits, in one
+        compiled pass (`check_kernel`); None without numba."""
+        if KERNELS is None:
+            return None
+        from motionuq.models.planar import check_kernel
+
+        m = len(robot)
+        n_obs = environment.radii.shape[-1]
+        centers = np.broadcast_to(environment.centers, (m, n_obs, 2))
+        radii = np.broadcast_to(environment.radii, (m, n_obs))
+        offsets = (np.zeros(m) if environment.wall_offsets is None
+                   else np.broadcast_to(environment.wall_offsets, (m,)))
+        has_wall = environment.wall_normal is not None
+        wall_point = np.asarray(environment.wall_point if has_wall else np.zeros(2), float)
+        wall_normal = np.asarray(environment.wall_normal if has_wall else np.zeros(2), float)
+        return check_kernel.worst_clearance(
+            states, np.ascontiguousarray(np.broadcast_to(self.params.lengths,
+                                                         (self.n_samples, self.n_joints))),
+            np.asarray(robot, dtype=np.int64), has_wall, wall_point, wall_normal,
+            *(np.asarray(v, dtype=float) for v in (offsets, centers, radii)),
+        )  # fmt: skip
 
     def tip(self, q: NDArray) -> NDArray:
         """Tip (n_s, ..., 2) [m] of q (n_s, ..., n): the last of `points`, alone."""
