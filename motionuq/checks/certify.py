@@ -302,10 +302,8 @@ def _compiled_check(
         return None
     worst, tip = found
     excess = np.broadcast_to(torque_excess(true.torque, *built.torque_limits), n_s)
-    limits = built.joint_limits
-    states = true.states if true.robot is None or limits is None else take_rows(
-        true.states, true.robot)
-    return worst, tip, excess, joint_limit_excess(states, limits)
+    joints = joint_limit_excess(true.states, built.joint_limits)  # per robot row
+    return worst, tip, excess, joints if true.robot is None else take_rows(joints, true.robot)
 
 
 def _check_chunk(task: CertifyChunk) -> tuple[NDArray, NDArray, NDArray, NDArray]:
