@@ -42,8 +42,9 @@ def run(quick: bool = False, out_dir: Path | None = None) -> dict:
     import numpy as np
 
     from motionuq.checks import replay
-    from motionuq.checks.certify import certify
+    from motionuq.checks.certify import _compiled_check, _numpy_check, certify
     from motionuq.checks.montecarlo import sample_parameters
+    from motionuq.models.world import environment_of
     from motionuq.nlp import assemble
     from motionuq.parallel import Runner
     from motionuq.planning.planner import chance_samples, plan
@@ -67,19 +68,23 @@ def run(quick: bool = False, out_dir: Path | None = None) -> dict:
         for engine in ENGINES:  # warm (compile or cache load, worker start)
             certify(_with_reference(built, engine), control_points, 20, seed=2, runner=runner)
         seconds: dict[str, list[float]] = {engine: [] for engine in ENGINES}
+        cpu_seconds: dict[str, list[float]] = {engine: [] for engine in ENGINES}
         loads: dict[str, list[float]] = {engine: [] for engine in ENGINES}
         for k in range(repeats):
             for engine in ENGINES:
                 common.log(f"{NAME}: {engine}, {workers} worker(s) ({k + 1}/{repeats})")
                 loads[engine].append(os.getloadavg()[0])
-                begin = time.perf_counter()
+                begin, begin_cpu = time.perf_counter(), time.process_time()
                 results[engine] = certify(_with_reference(built, engine), control_points,
                                           n_random, seed=2, runner=runner)  # fmt: skip
                 seconds[engine].append(time.perf_counter() - begin)
+                cpu_seconds[engine].append(time.process_time() - begin_cpu)
         for engine in ENGINES:
             name = f"{engine}_workers{workers}"
             record.update(common.timings(name, seconds[engine]))
             record[f"{name}_load"] = loads[engine]
+            if workers == 1:  # in this process: its CPU time is the run's
+                record.update(common.timings(f"{engine}_cpu", cpu_seconds[engine]))
         record[f"speedup_workers{workers}"] = (
             record[f"scipy_workers{workers}_median_s"]
             / record[f"compiled_workers{workers}_median_s"])  # fmt: skip
@@ -103,6 +108,24 @@ def run(quick: bool = False, out_dir: Path | None = None) -> dict:
         cpu.append(time.process_time() - begin)
     record["kernel_cpu_per_system_s"] = min(cpu) / len(theta)
     record["kernel_mean_steps"] = float(np.mean(steps))
+    # certify's check of the chunk beside the kernel: the compiled geometry check (as
+    # certify runs it) and the numpy placing and clearances it replaced, the same bits.
+    env = environment_of(built.model, built.environment, theta)
+    true = replay.true_states(built, control_points, theta, fine)
+    checks = {"compiled": lambda: _compiled_check(built, true, env),
+              "numpy": lambda: _numpy_check(built, true, env)}  # fmt: skip
+    found = {}
+    for way, check in checks.items():
+        cpu = []
+        for _ in range(3):
+            begin = time.process_time()
+            found[way] = check()
+            cpu.append(time.process_time() - begin)
+        record[f"check_{way}_cpu_per_system_s"] = min(cpu) / len(theta)
+    record["check_identical"] = all(
+        a.tobytes() == np.ascontiguousarray(b).tobytes()
+        for a, b in zip(found["compiled"], found["numpy"], strict=True)
+    )  # exact: the same operations in the same order (check_kernel)
     record["target_compiled_workers2_median_s"] = TARGET_S
     record["pass_compiled_workers2"] = bool(record["compiled_workers2_median_s"] <= TARGET_S)
     common.write(NAME, record, out_dir)
@@ -121,6 +144,13 @@ def rows(record: dict) -> list[tuple[str, str, str]]:
         out.append((f"speed-up compiled / scipy, {workers} worker(s)",
                     f"{record[f'speedup_workers{workers}']:.1f}x", ""))  # fmt: skip
     out.append(("identical shares (compiled, scipy)", str(record["identical_shares"]), ""))
+    for engine in ENGINES:
+        out.append((f"certify CPU time, {engine}, 1 worker", common.cell(record, f"{engine}_cpu"),
+                     "process_time"))  # fmt: skip
     out.append(("kernel CPU per system", f"{record['kernel_cpu_per_system_s'] * 1e6:.0f} us",
                 f"{record['kernel_mean_steps']:.0f} steps a system"))  # fmt: skip
+    for way in ("compiled", "numpy"):
+        out.append((f"geometry check CPU per system, {way}",
+                    f"{record[f'check_{way}_cpu_per_system_s'] * 1e6:.0f} us",
+                    f"identical: {record['check_identical']}"))  # fmt: skip
     return out

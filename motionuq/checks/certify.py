@@ -311,15 +311,21 @@ def _check_chunk(task: CertifyChunk) -> tuple[NDArray, NDArray, NDArray, NDArray
     (m, n_dim) [m], largest torque excess over the limits [N m] (m,) of the torques the
     systems ask for (module `replay`) and largest joint-limit excess [rad or rad/s] (m,)
     of the m systems of one chunk."""
-    theta = task.theta
-    env = environment_of(task.built.model, task.built.environment, theta)
-    true = true_states(task.built, task.control_points, theta, task.fine)
-    fast = _compiled_check(task.built, true, env)
-    if fast is not None:
-        return fast
-    motion = placed(task.built, true)
-    excess = np.broadcast_to(torque_excess(motion.torque, *task.built.torque_limits), len(theta))
-    joints = joint_limit_excess(motion.states, task.built.joint_limits)
+    env = environment_of(task.built.model, task.built.environment, task.theta)
+    true = true_states(task.built, task.control_points, task.theta, task.fine)
+    found = _compiled_check(task.built, true, env)
+    return _numpy_check(task.built, true, env) if found is None else found
+
+
+def _numpy_check(
+    built: Built, true: TrueStates, env: Environment
+) -> tuple[NDArray, NDArray, NDArray, NDArray]:
+    """`_check_chunk`'s numbers by numpy: the geometry placed on the check grid, its
+    clearances measured, the largest violation taken."""
+    motion = placed(built, true)
+    n_s = len(motion.tip)
+    excess = np.broadcast_to(torque_excess(motion.torque, *built.torque_limits), n_s)
+    joints = joint_limit_excess(motion.states, built.joint_limits)
     # One geometry shared by every system (a position-controlled path whose geometry no
     # uncertain parameter moves: replay broadcasts it): its distances once.
     shared = motion.points.ndim > 0 and motion.points.strides[0] == 0
@@ -337,7 +343,7 @@ def _check_chunk(task: CertifyChunk) -> tuple[NDArray, NDArray, NDArray, NDArray
         if violations
         else np.full(m, -np.inf)
     )
-    worst = np.broadcast_to(worst, len(theta)).copy()
+    worst = np.broadcast_to(worst, n_s).copy()
     return worst, motion.tip[:, -1, :], excess, joints
 
 

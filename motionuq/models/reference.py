@@ -22,7 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.integrate import solve_ivp
+from scipy.integrate import DOP853
 from scipy.interpolate import BSpline
 
 from motionuq.errors import SimulationError
@@ -111,15 +111,40 @@ def reference_closed_loop(
     out = np.empty((len(grid), n_s, n_x))
     y = np.asarray(x0, dtype=float).ravel()
     for left, right in itertools.pairwise(breaks):
-        inside = (grid >= left) & (grid <= right)
-        solution = solve_ivp(
-            rhs, (left, right), y, method="DOP853", rtol=rtol, atol=atol, dense_output=True
-        )
-        if solution.status != 0 or not np.all(np.isfinite(solution.y[:, -1])):
-            raise SimulationError(
-                f"reference integration failed: {solution.message}", time=float(solution.t[-1])
-            )
-        if np.any(inside):
-            out[inside] = solution.sol(grid[inside]).T.reshape(-1, n_s, n_x)
-        y = solution.y[:, -1]
+        inside = np.flatnonzero((grid >= left) & (grid <= right))
+        values, y = _dop853_interval(rhs, float(left), float(right), y, grid[inside], rtol, atol)
+        out[inside] = values.T.reshape(-1, n_s, n_x)
     return out
+
+
+def _dop853_interval(
+    rhs: Callable[[float, NDArray], NDArray],
+    left: float,
+    right: float,
+    y0: NDArray,
+    times: NDArray,
+    rtol: float,
+    atol: float,
+) -> tuple[NDArray, NDArray]:
+    """scipy's DOP853 from y0 (n_y,) at `left` to `right` [s]: the states (n_y, n_times) at
+    the increasing times in [left, right] and the state at `right`. What `solve_ivp(...,
+    dense_output=True)` and its `sol(times)` give, the same bits (the same solver, steps
+    and interpolants; a time on a step's end is the step's own, as `OdeSolution` takes it),
+    but the interpolant is built only for the steps that hold a time: its three extra
+    right-hand sides a step are not paid where no time falls."""
+    solver = DOP853(rhs, left, y0, right, rtol=rtol, atol=atol)
+    values = np.empty((len(y0), len(times)))
+    done = 0
+    while solver.status == "running":
+        message = solver.step()
+        if solver.status == "failed":
+            raise SimulationError(f"reference integration failed: {message}",
+                                  time=float(solver.t))  # fmt: skip
+        upto = int(np.searchsorted(times, solver.t, side="right"))
+        if upto > done:
+            values[:, done:upto] = solver.dense_output()(times[done:upto])
+            done = upto
+    if not np.all(np.isfinite(solver.y)):
+        raise SimulationError("reference integration failed: the state is not finite",
+                              time=float(solver.t))  # fmt: skip
+    return values, solver.y
