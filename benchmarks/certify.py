@@ -11,7 +11,15 @@ shared. Also `identical_shares`: whether both engines count the same systems as
 breaking a constraint (every share of the result), and the CPU time per system of the
 compiled kernel alone (`kernel_cpu_per_system_s`, 250 systems).
 
-Target (issue 20): certify of the chance design <= 1 s on 2 cores.
+Also the Panda closed-loop certify's part that matters (`_panda`): configs/robots/
+panda-table.yaml with its closed loop's PD gains, the path its initial plan, one chunk of
+250 payload masses (quick: 50) integrated by the reference (scipy's DOP853 on Pinocchio's
+ABA: a URDF robot has no compiled one) on the check grid: CPU time per system, the
+right-hand sides (ABA calls) it takes and their share of the time, and the 2,400-system
+certify it projects on two cores (per system x 2,400 / 2).
+
+Targets (issue 20): certify of the chance design <= 1 s on 2 cores; the Panda closed-loop
+certify (2,400 systems) <= 5 s.
 """
 
 from __future__ import annotations
@@ -28,6 +36,13 @@ CONFIG = "uncertain-effort"
 CHANCE_OVERRIDES = ("constraints.mode=chance", "constraints.probability=0.99")
 TARGET_S = 1.0
 ENGINES = ("compiled", "scipy")
+PANDA_CONFIG = "configs/robots/panda-table.yaml"
+PANDA_CONTROLLER = ("controller={kind: pd, kp: [600, 600, 600, 600, 250, 150, 50], "
+                    "kd: [50, 50, 50, 20, 20, 20, 10]}")  # the file's closed loop
+PANDA_SYSTEMS = 250  # one certify chunk
+PANDA_QUICK = 50
+PANDA_CERTIFY = 2400  # 2,000 random systems + the 400-point support grid
+PANDA_TARGET_S = 5.0
 SHARES = ("share_violating", "share_violating_random", "share_violating_beyond_tolerance",
           "share_geometric_violating", "share_torque_exceeding")  # fmt: skip
 
@@ -126,10 +141,59 @@ def run(quick: bool = False, out_dir: Path | None = None) -> dict:
         a.tobytes() == np.ascontiguousarray(b).tobytes()
         for a, b in zip(found["compiled"], found["numpy"], strict=True)
     )  # exact: the same operations in the same order (check_kernel)
+    record.update(_panda(quick))
     record["target_compiled_workers2_median_s"] = TARGET_S
     record["pass_compiled_workers2"] = bool(record["compiled_workers2_median_s"] <= TARGET_S)
+    record["pass_panda_certify"] = bool(record["panda_certify_2400_projected_s"] <= PANDA_TARGET_S)
     common.write(NAME, record, out_dir)
     return record
+
+
+def _panda(quick: bool) -> dict:
+    """The Panda closed-loop certify's reference integration (scipy: a URDF robot has no
+    compiled one), one chunk of PANDA_SYSTEMS (quick: PANDA_QUICK) payload masses: CPU
+    time per system, right-hand sides (Pinocchio ABA calls per system) and steps, the
+    ABA calls' share, and the 2,400-system certify it projects on two cores."""
+    import numpy as np
+
+    from motionuq.checks import replay
+    from motionuq.models.urdf.dynamics import UrdfSystems
+    from motionuq.nlp import assemble
+    from motionuq.planning.starts import initial_plan
+    from motionuq.spec import load_problem
+
+    built = assemble.build(load_problem(common.ROOT / PANDA_CONFIG, (PANDA_CONTROLLER,)))
+    plan = initial_plan(built)
+    law = replay.tracking_law(built, plan)
+    count = PANDA_QUICK if quick else PANDA_SYSTEMS
+    systems = built.model.systems(np.linspace(0.5, 2.5, count)[:, None])
+    fine = np.linspace(0.0, built.duration, 10 * (len(built.grid) - 1) + 1)
+    calls, aba = [0], [0.0]
+    original = UrdfSystems.state_derivative
+
+    def counted(self, x, tau):
+        begin = time.process_time()
+        out = original(self, x, tau)
+        aba[0] += time.process_time() - begin
+        calls[0] += 1
+        return out
+
+    UrdfSystems.state_derivative = counted
+    try:
+        begin = time.process_time()
+        replay.closed_loop_states(built, systems, law, fine)
+        cpu = time.process_time() - begin
+    finally:
+        UrdfSystems.state_derivative = original
+    per_system = cpu / count
+    return {
+        "panda_config": PANDA_CONFIG, "panda_controller": PANDA_CONTROLLER,
+        "panda_systems": count, "panda_load": os.getloadavg()[0],
+        "panda_cpu_per_system_s": per_system,
+        "panda_rhs_per_system": calls[0], "panda_rhs_share": aba[0] / cpu,
+        "panda_certify_2400_projected_s": per_system * PANDA_CERTIFY / 2,
+        "target_panda_certify_s": PANDA_TARGET_S,
+    }  # fmt: skip
 
 
 def rows(record: dict) -> list[tuple[str, str, str]]:
@@ -149,6 +213,14 @@ def rows(record: dict) -> list[tuple[str, str, str]]:
                      "process_time"))  # fmt: skip
     out.append(("kernel CPU per system", f"{record['kernel_cpu_per_system_s'] * 1e6:.0f} us",
                 f"{record['kernel_mean_steps']:.0f} steps a system"))  # fmt: skip
+    out.append((f"Panda closed-loop reference, CPU per system ({record['panda_systems']})",
+                f"{record['panda_cpu_per_system_s'] * 1e3:.0f} ms",
+                f"{record['panda_rhs_per_system']} right-hand sides, "
+                f"{record['panda_rhs_share']:.0%} in them; load {record['panda_load']:.1f}"))
+    out.append(("Panda closed-loop certify 2,400 systems, 2 cores (projected)",
+                f"{record['panda_certify_2400_projected_s']:.0f} s",
+                f"target <= {record['target_panda_certify_s']:.0f} s: "
+                + ("pass" if record["pass_panda_certify"] else "FAIL")))  # fmt: skip
     for way in ("compiled", "numpy"):
         out.append((f"geometry check CPU per system, {way}",
                     f"{record[f'check_{way}_cpu_per_system_s'] * 1e6:.0f} us",
