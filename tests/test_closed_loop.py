@@ -478,17 +478,19 @@ def test_stiff_gains_shorten_the_step_and_the_loop_stays_true(tmp_path: Path, mo
     assert longest[1] <= 0.55 * longest[0]
     states = sampled.outputs(plan).states
     fixed_step_error = 2.0 * float(np.max(np.abs(states - halved.outputs(plan).states)))
-    # Count the reference's steps (scipy's solve_ivp as motionuq's reference calls it).
+    # Count the reference's steps (scipy's DOP853 as motionuq's reference steps it: one
+    # accepted step a `step()` call).
     from motionuq.models import reference as reference_module
 
     counted = []
 
-    def counting(*args, **kwargs):
-        solution = solve_ivp(*args, **kwargs)
-        counted.append(len(solution.t) - 1)
-        return solution
+    class Counting(reference_module.DOP853):
+        def step(self):
+            message = super().step()
+            counted.append(1)
+            return message
 
-    monkeypatch.setattr(reference_module, "solve_ivp", counting)
+    monkeypatch.setattr(reference_module, "DOP853", Counting)
     truth = true_trajectories(built, plan, theta, built.grid)
     scale = float(np.max(np.abs(truth.states)))
     # Each reference step's local error within atol + rtol |x| in the RMS norm of the 8

@@ -57,15 +57,16 @@ def test_a_plan_the_reference_cannot_follow_is_inaccurate(tmp_path: Path,
     assert result.exit_code == 0, result.output
     assert record.status == "converged" and record.attrs["replay_state_error"] < 1e-8
 
-    real = reference.solve_ivp
+    class Singular(reference.DOP853):
+        """scipy's DOP853 whose right-hand side is NaN from SINGULAR_AT on."""
 
-    def singular(fun, span, y0, **options):
-        def rhs(t, y):
-            return fun(t, y) if t < SINGULAR_AT else np.full_like(y, np.nan)
+        def __init__(self, fun, t0, y0, t_bound, **options):
+            def rhs(t, y):
+                return fun(t, y) if t < SINGULAR_AT else np.full_like(y, np.nan)
 
-        return real(rhs, span, y0, **options)
+            super().__init__(rhs, t0, y0, t_bound, **options)
 
-    monkeypatch.setattr(reference, "solve_ivp", singular)
+    monkeypatch.setattr(reference, "DOP853", Singular)
     result, record = _solve(TEST_ARM, SMALL, tmp_path / "singular")
     assert result.exit_code == 1, result.output
     assert record.status == "inaccurate"
