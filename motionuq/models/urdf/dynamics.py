@@ -637,8 +637,11 @@ class UrdfSystems:
         net = np.broadcast_to(tau, v.shape) - self.damping * v
         out = np.empty_like(x)
         out[:, :n] = v
-        for s, (model, data) in enumerate(zip(self.models, self.datas, strict=True)):
-            out[s, n:] = pin.aba(model, data, q[s], v[s], net[s])
+        # One ABA a system, the rows iterated and the results written at once (the
+        # reference integrator calls this ~46k times a Panda system: the loop's overhead
+        # counts; the same calls, the same bits).
+        out[:, n:] = [pin.aba(model, data, q_s, v_s, net_s) for model, data, q_s, v_s, net_s
+                      in zip(self.models, self.datas, q, v, net, strict=True)]  # fmt: skip
         return out
 
     def _implicit(self) -> tuple[tuple, tuple, tuple, NDArray]:
