@@ -44,10 +44,10 @@ from numpy.typing import NDArray
 
 from motionuq.checks.binomial import clopper_pearson
 from motionuq.checks.montecarlo import sample_parameters
-from motionuq.checks.replay import true_trajectories
+from motionuq.checks.replay import TrueStates, placed, shares_one_geometry, true_states
 from motionuq.dual import Dual
-from motionuq.models.base import JointLimits
-from motionuq.models.world import environment_of
+from motionuq.models.base import Environment, JointLimits
+from motionuq.models.world import environment_of, take_rows
 from motionuq.nlp.assemble import Built
 from motionuq.nlp.formulation import FINE_FACTOR
 from motionuq.parallel import Runner
@@ -285,16 +285,47 @@ def joint_limit_excess(states: NDArray, limits: JointLimits | None) -> NDArray:
     return np.max(excess, axis=(1, 2))
 
 
+def _compiled_check(
+    built: Built, true: TrueStates, env: Environment
+) -> tuple[NDArray, NDArray, NDArray, NDArray] | None:
+    """`_check_chunk`'s numbers by the robots' compiled geometry check (`worst_clearance`:
+    a planar arm; the same bits as placing the points and measuring the clearances in
+    numpy), or None when they have none or every system shares one geometry (placed
+    once anyway)."""
+    check = getattr(true.robots, "worst_clearance", None)
+    if check is None or shares_one_geometry(built):
+        return None
+    n_s = true.states.shape[0] if true.robot is None else len(true.robot)
+    robot = np.arange(n_s) if true.robot is None else true.robot
+    found = check(true.states, env, robot)
+    if found is None:
+        return None
+    worst, tip = found
+    excess = np.broadcast_to(torque_excess(true.torque, *built.torque_limits), n_s)
+    joints = joint_limit_excess(true.states, built.joint_limits)  # per robot row
+    return worst, tip, excess, joints if true.robot is None else take_rows(joints, true.robot)
+
+
 def _check_chunk(task: CertifyChunk) -> tuple[NDArray, NDArray, NDArray, NDArray]:
     """Largest geometric violation [m] (m,) (-inf: no geometric constraint), terminal tip
     (m, n_dim) [m], largest torque excess over the limits [N m] (m,) of the torques the
     systems ask for (module `replay`) and largest joint-limit excess [rad or rad/s] (m,)
     of the m systems of one chunk."""
-    theta = task.theta
-    env = environment_of(task.built.model, task.built.environment, theta)
-    motion = true_trajectories(task.built, task.control_points, theta, task.fine)
-    excess = np.broadcast_to(torque_excess(motion.torque, *task.built.torque_limits), len(theta))
-    joints = joint_limit_excess(motion.states, task.built.joint_limits)
+    env = environment_of(task.built.model, task.built.environment, task.theta)
+    true = true_states(task.built, task.control_points, task.theta, task.fine)
+    found = _compiled_check(task.built, true, env)
+    return _numpy_check(task.built, true, env) if found is None else found
+
+
+def _numpy_check(
+    built: Built, true: TrueStates, env: Environment
+) -> tuple[NDArray, NDArray, NDArray, NDArray]:
+    """`_check_chunk`'s numbers by numpy: the geometry placed on the check grid, its
+    clearances measured, the largest violation taken."""
+    motion = placed(built, true)
+    n_s = len(motion.tip)
+    excess = np.broadcast_to(torque_excess(motion.torque, *built.torque_limits), n_s)
+    joints = joint_limit_excess(motion.states, built.joint_limits)
     # One geometry shared by every system (a position-controlled path whose geometry no
     # uncertain parameter moves: replay broadcasts it): its distances once.
     shared = motion.points.ndim > 0 and motion.points.strides[0] == 0
@@ -312,7 +343,7 @@ def _check_chunk(task: CertifyChunk) -> tuple[NDArray, NDArray, NDArray, NDArray
         if violations
         else np.full(m, -np.inf)
     )
-    worst = np.broadcast_to(worst, len(theta)).copy()
+    worst = np.broadcast_to(worst, n_s).copy()
     return worst, motion.tip[:, -1, :], excess, joints
 
 
