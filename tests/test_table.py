@@ -45,7 +45,11 @@ def study(tmp_path_factory) -> Path:
 
 
 def test_a_batch_writes_a_table_that_pandas_reads(study):
-    df = pd.read_csv(study / batch.BATCH_TABLE)
+    # The table holds every float as its shortest repr. pandas 3 parses it back exactly by
+    # default; before 3.0 the default fast parser may land an ulp away (pandas 2.2, the
+    # floor, did), its round-trip parser does not (deprecated in 3.0, being the default).
+    exact = {} if int(pd.__version__.split(".")[0]) >= 3 else {"float_precision": "round_trip"}
+    df = pd.read_csv(study / batch.BATCH_TABLE, **exact)
     summary = json.loads((study / "batch-summary.json").read_text())
     assert list(df["name"]) == [p["name"] for p in summary["problems"]]
     for item, (_, row) in zip(summary["problems"], df.iterrows(), strict=True):

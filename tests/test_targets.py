@@ -25,7 +25,7 @@ import pinocchio as pin
 import pytest
 import yaml
 from robots_support import IndependentRobot
-from tests_support import rounding_tolerance
+from tests_support import UNIT_ROUNDOFF, rounding_tolerance
 from typer.testing import CliRunner
 
 from motionuq import cli
@@ -288,3 +288,34 @@ def test_in_an_uncertain_world_the_target_pose_clears_the_covered_box() -> None:
     narrow = load_problem_text(_with_table_offset(1e-4), "narrow.yaml").task
     # identity: the same search from the same starts; the covered box only filters.
     assert narrow.qf == certain.qf and narrow.resolution.seed == certain.resolution.seed
+
+
+def test_the_resolved_pose_is_the_nearest_to_q0_along_the_targets_self_motions() -> None:
+    """The Panda has one joint more than a whole pose needs: its poses on the target form a
+    curve (the self-motions, the null space of the pose Jacobian J). The resolved qf is a
+    nearest point of that curve to q0 (`ik._Kinematics.toward`): q0 - qf has no component
+    along the null space, to the search's stop (1e-10 rad a step at gain 0.5), by the
+    test's own Pinocchio Jacobian; so whichever starts reach the target, the pose is the
+    same (seed 0, q0's own descent, reports it)."""
+    problem = load_problem(EXAMPLE)
+    robot = IndependentRobot(problem)
+    qf, q0 = np.array(problem.task.qf), np.array(problem.task.q0)
+    frame = robot.model.getFrameId(problem.system.end_effector.frame)
+    pin.computeJointJacobians(robot.model, robot.data, qf)
+    pin.framesForwardKinematics(robot.model, robot.data, qf)
+    jacobian = pin.getFrameJacobian(robot.model, robot.data, frame,
+                                    pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
+    _, singular, vh = np.linalg.svd(jacobian)
+    assert singular[-1] > 1e-3  # full row rank: one self-motion direction
+    null = vh[-1]  # the 7th right singular vector spans the null space (6 x 7)
+    along = abs(float(null @ (q0 - qf)))
+    # Where the search stops: the projection's largest component below 1e-10 (its norm
+    # below sqrt(7) 1e-10), or a step that no longer shortens |q - q0| = d in floating
+    # point: a step of gain g along the projection p shortens d by g p^2 / d, invisible
+    # once below the rounding u d of d, so p <= sqrt(u d^2 / g) there (u d in the step's
+    # own rounding doubled: 4 u). The point offset of the end effector does not change the
+    # null space of the frame's J (the same rows recombined).
+    d, gain = float(np.linalg.norm(q0 - qf)), 0.5
+    stop = max(math.sqrt(7) * 1e-10, math.sqrt(4 * UNIT_ROUNDOFF * d * d / gain))
+    assert along <= stop, (along, stop)
+    assert problem.task.resolution.seed == 0

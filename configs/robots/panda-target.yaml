@@ -7,17 +7,17 @@
 #
 # On load the target is resolved to qf by inverse kinematics (docs/problem-file.md, "A
 # Cartesian target"): `motionuq validate FILE` prints
-#   # target: qf = [-0.374117, 0.515387, -0.272275, -2.13032, 0.26654, 2.61428, -0.0587515]
-#   rad, from seed 0 (q0) of 16; residual 2.31e-16 m, 3.5e-16 rad
-# (residuals at the rounding of the kinematics; 0.13 s on load; 6 of the 16 starts reach
-# the target, the one from q0 nearest to it), and the resolved problem it prints keeps the
+#   # target: qf = [-0.426218, 0.508469, -0.222551, -2.1325, 0.21744, 2.62019, -0.0252561]
+#   rad, from seed 0 (q0) of 16; residual 4.17e-14 m, 9.97e-14 rad
+# (0.33 s on load: q0's descent reaches the target, then moves along the arm's
+# self-motions to the pose nearest q0 on it), and the resolved problem it prints keeps the
 # target with these angles as target.qf, so that a re-run of it plans from the same pose.
-# panda-table's hand-picked qf is 0.40 rad away from this one (its hand's yaw is 0.12 rad).
+# panda-table's hand-picked qf is 0.31 rad away from this one (its hand's yaw is 0.12 rad).
 #
-# Measured (`motionuq solve FILE`, a shared 2-CPU machine): converged, 27 s, effort 33495
-# (N m)^2; its certify: 0 of 2400 systems break a constraint (worst clearance 0.7 mm, no
-# joint beyond a limit). The result file's /task attrs hold qf_from_target, the residuals
-# and the seed.
+# Measured (`motionuq solve FILE`, 2 cores): converged in 12 s wall, effort 33785.5 (N m)^2; its
+# certify: 0 of 2400 systems break a constraint (worst clearance 0.67 mm, none beyond a
+# joint limit: largest excess -2e-6 rad or rad/s). The result file's /task attrs hold
+# qf_from_target, the residuals and the seed.
 name: panda-target
 system:
   kind: urdf

@@ -64,6 +64,17 @@ STOP_RESIDUAL = 1e-12
 tolerances, so that a solution places the frame to the rounding of its kinematics."""
 MAX_STEP = 0.5
 """Largest change [rad] of one joint in one step."""
+SELF_MOTION_GAIN = 0.5
+SELF_MOTION_STEPS = 200
+SELF_MOTION_STOP = 1e-10
+"""A reached pose moves toward q0 along the target's self-motions (`_Kinematics.toward`):
+each step the share SELF_MOTION_GAIN of the null-space projection of q0 - q (capped by
+MAX_STEP), then damped least squares back onto the target; at most SELF_MOTION_STEPS
+steps, until the projection is below SELF_MOTION_STOP [rad] or a step no longer comes
+nearer."""
+NEAR_TIE = 1e-9
+"""Solutions whose distances to q0 differ by less than this [rad] are one solution (the
+same local nearest pose reached from several starts): the lowest seed is reported."""
 INITIAL_DAMPING = 1e-2
 MIN_DAMPING = 1e-12
 MAX_DAMPING = 1e6
@@ -200,6 +211,32 @@ class _Kinematics:
                 break  # no step lowers the error
         return q
 
+    def toward(self, q: NDArray, goal: NDArray, position_tolerance: float,
+               orientation_tolerance: float) -> NDArray:
+        """From q (n,) [rad] on the target, the pose nearest to goal (n,) that the target's
+        self-motions reach from it (a redundant arm: the null space of J): a local
+        minimum of |q - goal| on the target, inside the limits, which every start near it
+        ends at, so that which starts reached the target does not choose among its
+        nearby poses. An arm with no self-motion (J of full column rank) keeps q."""
+        distance = float(np.linalg.norm(q - goal))
+        for _ in range(SELF_MOTION_STEPS):
+            _, jac = self.error(q, jacobian=True)
+            assert jac is not None
+            move = (goal - q) - np.linalg.pinv(jac) @ (jac @ (goal - q))
+            if float(np.max(np.abs(move))) < SELF_MOTION_STOP:
+                break
+            move *= SELF_MOTION_GAIN
+            largest = float(np.max(np.abs(move)))
+            if largest > MAX_STEP:
+                move *= MAX_STEP / largest
+            trial = self.descend(q + move)
+            trial_distance = float(np.linalg.norm(trial - goal))
+            if not (_within(self.fit(trial, None), position_tolerance, orientation_tolerance)
+                    and trial_distance < distance):
+                break
+            q, distance = trial, trial_distance
+        return q
+
     def _step(self, q: NDArray, e: NDArray, jac: NDArray, damping: float) -> NDArray:
         """q plus the damped least-squares step, capped and clamped to the limits; a joint
         on a limit that the step would push beyond is held there and the step recomputed
@@ -219,6 +256,19 @@ class _Kinematics:
         if largest > MAX_STEP:
             step *= MAX_STEP / largest
         return np.clip(q + step, self.lower, self.upper)
+
+
+def _nearest_first(fits: list[TargetFit], q0: NDArray) -> list[TargetFit]:
+    """The fits by distance to q0 (n,) [rad], nearest first; distances within NEAR_TIE of
+    the nearest of a run count as equal, the lower seed first."""
+    ordered = sorted(fits, key=lambda fit: float(np.linalg.norm(fit.q - q0)))
+    out: list[TargetFit] = []
+    while ordered:
+        nearest = float(np.linalg.norm(ordered[0].q - q0))
+        tied = [fit for fit in ordered if float(np.linalg.norm(fit.q - q0)) - nearest < NEAR_TIE]
+        out += sorted(tied, key=lambda fit: fit.seed)
+        ordered = ordered[len(tied):]  # sorted by distance: the tied ones lead
+    return out
 
 
 def _rank(fit: TargetFit) -> tuple[float, float]:
@@ -294,9 +344,10 @@ def solve_target(
                     for _ in range(RANDOM_STARTS))]
     fits = [kinematics.fit(kinematics.descend(start), seed) for seed, start in enumerate(starts)]
     best = min(fits, key=_rank)
-    reached = sorted((fit for fit in fits if _within(fit, position_tolerance,
-                                                      orientation_tolerance)),
-                     key=lambda fit: (float(np.linalg.norm(fit.q - q0)), fit.seed))
+    reached = [kinematics.fit(kinematics.toward(fit.q, q0, position_tolerance,
+                                                orientation_tolerance), fit.seed)
+               for fit in fits if _within(fit, position_tolerance, orientation_tolerance)]
+    reached = _nearest_first(reached, q0)
     collision = None
     for fit in reached:
         found = None
