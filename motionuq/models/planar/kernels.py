@@ -61,17 +61,7 @@ def _derivative(
                 acc -= stiffness[k, m] * y[m, 0]
             chol[k, m] = cos_d[k, m]
         work[k, 0] = acc
-    # Cholesky H = L L^T in place (lower triangle of chol).
-    for j in range(n):
-        total = chol[j, j]
-        for p in range(j):
-            total -= chol[j, p] * chol[j, p]
-        chol[j, j] = math.sqrt(total)
-        for i in range(j + 1, n):
-            total = chol[i, j]
-            for p in range(j):
-                total -= chol[i, p] * chol[j, p]
-            chol[i, j] = total / chol[j, j]
+    _cholesky_factor(n, chol)  # H = L L^T
     _cholesky_solve(n, chol, work, 0)
     # Tangents: d_rhs - dH phidd (dH_km = -D_km sin(delta_km) d_delta_km), same factor.
     # The direction index c runs innermost over contiguous memory, so the loop vectorises;
@@ -98,6 +88,22 @@ def _derivative(
         for c in range(n_col):
             out[k, c] = y[n + k, c]
             out[n + k, c] = work[k, c]
+
+
+@njit(cache=True, fastmath=False, inline="always")
+def _cholesky_factor(n, chol):
+    """chol (n, n) <- its Cholesky factor L (lower triangle, in place) of the symmetric
+    positive definite matrix it holds (its lower triangle read)."""
+    for j in range(n):
+        total = chol[j, j]
+        for p in range(j):
+            total -= chol[j, p] * chol[j, p]
+        chol[j, j] = math.sqrt(total)
+        for i in range(j + 1, n):
+            total = chol[i, j]
+            for p in range(j):
+                total -= chol[i, p] * chol[j, p]
+            chol[i, j] = total / chol[j, j]
 
 
 @njit(cache=True, fastmath=False, inline="always")
@@ -260,16 +266,7 @@ def _w_slope(
             acc -= damping[k, m] * w[m, 0] + stiffness[k, m] * p[m, 0]
             chol[k, m] = cos_d[k, m] + armature[k, m]
         work[k, 0] = acc
-    for j in range(n):
-        total = chol[j, j]
-        for q in range(j):
-            total -= chol[j, q] * chol[j, q]
-        chol[j, j] = math.sqrt(total)
-        for i in range(j + 1, n):
-            total = chol[i, j]
-            for q in range(j):
-                total -= chol[i, q] * chol[j, q]
-            chol[i, j] = total / chol[j, j]
+    _cholesky_factor(n, chol)  # H + A = L L^T
     _cholesky_solve(n, chol, work, 0)
     if n_col > 1:
         for k in range(n):
