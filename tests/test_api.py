@@ -53,10 +53,12 @@ def test_solve_is_the_cli_solve(solved):
     record = hdf5.read_plan(path)
     assert result.status == record.status == "converged"
     # identity: the API and `motionuq solve` run the same code on the same problem.
-    np.testing.assert_array_equal(result.plan.control_points, record.control_points)
+    np.testing.assert_array_equal(result.plan.control_points,  # identity: above
+                                  record.control_points)
     assert result.objective.effort == record.objective["effort"]  # identity: as above
     # identity: the typed views are the record's arrays.
-    np.testing.assert_array_equal(result.statistics.tip_std, result.record.tip_std)
+    np.testing.assert_array_equal(result.statistics.tip_std,  # identity: above
+                                  result.record.tip_std)
     assert result.plan.kind == "torque" and result.plan.degree == 3  # exact: the file's
     assert result.max_violation <= 0 and result.certification is None
     # Typed, frozen records of the file's /constraints and /timing (no string keys).
@@ -89,7 +91,8 @@ def test_certify_is_the_cli_certify(solved, tmp_path):
     loaded = mq.load_result(result.save(tmp_path / "saved.h5"))
     assert loaded.certification.worst_violation == mine.worst_violation  # identity: round trip
     # identity: an HDF5 round trip
-    np.testing.assert_array_equal(loaded.plan.control_points, result.plan.control_points)
+    np.testing.assert_array_equal(loaded.plan.control_points,  # identity: above
+                                  result.plan.control_points)
 
 
 def test_simulate_takes_every_kind_of_plan(solved, tmp_path):
@@ -98,15 +101,18 @@ def test_simulate_takes_every_kind_of_plan(solved, tmp_path):
     default = mq.simulate(problem)
     assert default.status == "simulated"
     # identity: no plan given is the problem's initial plan, as `motionuq simulate` takes it
-    np.testing.assert_array_equal(default.plan.control_points, initial_plan(build(problem)))
+    np.testing.assert_array_equal(default.plan.control_points,  # identity: above
+                                  initial_plan(build(problem)))
     from_result = mq.simulate(problem, result)
     from_file = mq.simulate(problem, path)
     from_array = mq.simulate(problem, result.plan.control_points)
     for other in (from_file, from_array):
         # identity: one plan, three ways to give it
-        np.testing.assert_array_equal(other.statistics.tip_std, from_result.statistics.tip_std)
+        np.testing.assert_array_equal(other.statistics.tip_std,  # identity: above
+                                      from_result.statistics.tip_std)
     # identity: simulating the solved plan reproduces the solve's statistics (same code)
-    np.testing.assert_array_equal(from_result.statistics.q_mean, result.statistics.q_mean)
+    np.testing.assert_array_equal(from_result.statistics.q_mean,  # identity: above
+                                  result.statistics.q_mean)
     quiet = mq.simulate(problem, result, monte_carlo=8).monte_carlo
     assert isinstance(quiet, mq.MonteCarlo)
     shown = mq.simulate(problem, result, monte_carlo=8, progress=True).monte_carlo
@@ -119,7 +125,8 @@ def test_simulate_takes_every_kind_of_plan(solved, tmp_path):
                   "-o", tmp_path, "-q", "--no-figures").exit_code == 0
     cli_record = hdf5.read_plan(tmp_path / "paper-uncertain-effort-simulation.h5")
     # identity: `motionuq simulate --plan` runs the same path
-    np.testing.assert_array_equal(cli_record.tip_std, from_file.statistics.tip_std)
+    np.testing.assert_array_equal(cli_record.tip_std,  # identity: above
+                                  from_file.statistics.tip_std)
 
 
 def test_overrides_as_a_mapping_are_the_texts():
@@ -222,5 +229,6 @@ def test_the_api_checks_its_arguments_as_the_cli_does(solved):
     # An array-like (nested lists) is control points, as an array is.
     as_lists = mq.simulate(problem, result.plan.control_points.tolist())
     # identity: the same floats, the same propagation
-    np.testing.assert_array_equal(as_lists.statistics.tip_std, result.statistics.tip_std)
+    np.testing.assert_array_equal(as_lists.statistics.tip_std,  # identity: above
+                                  result.statistics.tip_std)
     assert mq.simulate(problem, [[0, 0]] * 8).status == "simulated"

@@ -40,7 +40,8 @@ def test_the_page_runs_its_examples(tmp_path, monkeypatch, capsys):
     # What the page leaves behind is what it claims: a saved result and a sweep file.
     saved = hdf5.read_plan(tmp_path / "api-out" / "paper.h5")
     # identity: the file is the page's result saved, an HDF5 round trip
-    np.testing.assert_array_equal(saved.control_points, namespace["result"].record.control_points)
+    np.testing.assert_array_equal(saved.control_points,  # identity: above
+                                  namespace["result"].record.control_points)
     assert saved.sections["certify"]["random_systems"] == 200  # exact: samples=200 on the page
     assert len(hdf5.read_pareto(namespace["sweep"].path).points) == 2  # exact: points=2
     assert namespace["figure"].read_bytes()[:8] == PNG_SIGNATURE

@@ -191,7 +191,7 @@ def test_simulate_replays_an_export_to_the_result_statistics(results, tmp_path):
         assert code.exit_code == 0, code.stderr
         replayed[fmt] = hdf5.read_plan(tmp_path / fmt / "paper-uncertain-effort-simulation.h5")
     for fmt in ("json", "npz"):  # identity: the same floats fitted the same way
-        np.testing.assert_array_equal(replayed[fmt].control_points,
+        np.testing.assert_array_equal(replayed[fmt].control_points,  # identity: above
                                       replayed["csv"].control_points)  # fmt: skip
     again = replayed["csv"]
     built = build(load_problem(PAPER, SMALL))

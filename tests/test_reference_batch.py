@@ -146,7 +146,7 @@ def test_reference_is_selectable_and_a_urdf_robot_falls_back_to_scipy() -> None:
     systems = built.model.systems(theta)
     spline = built.spline.spline(plan)
     # identity: numerics.reference=scipy is today's stacked solve_ivp, the same call
-    np.testing.assert_array_equal(stacked, np.moveaxis(reference_trajectory(
+    np.testing.assert_array_equal(stacked, np.moveaxis(reference_trajectory(  # identity: above
         systems, spline, systems.x0, fine), 1, 0))
     assert np.max(np.abs(compiled - stacked)) > 0.0  # two engines, not one
     # A model without a compiled reference integrates by scipy (None: no compiled one);

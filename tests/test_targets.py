@@ -287,7 +287,8 @@ def test_in_an_uncertain_world_the_target_pose_clears_the_covered_box() -> None:
     certain = load_problem(EXAMPLE).task
     narrow = load_problem_text(_with_table_offset(1e-4), "narrow.yaml").task
     # identity: the same search from the same starts; the covered box only filters.
-    assert narrow.qf == certain.qf and narrow.resolution.seed == certain.resolution.seed
+    assert narrow.qf == certain.qf  # identity: above
+    assert narrow.resolution.seed == certain.resolution.seed  # exact: integers
 
 
 def test_the_resolved_pose_is_the_nearest_to_q0_along_the_targets_self_motions() -> None:

@@ -169,7 +169,7 @@ def test_only_the_distinct_robots_are_integrated() -> None:
     out = uncertain.outputs(plan)
     nominal = formulation(built, deterministic=True).outputs(plan)
     # identity: the nominal arm through the same integrator, one sample each
-    np.testing.assert_array_equal(out.states[0], nominal.states[0])
+    np.testing.assert_array_equal(out.states[0], nominal.states[0])  # identity: above
     assert np.all(out.states == out.states[:1])  # identity: the one motion handed to all
     assert np.ptp(out.obstacles[:, -1]) > 0.01  # the centre moves the distances
     mixed = build(planar(PAYLOAD + "\n" + CENTER_Y, order=2, formulation="forward"))
@@ -331,8 +331,8 @@ def test_the_replay_integrates_one_arm_for_an_uncertain_world() -> None:
     alone = true_trajectories(built, plan, np.empty((1, 0)), built.grid)
     assert motion.states.shape[0] == 3  # exact: one per system
     for s in range(3):  # identity: the one integration of the nominal arm
-        np.testing.assert_array_equal(motion.states[s], alone.states[0])
-        np.testing.assert_array_equal(motion.points[s], alone.points[0])
+        np.testing.assert_array_equal(motion.states[s], alone.states[0])  # identity: above
+        np.testing.assert_array_equal(motion.points[s], alone.points[0])  # identity: above
 
 
 def test_a_half_space_offset_is_exact_from_order_1_on_a_urdf_robot() -> None:
