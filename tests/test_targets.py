@@ -213,8 +213,9 @@ def test_validate_prints_the_resolved_qf_its_residual_and_its_seed() -> None:
                          r" of 16; residual (\S+) m, (\S+) rad", line)
     assert match is not None, line
     printed = np.array([float(v) for v in match.group(1).split(", ")])
-    # Six significant digits: within 5e-6 relative of the resolved angles.
-    np.testing.assert_allclose(printed, problem.task.qf, rtol=5e-6, atol=0)
+    # Printed to six significant digits (%g): at most half a unit of the sixth, 5e-6
+    # relative, from the resolved angles.
+    np.testing.assert_allclose(printed, problem.task.qf, rtol=5e-6)  # %g's 6 digits: above
     assert int(match.group(2)) == resolution.seed  # exact: an integer
     assert float(match.group(4)) <= TARGET_POSITION_TOLERANCE
     # The printed problem is the resolved one, the target with its angles (target.qf).
@@ -256,7 +257,7 @@ def test_the_result_file_records_the_target(tmp_path: Path) -> None:
                     r"\S+ rad\)$", shown.stdout, re.MULTILINE)
     assert row is not None, shown.stdout
     printed = [float(v) for v in row.group(1).split(", ")]
-    np.testing.assert_allclose(printed, problem.task.qf, rtol=5e-6, atol=0)  # 6 digits
+    np.testing.assert_allclose(printed, problem.task.qf, rtol=5e-6)  # %g's 6 digits, as above
     # And the file's problem re-runs from the same final pose.
     assert load_problem_text(record.problem_yaml).task.qf == problem.task.qf  # identity
 
