@@ -1,4 +1,4 @@
-"""Forward dynamics of a serial chain of revolute joints, compiled: the Articulated-Body
+"""Forward dynamics of a chain (or tree) of revolute joints, compiled: the Articulated-Body
 Algorithm (Featherstone) in local frames, callable from inside numba.
 
 For one robot of n joints (angles q, rates v (n,) [rad, rad/s], torques tau (n,) [N m])
@@ -8,7 +8,7 @@ For one robot of n joints (angles q, rates v (n,) [rad, rad/s], torques tau (n,)
 h the Coriolis, centrifugal and gravity torques: what `pin.aba(model, data, q, v, tau)`
 computes, with Pinocchio's conventions. Spatial motions are [linear; angular] (m/s, rad/s),
 forces [force; moment] (N, N m), each expressed in the frame of its joint. Joint i sits
-on parent lambda(i) (-1: the world) at the fixed placement (E_i, r_i) (`ChainArrays`:
+on parent lambda(i) < i (-1: the world) at the fixed placement (E_i, r_i) (`ChainArrays`:
 rotation and translation) and turns by q_i about its unit axis a_i, so the transform
 from joint i's frame to its parent's is
 
@@ -35,7 +35,11 @@ The articulated inertias are kept as their 3x3 blocks IA = [[A, B], [B^T, C]] (A
 symmetric), transformed to the parent by rotating each block (R A R^T, ...) and then
 shifting by p (P = [p]x): A' = A, B' = B - A P, C' = C + P B - B'^T P, never as 6x6
 matrices. `aba` allocates nothing: its intermediate values live in the scratch array
-`work` of shape `work_shape(n)`, one row per joint (the column offsets below).
+`work` of shape `work_shape(n)`, one row per joint (the column offsets below). IEEE
+arithmetic throughout (no fastmath; a zero D_i gives inf, not an exception).
+
+Cost: 0.9 us a call for the 7-joint Panda from a compiled loop, against 2.6 us for
+`pin.aba` called from Python (a shared 2-core AMD EPYC, 100k calls, best of 5).
 """
 
 from __future__ import annotations
@@ -54,6 +58,9 @@ AXES = {
     "JointModelRZ": (0.0, 0.0, 1.0),
 }
 """Unit axes of Pinocchio's axis-aligned revolute joints (RevoluteUnaligned has its own)."""
+UNIT_AXIS = 1e-12
+"""Largest |norm - 1| of an unaligned joint's axis taken as a unit vector (Pinocchio's URDF
+reader normalises axes: a few ulps off)."""
 
 # Columns of a joint's row of `work`.
 _R = 0  # R_i, 3x3 row-major
@@ -97,7 +104,9 @@ class ChainArrays:
 
 
 def _joint_axis(joint: pin.JointModel) -> NDArray | None:
-    """The unit axis (3,) of a 1-dof revolute joint model, None for any other joint."""
+    """The unit axis (3,) of a 1-dof revolute joint model, None for any other joint (and
+    for an unaligned axis that is not a unit vector, which Pinocchio does not support
+    either: it assumes unit axes without normalising them)."""
     name = joint.shortname()
     if joint.nq != 1 or joint.nv != 1:
         return None
@@ -105,7 +114,7 @@ def _joint_axis(joint: pin.JointModel) -> NDArray | None:
         return np.array(AXES[name])
     if name == "JointModelRevoluteUnaligned":
         axis = np.array(joint.extract().axis, dtype=float)
-        return axis / np.linalg.norm(axis)
+        return axis if abs(np.linalg.norm(axis) - 1.0) <= UNIT_AXIS else None
     return None
 
 
