@@ -11,12 +11,11 @@ shared. Also `identical_shares`: whether both engines count the same systems as
 breaking a constraint (every share of the result), and the CPU time per system of the
 compiled kernel alone (`kernel_cpu_per_system_s`, 250 systems).
 
-Also the Panda closed-loop certify's part that matters (`_panda`): configs/robots/
-panda-table.yaml with its closed loop's PD gains, the path its initial plan, one chunk of
-250 payload masses (quick: 50) integrated by the reference (scipy's DOP853 on Pinocchio's
-ABA: a URDF robot has no compiled one) on the check grid: CPU time per system, the
-right-hand sides (ABA calls) it takes and their share of the time, and the 2,400-system
-certify it projects on two cores (per system x 2,400 / 2).
+Also the Panda closed-loop certify (`_panda`): configs/robots/panda-table.yaml with its
+closed loop's PD gains, the path its initial plan; one chunk of 250 payload masses (quick:
+50) integrated on the check grid by both engines (compiled: the per-system DOP853 on the
+compiled ABA; scipy: the stacked DOP853 on Pinocchio's ABA), CPU time per system; then
+(not quick) the whole 2,400-system certify by the compiled engine on two workers.
 
 Targets (issue 20): certify of the chance design <= 1 s on 2 cores; the Panda closed-loop
 certify (2,400 systems) <= 5 s.
@@ -144,21 +143,23 @@ def run(quick: bool = False, out_dir: Path | None = None) -> dict:
     record.update(_panda(quick))
     record["target_compiled_workers2_median_s"] = TARGET_S
     record["pass_compiled_workers2"] = bool(record["compiled_workers2_median_s"] <= TARGET_S)
-    record["pass_panda_certify"] = bool(record["panda_certify_2400_projected_s"] <= PANDA_TARGET_S)
     common.write(NAME, record, out_dir)
     return record
 
 
 def _panda(quick: bool) -> dict:
-    """The Panda closed-loop certify's reference integration (scipy: a URDF robot has no
-    compiled one), one chunk of PANDA_SYSTEMS (quick: PANDA_QUICK) payload masses: CPU
-    time per system, right-hand sides (Pinocchio ABA calls per system) and steps, the
-    ABA calls' share, and the 2,400-system certify it projects on two cores."""
+    """The Panda closed-loop certify: its reference integration of one chunk of
+    PANDA_SYSTEMS (quick: PANDA_QUICK) payload masses by both engines, alternating (CPU
+    time per system, the compiled kernel's steps a system, the largest state difference
+    between them), then (not quick) a whole certify of PANDA_CERTIFY systems of the
+    initial plan by the compiled reference on two workers, timed, beside the projection
+    scipy's per-system time gives (per system x 2,400 / 2)."""
     import numpy as np
 
     from motionuq.checks import replay
-    from motionuq.models.urdf.dynamics import UrdfSystems
+    from motionuq.checks.certify import certify
     from motionuq.nlp import assemble
+    from motionuq.parallel import Runner
     from motionuq.planning.starts import initial_plan
     from motionuq.spec import load_problem
 
@@ -168,32 +169,38 @@ def _panda(quick: bool) -> dict:
     count = PANDA_QUICK if quick else PANDA_SYSTEMS
     systems = built.model.systems(np.linspace(0.5, 2.5, count)[:, None])
     fine = np.linspace(0.0, built.duration, 10 * (len(built.grid) - 1) + 1)
-    calls, aba = [0], [0.0]
-    original = UrdfSystems.state_derivative
-
-    def counted(self, x, tau):
+    systems.reference_run(law.tabulated(), fine[:3], 1e-10, 1e-12)  # compile or cache load
+    states, cpu = {}, {}
+    for engine in ENGINES:
+        common.log(f"{NAME}: Panda chunk of {count}, {engine}")
         begin = time.process_time()
-        out = original(self, x, tau)
-        aba[0] += time.process_time() - begin
-        calls[0] += 1
-        return out
-
-    UrdfSystems.state_derivative = counted
-    try:
-        begin = time.process_time()
-        replay.closed_loop_states(built, systems, law, fine)
-        cpu = time.process_time() - begin
-    finally:
-        UrdfSystems.state_derivative = original
-    per_system = cpu / count
-    return {
+        states[engine] = replay.closed_loop_states(_with_reference(built, engine), systems,
+                                                   law, fine)  # fmt: skip
+        cpu[engine] = (time.process_time() - begin) / count
+    _, steps = systems.reference_run(law.tabulated(), fine, 1e-10, 1e-12)
+    record = {
         "panda_config": PANDA_CONFIG, "panda_controller": PANDA_CONTROLLER,
         "panda_systems": count, "panda_load": os.getloadavg()[0],
-        "panda_cpu_per_system_s": per_system,
-        "panda_rhs_per_system": calls[0], "panda_rhs_share": aba[0] / cpu,
-        "panda_certify_2400_projected_s": per_system * PANDA_CERTIFY / 2,
+        "panda_mean_steps": float(np.mean(steps)),
+        "panda_max_state_difference": float(np.max(np.abs(states["compiled"]
+                                                          - states["scipy"]))),
+        **{f"panda_{engine}_cpu_per_system_s": cpu[engine] for engine in ENGINES},
+        "panda_scipy_certify_2400_projected_s": cpu["scipy"] * PANDA_CERTIFY / 2,
         "target_panda_certify_s": PANDA_TARGET_S,
     }  # fmt: skip
+    if not quick:
+        common.log(f"{NAME}: Panda certify of {PANDA_CERTIFY} systems, compiled, 2 workers")
+        runner = Runner(2)
+        certify(built, plan, 20, seed=2, runner=runner)  # warm the workers
+        record["panda_certify_load"] = os.getloadavg()[0]
+        begin = time.perf_counter()
+        result = certify(built, plan, PANDA_CERTIFY - 400, seed=2, runner=runner)
+        record["panda_certify_s"] = time.perf_counter() - begin
+        record["panda_certify_systems"] = result.systems
+    seconds = record.get("panda_certify_s", cpu["compiled"] * PANDA_CERTIFY / 2)
+    record["panda_certify_measured"] = not quick
+    record["pass_panda_certify"] = bool(seconds <= PANDA_TARGET_S)
+    return record
 
 
 def rows(record: dict) -> list[tuple[str, str, str]]:
@@ -213,14 +220,23 @@ def rows(record: dict) -> list[tuple[str, str, str]]:
                      "process_time"))  # fmt: skip
     out.append(("kernel CPU per system", f"{record['kernel_cpu_per_system_s'] * 1e6:.0f} us",
                 f"{record['kernel_mean_steps']:.0f} steps a system"))  # fmt: skip
-    out.append((f"Panda closed-loop reference, CPU per system ({record['panda_systems']})",
-                f"{record['panda_cpu_per_system_s'] * 1e3:.0f} ms",
-                f"{record['panda_rhs_per_system']} right-hand sides, "
-                f"{record['panda_rhs_share']:.0%} in them; load {record['panda_load']:.1f}"))
-    out.append(("Panda closed-loop certify 2,400 systems, 2 cores (projected)",
-                f"{record['panda_certify_2400_projected_s']:.0f} s",
-                f"target <= {record['target_panda_certify_s']:.0f} s: "
-                + ("pass" if record["pass_panda_certify"] else "FAIL")))  # fmt: skip
+    for engine in ENGINES:
+        out.append((f"Panda closed-loop reference, {engine}, CPU per system "
+                    f"({record['panda_systems']})",
+                    f"{record[f'panda_{engine}_cpu_per_system_s'] * 1e3:.0f} ms",
+                    f"{record['panda_mean_steps']:.0f} steps a system (compiled); load "
+                    f"{record['panda_load']:.1f}"))  # fmt: skip
+    out.append(("Panda reference: compiled vs scipy, largest state difference",
+                f"{record['panda_max_state_difference']:.1e}", "rad, rad/s"))
+    if record["panda_certify_measured"]:
+        out.append((f"Panda closed-loop certify {record['panda_certify_systems']} systems, "
+                    "compiled, 2 workers", f"{record['panda_certify_s']:.1f} s",
+                    f"load {record['panda_certify_load']:.1f}; target <= "
+                    f"{record['target_panda_certify_s']:.0f} s: "
+                    + ("pass" if record["pass_panda_certify"] else "FAIL")))  # fmt: skip
+    out.append(("Panda closed-loop certify 2,400 systems, scipy, 2 cores (projected)",
+                f"{record['panda_scipy_certify_2400_projected_s']:.0f} s",
+                "per system x 2,400 / 2"))  # fmt: skip
     for way in ("compiled", "numpy"):
         out.append((f"geometry check CPU per system, {way}",
                     f"{record[f'check_{way}_cpu_per_system_s'] * 1e6:.0f} us",

@@ -1,11 +1,13 @@
-"""The compiled reference integrator (`motionuq.models.planar.reference_kernel`: one
-adaptive DOP853 per system, one call per chunk) held to scipy's `solve_ivp` (DOP853).
+"""The compiled reference integrator (`motionuq.models.reference_kernel`: one adaptive
+DOP853 per system, one call per chunk) held to scipy's `solve_ivp` (DOP853).
 
 Cases: the paper arm open loop (200 systems, payload U[0.5, 1.5] kg, the default torque
 guess, certify's 10x fine grid) and the upright three-link arm closed loop (its PD gains:
 the stiff case, ~1,400 steps a system over its 2 s where the paper arm needs ~80; 40
 systems over the first 0.5 s, since scipy's three runs of them take most of this module's
-time).
+time), and the Panda (URDF: the compiled ABA, `motionuq.models.urdf.aba_kernel`) in
+panda-table.yaml's stiff closed loop (16 payload masses over the first 0.4 s: scipy on
+Pinocchio takes ~0.3 s a system over the whole 2 s at rtol 1e-10).
 
 The bound (tests/README.md, an integration): every accepted step keeps its local error
 estimate's RMS norm below 1 in units of atol + rtol |x|, so one component's local error is
@@ -42,14 +44,17 @@ from motionuq.models.reference import (
     reference_closed_loop,
     reference_trajectory,
 )
-from motionuq.models.urdf.dynamics import UrdfSystems
+from motionuq.models.urdf import aba_kernel
 from motionuq.nlp import assemble
 from motionuq.planning.starts import default_initial_guess
 from motionuq.spec import load_problem
 
+PANDA_LOOP = ("controller={kind: pd, kp: [600, 600, 600, 600, 250, 150, 50], "
+              "kd: [50, 50, 50, 20, 20, 20, 10]}")  # panda-table.yaml's closed loop
 CASES = {
     "paper-open": ("configs/paper/uncertain-effort.yaml", (), 200, 1.0),
     "upright-closed": ("configs/examples/upright-three-link.yaml", (), 40, 0.25),
+    "panda-closed": ("configs/robots/panda-table.yaml", (PANDA_LOOP,), 16, 0.2),
 }
 """name -> problem file, overrides, systems, share of the horizon checked (from t = 0)."""
 N_STAGES = 16  # DOP853's 12 stages, the last one FSAL, and 3 of the dense output
@@ -135,7 +140,7 @@ def test_compiled_reference_runs_scipys_algorithm_per_system(name: str) -> None:
         assert np.max(np.abs(states[:, s] - alone)) <= bound
 
 
-def test_reference_is_selectable_and_a_urdf_robot_falls_back_to_scipy() -> None:
+def test_reference_is_selectable_and_a_model_without_one_falls_back_to_scipy() -> None:
     built, plan, _, fine, _, _, table = case("paper-open")
     scipy_built = dataclasses.replace(built, problem=dataclasses.replace(
         built.problem, numerics=dataclasses.replace(built.problem.numerics, reference="scipy")))
@@ -149,7 +154,19 @@ def test_reference_is_selectable_and_a_urdf_robot_falls_back_to_scipy() -> None:
     np.testing.assert_array_equal(stacked, np.moveaxis(reference_trajectory(  # identity: above
         systems, spline, systems.x0, fine), 1, 0))
     assert np.max(np.abs(compiled - stacked)) > 0.0  # two engines, not one
-    # A model without a compiled reference integrates by scipy (None: no compiled one);
-    # a URDF robot has none (Pinocchio cannot run inside the compiled call).
+    # A model without a compiled reference integrates by scipy (None: no compiled one).
     assert compiled_reference(object(), table, fine) is None
-    assert not hasattr(UrdfSystems, "reference_states")
+
+
+def test_a_urdf_robot_outside_the_compiled_aba_falls_back_to_scipy(monkeypatch) -> None:
+    """A robot whose joints the compiled ABA does not cover (`chain_arrays` None) has no
+    compiled reference: certify's states then come from scipy on Pinocchio, the same call."""
+    built, _, _, fine, law, breaks, table = case("panda-closed")
+    few = built.model.systems(theta_of("panda-closed")[:2])
+    short = fine[:11]
+    monkeypatch.setattr(aba_kernel, "chain_arrays", lambda models: None)
+    assert compiled_reference(few, table, short) is None
+    states = replay.closed_loop_states(built, few, law, short)
+    # identity: the fallback is scipy's stacked solve_ivp, the same call
+    np.testing.assert_array_equal(states, reference_closed_loop(  # identity: above
+        few, law, breaks, few.x0, short))

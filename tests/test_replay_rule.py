@@ -5,12 +5,12 @@ or rad/s), or that the reference cannot follow, is `inaccurate` (exit 1).
 
 tests/test_forward_urdf.py covers an open-loop plan that differs. Here:
 
-1. The "cannot follow" branch: the true right-hand side made non-finite from t = 0.5 s
-   on (as a model singular there would be), so scipy's DOP853 rejects every step past
-   it and stops, while the planner's fixed-step propagation, which does not call it,
-   converges. The record must say
-   `inaccurate`, the command exit 1; the same solve without the singularity stays
-   `converged` (exit 0).
+1. The "cannot follow" branch, for both reference engines: the true right-hand side made
+   non-finite (scipy's: from t = 0.5 s on, as a model singular there would be; the
+   compiled one's: a body of NaN mass), so the reference rejects every step and stops,
+   while the planner's fixed-step propagation, which does not call it, converges. The
+   record must say `inaccurate`, the command exit 1; the same solve without the
+   singularity stays `converged` (exit 0).
 2. A closed loop (the paper problem tracked by PD, kp 100, kd 20) on a coarse fixed step
    (classical RK4, one step per 0.075 s grid interval): SLSQP converges on the coarse
    discrete loop, which is not the robot's: `inaccurate`, exit 1, with the difference
@@ -28,6 +28,7 @@ from typer.testing import CliRunner
 
 from motionuq import cli
 from motionuq.models import reference
+from motionuq.models.urdf import reference_dynamics
 from motionuq.nlp.assemble import build, planning_problem
 from motionuq.output import hdf5
 from motionuq.planning.record import REPLAY_TOLERANCE
@@ -51,23 +52,35 @@ def _solve(path: Path, overrides: tuple[str, ...], out: Path):
     return result, hdf5.read_plan(out / f"{load_problem(path, overrides).name}.h5")
 
 
-def test_a_plan_the_reference_cannot_follow_is_inaccurate(tmp_path: Path,
-                                                           monkeypatch) -> None:  # fmt: skip
-    result, record = _solve(TEST_ARM, SMALL, tmp_path / "regular")
+@pytest.mark.parametrize("engine", ["scipy", "compiled"])
+def test_a_plan_the_reference_cannot_follow_is_inaccurate(tmp_path: Path, monkeypatch,
+                                                           engine: str) -> None:  # fmt: skip
+    engine_set = (f"numerics.reference={engine}",)
+    result, record = _solve(TEST_ARM, SMALL + engine_set, tmp_path / "regular")
     assert result.exit_code == 0, result.output
     assert record.status == "converged" and record.attrs["replay_state_error"] < 1e-8
 
-    class Singular(reference.DOP853):
-        """scipy's DOP853 whose right-hand side is NaN from SINGULAR_AT on."""
+    if engine == "scipy":
+        class Singular(reference.DOP853):
+            """scipy's DOP853 whose right-hand side is NaN from SINGULAR_AT on."""
 
-        def __init__(self, fun, t0, y0, t_bound, **options):
-            def rhs(t, y):
-                return fun(t, y) if t < SINGULAR_AT else np.full_like(y, np.nan)
+            def __init__(self, fun, t0, y0, t_bound, **options):
+                def rhs(t, y):
+                    return fun(t, y) if t < SINGULAR_AT else np.full_like(y, np.nan)
 
-            super().__init__(rhs, t0, y0, t_bound, **options)
+                super().__init__(rhs, t0, y0, t_bound, **options)
 
-    monkeypatch.setattr(reference, "DOP853", Singular)
-    result, record = _solve(TEST_ARM, SMALL, tmp_path / "singular")
+        monkeypatch.setattr(reference, "DOP853", Singular)
+    else:  # the compiled ABA on a body of NaN mass: every right-hand side NaN
+        arrays_of = reference_dynamics.urdf_arrays
+
+        def singular(models, damping):
+            arrays = arrays_of(models, damping)
+            arrays.inertia[:, -1, 0] = np.nan
+            return arrays
+
+        monkeypatch.setattr(reference_dynamics, "urdf_arrays", singular)
+    result, record = _solve(TEST_ARM, SMALL + engine_set, tmp_path / "singular")
     assert result.exit_code == 1, result.output
     assert record.status == "inaccurate"
     assert record.attrs["replay_state_error"] == np.inf

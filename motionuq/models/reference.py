@@ -9,8 +9,9 @@ saturated at the torque limits) — and the integration restarts at every knot s
 adaptive step straddles a jump in the torque's derivatives.
 
 `compiled_reference` integrates a chunk of systems in one compiled call when the model
-has one (`reference_states`; the planar arm: `motionuq.models.planar.reference_kernel`),
-each system with its own adaptive steps, under a `TabulatedLaw`; scipy's DOP853 here
+has one (`reference_states`: `motionuq.models.reference_kernel` on the planar arm's or a
+URDF robot's own compiled right-hand side), each system with its own adaptive steps,
+under a `TabulatedLaw`; scipy's DOP853 here
 stacks the systems of a chunk into one system (one step sequence for all), stepped as
 `solve_ivp` steps it, its dense output built only on the steps that hold a grid time.
 """

@@ -276,7 +276,7 @@ class PlanarSystems:
         self, law: TabulatedLaw, grid: NDArray, rtol: float, atol: float
     ) -> NDArray | None:
         """Relative states (n_t, n_s, 2n) on grid (n_t,) [s] from x0 under the law, every arm
-        by the compiled adaptive DOP853 (`reference_kernel`, `models.reference`); None
+        by the compiled adaptive DOP853 (`models.reference_kernel`, `models.reference`); None
         without numba. Raises SimulationError at the first system whose step fails."""
         if KERNELS is None:
             return None
@@ -287,15 +287,12 @@ class PlanarSystems:
     ) -> tuple[NDArray, NDArray]:
         """`reference_states` (compiled, numba required) and the accepted steps (n_s,) of
         every system."""
-        from motionuq.models.planar import reference_kernel
+        from motionuq.models import reference_kernel
+        from motionuq.models.planar.reference_dynamics import planar_arrays
 
         arm = self.arm
-        damping = arm.damping_abs
         states, status, time, steps = reference_kernel.integrate_reference(
-            np.ascontiguousarray(arm.D, dtype=float),
-            np.ascontiguousarray(arm.gravity_moment, dtype=float),
-            np.ascontiguousarray(self._zero_damping if damping is None else damping, dtype=float),
-            damping is not None,
+            planar_arrays(arm.D, arm.gravity_moment, arm.damping_abs),
             np.ascontiguousarray(self.x0, dtype=float),
             *(np.ascontiguousarray(v, dtype=float) for v in (
                 law.breaks, law.coefficients, law.kp, law.kd, law.low, law.high, grid)),

@@ -232,7 +232,10 @@ def _rotate_general(r, m00, m01, m02, m10, m11, m12, m20, m21, m22):
     )
 
 
-@njit(cache=True, fastmath=False, error_model="numpy", inline="always")
+# Not inlined into its callers (numba's inline="always"): inlined into the reference
+# integrator's stage loop it saved ~12 % a right-hand side but took that kernel's first
+# compile from 15 s to 60 s (measured on the Panda, this VM).
+@njit(cache=True, fastmath=False, error_model="numpy")
 def aba(n, parents, rotation, translation, axis, armature, inertia, gravity, q, v, tau, out, work):
     """out (n,) <- qdd [rad/s^2] of one robot (eq. 1) at q, v, tau (n,), by the three
     passes of the module docstring. The chain's arrays as in `ChainArrays`; inertia (n,

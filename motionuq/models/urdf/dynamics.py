@@ -44,9 +44,11 @@ from numba.extending import intrinsic
 from numpy.typing import NDArray
 
 from motionuq.dual import Dual
+from motionuq.errors import SimulationError
 from motionuq.models.base import JointFeedback
 from motionuq.models.implicit import is_linearly_implicit
 from motionuq.models.integrate import FixedStepIntegrator
+from motionuq.models.reference import TabulatedLaw
 from motionuq.models.urdf.robot import Chain, Robot, RobotBatch
 
 
@@ -643,6 +645,42 @@ class UrdfSystems:
         out[:, n:] = [pin.aba(model, data, q_s, v_s, net_s) for model, data, q_s, v_s, net_s
                       in zip(self.models, self.datas, q, v, net, strict=True)]  # fmt: skip
         return out
+
+    def reference_states(
+        self, law: TabulatedLaw, grid: NDArray, rtol: float, atol: float
+    ) -> NDArray | None:
+        """Relative states (n_t, n_s, 2n) on grid (n_t,) [s] from x0 under the law, every robot
+        by the compiled adaptive DOP853 (`models.reference_kernel`) on the compiled ABA
+        (`reference_dynamics`); None when that does not cover the robot's joints. Raises
+        SimulationError at the first system whose step fails."""
+        run = self.reference_run(law, grid, rtol, atol)
+        return None if run is None else run[0]
+
+    def reference_run(
+        self, law: TabulatedLaw, grid: NDArray, rtol: float, atol: float
+    ) -> tuple[NDArray, NDArray] | None:
+        """`reference_states` and the accepted steps (n_s,) of every system (None: not
+        covered)."""
+        from motionuq.models import reference_kernel
+        from motionuq.models.urdf.reference_dynamics import urdf_arrays
+
+        arrays = urdf_arrays(self.models, self.damping)
+        if arrays is None:
+            return None
+        states, status, time, steps = reference_kernel.integrate_reference(
+            arrays,
+            np.ascontiguousarray(self.x0, dtype=float),
+            *(np.ascontiguousarray(v, dtype=float) for v in (
+                law.breaks, law.coefficients, law.kp, law.kd, law.low, law.high, grid)),
+            float(rtol), float(atol),
+        )  # fmt: skip
+        failed = np.flatnonzero(status)
+        if failed.size:
+            raise SimulationError(
+                "reference integration failed: the step fell below 10 ulp of t",
+                sample=int(failed[0]), time=float(time[failed[0]]),
+            )
+        return states, steps
 
     def _implicit(self) -> tuple[tuple, tuple, tuple, NDArray]:
         """Copies of the samples' models and their Data for the linearly implicit stepper

@@ -1,4 +1,4 @@
-"""Compiled adaptive DOP853 of a batch of planar arms: the reference ("true dynamics")
+"""Compiled adaptive DOP853 of a batch of systems: the reference ("true dynamics")
 integrator of certify and Monte Carlo, one call per chunk of systems.
 
 Every system is integrated on its own, with its own step sequence, error estimate and
@@ -11,15 +11,26 @@ restarts at every breakpoint of the input (the knots of its splines), so that no
 straddles a jump in its derivatives, and the dense output fills the grid times of each
 accepted step.
 
-It is not the planner's kernel (`kernels.integrate_arm`: fixed steps, tangents), and its
-right-hand side `_rhs` is its own (value only, the link angles' cosines and sines once a
-stage), held to scipy's `solve_ivp` on `PlanarSystems.state_derivative` in the tests.
+It is not the planner's fixed-step integration (no tangents, no fixed steps), and the
+dynamics it calls are each model's own reference right-hand side, held to scipy's
+`solve_ivp` on the model's `state_derivative` in tests/test_reference_batch.py.
 
 The input is a tracking law on relative states x = [q, qd] (n_x = 2n):
 tau(t, x) = clip(tau_ff(t) + kp (q_ref(t) - q) + kd (qd_ref(t) - qd), low, high), its
 reference r(t) = [q_ref, qd_ref, tau_ff] (3n,) a Chebyshev series on every interval
 between breakpoints (coefficients (n_int, k, 3n); open loop: kp = kd = 0, q_ref = qd_ref
 = 0, low = -inf, high = inf, so tau = tau_ff exactly).
+
+The model: `integrate_reference` takes the model's arrays record (a NamedTuple of arrays,
+one row per system where the systems differ, and its work arrays), takes each system's
+record from it once (`system_of(model, s)`: the rows as views), and `_rhs` calls
+`dynamics(system, x, scratch, out, row)`: two stubs each model overloads for its own record
+types (`numba.extending.overload`, resolved when the kernel is compiled for that type):
+`motionuq.models.planar.reference_dynamics` (`PlanarArrays`: the arm's equations in
+absolute angles) and `motionuq.models.urdf.reference_dynamics` (`UrdfArrays`:
+Featherstone's articulated-body algorithm). numba's cache does not see edits to those
+modules (it keys on this file): after changing one, clear `__pycache__` (a fresh install
+compiles anew).
 """
 
 from __future__ import annotations
@@ -50,21 +61,37 @@ ERROR_EXPONENT = -1.0 / 8.0  # -1 / (error estimator order 7 + 1)
 FAILED_STEP = 1  # status of a system whose step fell below 10 ulp of t (or not finite)
 
 
+def system_of(model, s):  # pragma: no cover - a compile-time stub
+    """The record of system s of the model's arrays record: its rows (views, made once a
+    system, not once a right-hand side) and the work arrays; overloaded by every model
+    (module docstring). Compiled code only."""
+    raise NotImplementedError("system_of is compiled by numba for a model's arrays record")
+
+
+def dynamics(system, x, scratch, out, row):  # pragma: no cover - a compile-time stub
+    """out[row, n:] (n,) <- the accelerations qdd of the system (`system_of`) at relative
+    state x (n_x,) under the saturated torques scratch[TORQUE, :n] [N m], and out[row, :n]
+    <- the rates qd: overloaded by every model for its system record type
+    (`numba.extending.overload`; module docstring). Compiled code only."""
+    raise NotImplementedError("dynamics is compiled by numba for a model's system record")
+
+
+TORQUE = 5
+"""The row of `_rhs`'s scratch (6, max(k, 3n)) that holds the saturated torques [N m] when
+`dynamics` is called; rows 0 and 1 hold the Chebyshev polynomials and the reference, rows
+2-5 are the dynamics' own (which may overwrite TORQUE)."""
+
+
 @njit(cache=True, fastmath=False, inline="always")
-def _rhs(
-    t, x, left, right, coefficients, kp, kd, low, high, d_mat, gravity, damping, has_damping,
-    out, row, scratch, chol,
-):  # fmt: skip
-    """out[row] (n_x,) <- dx/dt of relative state x (n_x,) at time t in [left, right] of the
-    interval whose Chebyshev coefficients are coefficients (k, 3n); scratch (6, max(k,
-    3n)) and chol (n, n) are work arrays. The arm's equations in absolute angles phi
-    (`motionuq.models.planar.dynamics`): D o cos(phi_k - phi_m) phidd = Q - (D o sin(phi_k
-    - phi_m)) phid^2 - g G cos(phi) - C phid, the differences' cosines and sines from those
-    of the angles (one cos and one sin per link), Cholesky-solved."""
+def _rhs(t, x, left, right, coefficients, kp, kd, low, high, system, out, row, scratch):
+    """out[row] (n_x,) <- dx/dt of relative state x (n_x,) of the system (`system_of`) at time t
+    in [left, right] of the interval whose Chebyshev coefficients are coefficients (k, 3n):
+    the law's saturated torque (module docstring), then the model's `dynamics`; scratch
+    (6, max(k, 3n)) is a work array."""
     n = x.shape[0] // 2
     k = coefficients.shape[0]
     # Rows of scratch (indexed, not sliced: a view a call costs more than the arithmetic).
-    cheb, reference, cos_phi, sin_phi, phid, acc = 0, 1, 2, 3, 4, 5
+    cheb, reference = 0, 1
     u = (2.0 * t - left - right) / (right - left)
     u = min(1.0, max(-1.0, u))
     scratch[cheb, 0] = 1.0
@@ -72,66 +99,25 @@ def _rhs(
         scratch[cheb, 1] = u
     for p in range(2, k):
         scratch[cheb, p] = 2.0 * u * scratch[cheb, p - 1] - scratch[cheb, p - 2]
+    # Every component's sum in the order p = 0, 1, ..., k - 1 (the same bits), the
+    # components innermost: 3n independent sums a term, not one dependent chain each.
     for m in range(3 * n):
-        total = 0.0
-        for p in range(k):
-            total += scratch[cheb, p] * coefficients[p, m]
-        scratch[reference, m] = total
-    # tau (saturated), then Q_k = tau_k - tau_(k+1), and the absolute angles and rates.
-    phi = 0.0
-    rate = 0.0
+        scratch[reference, m] = 0.0
+    for p in range(k):
+        weight = scratch[cheb, p]
+        for m in range(3 * n):
+            scratch[reference, m] += weight * coefficients[p, m]
     for i in range(n):
         tau = scratch[reference, 2 * n + i] + kp[i] * (scratch[reference, i] - x[i]) + kd[i] * (
             scratch[reference, n + i] - x[n + i])  # fmt: skip
-        scratch[acc, i] = min(high[i], max(low[i], tau))
-        phi += x[i]
-        rate += x[n + i]
-        scratch[cos_phi, i] = math.cos(phi)
-        scratch[sin_phi, i] = math.sin(phi)
-        scratch[phid, i] = rate
-    for i in range(n - 1):
-        scratch[acc, i] -= scratch[acc, i + 1]
-    for a in range(n):
-        cos_a = scratch[cos_phi, a]
-        sin_a = scratch[sin_phi, a]
-        total = scratch[acc, a] - gravity[a] * cos_a
-        for m in range(n):
-            cos_d = cos_a * scratch[cos_phi, m] + sin_a * scratch[sin_phi, m]
-            sin_d = sin_a * scratch[cos_phi, m] - cos_a * scratch[sin_phi, m]
-            total -= d_mat[a, m] * sin_d * scratch[phid, m] * scratch[phid, m]
-            if has_damping:
-                total -= damping[a, m] * scratch[phid, m]
-            chol[a, m] = d_mat[a, m] * cos_d
-        scratch[acc, a] = total
-    for j in range(n):  # Cholesky H = L L^T, L in the lower triangle
-        total = chol[j, j]
-        for p in range(j):
-            total -= chol[j, p] * chol[j, p]
-        chol[j, j] = math.sqrt(total)
-        for i in range(j + 1, n):
-            total = chol[i, j]
-            for p in range(j):
-                total -= chol[i, p] * chol[j, p]
-            chol[i, j] = total / chol[j, j]
-    for i in range(n):
-        total = scratch[acc, i]
-        for p in range(i):
-            total -= chol[i, p] * scratch[acc, p]
-        scratch[acc, i] = total / chol[i, i]
-    for i in range(n - 1, -1, -1):
-        total = scratch[acc, i]
-        for p in range(i + 1, n):
-            total -= chol[p, i] * scratch[acc, p]
-        scratch[acc, i] = total / chol[i, i]
-    for i in range(n):
-        out[row, i] = x[n + i]
-        out[row, n + i] = scratch[acc, i] - (scratch[acc, i - 1] if i > 0 else 0.0)
+        scratch[TORQUE, i] = min(high[i], max(low[i], tau))
+    dynamics(system, x, scratch, out, row)
 
 
 @njit(cache=True, fastmath=False)
 def _stages(
-    first, last, t, h, x, stages, trial, left, right, coefficients, kp, kd, low, high, d_mat,
-    gravity, damping, has_damping, scratch, chol,
+    first, last, t, h, x, stages, trial, left, right, coefficients, kp, kd, low, high, system,
+    scratch,
 ):  # fmt: skip
     """stages[st] <- f(t + C[st] h, x + h sum_(p < st) A[st, p] stages[p]) for st in
     [first, last): the only call site of `_rhs` (inlined once, so the compile stays small
@@ -145,8 +131,8 @@ def _stages(
                 p = A_COLUMNS[st, c]
                 total += A[st, p] * stages[p, i]
             trial[i] = x[i] + h * total
-        _rhs(t + C[st] * h, trial, left, right, coefficients, kp, kd, low, high, d_mat,
-             gravity, damping, has_damping, stages, st, scratch, chol)  # fmt: skip
+        _rhs(t + C[st] * h, trial, left, right, coefficients, kp, kd, low, high, system,
+             stages, st, scratch)  # fmt: skip
 
 
 @njit(cache=True, fastmath=False)
@@ -159,13 +145,10 @@ def _rms(v, scale_rtol, y, atol):
 
 
 @njit(cache=True, fastmath=False)
-def integrate_reference(
-    d_mat, gravity, damping, has_damping, x0, breaks, coefficients, kp, kd, low, high, grid,
-    rtol, atol,
-):  # fmt: skip
+def integrate_reference(model, x0, breaks, coefficients, kp, kd, low, high, grid, rtol, atol):
     """Relative states (n_t, n_s, n_x) on grid (n_t,) [s] (inside [breaks[0], breaks[-1]])
-    of the n_s arms d_mat (n_s, n, n), gravity (n_s, n), damping (n_s, n, n) (absolute
-    rates; has_damping False: none) from x0 (n_s, n_x), under the law (module docstring:
+    of the n_s systems of the model's arrays record (`dynamics`) from x0 (n_s, n_x), under
+    the law (module docstring:
     breaks (n_int + 1,), coefficients (n_int, k, 3n), kp, kd, low, high (n,)); returns
     (states, status (n_s,) 0 or FAILED_STEP, time (n_s,) [s] of the failure, accepted
     steps (n_s,)). A failed system's states after its failure are NaN."""
@@ -178,7 +161,6 @@ def integrate_reference(
     fail_time = np.zeros(n_s)
     n_steps = np.zeros(n_s, dtype=np.int64)
     scratch = np.empty((6, max(k, 3 * n)))
-    chol = np.empty((n, n))
     stages = np.empty((A.shape[0], n_x))
     x = np.empty(n_x)
     y_new = np.empty(n_x)
@@ -188,7 +170,7 @@ def integrate_reference(
     probe = np.empty((1, n_x))
     interpolant = np.empty((7, n_x))
     for s in range(n_s):
-        d_s, g_s, c_s = d_mat[s], gravity[s], damping[s]
+        system = system_of(model, s)
         for i in range(n_x):
             x[i] = x0[s, i]
         g = 0
@@ -201,7 +183,7 @@ def integrate_reference(
                 continue
             coef = coefficients[j]
             _stages(0, 1, left, 0.0, x, stages, trial, left, right, coef, kp, kd, low, high,
-                    d_s, g_s, c_s, has_damping, scratch, chol)  # fmt: skip
+                    system, scratch)  # fmt: skip
             for i in range(n_x):
                 f0[i] = stages[0, i]
             # The starting step (Hairer, Norsett & Wanner II.4), as scipy selects it.
@@ -213,7 +195,7 @@ def integrate_reference(
             for i in range(n_x):
                 y_new[i] = x[i] + h0 * f0[i]
             _stages(0, 1, left + h0, 0.0, y_new, probe, trial, left, right, coef, kp, kd, low,
-                    high, d_s, g_s, c_s, has_damping, scratch, chol)  # fmt: skip
+                    high, system, scratch)  # fmt: skip
             for i in range(n_x):
                 f1[i] = probe[0, i]
             for i in range(n_x):
@@ -239,7 +221,7 @@ def integrate_reference(
                     for i in range(n_x):
                         stages[0, i] = f0[i]
                     _stages(1, N_STAGES + 1, t, h, x, stages, trial, left, right, coef, kp, kd,
-                            low, high, d_s, g_s, c_s, has_damping, scratch, chol)  # fmt: skip
+                            low, high, system, scratch)  # fmt: skip
                     for i in range(n_x):
                         y_new[i] = trial[i]
                     err5 = 0.0
@@ -274,8 +256,7 @@ def integrate_reference(
                 if g < n_t and grid[g] <= t_new:
                     # Dense output: three more stages, then the 7th-degree interpolant.
                     _stages(N_STAGES + 1, A.shape[0], t, h, x, stages, trial, left, right,
-                            coef, kp, kd, low, high, d_s, g_s, c_s, has_damping, scratch,
-                            chol)  # fmt: skip
+                            coef, kp, kd, low, high, system, scratch)  # fmt: skip
                     for i in range(n_x):
                         delta = y_new[i] - x[i]
                         interpolant[0, i] = delta
