@@ -72,6 +72,7 @@ SECTION_KEYS = (
     "covered_geometric_violation",
     "covered_torque_violation",
     "covered_joint_limit_violation",
+    "stopped_early",
 )
 NEW_KEYS = (
     "coverage",
@@ -139,6 +140,7 @@ def test_the_section_is_the_certify_group_format(control_points):
     # A planar arm has no joint limits: nothing to exceed.
     assert section["joint_limit_violation"] == -math.inf
     assert section["share_joint_limit_exceeding"] == 0.0
+    assert section["stopped_early"] is False  # `motionuq certify` checks every system
     for key in ("terminal_error_mean", "terminal_error_std"):
         assert section[key].shape == (2,)
     section["worst_parameters"]["payload_mass"] = -1.0

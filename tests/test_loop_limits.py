@@ -235,6 +235,43 @@ def test_the_summary_and_show_print_the_share(solved):
     assert "share beyond a hard (joint) limit" in shown.output
 
 
+def test_the_hard_limit_check_stops_at_the_first_chunk_beyond_a_limit(problem, solved):
+    """certify(..., stop_at_hard_limit=True), the planner's hard-limit check, on chunks of 4
+    systems: it stops after the first chunk holding a system beyond a joint limit, and its
+    count is that chunk's and its predecessors' (each system's excess computed here chunk by
+    chunk from the same draw); a full certify is not stopped; the planner's message names
+    the systems checked."""
+    built = build(problem)
+    plan = hdf5.read_plan(solved[1]).control_points
+    fine = np.linspace(0.0, built.duration, FINE_FACTOR * (len(built.grid) - 1) + 1)
+    theta = sample_parameters(built, 12, np.random.default_rng(built.seed))
+    excess = np.concatenate([certify_module._check_chunk(certify_module.CertifyChunk(
+        built, plan, theta[k : k + 4], fine))[3] for k in range(0, 12, 4)])  # fmt: skip
+    first = int(np.flatnonzero(excess > RESOLUTION)[0]) // 4  # the first chunk beyond
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(certify_module, "CHUNK", 4)
+        patch.setattr(certify_module, "SUPPORT_GRID_TOTAL", 4)
+        full = certify_module.certify(built, plan, 12, seed=built.seed)
+        stopped = certify_module.certify(built, plan, 12, seed=built.seed,
+                                         stop_at_hard_limit=True)  # fmt: skip
+    assert not full.stopped_early and full.systems == 16
+    assert stopped.stopped_early and stopped.systems == 4 * (first + 1) < 16
+    assert stopped.random_systems == stopped.systems and stopped.support_grid_systems == 0
+    counted = round(stopped.share_joint_limit_exceeding * stopped.systems)
+    expected = int(np.sum(excess[: stopped.systems] > RESOLUTION))
+    assert counted == expected > 0  # exact: integer counts of the same systems
+    largest = float(np.max(excess[: stopped.systems]))
+    assert stopped.joint_limit_violation == largest  # identity: the same systems, alone each
+    converged = SolveResult(plan, "converged", "converged", None)
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(certify_module, "CHUNK", 4)
+        patch.setattr(certify_module, "SUPPORT_GRID_TOTAL", 4)
+        patch.setattr(planner, "CERTIFY_SAMPLES", 12)
+        result, check = planner.hard_limit_check(built, converged, None, None)
+    assert result.status == "not-certified" and check.stopped_early
+    assert f"of the first {check.systems} systems checked" in result.message
+
+
 def test_the_pooled_rows_gradient_is_the_minimisers(problem):
     """The check-grid rows' Jacobian (each row the gradient at its pool's minimiser)
     against central differences along every decision direction, held to Richardson's

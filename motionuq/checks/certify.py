@@ -36,6 +36,7 @@ from __future__ import annotations
 
 import dataclasses
 import itertools
+import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -137,6 +138,11 @@ class CertifyResult:
         systems inside the coverage box only (the support grid and the random systems
         inside): what worst-case mode promises and its verdict reads (the same numbers
         when every input is bounded; NaN in files certified before they existed).
+    stopped_early : bool
+        The check stopped after the first chunk (in draw order) holding a system beyond a
+        joint limit (`certify(..., stop_at_hard_limit=True)`, the planner's hard-limit
+        check: the verdict is then decided); every count and share above is of the
+        `systems` checked, the first of the draw. False: every system drawn was checked.
 
     `as_section()` is the flat dict stored in a result file's `certify` group (the field
     names, in this order, as keys): what `motionuq show` reads back.
@@ -178,6 +184,7 @@ class CertifyResult:
     covered_geometric_violation: float = float("nan")
     covered_torque_violation: float = float("nan")
     covered_joint_limit_violation: float = float("nan")
+    stopped_early: bool = False
 
     def as_section(self) -> dict:
         """The result as a result file's `certify` group: field name -> value, in order."""
@@ -354,11 +361,14 @@ def certify(
     seed: int = 0,
     runner: Runner | None = None,
     progress: Callable[[int, int], None] | None = None,
+    stop_at_hard_limit: bool = False,
 ) -> CertifyResult:
     """Certify the plan `control_points` (n_ctrl, n) [N m] on n_samples random systems
     (drawn with `seed`) and the support grid (see the module docstring); the chunks of
     CHUNK systems run on `runner`'s workers (default: in this process); progress(done,
-    total) is called with the systems checked so far, in chunk order."""
+    total) is called with the systems checked so far, in chunk order. stop_at_hard_limit:
+    stop after the first chunk that holds a system beyond a joint limit (by more than
+    RESOLUTION), the result then of the systems checked (`stopped_early`)."""
     control_points = np.asarray(control_points, dtype=float)
     fine = np.linspace(0.0, built.duration, FINE_FACTOR * (len(built.grid) - 1) + 1)
     if built.is_uncertain:
@@ -376,11 +386,24 @@ def certify(
     tasks = [CertifyChunk(built, control_points, chunk, fine) for chunk in chunks]
     parts = []
     done = 0
-    for part, chunk in zip((runner or Runner(1)).imap(_check_chunk, tasks), chunks, strict=True):
+    stopped = False
+    results = (runner or Runner(1)).imap(_check_chunk, tasks)
+    for part, chunk in zip(results, chunks, strict=False):
         parts.append(part)
         done += len(chunk)
         if progress is not None:
             progress(done, len(theta))
+        if stop_at_hard_limit and done < len(theta) and np.any(part[3] > RESOLUTION):
+            stopped = True  # the verdict is decided: the rest is not integrated
+            with warnings.catch_warnings():  # joblib's note that it cancelled them
+                warnings.filterwarnings("ignore", "tasks which were still being processed",
+                                        UserWarning)  # fmt: skip
+                results.close()
+            break
+    if stopped:  # the first `done` systems of the draw: random ones first, then the grid
+        theta = theta[:done]
+        random_theta = random_theta[:done]
+        grid_theta = grid_theta[: done - len(random_theta)]
     worst = np.concatenate([part[0] for part in parts])
     tip_final = np.concatenate([part[1] for part in parts])
     excess = np.concatenate([part[2] for part in parts])
@@ -457,6 +480,7 @@ def certify(
         covered_geometric_violation=_largest(geometric_all, covered),
         covered_torque_violation=_largest(excess, covered),
         covered_joint_limit_violation=_largest(joints, covered),
+        stopped_early=stopped,
     )
 
 

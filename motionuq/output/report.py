@@ -266,8 +266,10 @@ def hard_limit_text(result: Mapping[str, Any] | None) -> str | None:
         return None
     share = float(result["share_joint_limit_exceeding"])
     systems = int(result["systems"])
-    return (f"{round(share * systems)} of {systems} systems (share {_cell(share)}); largest "
-            f"excess {_cell(excess)} rad or rad/s")
+    stopped = (" (the first checked: the check stopped at the first chunk with one)"
+               if bool(result.get("stopped_early", False)) else "")  # fmt: skip
+    return (f"{round(share * systems)} of {systems} systems{stopped} (share {_cell(share)}); "
+            f"largest excess {_cell(excess)} rad or rad/s")
 
 
 def loo_warnings(record: PlanRecord) -> list[str]:

@@ -243,9 +243,12 @@ def _hard_limit_reason(check: CertifyResult) -> str:
     """In words: how many systems certify finds beyond a hard (joint) limit, and by how
     much."""
     beyond = round(check.share_joint_limit_exceeding * check.systems)
-    return (f"{beyond} of {check.systems} systems leave a joint position or velocity limit "
-            f"on the true dynamics (by up to {check.joint_limit_violation:.4g} rad or rad/s; "
-            "a hard limit)")
+    checked = (f"the first {check.systems} systems checked (the check stops at the first "
+               "chunk with one; `motionuq certify` checks every system)" if check.stopped_early
+               else f"{check.systems} systems")  # fmt: skip
+    return (f"{beyond} of {checked} leave a joint position or velocity limit on the true "
+            f"dynamics (by up to {check.joint_limit_violation:.4g} rad or rad/s; a hard "
+            "limit)")
 
 
 def hard_limit_check(
@@ -270,8 +273,10 @@ def hard_limit_check(
     tracked = built.is_closed_loop and built.is_uncertain
     if certification is None and (tracked or not built.is_inverse):
         try:
+            # Stopped at the first chunk with a system beyond a limit: the verdict is then
+            # `not-certified` whatever the rest shows (`motionuq certify` checks them all).
             certification = certify(built, result.control_points, CERTIFY_SAMPLES, built.seed,
-                                    runner)  # fmt: skip
+                                    runner, stop_at_hard_limit=True)  # fmt: skip
         except SimulationError as error:
             # No verdict on the hard limits without the true motion: never `converged`.
             return dataclasses.replace(result, status="inaccurate", message=(
