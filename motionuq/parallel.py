@@ -146,23 +146,6 @@ class Runner:
         finally:
             cancel()
 
-    def submit(self, function: Callable[..., Any], *args: Any) -> concurrent.futures.Future:
-        """Run function(*args) on a worker without waiting for it; `result()` of the future
-        returned waits (and raises what the function raised). Serial and threading
-        runners run it here and now (a finished future)."""
-        if self.backend == "dask":
-            return self._dask_client().submit(function, *args, pure=False)
-        if self.backend in ("serial", "threading"):
-            future: concurrent.futures.Future = concurrent.futures.Future()
-            try:
-                future.set_result(function(*args))
-            except Exception as error:  # handed to the caller by result()
-                future.set_exception(error)
-            return future
-        from joblib.executor import get_memmapping_executor
-
-        return get_memmapping_executor(self.n_workers).submit(function, *args)
-
     def _submit(
         self, function: Callable[[Any], Any], items: list[Any]
     ) -> tuple[list[Any], Iterator[Any], Callable[[], None]]:

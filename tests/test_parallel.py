@@ -22,22 +22,6 @@ def test_runner_keeps_order(backend):
         assert list(runner.imap(_square, range(5))) == [x * x for x in range(5)]
 
 
-def _fail(x: int) -> int:
-    raise ArithmeticError(f"no square of {x}")
-
-
-@pytest.mark.parametrize(("workers", "backend"), [(1, "loky"), (2, "loky"), (2, "threading")])
-def test_runner_submit_runs_in_the_background_and_hands_back_results_and_errors(
-    workers: int, backend: str
-) -> None:
-    with Runner(workers, backend) as runner:
-        futures = [runner.submit(_square, x) for x in range(4)]
-        failed = runner.submit(_fail, 3)
-        assert [future.result() for future in futures] == [0, 1, 4, 9]
-        with pytest.raises(ArithmeticError, match="no square of 3"):
-            failed.result()
-
-
 def test_runner_refuses_unknown_backend():
     with pytest.raises(ValueError, match="unknown backend 'spark'; valid: loky, threading"):
         Runner(2, "spark")

@@ -30,7 +30,6 @@ from motionuq.commands.workflows import command_runner, pareto_arrays, pareto_fi
 from motionuq.nlp.assemble import build, planning_problem
 from motionuq.output import hdf5
 from motionuq.output.atomic import write_text
-from motionuq.output.figures import plot_plan
 from motionuq.output.report import number
 from motionuq.parallel import Runner
 from motionuq.planning.pareto import nondominated
@@ -137,30 +136,28 @@ def run(
     records = {}
     checks: dict[str, Checks] = {}
     with command_runner(runner, workers) as active:
-        # Each design's figures are drawn on a worker while this process solves the next
-        # (the solves are serial: the workers would otherwise wait).
-        drawn = []
-        for design in (*DESIGNS, *ADDED, *FORMS):
-            file, overrides = _design_file(design)
+        for design in (*DESIGNS, *ADDED):
             if design in ADDED:
                 _say(f"solving uncertain-effort with {design} constraints ...")
-            elif design in FORMS:
-                _say(f"solving uncertain-effort as {design} ...")
+                output = solve(CONFIGS / "uncertain-effort.yaml", out_dir, ADDED[design],
+                               runner=active)
             else:
                 _say(f"solving {design} ...")
-            output = solve(file, out_dir, overrides, figures=False, runner=active)
+                output = solve(CONFIGS / f"{design}.yaml", out_dir)
             records[design] = output.record
-            drawn.append(active.submit(plot_plan, output.record, out_dir,
-                                       load_problem(file, overrides).name))  # fmt: skip
             _say(
                 f"  {output.record.status}, effort {output.record.objective['effort']:.6g}, "
                 f"{output.record.timing['wall_seconds']:.3g} s"
             )
+        for form in FORMS:
+            _say(f"solving uncertain-effort as {form} ...")
+            output = solve(CONFIGS / "uncertain-effort.yaml", out_dir, FORMS[form], runner=active)
+            records[form] = output.record
+            _say(f"  {output.record.status}, effort {output.record.objective['effort']:.6g}, "
+                 f"{output.record.timing['wall_seconds']:.3g} s")
         for design in (*DESIGNS, *ADDED, *FORMS):
             checks[design] = _check(design, records[design], out_dir, active)
         forms_figure = _forms_figure(records, out_dir / "paper-three-ways-tip.png")
-        for figures in drawn:
-            figures.result()
     _say(f"Pareto sweep ({SWEEP_POINTS} points, {workers} workers) ...")
     sweep_started = time.perf_counter()
     problem = load_problem(CONFIGS / "uncertain-effort.yaml")
@@ -202,19 +199,12 @@ class Checks:
         return sections
 
 
-def _design_file(design: str) -> tuple[Path, tuple[str, ...]]:
-    """The problem file and overrides of a design (a paper file, or uncertain-effort.yaml
-    with the constraints or the formulation of an added design)."""
-    overrides = {**ADDED, **FORMS}.get(design, ())
-    added = design in ADDED or design in FORMS
-    return CONFIGS / ("uncertain-effort.yaml" if added else f"{design}.yaml"), overrides
-
-
 def _check(design: str, record: PlanRecord, out_dir: Path, runner: Runner) -> Checks:
     """Monte Carlo (uncertain paper designs) and certification of one design on the true
     dynamics, stored into its result file."""
-    file, overrides = _design_file(design)
+    overrides = {**ADDED, **FORMS}.get(design, ())
     added = design in ADDED or design in FORMS
+    file = CONFIGS / ("uncertain-effort.yaml" if added else f"{design}.yaml")
     problem = load_problem(file, overrides)
     built = build(problem)
     comparison = None
