@@ -39,7 +39,11 @@ import math
 
 import numpy as np
 from numba import njit
+from numpy.typing import NDArray
 from scipy.integrate._ivp import dop853_coefficients as _dop853
+
+from motionuq.errors import SimulationError
+from motionuq.models.reference import TabulatedLaw
 
 N_STAGES = int(_dop853.N_STAGES)  # 12 stages of the step; row 12 is f(t + h, y_new)
 A = np.ascontiguousarray(_dop853.A, dtype=float)  # (16, 16): the stages; row 12 the weights B
@@ -290,3 +294,25 @@ def integrate_reference(model, x0, breaks, coefficients, kp, kd, low, high, grid
                     status[s] = FAILED_STEP
                     fail_time[s] = breaks[-1]
     return out, status, fail_time, n_steps
+
+
+def integrate(
+    model, x0: NDArray, law: TabulatedLaw, grid: NDArray, rtol: float, atol: float
+) -> tuple[NDArray, NDArray]:
+    """`integrate_reference` of the systems of a model's arrays record from x0 (n_s, n_x)
+    under the law on grid (n_t,) [s]: the states (n_t, n_s, n_x) and every system's
+    accepted steps (n_s,). Raises SimulationError at the first system whose step failed."""
+    states, status, time, steps = integrate_reference(
+        model,
+        np.ascontiguousarray(x0, dtype=float),
+        *(np.ascontiguousarray(v, dtype=float) for v in (
+            law.breaks, law.coefficients, law.kp, law.kd, law.low, law.high, grid)),
+        float(rtol), float(atol),
+    )  # fmt: skip
+    failed = np.flatnonzero(status)
+    if failed.size:
+        raise SimulationError(
+            "reference integration failed: the step fell below 10 ulp of t",
+            sample=int(failed[0]), time=float(time[failed[0]]),
+        )
+    return states, steps

@@ -25,7 +25,6 @@ import numpy as np
 from numpy.typing import NDArray
 
 from motionuq.dual import COMPLEX_STEP, Dual
-from motionuq.errors import SimulationError
 from motionuq.models.base import JointFeedback
 from motionuq.models.implicit import is_linearly_implicit
 from motionuq.models.integrate import FixedStepIntegrator
@@ -291,20 +290,8 @@ class PlanarSystems:
         from motionuq.models.planar.reference_dynamics import planar_arrays
 
         arm = self.arm
-        states, status, time, steps = reference_kernel.integrate_reference(
-            planar_arrays(arm.D, arm.gravity_moment, arm.damping_abs),
-            np.ascontiguousarray(self.x0, dtype=float),
-            *(np.ascontiguousarray(v, dtype=float) for v in (
-                law.breaks, law.coefficients, law.kp, law.kd, law.low, law.high, grid)),
-            float(rtol), float(atol),
-        )  # fmt: skip
-        failed = np.flatnonzero(status)
-        if failed.size:
-            raise SimulationError(
-                "reference integration failed: the step fell below 10 ulp of t",
-                sample=int(failed[0]), time=float(time[failed[0]]),
-            )
-        return states, steps
+        arrays = planar_arrays(arm.D, arm.gravity_moment, arm.damping_abs)
+        return reference_kernel.integrate(arrays, self.x0, law, grid, rtol, atol)
 
     @cached_property
     def _zero_damping(self) -> NDArray:

@@ -44,7 +44,6 @@ from numba.extending import intrinsic
 from numpy.typing import NDArray
 
 from motionuq.dual import Dual
-from motionuq.errors import SimulationError
 from motionuq.models.base import JointFeedback
 from motionuq.models.implicit import is_linearly_implicit
 from motionuq.models.integrate import FixedStepIntegrator
@@ -667,20 +666,7 @@ class UrdfSystems:
         arrays = urdf_arrays(self.models, self.damping)
         if arrays is None:
             return None
-        states, status, time, steps = reference_kernel.integrate_reference(
-            arrays,
-            np.ascontiguousarray(self.x0, dtype=float),
-            *(np.ascontiguousarray(v, dtype=float) for v in (
-                law.breaks, law.coefficients, law.kp, law.kd, law.low, law.high, grid)),
-            float(rtol), float(atol),
-        )  # fmt: skip
-        failed = np.flatnonzero(status)
-        if failed.size:
-            raise SimulationError(
-                "reference integration failed: the step fell below 10 ulp of t",
-                sample=int(failed[0]), time=float(time[failed[0]]),
-            )
-        return states, steps
+        return reference_kernel.integrate(arrays, self.x0, law, grid, rtol, atol)
 
     def _implicit(self) -> tuple[tuple, tuple, tuple, NDArray]:
         """Copies of the samples' models and their Data for the linearly implicit stepper
