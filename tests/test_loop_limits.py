@@ -17,6 +17,7 @@ plan is `not-certified` (exit 1), and the summary and `show` print the share.
 from __future__ import annotations
 
 import re
+import warnings
 
 import h5py
 import numpy as np
@@ -32,7 +33,8 @@ from motionuq.checks import certify as certify_module
 from motionuq.checks.certify import FINE_FACTOR, RESOLUTION
 from motionuq.checks.montecarlo import sample_parameters
 from motionuq.nlp.assemble import build, planning_problem
-from motionuq.output import hdf5
+from motionuq.output import hdf5, report
+from motionuq.parallel import Runner
 from motionuq.planning import planner
 from motionuq.planning.record import REPLAY_TOLERANCE
 from motionuq.planning.slsqp import SolveResult
@@ -270,6 +272,18 @@ def test_the_hard_limit_check_stops_at_the_first_chunk_beyond_a_limit(problem, s
         result, check = planner.hard_limit_check(built, converged, None, None)
     assert result.status == "not-certified" and check.stopped_early
     assert f"of the first {check.systems} systems checked" in result.message
+    assert report.hard_limit_text(check.as_section()).startswith(
+        f"{counted} of the first {check.systems} systems checked")
+    # On two workers the same stop, the same systems, and joblib's note about the chunks
+    # it cancelled is not shown (any warning fails here).
+    with pytest.MonkeyPatch.context() as patch, warnings.catch_warnings(), Runner(2) as runner:
+        warnings.simplefilter("error")
+        patch.setattr(certify_module, "CHUNK", 4)
+        patch.setattr(certify_module, "SUPPORT_GRID_TOTAL", 4)
+        parallel = certify_module.certify(built, plan, 12, seed=built.seed, runner=runner,
+                                          stop_at_hard_limit=True)  # fmt: skip
+    assert parallel.stopped_early and parallel.systems == stopped.systems
+    assert parallel.joint_limit_violation == largest  # identity: the same systems, alone each
 
 
 def test_the_pooled_rows_gradient_is_the_minimisers(problem):

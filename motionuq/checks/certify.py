@@ -396,7 +396,8 @@ def certify(
         if stop_at_hard_limit and done < len(theta) and np.any(part[3] > RESOLUTION):
             stopped = True  # the verdict is decided: the rest is not integrated
             with warnings.catch_warnings():  # joblib's note that it cancelled them
-                warnings.filterwarnings("ignore", "tasks which were still being processed",
+                warnings.filterwarnings("ignore", r"\d+ tasks (which were still being "
+                                        "processed|have been successfully executed)",
                                         UserWarning)  # fmt: skip
                 results.close()
             break

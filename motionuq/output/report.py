@@ -266,10 +266,13 @@ def hard_limit_text(result: Mapping[str, Any] | None) -> str | None:
         return None
     share = float(result["share_joint_limit_exceeding"])
     systems = int(result["systems"])
-    stopped = (" (the first checked: the check stopped at the first chunk with one)"
-               if bool(result.get("stopped_early", False)) else "")  # fmt: skip
-    return (f"{round(share * systems)} of {systems} systems{stopped} (share {_cell(share)}); "
-            f"largest excess {_cell(excess)} rad or rad/s")
+    beyond = round(share * systems)
+    if bool(result.get("stopped_early", False)):
+        return (f"{beyond} of the first {systems} systems checked (share {_cell(share)}; the "
+                f"check stopped at the first chunk with one); largest excess {_cell(excess)} "
+                "rad or rad/s")  # fmt: skip
+    return (f"{beyond} of {systems} systems (share {_cell(share)}); largest excess "
+            f"{_cell(excess)} rad or rad/s")
 
 
 def loo_warnings(record: PlanRecord) -> list[str]:
