@@ -34,10 +34,14 @@
 #   effort 31104; 2026-12-25, load 4-5); its
 #   mean - std clearance is 0, and certify (11 min, an earlier explicit plan) finds every system penetrating by up to
 #   2.7 mm and over a rate limit by up to 0.046 rad/s (terminal tip error std about 1 mm):
-#   tracking errors make the clearance uncertain. (Measured before joint limits were hard in
-#   every mode: a sigma closed loop that certify finds over a rate limit now ends
-#   not-certified, exit 1; not re-measured.) The closed-loop worst-case solve did not
-#   finish within 15 min (`timeout 900`): its checks integrate every true system.
+#   tracking errors make the clearance uncertain. Re-measured with joint limits hard in
+#   every mode (2026-12-25, `--workers 2`, quiet machine): not-certified, exit 1, in 32 s,
+#   effort 31111: 122 of the first 250 systems checked pass a rate limit, by up to
+#   0.019 rad/s (the check stops at the first chunk with one).
+# - closed loop, worst-case (the gains above, this file's mode, `--workers 2`): converged
+#   in 198 s, effort 32067.5, certify: 0 of 2400 systems break a constraint (closest
+#   0.64 mm clear, joint limits 5.2e-5 inside). Before the compiled reference integrator
+#   for URDF robots, it did not finish within 15 min.
 name: panda-table
 system:
   kind: urdf
