@@ -150,8 +150,10 @@ def _rms(v, scale_rtol, y, atol):
 
 @njit(cache=True, fastmath=False)
 def integrate_reference(model, x0, breaks, coefficients, kp, kd, low, high, grid, rtol, atol):
-    """Relative states (n_t, n_s, n_x) on grid (n_t,) [s] (inside [breaks[0], breaks[-1]])
-    of the n_s systems of the model's arrays record (`dynamics`) from x0 (n_s, n_x), under
+    """Relative states (n_s, n_t, n_x), system-major (each system writes its own contiguous
+    block: time-major, a system's every store missed the cache), on grid (n_t,) [s] (inside
+    [breaks[0], breaks[-1]]) of the n_s systems of the model's arrays record (`dynamics`)
+    from x0 (n_s, n_x), under
     the law (module docstring:
     breaks (n_int + 1,), coefficients (n_int, k, 3n), kp, kd, low, high (n,)); returns
     (states, status (n_s,) 0 or FAILED_STEP, time (n_s,) [s] of the failure, accepted
@@ -160,7 +162,7 @@ def integrate_reference(model, x0, breaks, coefficients, kp, kd, low, high, grid
     n = n_x // 2
     n_t = grid.shape[0]
     k = coefficients.shape[1]
-    out = np.full((n_t, n_s, n_x), np.nan)
+    out = np.full((n_s, n_t, n_x), np.nan)  # system-major: each system writes its own block
     status = np.zeros(n_s, dtype=np.int64)
     fail_time = np.zeros(n_s)
     n_steps = np.zeros(n_s, dtype=np.int64)
@@ -278,7 +280,7 @@ def integrate_reference(model, x0, breaks, coefficients, kp, kd, low, high, grid
                             for r in range(6, -1, -1):
                                 value += interpolant[r, i]
                                 value *= theta if (6 - r) % 2 == 0 else 1.0 - theta
-                            out[g, s, i] = x[i] + value
+                            out[s, g, i] = x[i] + value
                         g += 1
                 for i in range(n_x):
                     x[i] = y_new[i]
@@ -302,7 +304,7 @@ def integrate(
     """`integrate_reference` of the systems of a model's arrays record from x0 (n_s, n_x)
     under the law on grid (n_t,) [s]: the states (n_t, n_s, n_x) and every system's
     accepted steps (n_s,). Raises SimulationError at the first system whose step failed."""
-    states, status, time, steps = integrate_reference(
+    by_system, status, time, steps = integrate_reference(
         model,
         np.ascontiguousarray(x0, dtype=float),
         *(np.ascontiguousarray(v, dtype=float) for v in (
@@ -315,4 +317,4 @@ def integrate(
             "reference integration failed: the step fell below 10 ulp of t",
             sample=int(failed[0]), time=float(time[failed[0]]),
         )
-    return states, steps
+    return np.moveaxis(by_system, 0, 1), steps  # (n_t, n_s, n_x): a view, no copy
