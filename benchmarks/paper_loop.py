@@ -5,7 +5,8 @@ stable step) and the implicit one (its step by the step rule, `motionuq.nlp.step
 alternating, REPEATS each, in one run: wall and CPU seconds of `planner.plan`, the steps,
 the effort (and printed to 2 decimals, as results/reference/summary.md does), and each
 loop's largest angle and rate errors against DOP853 at rtol 1e-10 on its own solution.
-Not part of `benchmarks.run` (it measures one question of issue 20, part 1)."""
+Issue 20's target: the default (explicit) loop's solve <= 0.7 s (`benchmarks.targets`).
+Quick: one repeat."""
 
 from __future__ import annotations
 
@@ -27,7 +28,10 @@ PAPER = ROOT / "configs" / "paper" / "uncertain-effort.yaml"
 REPEATS = 2
 
 
-def run(out_dir: Path | None = None, repeats: int = REPEATS) -> dict:
+def run(quick: bool = False, out_dir: Path | None = None, repeats: int | None = None) -> dict:
+    """Measure, write `out_dir/paper_loop.json`, return the record (REPEATS solves of each
+    loop; quick: 1)."""
+    repeats = repeats or (1 if quick else REPEATS)
     from motionuq.commands.reproduce import CLOSED_LOOP, FORMS
     from motionuq.nlp import assemble
     from motionuq.planning.planner import plan
@@ -76,6 +80,15 @@ def run(out_dir: Path | None = None, repeats: int = REPEATS) -> dict:
         })  # fmt: skip
     common.write(NAME, record, out_dir)
     return record
+
+
+def rows(record: dict) -> list[tuple[str, str, str]]:
+    return [
+        (f"paper closed loop, {kind} solve", common.cell(record, f"{kind}_solve"),
+         f"{record[f'{kind}_status']}, effort {record[f'{kind}_effort_2_decimals']}, "
+         f"{record[f'{kind}_steps']} steps ({record[f'{kind}_method']})")
+        for kind in ("explicit", "implicit")
+    ]  # fmt: skip
 
 
 if __name__ == "__main__":

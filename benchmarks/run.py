@@ -2,8 +2,11 @@
 
 Runs every benchmark (or those named) in order, writes one JSON file each under
 benchmarks/out/ (or --out) and prints a compact table. `--quick` uses fewer repeats,
-skips the port's uncertain solve (minutes) and most of the scaling solves. The whole set
-takes about 20 minutes (scaling ~6, batch ~2, port ~8); see benchmarks/README.md.
+skips the port's uncertain solve (minutes), most of the scaling solves, the panda-table
+solve and the paper reproduction. Last, the table of issue 20's targets
+(`benchmarks.targets`), judged on this run's records, written as targets.json. The whole
+set takes about 30 minutes (scaling ~6, batch ~2, port ~8, panda_table ~4); see
+benchmarks/README.md.
 """
 
 from __future__ import annotations
@@ -20,10 +23,14 @@ from benchmarks import (
     common,
     evaluation,
     formulations,
+    panda_table,
+    paper_loop,
     port,
     propagation,
+    reproduce_paper,
     scaling,
     solve,
+    targets,
     urdf,
     world,
 )
@@ -39,6 +46,9 @@ BENCHMARKS = {
     "urdf": urdf,
     "world": world,
     "certify": certify,
+    "paper_loop": paper_loop,
+    "panda_table": panda_table,
+    "reproduce": reproduce_paper,
 }
 
 
@@ -63,11 +73,16 @@ def main(argv: list[str] | None = None) -> int:
     if load > 0.5 * (os.cpu_count() or 1):
         common.log(f"warning: load average {load:.2f}; timings will be noisy")
     rows: list[tuple[str, str, str]] = []
+    records = {}
     for name in names:
         module = BENCHMARKS[name]
-        record = module.run(quick=args.quick, out_dir=args.out)
+        records[name] = record = module.run(quick=args.quick, out_dir=args.out)
         rows.append((f"[{name}]", "median (min-max)", f"-> {args.out / (name + '.json')}"))
         rows += module.rows(record)
+    scores = targets.scoreboard(records)
+    common.write(targets.NAME, scores, args.out)
+    rows.append(("[issue 20 targets]", "this run", f"-> {args.out / 'targets.json'}"))
+    rows += targets.rows(scores)
     print(table(rows))
     return 0
 
