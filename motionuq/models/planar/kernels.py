@@ -10,13 +10,19 @@ the accelerations and all their tangents.
 
 The right-hand side and the solves are inlined into the stage loop (numba
 `inline="always"`): the call with its thirteen array arguments, once per stage, was a third
-of the kernel's time. The samples run innermost, so that consecutive right-hand sides are
-independent and the processor overlaps them. One propagation of the paper problem (18
-samples, 208 DOP853 steps), CPU time: value 15.0 -> 8.7 ms, value and 24 tangents 27.8 ->
-15.9 ms, the states bit for bit the same (each sample's arithmetic is unchanged).
+of the kernel's time. `integrate_arm` holds the values samples last and runs every
+operation on them as a loop over the samples, innermost (`_value_slopes`): one sample's
+right-hand side is a chain of dependent libm calls, square roots and divisions whose
+latency, sample after sample, was three quarters of the value's time; side by side the
+samples fill the vector registers and the pipelines. The tangents stay per sample with the
+directions innermost (`_tangent_slopes`: contiguous, vectorised; samples innermost there
+measured slower). One propagation of the paper problem (18 samples, 208 DOP853 steps),
+the captured kernel inputs, best of 30, alternating: value 10.7 -> 2.8 ms, value and 24
+tangents 19.2 -> 17.0 ms; the states bit for bit the same (each sample's arithmetic is
+`_derivative`'s, in its order).
 
-Layout: y[s, i, c] is the absolute state i (phi then phidot) of sample s, column c = 0
-its value and c >= 1 its derivative along direction c - 1.
+Layout of the arguments and results: y[s, i, c] is the absolute state i (phi then phidot)
+of sample s, column c = 0 its value and c >= 1 its derivative along direction c - 1.
 """
 
 from __future__ import annotations
@@ -142,6 +148,130 @@ def _cholesky_solve(n, chol, work, c):
         work[i, c] = total / chol[i, i]
 
 
+@njit(cache=True, fastmath=False, inline="always")
+def _value_slopes(n, n_s, d, g, c_mat, has_damping, k_mat, has_stiffness, y, force, out, cos_d,
+                  sin_d, chol, acc, total):  # fmt: skip
+    """out (2n, n_s) <- d/dt y (2n, n_s), the values of every sample: `_derivative`'s value
+    equations in its order of operations, each operation a loop over the samples
+    (innermost). force (n,) is every sample's; d, c_mat, k_mat (n, n, n_s) and g (n, n_s)
+    the arms. Left for the tangents: cos_d, sin_d (D o cos(delta), D o sin(delta)), chol
+    (the Cholesky factor of H) (n, n, n_s) and acc (n, n_s) the accelerations phidd; total
+    (n_s,) scratch."""
+    for k in range(n):
+        for s in range(n_s):
+            cos_d[k, k, s] = d[k, k, s]
+            sin_d[k, k, s] = 0.0
+        for m in range(k + 1, n):
+            for s in range(n_s):
+                delta = y[k, s] - y[m, s]
+                cos_delta = math.cos(delta)
+                sin_delta = math.sin(delta)
+                cos_d[k, m, s] = d[k, m, s] * cos_delta
+                sin_d[k, m, s] = d[k, m, s] * sin_delta
+                cos_d[m, k, s] = d[m, k, s] * cos_delta
+                sin_d[m, k, s] = d[m, k, s] * -sin_delta
+    for k in range(n):
+        force_k = force[k]
+        for s in range(n_s):
+            total[s] = force_k - g[k, s] * math.cos(y[k, s])
+        for m in range(n):
+            for s in range(n_s):
+                total[s] -= sin_d[k, m, s] * y[n + m, s] * y[n + m, s]
+            if has_damping:
+                for s in range(n_s):
+                    total[s] -= c_mat[k, m, s] * y[n + m, s]
+            if has_stiffness:
+                for s in range(n_s):
+                    total[s] -= k_mat[k, m, s] * y[m, s]
+            for s in range(n_s):
+                chol[k, m, s] = cos_d[k, m, s]
+        for s in range(n_s):
+            acc[k, s] = total[s]
+    for j in range(n):  # H = L L^T, L in the lower triangle (`_cholesky_factor`)
+        for s in range(n_s):
+            total[s] = chol[j, j, s]
+        for p in range(j):
+            for s in range(n_s):
+                total[s] -= chol[j, p, s] * chol[j, p, s]
+        for s in range(n_s):
+            chol[j, j, s] = math.sqrt(total[s])
+        for i in range(j + 1, n):
+            for s in range(n_s):
+                total[s] = chol[i, j, s]
+            for p in range(j):
+                for s in range(n_s):
+                    total[s] -= chol[i, p, s] * chol[j, p, s]
+            for s in range(n_s):
+                chol[i, j, s] = total[s] / chol[j, j, s]
+    for i in range(n):  # phidd = H^-1 rhs (`_cholesky_solve`)
+        for s in range(n_s):
+            total[s] = acc[i, s]
+        for p in range(i):
+            for s in range(n_s):
+                total[s] -= chol[i, p, s] * acc[p, s]
+        for s in range(n_s):
+            acc[i, s] = total[s] / chol[i, i, s]
+    for i in range(n - 1, -1, -1):
+        for s in range(n_s):
+            total[s] = acc[i, s]
+        for p in range(i + 1, n):
+            for s in range(n_s):
+                total[s] -= chol[p, i, s] * acc[p, s]
+        for s in range(n_s):
+            acc[i, s] = total[s] / chol[i, i, s]
+    for k in range(n):
+        for s in range(n_s):
+            out[k, s] = y[n + k, s]
+            out[n + k, s] = acc[k, s]
+
+
+@njit(cache=True, fastmath=False, inline="always")
+def _tangent_slopes(n, n_t, s, g, c_mat, has_damping, k_mat, has_stiffness, y, tangents, force,
+                    out, cos_d, sin_d, chol, acc, work):  # fmt: skip
+    """out (2n, n_t) <- the tangents of d/dt y of sample s: d_rhs - dH phidd solved with
+    the value's Cholesky factor, `_derivative`'s tangent equations in its order, the
+    directions innermost (contiguous: the loops vectorise). tangents (2n, n_t) the stage
+    state's; force (n, n_t) the forces'; y (2n, n_s) and cos_d, sin_d, chol, acc the
+    value's (`_value_slopes`); work (n, n_t) scratch."""
+    for k in range(n):
+        gravity_sin = g[k, s] * math.sin(y[k, s])
+        for c in range(n_t):
+            work[k, c] = force[k, c] + gravity_sin * tangents[k, c]
+        for m in range(n):
+            phid_m = y[n + m, s]
+            along_delta = sin_d[k, m, s] * acc[m, s] - cos_d[k, m, s] * phid_m * phid_m
+            along_rate = -2.0 * sin_d[k, m, s] * phid_m
+            if has_damping:
+                along_rate -= c_mat[k, m, s]
+            for c in range(n_t):
+                work[k, c] += (along_delta * (tangents[k, c] - tangents[m, c])
+                               + along_rate * tangents[n + m, c])  # fmt: skip
+            if has_stiffness:
+                stiff = k_mat[k, m, s]
+                for c in range(n_t):
+                    work[k, c] -= stiff * tangents[m, c]
+    for i in range(n):  # every direction at once (`_cholesky_solve_tangents`)
+        for p in range(i):
+            factor = chol[i, p, s]
+            for c in range(n_t):
+                work[i, c] -= factor * work[p, c]
+        diagonal = chol[i, i, s]
+        for c in range(n_t):
+            work[i, c] /= diagonal
+    for i in range(n - 1, -1, -1):
+        for p in range(i + 1, n):
+            factor = chol[p, i, s]
+            for c in range(n_t):
+                work[i, c] -= factor * work[p, c]
+        diagonal = chol[i, i, s]
+        for c in range(n_t):
+            work[i, c] /= diagonal
+    for k in range(n):
+        for c in range(n_t):
+            out[k, c] = tangents[n + k, c]
+            out[n + k, c] = work[k, c]
+
+
 @njit(cache=True, fastmath=False)
 def integrate_arm(
     d_mat, gravity, damping, has_damping, stiffness, has_stiffness, y0, forces, a, b, steps,
@@ -156,60 +286,117 @@ def integrate_arm(
     (n_stages,) the tableau; steps (n_steps,) [s]; record (n_steps + 1,) output slot of
     the state after each step (-1: not an output; slot 0 is the initial state).
     Returns (n_out, n_s, 2n, n_col); non-finite values propagate (checked by the caller).
+
+    The values are held samples last (value (2n, n_s)) and every operation on them is a
+    loop over the samples, innermost (`_value_slopes`): the samples' right-hand sides run
+    side by side (vector registers, overlapping pipelines) rather than one dependency
+    chain (libm cos and sin, square root, divisions) after another. The tangents are held
+    per sample, directions last (tangent (n_s, 2n, n_col - 1)), their loops over the
+    directions (`_tangent_slopes`). Each sample's arithmetic is `_derivative`'s, in the
+    same order: the same bits as one sample alone.
     """
     n_s, n_x, n_col = y0.shape
     n = n_x // 2
+    n_t = n_col - 1
     n_steps, n_stages = forces.shape[0], forces.shape[1]
     n_out = 0
     for r in record:
         if r + 1 > n_out:
             n_out = r + 1
     out = np.empty((n_out, n_s, n_x, n_col))
-    # Samples innermost: consecutive right-hand sides belong to independent samples, so the
-    # processor overlaps their dependency chains (square roots, divisions, libm calls).
-    # Each sample's arithmetic is the same, in the same order, as one sample alone.
-    n_flat = n_x * n_col
-    y = np.empty((n_s, n_x, n_col))
-    k = np.empty((n_stages, n_s, n_x, n_col))
-    stage = np.empty((n_s, n_x, n_col))
-    y_flat = y.reshape((n_s, n_flat))
-    k_flat = k.reshape((n_stages, n_s, n_flat))
-    stage_flat = stage.reshape((n_s, n_flat))
-    chol = np.empty((n_s, n, n))
-    trig = np.empty((n_s, 2, n, n))
-    work = np.empty((n_s, n, n_col))
+    d = np.empty((n, n, n_s))
+    g = np.empty((n, n_s))
+    c_mat = np.empty((n, n, n_s))
+    k_mat = np.empty((n, n, n_s))
+    value = np.empty((n_x, n_s))
+    tangent = np.empty((n_s, n_x, n_t))
+    for s in range(n_s):
+        for i in range(n):
+            g[i, s] = gravity[s, i]
+            for m in range(n):
+                d[i, m, s] = d_mat[s, i, m]
+                c_mat[i, m, s] = damping[s, i, m]
+                k_mat[i, m, s] = stiffness[s, i, m]
+        for i in range(n_x):
+            value[i, s] = y0[s, i, 0]
+            for c in range(n_t):
+                tangent[s, i, c] = y0[s, i, 1 + c]
+    value_slopes = np.empty((n_stages, n_x, n_s))
+    tangent_slopes = np.empty((n_stages, n_s, n_x, n_t))
+    value_stage = np.empty((n_x, n_s))
+    tangent_stage = np.empty((n_s, n_x, n_t))
+    n_flat = n_x * n_t
+    tangent_flat = tangent.reshape((n_s, n_flat))
+    slopes_flat = tangent_slopes.reshape((n_stages, n_s, n_flat))
+    stage_flat = tangent_stage.reshape((n_s, n_flat))
+    # The forces' tangents, directions contiguous: (n_steps, n_stages, n, n_t).
+    tangent_forces = np.ascontiguousarray(forces[:, :, :, 1:])
+    cos_d = np.empty((n, n, n_s))
+    sin_d = np.empty((n, n, n_s))
+    chol = np.empty((n, n, n_s))
+    acc = np.empty((n, n_s))
+    total = np.empty(n_s)
+    work = np.empty((n, n_t))
     coefficients = np.empty(n_stages)
-    y[:, :, :] = y0
     if record[0] >= 0:
-        out[record[0]] = y
+        _store(out, record[0], value, tangent)
     for step in range(n_steps):
         h = steps[step]
         for st in range(n_stages):
             for p in range(st):
                 coefficients[p] = h * a[st, p]
-            for s in range(n_s):
-                for j in range(n_flat):
-                    stage_flat[s, j] = y_flat[s, j]
+            # The stage state: y + sum_p (h a[st, p]) k_p, every element in the order p.
+            for i in range(n_x):
+                for s in range(n_s):
+                    value_stage[i, s] = value[i, s]
                 for p in range(st):
                     coefficient = coefficients[p]
                     if coefficient != 0.0:
-                        for j in range(n_flat):
-                            stage_flat[s, j] += coefficient * k_flat[p, s, j]
-                _derivative(
-                    n, n_col, d_mat[s], gravity[s], damping[s], has_damping,
-                    stiffness[s], has_stiffness, stage[s], forces[step, st], k[st, s],
-                    chol[s], trig[s], work[s],
-                )  # fmt: skip
+                        for s in range(n_s):
+                            value_stage[i, s] += coefficient * value_slopes[p, i, s]
+            _value_slopes(n, n_s, d, g, c_mat, has_damping, k_mat, has_stiffness, value_stage,
+                          forces[step, st, :, 0], value_slopes[st], cos_d, sin_d, chol, acc,
+                          total)  # fmt: skip
+            if n_t > 0:
+                for s in range(n_s):
+                    for j in range(n_flat):
+                        stage_flat[s, j] = tangent_flat[s, j]
+                    for p in range(st):
+                        coefficient = coefficients[p]
+                        if coefficient != 0.0:
+                            for j in range(n_flat):
+                                stage_flat[s, j] += coefficient * slopes_flat[p, s, j]
+                    _tangent_slopes(
+                        n, n_t, s, g, c_mat, has_damping, k_mat, has_stiffness, value_stage,
+                        tangent_stage[s], tangent_forces[step, st], tangent_slopes[st, s],
+                        cos_d, sin_d, chol, acc, work,
+                    )  # fmt: skip
         for st in range(n_stages):
             coefficient = h * b[st]
             if coefficient != 0.0:
+                for i in range(n_x):
+                    for s in range(n_s):
+                        value[i, s] += coefficient * value_slopes[st, i, s]
                 for s in range(n_s):
                     for j in range(n_flat):
-                        y_flat[s, j] += coefficient * k_flat[st, s, j]
+                        tangent_flat[s, j] += coefficient * slopes_flat[st, s, j]
         slot = record[step + 1]
         if slot >= 0:
-            out[slot] = y
+            _store(out, slot, value, tangent)
     return out
+
+
+@njit(cache=True, fastmath=False, inline="always")
+def _store(out, slot, value, tangent):
+    """out[slot] (n_s, 2n, n_col) <- value (2n, n_s) in column 0, tangent (n_s, 2n, n_col -
+    1) in the others."""
+    n_x, n_s = value.shape
+    n_t = tangent.shape[2]
+    for s in range(n_s):
+        for i in range(n_x):
+            out[slot, s, i, 0] = value[i, s]
+            for c in range(n_t):
+                out[slot, s, i, 1 + c] = tangent[s, i, c]
 
 
 @njit(cache=True, fastmath=False)
