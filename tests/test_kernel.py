@@ -226,6 +226,36 @@ def test_kernel_tangents_match_numpy_sensitivity_rhs(n_joints, seed):
     assert np.min(np.max(np.abs(states[-1, ..., 1:]), axis=(0, 1))) > 1e-4  # every column moves
 
 
+@pytest.mark.parametrize("n_joints", [2, 3])
+@pytest.mark.parametrize("with_tangents", [False, True])
+def test_side_by_side_is_one_by_one_bit_for_bit(n_joints, with_tangents):
+    """`integrate_arm`'s two ways (samples one by one, samples side by side: the same
+    operations on each sample in the same order) give the same bits, with joint damping
+    and a PD stiffness, values and tangents; the dispatch picks one of them."""
+    from motionuq.models.planar import kernels
+
+    integrator, arm, y0, forces = kernel_case(n_joints, 3, with_tangents)
+    n_s = y0.shape[0]
+    rng = np.random.default_rng(7)
+    gains = rng.uniform(5.0, 50.0, (n_s, n_joints))
+    difference = np.eye(n_joints) - np.eye(n_joints, k=-1)
+    stiffness = np.einsum("ji,sj,jk->sik", difference, gains, difference)  # S^-T Kp S^-1
+    record = np.full(integrator.n_steps + 1, -1, dtype=np.int64)
+    record[integrator.grid_index] = np.arange(len(integrator.grid))
+    tab = integrator.tableau
+    args = tuple(np.ascontiguousarray(v, dtype=float) for v in (
+        arm.D, arm.gravity_moment, arm.damping_abs))  # fmt: skip
+    args = (*args[:3], True, np.ascontiguousarray(stiffness), True,
+            np.ascontiguousarray(y0), np.ascontiguousarray(forces),
+            np.ascontiguousarray(tab.a), np.ascontiguousarray(tab.b),
+            np.ascontiguousarray(integrator.steps), record)  # fmt: skip
+    one = kernels._integrate_one_by_one(*args)
+    side = kernels._integrate_side_by_side(*args)
+    assert np.all(np.isfinite(one)) and np.max(np.abs(one[-1] - one[0])) > 0.1
+    assert np.array_equal(one, side)  # exact: the same operations in the same order
+    assert np.array_equal(kernels.integrate_arm(*args), one)  # exact: one of the two
+
+
 def test_kernel_tangents_are_derivatives_of_the_values():
     """The tangent columns are d(state)/dP of the value column (central differences of
     the kernel's own values; guards against both paths sharing one wrong equation)."""

@@ -10,15 +10,17 @@ the accelerations and all their tangents.
 
 The right-hand side and the solves are inlined into the stage loop (numba
 `inline="always"`): the call with its thirteen array arguments, once per stage, was a third
-of the kernel's time. `integrate_arm` holds the values samples last and runs every
-operation on them as a loop over the samples, innermost (`_value_slopes`): one sample's
+of the kernel's time. `integrate_arm` integrates a batch either one sample after another
+(`_integrate_one_by_one`, the samples innermost in the stage loop) or, from a few samples
+on (SIDE_BY_SIDE_*), side by side (`_integrate_side_by_side`): the values held samples
+last, every operation on them a loop over the samples, innermost (`_value_slopes`): one sample's
 right-hand side is a chain of dependent libm calls, square roots and divisions whose
 latency, sample after sample, was three quarters of the value's time; side by side the
 samples fill the vector registers and the pipelines. The tangents stay per sample with the
 directions innermost (`_tangent_slopes`: contiguous, vectorised; samples innermost there
 measured slower). One propagation of the paper problem (18 samples, 208 DOP853 steps),
 the captured kernel inputs, best of 30, alternating: value 10.7 -> 2.8 ms, value and 24
-tangents 19.2 -> 17.0 ms; the states bit for bit the same (each sample's arithmetic is
+tangents 19.2 -> 16.6 ms; the states bit for bit the same (each sample's arithmetic is
 `_derivative`'s, in its order).
 
 Layout of the arguments and results: y[s, i, c] is the absolute state i (phi then phidot)
@@ -31,6 +33,14 @@ import math
 
 import numpy as np
 from numba import njit
+
+SIDE_BY_SIDE_VALUES = 2
+SIDE_BY_SIDE_TANGENTS = 6
+"""The fewest samples `integrate_arm` integrates side by side, values only and with
+tangents: below, one by one is faster (the side-by-side loops' fixed cost a stage). The
+paper problem's inputs cut to n_s samples, best of 20 [ms], one by one / side by side:
+values n_s = 1: 0.63 / 0.84, 2: 1.21 / 0.97, 18: 10.4 / 2.6; 24 tangents n_s = 1: 1.02 /
+1.53, 4: 4.32 / 4.44, 6: 6.44 / 6.07, 18: 19.6 / 17.3. Both give the same bits."""
 
 
 @njit(cache=True, fastmath=False, inline="always")
@@ -231,12 +241,12 @@ def _tangent_slopes(n, n_t, s, g, c_mat, has_damping, k_mat, has_stiffness, y, t
     """out (2n, n_t) <- the tangents of d/dt y of sample s: d_rhs - dH phidd solved with
     the value's Cholesky factor, `_derivative`'s tangent equations in its order, the
     directions innermost (contiguous: the loops vectorise). tangents (2n, n_t) the stage
-    state's; force (n, n_t) the forces'; y (2n, n_s) and cos_d, sin_d, chol, acc the
-    value's (`_value_slopes`); work (n, n_t) scratch."""
+    state's; force (n, 1 + n_t) the forces (column 0 the value's); y (2n, n_s) and cos_d,
+    sin_d, chol, acc the value's (`_value_slopes`); work (n, n_t) scratch."""
     for k in range(n):
         gravity_sin = g[k, s] * math.sin(y[k, s])
         for c in range(n_t):
-            work[k, c] = force[k, c] + gravity_sin * tangents[k, c]
+            work[k, c] = force[k, 1 + c] + gravity_sin * tangents[k, c]
         for m in range(n):
             phid_m = y[n + m, s]
             along_delta = sin_d[k, m, s] * acc[m, s] - cos_d[k, m, s] * phid_m * phid_m
@@ -273,11 +283,12 @@ def _tangent_slopes(n, n_t, s, g, c_mat, has_damping, k_mat, has_stiffness, y, t
 
 
 @njit(cache=True, fastmath=False)
-def integrate_arm(
+def _integrate_one_by_one(
     d_mat, gravity, damping, has_damping, stiffness, has_stiffness, y0, forces, a, b, steps,
     record,
 ):  # fmt: skip
-    """Fixed-step explicit RK of every sample; returns states at the recorded steps.
+    """Fixed-step explicit RK of every sample, one right-hand side (`_derivative`) after
+    another; returns states at the recorded steps.
 
     d_mat (n_s, n, n); gravity (n_s, n) the moments g G; damping (n_s, n, n) absolute-rate
     damping matrices; stiffness (n_s, n, n) absolute-angle stiffness (joint PD feedback:
@@ -286,8 +297,69 @@ def integrate_arm(
     (n_stages,) the tableau; steps (n_steps,) [s]; record (n_steps + 1,) output slot of
     the state after each step (-1: not an output; slot 0 is the initial state).
     Returns (n_out, n_s, 2n, n_col); non-finite values propagate (checked by the caller).
+    """
+    n_s, n_x, n_col = y0.shape
+    n = n_x // 2
+    n_steps, n_stages = forces.shape[0], forces.shape[1]
+    n_out = 0
+    for r in record:
+        if r + 1 > n_out:
+            n_out = r + 1
+    out = np.empty((n_out, n_s, n_x, n_col))
+    # Samples innermost: consecutive right-hand sides belong to independent samples, so the
+    # processor overlaps their dependency chains (square roots, divisions, libm calls).
+    # Each sample's arithmetic is the same, in the same order, as one sample alone.
+    n_flat = n_x * n_col
+    y = np.empty((n_s, n_x, n_col))
+    k = np.empty((n_stages, n_s, n_x, n_col))
+    stage = np.empty((n_s, n_x, n_col))
+    y_flat = y.reshape((n_s, n_flat))
+    k_flat = k.reshape((n_stages, n_s, n_flat))
+    stage_flat = stage.reshape((n_s, n_flat))
+    chol = np.empty((n_s, n, n))
+    trig = np.empty((n_s, 2, n, n))
+    work = np.empty((n_s, n, n_col))
+    coefficients = np.empty(n_stages)
+    y[:, :, :] = y0
+    if record[0] >= 0:
+        out[record[0]] = y
+    for step in range(n_steps):
+        h = steps[step]
+        for st in range(n_stages):
+            for p in range(st):
+                coefficients[p] = h * a[st, p]
+            for s in range(n_s):
+                for j in range(n_flat):
+                    stage_flat[s, j] = y_flat[s, j]
+                for p in range(st):
+                    coefficient = coefficients[p]
+                    if coefficient != 0.0:
+                        for j in range(n_flat):
+                            stage_flat[s, j] += coefficient * k_flat[p, s, j]
+                _derivative(
+                    n, n_col, d_mat[s], gravity[s], damping[s], has_damping,
+                    stiffness[s], has_stiffness, stage[s], forces[step, st], k[st, s],
+                    chol[s], trig[s], work[s],
+                )  # fmt: skip
+        for st in range(n_stages):
+            coefficient = h * b[st]
+            if coefficient != 0.0:
+                for s in range(n_s):
+                    for j in range(n_flat):
+                        y_flat[s, j] += coefficient * k_flat[st, s, j]
+        slot = record[step + 1]
+        if slot >= 0:
+            out[slot] = y
+    return out
 
-    The values are held samples last (value (2n, n_s)) and every operation on them is a
+
+@njit(cache=True, fastmath=False)
+def _integrate_side_by_side(
+    d_mat, gravity, damping, has_damping, stiffness, has_stiffness, y0, forces, a, b, steps,
+    record,
+):  # fmt: skip
+    """`_integrate_one_by_one`'s integration (its arguments and result), the samples side
+    by side. The values are held samples last (value (2n, n_s)) and every operation on them is a
     loop over the samples, innermost (`_value_slopes`): the samples' right-hand sides run
     side by side (vector registers, overlapping pipelines) rather than one dependency
     chain (libm cos and sin, square root, divisions) after another. The tangents are held
@@ -329,8 +401,6 @@ def integrate_arm(
     tangent_flat = tangent.reshape((n_s, n_flat))
     slopes_flat = tangent_slopes.reshape((n_stages, n_s, n_flat))
     stage_flat = tangent_stage.reshape((n_s, n_flat))
-    # The forces' tangents, directions contiguous: (n_steps, n_stages, n, n_t).
-    tangent_forces = np.ascontiguousarray(forces[:, :, :, 1:])
     cos_d = np.empty((n, n, n_s))
     sin_d = np.empty((n, n, n_s))
     chol = np.empty((n, n, n_s))
@@ -368,7 +438,7 @@ def integrate_arm(
                                 stage_flat[s, j] += coefficient * slopes_flat[p, s, j]
                     _tangent_slopes(
                         n, n_t, s, g, c_mat, has_damping, k_mat, has_stiffness, value_stage,
-                        tangent_stage[s], tangent_forces[step, st], tangent_slopes[st, s],
+                        tangent_stage[s], forces[step, st], tangent_slopes[st, s],
                         cos_d, sin_d, chol, acc, work,
                     )  # fmt: skip
         for st in range(n_stages):
@@ -397,6 +467,23 @@ def _store(out, slot, value, tangent):
             out[slot, s, i, 0] = value[i, s]
             for c in range(n_t):
                 out[slot, s, i, 1 + c] = tangent[s, i, c]
+
+
+@njit(cache=True, fastmath=False)
+def integrate_arm(
+    d_mat, gravity, damping, has_damping, stiffness, has_stiffness, y0, forces, a, b, steps,
+    record,
+):  # fmt: skip
+    """Fixed-step explicit RK of every sample; returns the states at the recorded steps
+    (n_out, n_s, 2n, n_col): `_integrate_side_by_side` from SIDE_BY_SIDE_VALUES samples
+    (values only, n_col = 1) or SIDE_BY_SIDE_TANGENTS (with tangents), else
+    `_integrate_one_by_one` (the arguments are theirs; the same bits either way)."""
+    n_s, _, n_col = y0.shape
+    if n_s >= (SIDE_BY_SIDE_VALUES if n_col == 1 else SIDE_BY_SIDE_TANGENTS):
+        return _integrate_side_by_side(d_mat, gravity, damping, has_damping, stiffness,
+                                       has_stiffness, y0, forces, a, b, steps, record)  # fmt: skip
+    return _integrate_one_by_one(d_mat, gravity, damping, has_damping, stiffness, has_stiffness,
+                                 y0, forces, a, b, steps, record)  # fmt: skip
 
 
 @njit(cache=True, fastmath=False)
