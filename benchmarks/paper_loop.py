@@ -44,6 +44,12 @@ def run(quick: bool = False, out_dir: Path | None = None, repeats: int | None = 
             *FORMS[CLOSED_LOOP], f"numerics.closed_loop_integrator={kind}")))
         for kind in ("explicit", "implicit")
     }  # fmt: skip
+    # Compile the kernels (or load them from numba's cache) before any timed solve: the
+    # explicit loop's and the implicit one's are different functions.
+    from motionuq.planning.starts import initial_plan
+
+    for built in builts.values():
+        assemble.planning_problem(built).evaluate(initial_plan(built), with_gradient=True)
     outcomes: dict[str, list] = {kind: [] for kind in builts}
     wall: dict[str, list[float]] = {kind: [] for kind in builts}
     cpu: dict[str, list[float]] = {kind: [] for kind in builts}
