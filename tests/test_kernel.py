@@ -232,6 +232,8 @@ def test_side_by_side_is_one_by_one_bit_for_bit(n_joints, with_tangents):
     """`integrate_arm`'s two ways (samples one by one, samples side by side: the same
     operations on each sample in the same order) give the same bits, with joint damping
     and a PD stiffness, values and tangents; the dispatch picks one of them."""
+    import numba
+
     from motionuq.models.planar import kernels
 
     integrator, arm, y0, forces = kernel_case(n_joints, 3, with_tangents)
@@ -252,6 +254,8 @@ def test_side_by_side_is_one_by_one_bit_for_bit(n_joints, with_tangents):
     one = kernels._integrate_one_by_one(*args)
     side = kernels._integrate_side_by_side(*args)
     assert np.all(np.isfinite(one)) and np.max(np.abs(one[-1] - one[0])) > 0.1
+    if numba.config.USING_SVML:  # pragma: no cover - not in the locked environment
+        pytest.skip("numba uses Intel SVML: the samples' cos and sin vectorised, other bits")
     assert np.array_equal(one, side)  # exact: the same operations in the same order
     assert np.array_equal(kernels.integrate_arm(*args), one)  # exact: one of the two
 

@@ -21,7 +21,8 @@ directions innermost (`_tangent_slopes`: contiguous, vectorised; samples innermo
 measured slower). One propagation of the paper problem (18 samples, 208 DOP853 steps),
 the captured kernel inputs, best of 30, alternating: value 10.7 -> 2.8 ms, value and 24
 tangents 19.2 -> 16.6 ms; the states bit for bit the same (each sample's arithmetic is
-`_derivative`'s, in its order).
+`_derivative`'s, in its order, with libm's cos and sin; numba with Intel's SVML, not in the
+locked environment, would vectorise them with its own last bits).
 
 Layout of the arguments and results: y[s, i, c] is the absolute state i (phi then phidot)
 of sample s, column c = 0 its value and c >= 1 its derivative along direction c - 1.
