@@ -77,6 +77,7 @@ def main(argv: list[str] | None = None) -> int:
     for name in names:
         module = BENCHMARKS[name]
         records[name] = record = module.run(quick=args.quick, out_dir=args.out)
+        record.setdefault("load_average_end", list(os.getloadavg()))  # as its JSON
         rows.append((f"[{name}]", "median (min-max)", f"-> {args.out / (name + '.json')}"))
         rows += module.rows(record)
     scores = targets.scoreboard(records)

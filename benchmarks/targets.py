@@ -11,7 +11,10 @@ benchmark and the key); none is typed in here except the issue's own "before" fi
 
 from __future__ import annotations
 
+import json
+import sys
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any, Literal
 
 NAME = "targets"
@@ -88,6 +91,16 @@ def _met(target: Target, value: Any) -> bool:
     return value <= target.limit
 
 
+def _limit(entry: dict[str, Any]) -> str:
+    """The target as text: `true`, `<= 0.001`, `<= 80 ms`, `<= 10 s`."""
+    limit, kind = entry["limit"], entry["kind"]
+    if kind == "flag":
+        return "true"
+    if kind == "relative":
+        return f"<= {limit:g}"
+    return f"<= {limit * 1e3:g} ms" if limit < 1.0 else f"<= {limit:g} s"
+
+
 def _load(record: dict[str, Any]) -> str:
     """The 1-minute load average at the benchmark's start and end."""
     ends = [record.get(key) for key in ("load_average_start", "load_average_end")]
@@ -129,10 +142,7 @@ def rows(record: dict[str, Any]) -> list[tuple[str, str, str]]:
     out = []
     for entry in record["targets"]:
         kind = entry["kind"]
-        limit = ("true" if kind == "flag" else
-                 f"<= {entry['limit']:g}" if kind == "relative" else
-                 f"<= {entry['limit'] * 1e3:g} ms" if entry["limit"] < 1.0 else
-                 f"<= {entry['limit']:g} s")  # fmt: skip
+        limit = _limit(entry)
         notes = [f"target {limit}: {entry['verdict'].upper()}", f"issue: {entry['before']}"]
         if entry.get("beside") is not None:
             notes.append(f"{entry['beside_label']} {_shown(entry['beside'], kind)}")
@@ -142,3 +152,46 @@ def rows(record: dict[str, Any]) -> list[tuple[str, str, str]]:
                     "; ".join(notes)))  # fmt: skip
     out.append(("issue 20 targets met", f"{record['met']} of {record['judged']} judged", ""))
     return out
+
+
+def markdown(board: dict[str, Any], records: dict[str, dict[str, Any]]) -> str:
+    """The scoreboard `board` as a markdown table, headed by the commit and the time span
+    of the benchmarks' records `records` (benchmark name -> its record) it was judged on."""
+    commits = sorted({str(r.get("git_commit", "?"))[:7] for r in records.values()})
+    stamps = sorted(str(r["timestamp"]) for r in records.values() if "timestamp" in r)
+    dirty = any(r.get("git_dirty") for r in records.values())
+    lines = [
+        f"`make bench` at {', '.join(commits) or '?'}{' (uncommitted changes)' if dirty else ''}"
+        f", {stamps[0] if stamps else '?'} to {stamps[-1] if stamps else '?'}: "
+        f"{board['met']} of {board['judged']} judged targets met.",
+        "",
+        "| part | target | limit | issue (filed) | this run | old way, same run | verdict | load |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- |",
+    ]
+    for entry in board["targets"]:
+        kind = entry["kind"]
+        limit = _limit(entry)
+        now = _shown(entry["now"], kind)
+        beside = ("-" if entry.get("beside") is None
+                  else f"{entry['beside_label']}: {_shown(entry['beside'], kind)}")  # fmt: skip
+        verdict = f"**{entry['verdict']}**" if entry["verdict"] == "met" else entry["verdict"]
+        lines.append(f"| {entry['part']} | {entry['what']} | {limit} | {entry['before']} | "
+                     f"{now} | {beside} | {verdict} | {entry.get('load', '-')} |")  # fmt: skip
+    return "\n".join(lines) + "\n"
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Print the targets judged on DIR's records (default benchmarks/out/) as markdown."""
+    argv = sys.argv[1:] if argv is None else argv
+    folder = Path(argv[0]) if argv else Path(__file__).resolve().parent / "out"
+    records = {}
+    for name in {t.benchmark for t in TARGETS}:
+        path = folder / f"{name}.json"
+        if path.exists():
+            records[name] = json.loads(path.read_text())
+    print(markdown(scoreboard(records), records), end="")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

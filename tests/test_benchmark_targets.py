@@ -56,6 +56,15 @@ def test_scoreboard_judges_each_target_on_its_record(benchmarks) -> None:
     text = benchmarks.table(targets.rows(board))
     assert "target <= 6 ms: MET" in text and "RK4 900.0 ms" in text
     assert "2 of 6 judged" in text
+    records["evaluation"] |= {"git_commit": "abcdef0123", "timestamp": "2026-12-25T10:00:00"}
+    page = targets.markdown(board, records).splitlines()
+    assert page[0].startswith("`make bench` at ?, abcdef0, 2026-12-25T10:00:00 to ")
+    assert "2 of 6 judged targets met" in page[0]
+    assert len(page) == 4 + len(targets.TARGETS)  # heading, blank, header, rule, a row each
+    value_row = next(line for line in page if "planar evaluation, value (" in line)
+    assert value_row.endswith("| <= 6 ms | 13.3 ms | 6.0 ms | - | **met** | 0.5-1.2 |")
+    gradient_row = next(line for line in page if "value + gradient, 2 cores" in line)
+    assert "| RK4: 900.0 ms | not met |" in gradient_row
 
 
 def test_reference_summary_is_unchanged_against_itself_but_not_a_changed_number(
@@ -67,10 +76,12 @@ def test_reference_summary_is_unchanged_against_itself_but_not_a_changed_number(
     # What a run's machine and speed set is not compared: the compute seconds, a solve
     # time of the three-ways table, the sweep's seconds, the section of times.
     timed = reference
-    for old, new in (("computing part of this run: ", "computing part of this run: 9"),
-                     ("| 0.67 | 2.38 |", "| 0.67 | 9.99 |"),
-                     ("2 workers, 11.8 s)", "2 workers, 99.9 s)"),
-                     ("| deterministic solve [s] | 0.168 |", "| deterministic solve [s] | 9 |")):
+    for old, new in (
+        ("computing part of this run: ", "computing part of this run: 9"),
+        ("| 0.67 | 2.38 |", "| 0.67 | 9.99 |"),
+        ("2 workers, 11.8 s)", "2 workers, 99.9 s)"),
+        ("| deterministic solve [s] | 0.168 |", "| deterministic solve [s] | 9 |"),
+    ):
         assert old in timed
         timed = timed.replace(old, new)
     assert reproduce.differences(timed, reference) == []
