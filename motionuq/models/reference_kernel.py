@@ -153,11 +153,10 @@ def integrate_reference(model, x0, breaks, coefficients, kp, kd, low, high, grid
     """Relative states (n_s, n_t, n_x), system-major (each system writes its own contiguous
     block: time-major, a system's every store missed the cache), on grid (n_t,) [s] (inside
     [breaks[0], breaks[-1]]) of the n_s systems of the model's arrays record (`dynamics`)
-    from x0 (n_s, n_x), under
-    the law (module docstring:
-    breaks (n_int + 1,), coefficients (n_int, k, 3n), kp, kd, low, high (n,)); returns
-    (states, status (n_s,) 0 or FAILED_STEP, time (n_s,) [s] of the failure, accepted
-    steps (n_s,)). A failed system's states after its failure are NaN."""
+    from x0 (n_s, n_x), under the law (module docstring: breaks (n_int + 1,), coefficients
+    (n_int, k, 3n), kp, kd, low, high (n,)); returns (states, status (n_s,) 0 or
+    FAILED_STEP, time (n_s,) [s] of the failure, accepted steps (n_s,)). A failed system's
+    states after its failure are NaN."""
     n_s, n_x = x0.shape
     n = n_x // 2
     n_t = grid.shape[0]
