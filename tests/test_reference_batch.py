@@ -3,11 +3,13 @@ DOP853 per system, one call per chunk) held to scipy's `solve_ivp` (DOP853).
 
 Cases: the paper arm open loop (200 systems, payload U[0.5, 1.5] kg, the default torque
 guess, certify's 10x fine grid) and the upright three-link arm closed loop (its PD gains:
-the stiff case, ~1,400 steps a system over its 2 s where the paper arm needs ~80; 40
+the stiff case, ~1,400 steps a system over its 2 s where the paper arm needs ~80; 200
 systems over the first 0.5 s, since scipy's three runs of them take most of this module's
 time), and the Panda (URDF: the compiled ABA, `motionuq.models.urdf.aba_kernel`) in
-panda-table.yaml's stiff closed loop (16 payload masses over the first 0.4 s: scipy on
-Pinocchio takes ~0.3 s a system over the whole 2 s at rtol 1e-10).
+panda-table.yaml's stiff closed loop (100 payload masses over the first 0.4 s: scipy on
+Pinocchio takes ~0.3 s a system over the whole 2 s at rtol 1e-10; its three runs here
+~20 s). Issue 20 asks for a few hundred systems of each model: the Panda's 100 are what
+the suite's time allows, and `make bench`'s certify compares 250 over the whole 2 s.
 
 The bound (tests/README.md, an integration): every accepted step keeps its local error
 estimate's RMS norm below 1 in units of atol + rtol |x|, so one component's local error is
@@ -53,8 +55,8 @@ PANDA_LOOP = ("controller={kind: pd, kp: [600, 600, 600, 600, 250, 150, 50], "
               "kd: [50, 50, 50, 20, 20, 20, 10]}")  # panda-table.yaml's closed loop
 CASES = {
     "paper-open": ("configs/paper/uncertain-effort.yaml", (), 200, 1.0),
-    "upright-closed": ("configs/examples/upright-three-link.yaml", (), 40, 0.25),
-    "panda-closed": ("configs/robots/panda-table.yaml", (PANDA_LOOP,), 16, 0.2),
+    "upright-closed": ("configs/examples/upright-three-link.yaml", (), 200, 0.25),
+    "panda-closed": ("configs/robots/panda-table.yaml", (PANDA_LOOP,), 100, 0.2),
 }
 """name -> problem file, overrides, systems, share of the horizon checked (from t = 0)."""
 N_STAGES = 16  # DOP853's 12 stages, the last one FSAL, and 3 of the dense output
