@@ -120,6 +120,14 @@ def write(name: str, record: dict[str, Any], out_dir: Path | None = None) -> Pat
     return path
 
 
+def skipped(name: str, record: dict[str, Any], why: str, out_dir: Path | None = None) -> dict:
+    """A benchmark not run (`why`, e.g. "--quick (minutes)"): its record says so, and is
+    written as `name`.json like a measured one; returns the record."""
+    record["skipped"] = why
+    write(name, record, out_dir)
+    return record
+
+
 def log(message: str) -> None:
     """Progress on stderr (the table goes to stdout)."""
     print(message, file=sys.stderr, flush=True)

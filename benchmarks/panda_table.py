@@ -39,9 +39,7 @@ def run(quick: bool = False, out_dir: Path | None = None, repeats: int | None = 
     record["overrides"] = [CONTROLLER]
     record["workers"] = WORKERS
     if quick:
-        record["skipped"] = "--quick (the solve takes minutes)"
-        common.write(NAME, record, out_dir)
-        return record
+        return common.skipped(NAME, record, "--quick (the solve takes minutes)", out_dir)
     with tempfile.TemporaryDirectory(prefix="motionuq-panda-table-") as folder:
         command = [sys.executable, "-m", "motionuq", "solve", str(CONFIG),
                    "--set", CONTROLLER, "--workers", str(WORKERS), "--out", folder,

@@ -31,11 +31,13 @@ REPEATS = 2
 def run(quick: bool = False, out_dir: Path | None = None, repeats: int | None = None) -> dict:
     """Measure, write `out_dir/paper_loop.json`, return the record (REPEATS solves of each
     loop; quick: 1)."""
-    repeats = repeats or (1 if quick else REPEATS)
     from motionuq.commands.reproduce import CLOSED_LOOP, FORMS
     from motionuq.nlp import assemble
     from motionuq.planning.planner import plan
+    from motionuq.planning.starts import initial_plan
     from motionuq.spec import load_problem
+
+    repeats = repeats or (1 if quick else REPEATS)
 
     record = common.machine()
     record["benchmark"] = NAME
@@ -46,8 +48,6 @@ def run(quick: bool = False, out_dir: Path | None = None, repeats: int | None = 
     }  # fmt: skip
     # Compile the kernels (or load them from numba's cache) before any timed solve: the
     # explicit loop's and the implicit one's are different functions.
-    from motionuq.planning.starts import initial_plan
-
     for built in builts.values():
         assemble.planning_problem(built).evaluate(initial_plan(built), with_gradient=True)
     outcomes: dict[str, list] = {kind: [] for kind in builts}

@@ -75,9 +75,8 @@ def run(quick: bool = False, out_dir: Path | None = None, repeats: int | None = 
     record["benchmark"] = NAME
     record["workers"] = WORKERS
     if quick:
-        record["skipped"] = "--quick (the reproduction takes about a minute)"
-        common.write(NAME, record, out_dir)
-        return record
+        why = "--quick (the reproduction takes about a minute)"
+        return common.skipped(NAME, record, why, out_dir)
     with tempfile.TemporaryDirectory(prefix="motionuq-reproduce-") as folder:
         common.log(f"{NAME}: make reproduce-paper's computing part ({WORKERS} workers)")
         start = time.perf_counter()
