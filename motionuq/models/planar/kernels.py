@@ -283,6 +283,16 @@ def _tangent_slopes(n, n_t, s, g, c_mat, has_damping, k_mat, has_stiffness, y, t
             out[n + k, c] = work[k, c]
 
 
+@njit(cache=True, fastmath=False, inline="always")
+def _n_outputs(record):
+    """The number of output slots record (n_steps + 1,) asks for: its largest slot + 1."""
+    n_out = 0
+    for r in record:
+        if r + 1 > n_out:
+            n_out = r + 1
+    return n_out
+
+
 @njit(cache=True, fastmath=False)
 def _integrate_one_by_one(
     d_mat, gravity, damping, has_damping, stiffness, has_stiffness, y0, forces, a, b, steps,
@@ -302,13 +312,10 @@ def _integrate_one_by_one(
     n_s, n_x, n_col = y0.shape
     n = n_x // 2
     n_steps, n_stages = forces.shape[0], forces.shape[1]
-    n_out = 0
-    for r in record:
-        if r + 1 > n_out:
-            n_out = r + 1
-    out = np.empty((n_out, n_s, n_x, n_col))
-    # Samples innermost: consecutive right-hand sides belong to independent samples, so the
-    # processor overlaps their dependency chains (square roots, divisions, libm calls).
+    out = np.empty((_n_outputs(record), n_s, n_x, n_col))
+    # Samples innermost in the stage loop, each sample's right-hand side whole. With many
+    # samples the processor overlapped their dependency chains less than hoped (the module
+    # docstring), hence `_integrate_side_by_side`; below a few samples this loop is faster.
     # Each sample's arithmetic is the same, in the same order, as one sample alone.
     n_flat = n_x * n_col
     y = np.empty((n_s, n_x, n_col))
@@ -372,11 +379,7 @@ def _integrate_side_by_side(
     n = n_x // 2
     n_t = n_col - 1
     n_steps, n_stages = forces.shape[0], forces.shape[1]
-    n_out = 0
-    for r in record:
-        if r + 1 > n_out:
-            n_out = r + 1
-    out = np.empty((n_out, n_s, n_x, n_col))
+    out = np.empty((_n_outputs(record), n_s, n_x, n_col))
     d = np.empty((n, n, n_s))
     g = np.empty((n, n_s))
     c_mat = np.empty((n, n, n_s))
@@ -576,11 +579,7 @@ def integrate_arm_w(
     n_s, n_x, n_col = y0.shape
     n = n_x // 2
     n_steps, n_stages = forces.shape[0], forces.shape[1]
-    n_out = 0
-    for r in record:
-        if r + 1 > n_out:
-            n_out = r + 1
-    out = np.empty((n_out, n_s, n_x, n_col))
+    out = np.empty((_n_outputs(record), n_s, n_x, n_col))
     k = np.empty((n_stages, n_x, n_col))
     y = np.empty((n_x, n_col))
     stage = np.empty((n_x, n_col))
